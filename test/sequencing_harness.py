@@ -49,6 +49,14 @@ def make_core(tmp_path: Path, sequence=None, now: float = 0.0, journal_name: str
     return SequencerCore(sequence, journal, now, **options)
 
 
+def crash(core_or_journal) -> None:
+    """What a crash of the sequencer does to its journal, for an in-process restart: the records
+    written stay, and the lock goes with the process (here: the journal is closed). A restart
+    without it is refused, as a second sequencer would be."""
+    journal = getattr(core_or_journal, "_journal", core_or_journal)
+    journal.close()
+
+
 def ok_report(now: float, step_index: int = 0, settled: bool = False, level=DivergenceLevel.OK):
     return DivergenceReport(stamp_s=now, level=int(level), step_index=step_index, step_settled=settled,
                             measurement_age_s=0.01, summary="")

@@ -1,16 +1,21 @@
-"""The journal: durable records, replay, torn tails, corruption, and restarting a deployment from
-it without firing anything twice, including after a crash at every record boundary."""
+"""The journal: durable records, replay, torn tails, corruption, one writer at a time (the lock,
+also after its holder is SIGKILLed), and restarting a deployment from it without firing anything
+twice, including after a crash at every record boundary."""
 import json
 import os
+import signal
+import subprocess
+import sys
+import textwrap
 
 import pytest
 
-from deploy_ros.sequencing import Journal, JournalError, Outputs, SequencerCore, replay
+from deploy_ros.sequencing import Journal, JournalError, JournalInUse, Outputs, SequencerCore, replay
 from deploy_ros.sequencing import journal as journal_module
 from deploy_ros.sequencing.interfaces import AckResult, ReleaseAction, SequencerState
 from sequencing_harness import (  # noqa: F401 (scratch is a fixture)
-    IdealPlant, codes, commands_of, default_mapping, deliver, make_core, make_sequence, ok_report, run_to_end,
-    scratch)
+    IdealPlant, codes, commands_of, crash, default_mapping, deliver, make_core, make_sequence, ok_report,
+    run_to_end, scratch)
 
 
 def lines_of(path):
@@ -20,6 +25,7 @@ def lines_of(path):
 def write_records(journal, records):
     for record_type, fields in records:
         journal.append(record_type, 1.0, **fields)
+    return journal
 
 
 def sent(kind, command_id, actuator="set1_arm0", step=1):
@@ -90,7 +96,7 @@ def test_a_failed_fire_is_unconfirmed_a_rejected_one_is_not(scratch):
 def test_torn_last_line_is_tolerated_reported_and_cut_on_open(scratch):
     sequence = make_sequence(scratch)
     path = scratch / "j.jsonl"
-    write_records(Journal.open(path, sequence, 0.0), [sent("ARM_SENT", 1)])
+    crash(write_records(Journal.open(path, sequence, 0.0), [sent("ARM_SENT", 1)]))
     intact = path.read_bytes()
     path.write_bytes(intact + b'{"seq":2,"type":"FIRE_SEN')
     state = replay(path)
@@ -126,8 +132,8 @@ def damaged(lines, damage):
 def test_any_other_damage_is_refused(scratch, damage):
     sequence = make_sequence(scratch)
     path = scratch / "j.jsonl"
-    write_records(Journal.open(path, sequence, 0.0), [sent("ARM_SENT", 1), acked(1, 0, action=1),
-                                                      ("HOLD", {"step_index": 1, "reason": ""})])
+    crash(write_records(Journal.open(path, sequence, 0.0), [sent("ARM_SENT", 1), acked(1, 0, action=1),
+                                                            ("HOLD", {"step_index": 1, "reason": ""})]))
     path.write_bytes(b"\n".join(damaged(path.read_bytes().splitlines(), damage)) + b"\n")
     with pytest.raises(JournalError, match="corrupt") as error:
         Journal.open(path, sequence, 1.0)
@@ -157,7 +163,7 @@ def test_records_no_sequencer_writes_are_refused(scratch, records, expected):
 
 
 def test_a_journal_of_another_sequence_is_refused(scratch):
-    Journal.open(scratch / "j.jsonl", make_sequence(scratch), 0.0)
+    crash(Journal.open(scratch / "j.jsonl", make_sequence(scratch), 0.0))
     mapping = default_mapping()
     mapping["id"] = "another"
     other = make_sequence(scratch, mapping, name="other.yaml")
@@ -183,6 +189,83 @@ def test_a_write_failure_is_a_journal_error_and_the_journal_stays_unusable(scrat
 def test_unreadable_journal_is_a_journal_error(scratch):
     with pytest.raises(JournalError, match="cannot read"):
         replay(scratch / "absent.jsonl")
+
+
+# ------------------------------------------------------------------- one writer at a time
+
+
+def test_a_second_open_is_refused_naming_the_journal_and_the_holder_and_changes_nothing(scratch):
+    sequence = make_sequence(scratch)
+    path = scratch / "j.jsonl"
+    first = write_records(Journal.open(path, sequence, 0.0), [sent("ARM_SENT", 1)])
+    lock = journal_module.lock_path(path)
+    before = path.read_bytes(), lock.read_bytes()
+    assert lock == scratch / "j.jsonl.lock" and before[1] == f"{os.getpid()}\n".encode()
+    (scratch / "alias").symlink_to(scratch)
+    for opener in (path, scratch / "alias" / "j.jsonl"):  # another spelling of the same file too
+        with pytest.raises(JournalInUse) as error:
+            Journal.open(opener, sequence, 1.0)
+        message = str(error.value)
+        assert f"journal {opener} is in use" in message and f"pid {os.getpid()}, this process" in message
+        assert str(lock) in message
+        assert isinstance(error.value, JournalError)
+    assert (path.read_bytes(), lock.read_bytes()) == before
+    write_records(first, [sent("ARM_SENT", 2, "set1_arm1")])  # the holder goes on undisturbed
+    assert [r["type"] for r in lines_of(path)] == ["OPEN", "ARM_SENT", "ARM_SENT"]
+
+
+def test_open_after_close_and_after_a_refused_open_works(scratch):
+    sequence = make_sequence(scratch)
+    path = scratch / "j.jsonl"
+    journal = write_records(Journal.open(path, sequence, 0.0), [sent("ARM_SENT", 1)])
+    journal.close()
+    journal.close()  # a second close does nothing
+    again = Journal.open(path, sequence, 1.0)
+    assert again.state.record_count == 2 and again.state.last_command_id == 1
+    again.close()
+    intact = path.read_bytes()
+    path.write_bytes(intact + b"garbage\n")
+    with pytest.raises(JournalError, match="corrupt"):
+        Journal.open(path, sequence, 2.0)  # refused: and it leaves nothing locked
+    path.write_bytes(intact)
+    Journal.open(path, sequence, 3.0).close()
+    assert [r["type"] for r in lines_of(path)] == ["OPEN", "ARM_SENT", "OPEN", "OPEN"]
+
+
+HOLDER = textwrap.dedent("""
+    import sys, time
+    from deploy_ros.sequencing import Journal, load_validated
+    journal = Journal.open(sys.argv[1], load_validated(sys.argv[2]), 0.0)
+    journal.append("HOLD", 0.5, step_index=0, reason="held by the child")
+    print("LOCKED", flush=True)
+    time.sleep(120)
+""")
+
+
+def test_open_after_the_holder_process_is_sigkilled_works(scratch):
+    sequence = make_sequence(scratch)
+    path = scratch / "j.jsonl"
+    child = subprocess.Popen([sys.executable, "-c", HOLDER, str(path), str(scratch / "sequence.yaml")],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = child.stdout.readline()
+        assert line == "LOCKED\n", child.stderr.read() if child.poll() is not None else line
+        with pytest.raises(JournalInUse, match=f"pid {child.pid};"):
+            Journal.open(path, sequence, 1.0)
+        child.send_signal(signal.SIGKILL)
+        assert child.wait(10) == -signal.SIGKILL
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        child.stdout.close()
+        child.stderr.close()
+    journal = Journal.open(path, sequence, 2.0)  # the kernel dropped the dead holder's lock
+    assert journal.state.record_count == 2 and journal.state.sequence_checksum == sequence.checksum
+    assert journal_module.lock_path(path).read_text() == f"{os.getpid()}\n"
+    journal.close()
+    assert [(r["type"], r.get("reason")) for r in lines_of(path)] == [
+        ("OPEN", None), ("HOLD", "held by the child"), ("OPEN", None)]
 
 
 # ------------------------------------------------------------------- the core and its journal
@@ -318,7 +401,7 @@ def test_unacknowledged_fire_starts_in_safe_hold_and_resume_refires_only_those(s
 def test_operator_may_abort_from_safe_hold(scratch):
     sequence = make_sequence(scratch)
     journal = Journal.open(scratch / "j.jsonl", sequence, 0.0)
-    write_records(journal, [sent("FIRE_SENT", 1)])
+    crash(write_records(journal, [sent("FIRE_SENT", 1)]))
     core = SequencerCore(sequence, Journal.open(scratch / "j.jsonl", sequence, 1.0), 1.0)
     assert core.snapshot(1.0).state == SequencerState.SAFE_HOLD
     out = core.abort("actuator status unknown", 1.1)
@@ -328,7 +411,7 @@ def test_operator_may_abort_from_safe_hold(scratch):
 def test_a_failed_fire_also_needs_an_operator(scratch):
     sequence = make_sequence(scratch)
     journal = Journal.open(scratch / "j.jsonl", sequence, 0.0)
-    write_records(journal, [sent("FIRE_SENT", 1), acked(1, AckResult.FAILED)])
+    crash(write_records(journal, [sent("FIRE_SENT", 1), acked(1, AckResult.FAILED)]))
     core = SequencerCore(sequence, Journal.open(scratch / "j.jsonl", sequence, 1.0), 1.0)
     assert core.snapshot(1.0).state == SequencerState.SAFE_HOLD
 
@@ -338,6 +421,7 @@ def test_a_new_core_after_an_abort_goes_on_from_the_journal(scratch):
     plant = IdealPlant(core._sequence)
     run_to_end(core, plant, limit=0)  # stops early: set1 released, settling
     core.abort("operator stop", 5.0)
+    crash(core)
     restarted = make_core(scratch, sequence=core._sequence, now=10.0)
     restored = [e.detail for e in restarted.startup_events if e.code == "JOURNAL_RESTORED"]
     assert restarted.snapshot(10.0).state == SequencerState.READY
@@ -351,6 +435,7 @@ def test_a_new_core_after_an_abort_goes_on_from_the_journal(scratch):
 def test_a_completed_journal_gives_a_complete_core(scratch):
     core = make_core(scratch)
     run_to_end(core, IdealPlant(core._sequence))
+    crash(core)
     again = make_core(scratch, sequence=core._sequence, now=10.0)
     assert again.snapshot(10.0).state == SequencerState.COMPLETE
     assert not again.start(10.0).accepted
@@ -359,6 +444,6 @@ def test_a_completed_journal_gives_a_complete_core(scratch):
 def test_a_journal_that_does_not_fit_the_sequence_is_refused(scratch):
     sequence = make_sequence(scratch)
     journal = Journal.open(scratch / "j.jsonl", sequence, 0.0)
-    write_records(journal, [sent("FIRE_SENT", 1, actuator="ghost_arm")])
+    crash(write_records(journal, [sent("FIRE_SENT", 1, actuator="ghost_arm")]))
     with pytest.raises(JournalError, match="does not fit.*ghost_arm"):
         SequencerCore(sequence, Journal.open(scratch / "j.jsonl", sequence, 1.0), 1.0)

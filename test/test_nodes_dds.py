@@ -1,6 +1,9 @@
 """Single nodes over real DDS, driven by the test's node: the hairpin actuator (authenticated
-ARM/FIRE, idempotent release, faults at run time), the coil mechanism (uncoil, jam) and the
-sequencer's refusal of a bad sequence (IDLE with the reason, validate, a goal refused)."""
+ARM/FIRE, idempotent release, faults at run time), the coil mechanism (uncoil, jam), the
+sequencer's refusal of a bad sequence (IDLE with the reason, validate, a goal refused) and its
+exit when another sequencer holds its journal."""
+import os
+import re
 import sys
 import time
 
@@ -12,7 +15,7 @@ from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.security.auth import compute_tag, generate_key_file
 from deploy_ros.sequencing import interfaces as core
-from deploy_ros.sequencing import write_sequence
+from deploy_ros.sequencing import Journal, load_validated, write_sequence
 
 
 def _node(spawn, executable: str, name: str, params: dict, tmp_path):
@@ -152,3 +155,20 @@ def test_sequencer_refuses_a_bad_sequence_and_loads_a_valid_one(tmp_path, spawn,
     response = call(ros_node, ValidateSequence, "/sequencer/validate", ValidateSequence.Request(sequence_file=str(bad)))
     assert not response.valid and any("checksum" in e for e in response.errors)
     assert states[-1].sequence_id == "set1-only"
+
+
+def test_a_sequencer_whose_journal_another_holds_exits_2_with_the_reason(tmp_path, spawn):
+    sequence = load_validated(fast_sequence(tmp_path / "sequence.yaml"))
+    journal_dir = tmp_path / "journal"
+    journal_dir.mkdir()
+    path = journal_dir / f"{sequence.id}-{sequence.checksum.removeprefix('sha256:')[:12]}.jsonl"
+    params = {"sequence_file": str(tmp_path / "sequence.yaml"), "journal_dir": str(journal_dir)}
+    holder = Journal.open(path, sequence, 0.0)  # stands for a sequencer already running on this journal
+    before = path.read_bytes()
+    second = _node(spawn, "sequencer", "sequencer", params, tmp_path)
+    assert second.wait(60) == 2, second.output()
+    assert f"journal {path} is in use by another sequencer (pid {os.getpid()};" in second.output()
+    assert path.read_bytes() == before
+    holder.close()  # the other sequencer has gone: this one takes the journal over
+    third = _node(spawn, "sequencer", "sequencer", params, tmp_path)
+    third.wait_for_output(rf"loaded from .*; journal {re.escape(str(path))}", 60)

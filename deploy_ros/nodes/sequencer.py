@@ -22,7 +22,7 @@ from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.security.auth import compute_tag
 from deploy_ros.sequencing import (
-    Journal, JournalError, ReactionPolicy, Sequence, SequenceError, SequencerCore, load_validated)
+    Journal, JournalError, JournalInUse, ReactionPolicy, Sequence, SequenceError, SequencerCore, load_validated)
 from deploy_ros.sequencing import interfaces as core_types
 from deploy_ros.sequencing.interfaces import EventCode, SequencerState, Severity
 from deploy_ros.sequencing.liveness import COIL, LivenessWatch, describe_silent
@@ -77,7 +77,8 @@ class SequencerNode(Node):
         known_actuators (string[], unset): actuator inventory; a sequence naming another id is
             refused. Unset = not checked.
         journal_dir (string, "" = a new temporary directory): durable journal
-            <sequence id>-<checksum prefix>.jsonl, reopened (resumed) for the same sequence.
+            <sequence id>-<checksum prefix>.jsonl, reopened (resumed) for the same sequence; locked
+            while open: one held by another sequencer at start is a bad configuration (exit 2).
         key_file (string, ""): HMAC-SHA256 key file signing commands; "" = unsigned.
         reaction_warn (string, "hold"), reaction_fatal ("abort"), reaction_stale ("hold"),
             reaction_settle_timeout ("abort"): hold or abort (warn and stale also "continue").
@@ -164,7 +165,9 @@ class SequencerNode(Node):
         self._action = ActionServer(self, RunDeployment, interfaces.RUN_DEPLOYMENT.name, self._execute,
                                     goal_callback=lambda goal: GoalResponse.ACCEPT,
                                     cancel_callback=lambda goal_handle: CancelResponse.ACCEPT)
+        self._starting = True  # a journal in use at start is another sequencer's: exit (run_node), never serve
         errors = self._load(self._sequence_file, f"{self.get_name()}/sequence_file parameter")
+        self._starting = False
         if errors:
             self.get_logger().error(f"sequence {self._sequence_file} refused: " + "; ".join(errors))
         self.create_timer(1.0 / tick_rate, self._tick)
@@ -195,6 +198,7 @@ class SequencerNode(Node):
         if self._journal is not None:
             self._journal.close()
             self._journal = self._core = None
+        journal = None
         try:
             self._journal_dir.mkdir(parents=True, exist_ok=True)
             journal = Journal.open(path, sequence, now)
@@ -202,6 +206,10 @@ class SequencerNode(Node):
                                  monitor_timeout_s=self._monitor_timeout_s,
                                  future_tolerance_s=self._future_tolerance_s)
         except (JournalError, SequenceError, OSError, ValueError) as error:
+            if journal is not None:
+                journal.close()  # releases its lock
+            if self._starting and isinstance(error, JournalInUse):
+                raise ValueError(str(error)) from None
             self._refuse(f"sequence {sequence.id!r}: {error}", interface)
             return [str(error)]
         self._sequence, self._journal, self._core = sequence, journal, core

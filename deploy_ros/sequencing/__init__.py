@@ -3,13 +3,14 @@
 No ROS here: the sequencer node shell translates deploy_ros_msgs messages to and from the
 dataclasses in `interfaces` and feeds a `SequencerCore`.
 """
-from deploy_ros.sequencing.journal import Journal, JournalError, JournalState, UnconfirmedFire, replay
+from deploy_ros.sequencing.journal import (
+    Journal, JournalError, JournalInUse, JournalState, UnconfirmedFire, replay)
 from deploy_ros.sequencing.machine import Outputs, Reaction, ReactionPolicy, SequencerCore
 from deploy_ros.sequencing.sequence import (
     Sequence, SequenceError, Step, compute_checksum, load_sequence, load_validated, validate, write_sequence)
 
 __all__ = [
-    "Journal", "JournalError", "JournalState", "UnconfirmedFire", "replay",
+    "Journal", "JournalError", "JournalInUse", "JournalState", "UnconfirmedFire", "replay",
     "Outputs", "Reaction", "ReactionPolicy", "SequencerCore",
     "Sequence", "SequenceError", "Step", "compute_checksum", "load_sequence", "load_validated", "validate",
     "write_sequence",

@@ -5,9 +5,16 @@ sequencer wrote before handing out a command survives any crash after it. Every 
 `seq` (0, 1, 2, ... with no gap), `type`, `t` (the sequencer's clock, s), the fields of its type
 (RECORD_FIELDS) and `crc` (CRC-32 of the record's canonical JSON without `crc`). A torn last line
 (a crash mid-write) is tolerated, reported and cut off on open; any other damage is refused.
+
+One writer at a time: `Journal.open` takes an exclusive lock (flock) on the lock file
+`<journal>.lock` beside the journal, holding the opener's pid, and `close` releases it. A second
+opener, in this process or another, is refused with a JournalError naming the holder, before it
+reads or changes anything. The kernel drops the lock when its holder dies, however it dies, so a
+restart after a crash (even SIGKILL) opens the journal again; the lock file itself stays.
 """
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import zlib
@@ -40,7 +47,16 @@ SENT_TYPES = ("ARM_SENT", "FIRE_SENT", "DISARM_SENT", "COIL_SENT")
 
 
 class JournalError(Exception):
-    """The journal cannot be used: unreadable, corrupt, of another sequence, or a write failed."""
+    """The journal cannot be used: unreadable, corrupt, of another sequence, in use by another
+    opener (JournalInUse), or a write failed."""
+
+
+class JournalInUse(JournalError):
+    """Another open Journal (another sequencer) holds the journal's lock."""
+
+
+LOCK_SUFFIX = ".lock"
+"""The lock file of a journal is its path with this appended."""
 
 
 @dataclass(frozen=True)
@@ -202,13 +218,61 @@ def replay(path: str | Path) -> JournalState:
     return _replay_bytes(data, path)[0]
 
 
-class Journal:
-    """An open journal of one sequence; `state` is what it held before this run opened it."""
+def lock_path(path: str | Path) -> Path:
+    """The lock file of the journal at `path` (beside it, symbolic links resolved)."""
+    path = Path(os.path.realpath(path))
+    return path.with_name(path.name + LOCK_SUFFIX)
 
-    def __init__(self, path: Path, file, state: JournalState):
+
+def _holder(fd: int) -> str:
+    """Who holds the lock, as its lock file says."""
+    try:
+        text = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
+    except OSError:
+        text = ""
+    if not text.isdigit():
+        return "its pid is not written yet"
+    return f"pid {text}" + (", this process" if int(text) == os.getpid() else "")
+
+
+def _lock(path: Path):
+    """Take the journal's lock (without waiting) and write this pid into the lock file; the open
+    lock file, whose closing (or the process's end) releases the lock. JournalInUse when another
+    opener holds it: nothing is changed then."""
+    lock = lock_path(path)
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    except OSError as error:
+        raise JournalError(f"cannot open the lock file {lock} of journal {path}: {error}") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = _holder(fd)
+        os.close(fd)
+        raise JournalInUse(
+            f"journal {path} is in use by another sequencer ({holder}; lock file {lock}); "
+            f"two sequencers must not share a journal: stop the other or use another journal_dir") from None
+    except OSError as error:
+        os.close(fd)
+        raise JournalError(f"cannot lock journal {path} ({lock}): {error}") from None
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
+    except OSError as error:
+        os.close(fd)
+        raise JournalError(f"cannot write the lock file {lock} of journal {path}: {error}") from None
+    return os.fdopen(fd, "r+b", buffering=0)
+
+
+class Journal:
+    """An open journal of one sequence; `state` is what it held before this run opened it.
+    It holds the journal's lock until `close`."""
+
+    def __init__(self, path: Path, file, state: JournalState, lock=None):
         self.path = path
         self.state = state
         self._file = file
+        self._lock = lock  # the open lock file (see _lock)
         self._next_seq = state.record_count
         self._broken = ""
 
@@ -216,9 +280,20 @@ class Journal:
     def open(cls, path: str | Path, sequence: Sequence, now: float) -> Journal:
         """Create or reopen the journal of `sequence` and record this run's OPEN.
 
-        Refuses (JournalError) a corrupt journal or one of another sequence; cuts off a torn tail.
+        Refuses (JournalError) a corrupt journal or one of another sequence, and (JournalInUse)
+        one another Journal holds open; cuts off a torn tail. The Journal holds the lock until
+        `close`; on a refusal nothing stays locked.
         """
         path = Path(path)
+        lock = _lock(path)
+        try:
+            return cls._open_locked(path, sequence, now, lock)
+        except BaseException:
+            lock.close()  # releases the lock
+            raise
+
+    @classmethod
+    def _open_locked(cls, path: Path, sequence: Sequence, now: float, lock) -> Journal:
         try:
             data = path.read_bytes() if path.exists() else None
         except OSError as error:
@@ -241,8 +316,12 @@ class Journal:
             fsync_directory(path.parent)
         except OSError as error:
             raise JournalError(f"cannot open journal {path} for writing: {error}") from None
-        journal = cls(path, file, state)
-        journal.append("OPEN", now, sequence_id=sequence.id, sequence_checksum=sequence.checksum)
+        journal = cls(path, file, state, lock)
+        try:
+            journal.append("OPEN", now, sequence_id=sequence.id, sequence_checksum=sequence.checksum)
+        except BaseException:
+            file.close()
+            raise
         return journal
 
     def append(self, record_type: str, now: float, **fields) -> None:
@@ -263,5 +342,7 @@ class Journal:
         self._next_seq += 1
 
     def close(self) -> None:
-        """Close the file; later appends fail."""
+        """Close the file and release the lock; later appends fail. Closing twice does nothing."""
         self._file.close()
+        if self._lock is not None:
+            self._lock.close()  # releases the lock; the file stays (removing it would race an opener)
