@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..kinematics.module import Module
 from .integrate import DEFAULT_DYNAMICS_METHOD, ReleaseHistory, dynamics_method
 from .model import build_step_model
@@ -22,9 +24,9 @@ class DynamicsTiming:
 
     histories: tuple[ReleaseHistory, ...]
 
-    def progress(self, release_index: int, elapsed_s: float) -> float:
-        """Progress of release `release_index` at `elapsed_s` after it (held at the end of its history)."""
-        return float(self.histories[release_index].progress(elapsed_s))
+    def progress(self, release_index: int, elapsed_s) -> np.ndarray:
+        """Progress of release `release_index` at times `elapsed_s` after it (held at the end of its history)."""
+        return self.histories[release_index].progress(elapsed_s)
 
     def duration_s(self, release_index: int) -> float:
         """When the release reaches its end configuration: its latch, or the horizon if it stalled."""

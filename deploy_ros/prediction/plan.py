@@ -29,8 +29,8 @@ class NominalTiming:
 
     release_duration_s: float
 
-    def progress(self, release_index: int, elapsed_s: float) -> float:
-        return float(smoothstep(elapsed_s / self.release_duration_s))
+    def progress(self, release_index: int, elapsed_s) -> np.ndarray:
+        return smoothstep(np.asarray(elapsed_s, dtype=float) / self.release_duration_s)
 
     def duration_s(self, release_index: int) -> float:
         return self.release_duration_s
@@ -41,11 +41,18 @@ TIMINGS = ("nominal", "dynamics")
 
 @dataclass(frozen=True)
 class StepProgress:
-    """Per-square fold progress (arms, N) and how far along its nominal path the step is."""
+    """Per-square fold progress (arms, N) and how far along its nominal path the step is.
+
+    During a release step, `release_index` is its index in the scheme and `tau` (arms,) the
+    progress of its folds on each arm; both are None when nothing moves (the configuration then
+    depends only on `partial` and `full`, which are the plan's `release_path` at `tau`).
+    """
 
     partial: np.ndarray
     full: np.ndarray
     step_progress: float
+    release_index: int | None = None
+    tau: np.ndarray | None = None
 
 
 class DeploymentPlan:
@@ -53,8 +60,8 @@ class DeploymentPlan:
 
     def __init__(self, module: Module, steps, release_duration_s: float, timing="nominal"):
         """`steps`: objects with `kind` and, for releases, `squares` (deploy_ros.sequencing Step).
-        `timing`: "nominal", "dynamics", or a profile with progress(release_index, elapsed_s) and
-        duration_s(release_index)."""
+        `timing`: "nominal", "dynamics", or a profile with progress(release_index, elapsed_s)
+        (elementwise over an array of times) and duration_s(release_index)."""
         if not np.isfinite(release_duration_s) or release_duration_s <= 0:
             raise GeometryError(f"release_duration_s must be > 0, got {release_duration_s}")
         if isinstance(timing, str) and timing not in TIMINGS:
@@ -90,27 +97,35 @@ class DeploymentPlan:
         """Fold progress during sequence step `step_index`, `elapsed_s` after its release: one
         value for every arm, or one per arm (arms released at different instants); None (or NaN
         for an arm) = not released yet. `complete` = the whole sequence is done (flat)."""
-        n = self.module.n
-        done = len(self.scheme) if complete else self.releases_done_before(step_index)
-        full = np.zeros((ARMS, n))
-        partial = np.zeros((ARMS, n))
-        for release in self.scheme[:done]:
-            for sq in release.full:
-                full[:, sq - 1] = 1.0
-            for sq in release.partial:
-                partial[:, sq - 1] = 1.0
-        step_progress = 1.0
         current = None if complete else self.release_of_step.get(step_index)
+        if current is None:
+            done = len(self.scheme) if complete else self.releases_done_before(step_index)
+            partial, full = self.release_path(done, None, np.zeros(ARMS))
+            return StepProgress(partial, full, 1.0)
+        elapsed = np.broadcast_to(np.nan if elapsed_s is None else np.asarray(elapsed_s, dtype=float), (ARMS,))
+        elapsed = np.where(np.isnan(elapsed), 0.0, np.maximum(elapsed, 0.0))
+        tau = self.timing.progress(current, elapsed)
+        partial, full = self.release_path(current, current, tau)
+        step_progress = float(min(elapsed.min() / self.timing.duration_s(current), 1.0))
+        return StepProgress(partial, full, step_progress, current, tau)
+
+    def release_path(self, releases_done: int, current: int | None, tau) -> tuple[np.ndarray, np.ndarray]:
+        """Per-square (partial, full) fold progress, shape tau.shape + (N,): the first
+        `releases_done` releases flat, release `current` (None: none) at progress tau, others held."""
+        tau = np.asarray(tau, dtype=float)
+        full = np.zeros(tau.shape + (self.module.n,))
+        partial = np.zeros_like(full)
+        for release in self.scheme[:releases_done]:
+            for sq in release.full:
+                full[..., sq - 1] = 1.0
+            for sq in release.partial:
+                partial[..., sq - 1] = 1.0
         if current is not None:
-            elapsed = np.broadcast_to(np.nan if elapsed_s is None else np.asarray(elapsed_s, dtype=float), (ARMS,))
-            elapsed = np.where(np.isnan(elapsed), 0.0, np.maximum(elapsed, 0.0))
-            tau = np.array([self.timing.progress(current, float(e)) for e in elapsed])
             for sq in self.scheme[current].full:
-                full[:, sq - 1] = tau
+                full[..., sq - 1] = tau
             for sq in self.scheme[current].partial:
-                partial[:, sq - 1] = tau
-            step_progress = float(min(elapsed.min() / self.timing.duration_s(current), 1.0))
-        return StepProgress(partial, full, step_progress)
+                partial[..., sq - 1] = tau
+        return partial, full
 
     def sample(self, stamp_s: float, step_index: int, partial, full) -> StructureSample:
         """The structure sample (channels and key points) for per-arm fold progress (arms, N)."""
