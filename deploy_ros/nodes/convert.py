@@ -1,12 +1,14 @@
-"""StructureSample <-> deploy_ros_msgs/StructureConfiguration, with validation of incoming data."""
+"""StructureSample <-> deploy_ros_msgs/StructureConfiguration (objects or serialized bytes), with validation of incoming data."""
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from deploy_ros_msgs.msg import SquareConfiguration, StructureConfiguration
 from geometry_msgs.msg import Point
+from rclpy.serialization import serialize_message
 
 from deploy_ros.configuration import ARMS, CHANNELS, DEPLOYED, StructureSample
 
@@ -44,6 +46,82 @@ def to_message(sample: StructureSample, step_id: str = "", step_progress: float 
             squares.append(sq)
     msg.squares = squares
     return msg
+
+
+class ConfigurationEncoder:
+    """Serialized StructureConfiguration messages for a publisher's publish(bytes), written in place.
+
+    Building 12 SquareConfiguration and 96 Point objects and converting them costs ~0.4 ms per
+    message. Instead rosidl serializes one template of the message's shape (arms, squares, step
+    id) once, with a distinct marker in every float64 that changes; where each field lies is read
+    off the template (markers, or the one byte that changes with an integer field), and each
+    message is the template with the sample's numbers written there. It deserializes to
+    to_message(...) of the same sample (test_configuration_encoder.py).
+    """
+
+    def __init__(self, arms: int, n_squares: int, step_id: str):
+        shape = (arms, n_squares)
+        n_values = len(CHANNELS) * arms * n_squares
+        markers = 1.0 + np.arange(n_values + arms * n_squares * N_POINTS * 3 + 1) * 2.0**-30
+        template = StructureSample(1.0, 0, markers[:n_values].reshape((len(CHANNELS),) + shape),
+                                   np.zeros(shape, dtype=np.uint8), markers[n_values:-1].reshape(shape + (N_POINTS, 3)))
+        message = to_message(template, step_id, markers[-1])
+        self._buffer = bytearray(serialize_message(message))
+        if self._buffer[1] != 1:
+            raise ValueError("the serialized StructureConfiguration is not little-endian CDR")
+        offsets = np.array([self._marker_offset(struct.pack("<d", marker)) for marker in markers])
+        base = int(offsets[0]) % 8
+        if np.any(offsets % 8 != base):
+            raise ValueError("the float64 fields of the serialized StructureConfiguration are not aligned alike")
+        self._doubles = np.frombuffer(memoryview(self._buffer)[base:], dtype="<f8",
+                                      count=(len(self._buffer) - base) // 8)
+        slots = (offsets - base) // 8
+        self._value_slots = slots[:n_values].reshape((len(CHANNELS),) + shape)
+        self._point_slots = slots[n_values:-1].reshape(shape + (N_POINTS, 3))
+        self._progress_slot = slots[-1]
+        self._bytes = np.frombuffer(memoryview(self._buffer), dtype=np.uint8)
+        self._phase_offsets = np.array([self._field_offset(message, square, "phase")
+                                        for square in message.squares]).reshape(shape)
+        self._step_index_offset = self._field_offset(message, message, "step_index")
+        self._sec_offset = self._field_offset(message, message.header.stamp, "sec")
+        self._nanosec_offset = self._field_offset(message, message.header.stamp, "nanosec")
+
+    def _marker_offset(self, pattern: bytes) -> int:
+        """Where a float64 marker lies in the template; it must be there exactly once."""
+        first = self._buffer.find(pattern)
+        if first < 0 or self._buffer.find(pattern, first + 1) >= 0:
+            raise ValueError(f"marker {pattern.hex()} is not in the serialized template exactly once")
+        return first
+
+    def _field_offset(self, message, holder, field: str) -> int:
+        """Where an integer field starts: its least significant byte, the one byte that takes the
+        values 0x5A and 0xA5 when the field does (padding bytes hold whatever was in memory)."""
+        kept = getattr(holder, field)
+        serialized = []
+        for value in (0x5A, 0xA5):
+            setattr(holder, field, value)
+            serialized.append(serialize_message(message))
+        setattr(holder, field, kept)
+        places = [i for i, (a, b) in enumerate(zip(*serialized)) if (a, b) == (0x5A, 0xA5)]
+        if any(len(s) != len(self._buffer) for s in serialized) or len(places) != 1:
+            raise ValueError(f"{field} is not one fixed-width field of the serialized template")
+        return places[0]
+
+    def fill(self, sample: StructureSample, step_progress: float = math.nan) -> None:
+        """Write a sample of this encoder's shape, its step index and the step progress."""
+        self._doubles[self._value_slots] = sample.values
+        if sample.points is not None:
+            self._doubles[self._point_slots] = sample.points
+        self._doubles[self._progress_slot] = step_progress
+        self._bytes[self._phase_offsets] = sample.phases
+        struct.pack_into("<I", self._buffer, self._step_index_offset, int(sample.step_index))
+
+    def stamped(self, stamp_s: float) -> bytes:
+        """The message last filled, stamped at stamp_s (exact to the nanosecond, as time_msg)."""
+        sec, nanosec = divmod(int(round(stamp_s * 1e9)), 10**9)
+        struct.pack_into("<i", self._buffer, self._sec_offset, sec)
+        struct.pack_into("<I", self._buffer, self._nanosec_offset, nanosec)
+        return bytes(self._buffer)
 
 
 def from_message(msg: StructureConfiguration, n_squares: int) -> StructureSample:

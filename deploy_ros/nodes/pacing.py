@@ -1,0 +1,53 @@
+"""A fixed-rate loop on its own thread, for a node whose job is a fast stream."""
+from __future__ import annotations
+
+import threading
+import time
+
+
+class PacedLoop:
+    """Calls `tick()` at `rate_hz` on its own thread, on absolute deadlines of the steady clock.
+
+    An rclpy timer at 200 Hz costs ~5 % of a core in the executor's wake-ups alone
+    (docs/performance.md); this loop costs a sleep. The executor then spins only for the node's
+    subscriptions. Steady deadlines do not drift and a wall-clock step does not move them; a
+    tick that comes late is not made up (no burst after a stall). An exception in `tick` stops
+    the loop and is raised in the executor's thread (through a guard condition), where it
+    surfaces as one from a callback would; one during shutdown just ends the loop.
+    """
+
+    def __init__(self, node, rate_hz: float, tick):
+        if not 0 < rate_hz <= 10_000:
+            raise ValueError(f"rate must be in (0, 10000] Hz, got {rate_hz}")
+        self._period_s = 1.0 / rate_hz
+        self._tick = tick
+        self._context = node.context
+        self._stopping = threading.Event()
+        self._error: BaseException | None = None
+        self._report = node.create_guard_condition(self._raise_error)
+        self._thread = threading.Thread(target=self._run, name=f"{node.get_name()}_paced_loop", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        deadline = time.monotonic()
+        while not self._stopping.is_set():
+            try:
+                self._tick()
+            except Exception as error:  # noqa: BLE001 - handed to the executor's thread
+                if self._context.ok() and not self._stopping.is_set():
+                    self._error = error
+                    self._report.trigger()
+                return
+            deadline += self._period_s
+            now = time.monotonic()
+            if deadline < now:
+                deadline = now
+            self._stopping.wait(deadline - now)
+
+    def _raise_error(self) -> None:
+        raise self._error
+
+    def stop(self, timeout_s: float = 2.0) -> None:
+        """End the loop and wait for its last tick to finish."""
+        self._stopping.set()
+        self._thread.join(timeout_s)
