@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate
 from deploy_ros.sequencing.durable import StateFile
 from deploy_ros.sequencing.interfaces import CoilAction, CoilCommand, CoilState, CoilStatus
+from deploy_ros.validation import require_finite_fields
 
 _MOVING = (CoilStatus.UNCOILING, CoilStatus.TENSIONING)
 SAVE_PERIOD_S = 0.5
@@ -44,9 +45,7 @@ class CoilConfig:
     max_command_lifetime_s: float = MAX_COMMAND_LIFETIME_S
 
     def __post_init__(self):
-        for name, value in vars(self).items():
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} = {value!r} must be finite and > 0")
+        require_finite_fields(self)
 
     @property
     def full_extension_angle_rad(self) -> float:

@@ -22,6 +22,7 @@ from enum import IntEnum
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate
 from deploy_ros.sequencing.durable import StateFile
 from deploy_ros.sequencing.interfaces import AckResult, ActuatorAck, ReleaseAction, ReleaseCommand
+from deploy_ros.validation import require_finite_fields
 
 
 class ActuatorState(IntEnum):
@@ -58,8 +59,7 @@ class HairpinFaults:
     nack_reason: str = "injected negative acknowledgement"
 
     def __post_init__(self):
-        if not (math.isfinite(self.late_s) and self.late_s >= 0):
-            raise ValueError(f"late_s = {self.late_s!r} must be finite and >= 0")
+        require_finite_fields(self, ("late_s",), allow_zero=True)
         if self.nack not in (None, AckResult.FAILED, AckResult.REJECTED):
             raise ValueError(f"nack = {self.nack!r} must be None, FAILED or REJECTED")
 
@@ -80,10 +80,8 @@ class HairpinConfig:
     def __post_init__(self):
         if not self.actuator_id or not self.set_id:
             raise ValueError("actuator_id and set_id must not be empty")
-        for name in ("arm_window_s", "release_latency_s", "future_tolerance_s", "max_command_lifetime_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} = {value!r} must be finite and >= 0")
+        require_finite_fields(self, ("arm_window_s", "release_latency_s", "future_tolerance_s",
+                                     "max_command_lifetime_s"), allow_zero=True)
 
 
 class HairpinActuatorCore:

@@ -27,6 +27,7 @@ from deploy_ros.monitoring.monitor import MonitorConfig, build_detectors
 from deploy_ros.prediction.plan import DeploymentPlan, channel_values
 from deploy_ros.sequencing.interfaces import DivergenceLevel
 from deploy_ros.sequencing.sequence import load_validated
+from deploy_ros.validation import require_finite_fields
 
 DEFAULT_SEQUENCE = Path(__file__).resolve().parents[2] / "config" / "sequence_default.yaml"
 
@@ -64,12 +65,8 @@ class Scenario:
     stall_progress: tuple[float, float] = (0.05, 0.95)
 
     def __post_init__(self):
-        for name in ("rate_hz", "release_duration_s", "lead_s", "step_gap_s", "tail_s"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
-                raise ValueError(f"{name} = {getattr(self, name)!r} must be finite and > 0")
-        for name in ("release_jitter_s", "acknowledgement_delay_s"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise ValueError(f"{name} = {getattr(self, name)!r} must be finite and >= 0")
+        require_finite_fields(self, ("rate_hz", "release_duration_s", "lead_s", "step_gap_s", "tail_s"))
+        require_finite_fields(self, ("release_jitter_s", "acknowledgement_delay_s"), allow_zero=True)
         for name, low_bound, high_bound in (("noise_fraction", 0, math.inf), ("lag_s", 0, math.inf),
                                             ("stall_progress", 0, 1)):
             low, high = getattr(self, name)

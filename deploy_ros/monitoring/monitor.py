@@ -18,6 +18,7 @@ from deploy_ros.monitoring.detectors import (
     Chi2Detector, Chi2Limits, CusumDetector, CusumLimits, Detector, ResidualNoise, ThresholdDetector,
     ThresholdLimits)
 from deploy_ros.sequencing.interfaces import DivergenceLevel, DivergenceReport
+from deploy_ros.validation import require_finite, require_finite_fields
 
 PHASES = frozenset(range(FOLDED, DEPLOYED + 1))
 MAX_SQUARES = 64 // ARMS
@@ -102,10 +103,8 @@ class MonitorConfig:
     def __post_init__(self):
         if not 1 <= self.n_squares <= MAX_SQUARES:
             raise ValueError(f"n_squares = {self.n_squares!r} must be within 1..{MAX_SQUARES}")
-        for name in ("stale_timeout_s", "align_tolerance_s", "history_s", "future_tolerance_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} = {value!r} must be finite and >= 0")
+        require_finite_fields(self, ("stale_timeout_s", "align_tolerance_s", "history_s", "future_tolerance_s"),
+                              allow_zero=True)
         if self.settle_samples < 1:
             raise ValueError(f"settle_samples = {self.settle_samples!r} must be >= 1")
         unknown = set(self.thresholds) - set(MONITOR_CHANNELS)
@@ -118,9 +117,7 @@ class MonitorConfig:
                 raise ValueError(f"channel_phases[{name!r}] = {sorted(phases)} has phases outside {sorted(PHASES)}")
         if set(self.settle_tolerances) != set(STRIP_CHANNELS):
             raise ValueError(f"settle_tolerances must name exactly the channels {STRIP_CHANNELS}")
-        for name, tolerance in self.settle_tolerances.items():
-            if not (math.isfinite(tolerance) and tolerance > 0):
-                raise ValueError(f"settle_tolerances[{name!r}] = {tolerance!r} must be finite and > 0")
+        require_finite({f"settle_tolerances[{name!r}]": value for name, value in self.settle_tolerances.items()})
         if not self.detectors or len(set(self.detectors)) != len(self.detectors) \
                 or not set(self.detectors) <= set(DETECTORS):
             raise ValueError(f"detectors = {list(self.detectors)} must name one or more of {list(DETECTORS)}, "

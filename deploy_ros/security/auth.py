@@ -32,6 +32,7 @@ from fractions import Fraction
 from typing import Union
 
 from deploy_ros.sequencing.interfaces import CoilCommand, ReleaseCommand
+from deploy_ros.validation import require_finite
 
 Command = Union[ReleaseCommand, CoilCommand]
 
@@ -162,9 +163,7 @@ class CommandGate:
                  max_lifetime_s: float = MAX_COMMAND_LIFETIME_S, last_command_id: int = 0):
         if key is not None and len(key) < MIN_KEY_BYTES:
             raise ValueError(f"key of {len(key)} bytes is shorter than {MIN_KEY_BYTES}")
-        for name, value in (("future_tolerance_s", future_tolerance_s), ("max_lifetime_s", max_lifetime_s)):
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} = {value!r} must be finite and >= 0")
+        require_finite({"future_tolerance_s": future_tolerance_s, "max_lifetime_s": max_lifetime_s}, allow_zero=True)
         self._key = key
         self._future_tolerance_s = future_tolerance_s
         self._max_lifetime_s = max_lifetime_s
