@@ -54,10 +54,12 @@ def test_plan_refuses_a_sequence_that_does_not_fit_the_module():
         DeploymentPlan(MODULE, SEQUENCE.steps, float("nan"))
 
 
-def test_noise_free_plant_matches_the_prediction(plan):
+@pytest.mark.parametrize("timing", ["nominal", "dynamics"])
+def test_noise_free_plant_matches_the_prediction(plan, timing):
+    plan = plan.with_timing(timing)
     sim = StructureSimulator(plan, SEQUENCE.actuator_sets, noise_fold_deg=0.0, noise_size=0.0)
     released(sim, "set1", 10.0)
-    for t in (10.0, 10.7, 12.5):
+    for t in (10.0, 10.2, 10.7, 12.5):
         expected = plan.progress(1, t - 10.0)
         want = plan.sample(t, 1, expected.partial, expected.full)
         got = sim.sample(t, 1)

@@ -1,7 +1,8 @@
 """Mock plant: the configuration a real structure would show, per arm, as hairpins release.
 
-Each arm deploys on its own once its hairpin of a set is released, along the nominal profile of
-deploy_ros.prediction.plan, with Gaussian sensor noise. Injectable faults (see StructureFaults)
+Each arm deploys on its own once its hairpin of a set is released, along the timing profile of
+its deploy_ros.prediction.plan (nominal smoothstep, or the reduced-order dynamics), with
+Gaussian sensor noise. Injectable faults (see StructureFaults)
 reproduce what the paper's FE model and tests found, and sensor failures.
 """
 from __future__ import annotations
@@ -12,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..configuration import ARMS, CHANNELS, StructureSample
-from ..prediction.plan import DeploymentPlan, smoothstep
+from ..prediction.plan import DeploymentPlan
 
 INCOMPLETE_PROGRESS = 0.8
 """Where the inner square stalls in its own step under the flange-interference fault."""
@@ -91,8 +92,10 @@ class StructureSimulator:
             start[self._release_index[set_id], arm] = np.nan
         t = np.asarray(t, dtype=float)[..., None]
         arm_time = np.where(np.arange(ARMS) == f.snag_arm, np.minimum(t, f.snag_at_s), t)
-        elapsed = np.where(np.isnan(start), 0.0, arm_time[..., None, :] - start)
-        return np.where(np.isnan(start), 0.0, smoothstep(elapsed / self.plan.release_duration_s))
+        elapsed = np.where(np.isnan(start), 0.0, np.maximum(arm_time[..., None, :] - start, 0.0))
+        progress = np.stack([self.plan.timing.progress(j, elapsed[..., j, :]) for j in range(len(self.plan.scheme))],
+                            axis=-2)
+        return np.where(np.isnan(start), 0.0, progress)
 
     def fold_progress(self, t) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free (partial, full) fold progress, shaped np.shape(t) + (arms, squares), at
