@@ -6,9 +6,11 @@ rclpy QoSProfile. docs/interfaces.md documents the same plan, and test/test_icd.
 the two agree.
 
 Node names used in publishers/subscribers: the nodes of this package (sequencer,
-hairpin_actuator, coil_mechanism, predictor, monitor, structure_simulator), ``launcher``
-(``deploy-ros launch``: starts the nodes, runs the deployment, shows live progress) and
-``flight_software`` (an external integrator).
+hairpin_actuator, coil_mechanism, predictor, monitor, structure_simulator, and recorder, which
+subscribes to every topic to record the run), ``launcher`` (``deploy-ros launch``: starts the
+nodes, runs the deployment, shows live progress) and ``flight_software`` (an external
+integrator). test/test_icd.py starts the package's nodes and the launcher's session and checks
+that they publish and subscribe to exactly what is listed here.
 """
 
 from dataclasses import dataclass
@@ -74,53 +76,53 @@ def _msg(name: str) -> str:
 RELEASE_COMMAND = Topic(
     f"{NAMESPACE}/release_command", _msg("ReleaseCommand"),
     QosSpec("reliable", "volatile", 50), "on command (ARM/FIRE bursts per release step)",
-    ("sequencer",), ("hairpin_actuator",))
+    ("sequencer",), ("hairpin_actuator", "recorder"))
 ACTUATOR_ACK = Topic(
     f"{NAMESPACE}/actuator_ack", _msg("ActuatorAck"),
     QosSpec("reliable", "volatile", 100), "one per command received",
-    ("hairpin_actuator",), ("sequencer",))
+    ("hairpin_actuator",), ("sequencer", "recorder"))
 ACTUATOR_STATUS = Topic(
     f"{NAMESPACE}/actuator_status", _msg("ActuatorStatus"),
     QosSpec("reliable", "transient_local", 50), "2 Hz per actuator + on change",
-    ("hairpin_actuator",), ("sequencer", "predictor", "structure_simulator", "launcher"))
+    ("hairpin_actuator",), ("sequencer", "predictor", "structure_simulator", "launcher", "recorder"))
 COIL_COMMAND = Topic(
     f"{NAMESPACE}/coil_command", _msg("CoilCommand"),
     QosSpec("reliable", "volatile", 10), "on command",
-    ("sequencer",), ("coil_mechanism",))
+    ("sequencer",), ("coil_mechanism", "recorder"))
 COIL_STATE = Topic(
     f"{NAMESPACE}/coil_state", _msg("CoilState"),
     QosSpec("reliable", "volatile", 10), "20 Hz",
-    ("coil_mechanism",), ("sequencer", "structure_simulator", "predictor"))
+    ("coil_mechanism",), ("sequencer", "launcher", "recorder"))
 EXPECTED_CONFIGURATION = Topic(
     f"{NAMESPACE}/expected_configuration", _msg("StructureConfiguration"),
     QosSpec("best_effort", "volatile", 10), "50 Hz (parameter)",
-    ("predictor",), ("monitor", "launcher"))
+    ("predictor",), ("monitor", "launcher", "recorder"))
 MEASURED_CONFIGURATION = Topic(
     f"{NAMESPACE}/measured_configuration", _msg("StructureConfiguration"),
     QosSpec("best_effort", "volatile", 10), "50 Hz",
-    ("structure_simulator", "flight_software"), ("monitor",))
+    ("structure_simulator", "flight_software"), ("monitor", "recorder"))
 DIVERGENCE = Topic(
     f"{NAMESPACE}/divergence", _msg("DivergenceReport"),
     QosSpec("reliable", "volatile", 20), "10 Hz (heartbeat)",
-    ("monitor",), ("sequencer",))
+    ("monitor",), ("sequencer", "launcher", "recorder"))
 DIAGNOSTICS = Topic(
     "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
     QosSpec("reliable", "volatile", 10), "1 Hz",
-    ("monitor",), ("flight_software",))
+    ("monitor",), ("flight_software", "recorder"))
 SEQUENCE_STATE = Topic(
     f"{NAMESPACE}/sequence_state", _msg("SequenceState"),
     QosSpec("reliable", "transient_local", 1), "on change + 2 Hz",
-    ("sequencer",), ("predictor", "monitor", "launcher", "flight_software"))
+    ("sequencer",), ("predictor", "monitor", "structure_simulator", "launcher", "flight_software", "recorder"))
 SEQUENCE_EVENTS = Topic(
     f"{NAMESPACE}/sequence_events", _msg("SequenceEvent"),
     QosSpec("reliable", "volatile", 100), "on event",
-    ("sequencer",), ("predictor", "launcher", "flight_software"))
+    ("sequencer",), ("launcher", "flight_software", "recorder"))
 
 INPUT_REJECTIONS = Topic(
     f"{NAMESPACE}/input_rejections", _msg("InputRejection"),
     QosSpec("reliable", "volatile", 100), "on every refused input",
     ("sequencer", "hairpin_actuator", "coil_mechanism", "predictor", "monitor", "structure_simulator"),
-    ("flight_software",))
+    ("flight_software", "recorder"))
 
 TOPICS = (
     RELEASE_COMMAND, ACTUATOR_ACK, ACTUATOR_STATUS, COIL_COMMAND, COIL_STATE,
