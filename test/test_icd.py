@@ -4,15 +4,22 @@
     document defines nothing that has no file;
 (b) every topic, service and action of deploy_ros.interfaces is a row of the document's tables
     with the same type, QoS, rate, publishers/server and subscribers/clients, and the tables
-    have no row the code lacks.
+    have no row the code lacks;
+(c) the publishers and subscribers of every topic are what the code creates: each executable of
+    deploy_ros (launcher.config.NODE_EXECUTABLES) and the launcher's session are started in-process
+    with their defaults and asked for their endpoints (rclpy's Node.publishers/subscriptions), so
+    an endpoint made in a loop or a helper counts too; only flight_software is taken on trust.
 """
 
+import importlib
+import io
 import pathlib
 import re
 
 import pytest
 
 from deploy_ros import interfaces
+from deploy_ros.launcher.config import LAUNCHER, NODE_EXECUTABLES
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 DOC_PATH = ROOT / "docs" / "interfaces.md"
@@ -137,3 +144,68 @@ def test_every_message_is_used_by_a_topic_or_nested():
         kind, name = type_name.split("/")[1:]
         if kind == "msg":
             assert type_name in used or name in nested, f"{type_name} is used nowhere"
+
+
+EXTERNAL = ("flight_software",)
+"""Publishers and subscribers of the plan that are not code of this package."""
+
+
+def _node_class(executable: str):
+    """The rclpy Node subclass that deploy_ros.nodes.<executable> runs."""
+    from rclpy.node import Node
+
+    module = importlib.import_module(f"deploy_ros.nodes.{executable}")
+    classes = [c for c in vars(module).values()
+               if isinstance(c, type) and issubclass(c, Node) and c.__module__ == module.__name__]
+    assert len(classes) == 1, f"deploy_ros.nodes.{executable} defines {len(classes)} Node classes"
+    return classes[0]
+
+
+@pytest.fixture
+def endpoints_in_code(ros_domain_id, tmp_path):
+    """{node name: (topics it publishes, topics it subscribes)} of every executable and the
+    launcher, started in one default context with their default parameters (the journal and the
+    recording in tmp_path, the recorder not reniced)."""
+    import rclpy
+    import yaml
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import get_default_context
+
+    from deploy_ros.launcher.progress import Display
+    from deploy_ros.launcher.session import DeploymentSession
+
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({
+        "sequencer": {"ros__parameters": {"journal_dir": str(tmp_path / "journal")}},
+        "recorder": {"ros__parameters": {"output_path": str(tmp_path / "run.mcap"), "niceness": 0}}}))
+    rclpy.init(args=["--ros-args", "--params-file", str(params)], domain_id=ros_domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    nodes, session = [], None
+    try:
+        for executable in NODE_EXECUTABLES:
+            nodes.append(_node_class(executable)())
+        session = DeploymentSession(get_default_context(), Display(io.StringIO(), is_tty=False))
+        yield {node.get_name(): ({p.topic_name for p in node.publishers}, {s.topic_name for s in node.subscriptions})
+               for node in nodes + [session.node]}
+    finally:
+        if session is not None:
+            session.close()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_every_topics_publishers_and_subscribers_are_what_the_nodes_create(endpoints_in_code):
+    assert set(endpoints_in_code) == set(NODE_EXECUTABLES) | {LAUNCHER}
+    wrong = []
+    for topic in interfaces.TOPICS:
+        for column, index in (("publishers", 0), ("subscribers", 1)):
+            listed = getattr(topic, column)
+            unknown = set(listed) - set(endpoints_in_code) - set(EXTERNAL)
+            if unknown:
+                wrong.append(f"{topic.name} {column}: {sorted(unknown)} is no node of deploy_ros nor external")
+            in_code = {name for name, found in endpoints_in_code.items() if topic.name in found[index]}
+            if in_code != set(listed) - set(EXTERNAL):
+                wrong.append(f"{topic.name} {column}: the code has {sorted(in_code)}, "
+                             f"deploy_ros/interfaces.py lists {sorted(set(listed) - set(EXTERNAL))}")
+    assert not wrong, "the interface plan is not what the nodes do:\n" + "\n".join(wrong)
