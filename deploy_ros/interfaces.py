@@ -131,17 +131,18 @@ TOPICS = (
 )
 
 _OPERATORS = ("flight_software", "launcher")
+"""Who runs a deployment and answers its holds: the launcher resumes and aborts; the rest is flight software's."""
 
 VALIDATE = Service(f"{SEQUENCER}/validate", "deploy_ros_msgs/srv/ValidateSequence",
-                   "sequencer", _OPERATORS)
+                   "sequencer", ("flight_software",))
 HOLD = Service(f"{SEQUENCER}/hold", "deploy_ros_msgs/srv/OperatorCommand",
-               "sequencer", _OPERATORS)
+               "sequencer", ("flight_software",))
 RESUME = Service(f"{SEQUENCER}/resume", "deploy_ros_msgs/srv/OperatorCommand",
                  "sequencer", _OPERATORS)
 ABORT = Service(f"{SEQUENCER}/abort", "deploy_ros_msgs/srv/OperatorCommand",
                 "sequencer", _OPERATORS)
 CONFIRM_STEP = Service(f"{SEQUENCER}/confirm_step", "deploy_ros_msgs/srv/ConfirmStep",
-                       "sequencer", _OPERATORS)
+                       "sequencer", ("flight_software",))
 
 SERVICES = (VALIDATE, HOLD, RESUME, ABORT, CONFIRM_STEP)
 

@@ -16,9 +16,9 @@ def status(stamp_s=100.0, actuator_id="set1_arm0", set_id="set1", state=Actuator
 
 def test_silent_sources_by_the_stamp_of_their_last_report():
     watch = LivenessWatch(timeout_s=1.0)
-    watch.seen("a", 10.0)
-    watch.seen("b", 9.5)
-    watch.seen("a", 9.0)  # an older report does not make it look silent either
+    watch.seen("a", 10.0, now=10.0)
+    watch.seen("b", 9.5, now=10.0)  # arrived 0.5 s old: heard at 9.5
+    watch.seen("a", 9.0, now=10.0)  # an older report does not make it look silent either
     silent = watch.silent(["a", "b", "c"], 10.8)
     assert silent == {"b": pytest.approx(1.3), "c": None}
     assert describe_silent(silent) == "b (silent 1.3 s), c (never reported)"
@@ -40,7 +40,7 @@ def test_bad_status_reports_are_refused_with_the_reason(report, reason):
 def test_repeated_or_out_of_order_status_is_refused():
     watch = LivenessWatch(1.0)
     assert watch.check_status(status(99.0), SETS, now=100.0) is None
-    watch.seen("set1_arm0", 99.0)
+    watch.seen("set1_arm0", 99.0, now=100.0)
     assert "repeated or out of order" in watch.check_status(status(99.0), SETS, now=100.0)
     assert watch.check_status(status(99.0, actuator_id="set1_arm1"), SETS, now=100.0) is None
     assert watch.check_status(status(99.0, actuator_id="set9_arm0"), None, now=100.0) is None  # no sequence yet

@@ -14,6 +14,11 @@ rejected command ids (no command from before the restart can be replayed), the s
 angle, brake and cord tension are saved on every command and state change and every
 SAVE_PERIOD_S while moving, and restored on start. A mechanism that was moving comes back
 STOPPED with its brake on (its drive stopped with its controller).
+
+Time (deploy_ros.timebase; issue 8): `now` is a `Now` of the node's two readings, or one float
+used as both. Commands are judged (expired, future) and CoilState stamped on the stamp reading;
+motion is integrated and the state saved on the steady one, so a step of this node's clock
+moves the drum not a radian (a forward hour used to integrate an hour of motion at once).
 """
 from __future__ import annotations
 
@@ -24,6 +29,7 @@ from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate
 from deploy_ros.sequencing.durable import StateFile
 from deploy_ros.sequencing.interfaces import CoilAction, CoilCommand, CoilState, CoilStatus
 from deploy_ros.validation import require_finite_fields
+from deploy_ros.timebase import Now, readings
 
 _MOVING = (CoilStatus.UNCOILING, CoilStatus.TENSIONING)
 SAVE_PERIOD_S = 0.5
@@ -95,24 +101,26 @@ class CoilMechanismCore:
     def extension(self) -> float:
         return self._angle / self.config.full_extension_angle_rad
 
-    def handle(self, command: CoilCommand, now: float, auth_tag: bytes = b"") -> str | None:
+    def handle(self, command: CoilCommand, now: Now | float, auth_tag: bytes = b"") -> str | None:
         """Advance to `now`, then apply the command: None if accepted, else why it was rejected
         (and nothing changed but last_rejected_command_id)."""
-        self._advance(now)
-        reason = self._gate.check(command, auth_tag, now) or self._apply(command)
+        steady, stamp = readings(now)
+        self._advance(steady)
+        reason = self._gate.check(command, auth_tag, stamp) or self._apply(command)
         if reason is not None:
             self._last_rejected_command_id = command.command_id
         else:
             self._gate.admit(command)
-        self._save(now)
+        self._save(steady)
         return reason
 
-    def step(self, now: float) -> CoilState:
-        """Advance the mechanism to `now` and return its state."""
-        self._advance(now)
-        self._save(now)
+    def step(self, now: Now | float) -> CoilState:
+        """Advance the mechanism to `now` and return its state (stamped with the stamp reading)."""
+        steady, stamp = readings(now)
+        self._advance(steady)
+        self._save(steady)
         return CoilState(
-            stamp_s=now, state=self._status, drum_angle_rad=self._angle, extension=self.extension,
+            stamp_s=stamp, state=self._status, drum_angle_rad=self._angle, extension=self.extension,
             rate_rad_s=self._rate, brake_engaged=self._brake, cord_tension_n=self._tension,
             last_command_id=self._gate.last_command_id,
             last_rejected_command_id=self._last_rejected_command_id, fault=self._fault)

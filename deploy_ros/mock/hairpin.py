@@ -12,6 +12,14 @@ With a state file (`store`) the actuator survives its own restart: the last acce
 acknowledgement goes out, and restored on start. A released hairpin stays RELEASED and a FAULT
 stays; an ARM does not survive (SAFE); a FIRE in progress completes (the release, once
 triggered, finishes without its controller), unless the hairpin is stuck.
+
+Time (deploy_ros.timebase; issue 8): `now` is a `Now` of the node's two readings, or one float
+used as both. A command's stamp and expiry were made on the sequencer's clock, so the gate judges
+them against the stamp reading (expired, future); acks and statuses are stamped with it. The ARM
+window and the release latency are this actuator's own durations: steady. So after a step of
+this actuator's clock every command is refused (expired, or stamped in the future) and its
+reports are refused by the sequencer, while an ARM still lapses after arm_window_s and a FIRE
+in progress still completes after its latency.
 """
 from __future__ import annotations
 
@@ -23,6 +31,7 @@ from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate
 from deploy_ros.sequencing.durable import StateFile
 from deploy_ros.sequencing.interfaces import AckResult, ActuatorAck, ReleaseAction, ReleaseCommand
 from deploy_ros.validation import require_finite_fields
+from deploy_ros.timebase import Now, readings
 
 
 class ActuatorState(IntEnum):
@@ -137,47 +146,51 @@ class HairpinActuatorCore:
                               "state": self._state.name, "last_command_id": self._gate.last_command_id,
                               "fire_command_id": self._fire_command_id, "fault": self._fault})
 
-    def handle(self, command: ReleaseCommand, now: float, auth_tag: bytes = b"") -> list[ActuatorAck]:
+    def handle(self, command: ReleaseCommand, now: Now | float, auth_tag: bytes = b"") -> list[ActuatorAck]:
         """Acknowledgements due at `now`: releases that matured, then this command's own ack
         (none for an accepted FIRE, which is acknowledged RELEASED when the hairpin is out)."""
         if command.actuator_id != self.config.actuator_id:
             return []
         acks = self.tick(now)
-        reason = self._gate.check(command, auth_tag, now)
+        steady, stamp = readings(now)
+        reason = self._gate.check(command, auth_tag, stamp)
         if reason is None and command.set_id != self.config.set_id:
             reason = f"set_id {command.set_id!r} is not this actuator's set {self.config.set_id!r}"
         if reason is not None:
-            return acks + [self._ack(command, now, AckResult.REJECTED, reason)]
-        result, reason = self._apply(command, now)
+            return acks + [self._ack(command, stamp, AckResult.REJECTED, reason)]
+        result, reason = self._apply(command, steady)
         if result is not AckResult.REJECTED:
             self._gate.admit(command)
             self._save()
         if result is not None:
-            acks.append(self._ack(command, now, result, reason))
+            acks.append(self._ack(command, stamp, result, reason))
         return acks
 
-    def tick(self, now: float) -> list[ActuatorAck]:
+    def tick(self, now: Now | float) -> list[ActuatorAck]:
         """Advance to `now`: an ARM past its window falls back to SAFE; a release whose latency
-        is over completes with a RELEASED ack."""
-        if self._state is ActuatorState.ARMED and not 0 <= now - self._armed_at <= self.config.arm_window_s:
+        is over completes with a RELEASED ack (both on the steady reading)."""
+        steady, stamp = readings(now)
+        if self._state is ActuatorState.ARMED and not 0 <= steady - self._armed_at <= self.config.arm_window_s:
             self._state = ActuatorState.SAFE
-            self._why_safe = f"the ARM at {self._armed_at:.3f} s expired after {self.config.arm_window_s} s"
-        if self._state is ActuatorState.FIRING and self._release_due is not None and now >= self._release_due:
+            self._why_safe = f"the ARM expired after {self.config.arm_window_s} s"
+        if self._state is ActuatorState.FIRING and self._release_due is not None and steady >= self._release_due:
             self._state = ActuatorState.RELEASED
             self._save()
-            return [ActuatorAck(stamp_s=now, actuator_id=self.config.actuator_id,
+            return [ActuatorAck(stamp_s=stamp, actuator_id=self.config.actuator_id,
                                 command_id=self._fire_command_id, action=ReleaseAction.FIRE,
                                 result=AckResult.RELEASED)]
         return []
 
-    def status(self, now: float) -> ActuatorStatus:
-        """Snapshot for ActuatorStatus."""
-        return ActuatorStatus(stamp_s=now, actuator_id=self.config.actuator_id, set_id=self.config.set_id,
+    def status(self, now: Now | float) -> ActuatorStatus:
+        """Snapshot for ActuatorStatus (stamped with the stamp reading)."""
+        _, stamp = readings(now)
+        return ActuatorStatus(stamp_s=stamp, actuator_id=self.config.actuator_id, set_id=self.config.set_id,
                               state=self._state, last_command_id=self._gate.last_command_id,
                               fault=self._fault)
 
     def _apply(self, command: ReleaseCommand, now: float) -> tuple[AckResult | None, str]:
-        """The result of an admitted command and why; changes state only when it is not REJECTED."""
+        """The result of an admitted command and why; changes state only when it is not REJECTED.
+        `now`: the steady reading (ARM window, release latency)."""
         if command.action not in tuple(ReleaseAction):
             return AckResult.REJECTED, f"unknown action {command.action}"
         if self._state is ActuatorState.RELEASED:

@@ -1,6 +1,16 @@
 """The divergence monitor core: validates and time-aligns measured against expected
 configurations, runs the detectors, tracks step settling and staleness, and produces the
-verdict published as DivergenceReport (issue 4; detectors extend it for issue 7)."""
+verdict published as DivergenceReport (issue 4; detectors extend it for issue 7).
+
+Time (deploy_ros.timebase; issue 8, clock jumps): `now` is a `Now` of the monitor node's two
+readings, or one float used as both. Sample stamps (made by the predictor and the sensors on
+their clocks) are judged against the stamp reading: future, not after the newest, and too old;
+how long ago the newest sample arrived is counted on the steady reading. Either one past
+stale_timeout_s is STALE. So when the monitor's clock steps back, the samples that follow look
+future and are refused, and the verdict is STALE once nothing has arrived for stale_timeout_s
+(by stamps alone the last sample would look ever younger); when it steps forward, every
+sample looks old: STALE at once. Never a verdict on data that stopped coming.
+"""
 from __future__ import annotations
 
 import math
@@ -19,6 +29,7 @@ from deploy_ros.monitoring.detectors import (
     ThresholdLimits)
 from deploy_ros.sequencing.interfaces import DivergenceLevel, DivergenceReport
 from deploy_ros.validation import require_finite, require_finite_fields
+from deploy_ros.timebase import Now, readings
 
 PHASES = frozenset(range(FOLDED, DEPLOYED + 1))
 MAX_SQUARES = 64 // ARMS
@@ -65,7 +76,8 @@ class MonitorConfig:
     """Monitor settings. Times in seconds on the monitor's clock; thresholds and tolerances in
     channel units (deg, or 1 for deployed_size).
 
-    stale_timeout_s: newest measurement, expected sample or judged sample older than this → STALE.
+    stale_timeout_s: newest measurement, expected sample or judged sample older than this (by
+        its stamp, or since it arrived on the steady clock) → STALE.
     align_tolerance_s: how far outside the expected history a stamp may be extrapolated.
     history_s: expected history kept for alignment.
     future_tolerance_s: how far ahead of the monitor's clock a stamp may be.
@@ -212,6 +224,8 @@ class DivergenceMonitor:
         self._history = ExpectedHistory(config.history_s, config.align_tolerance_s)
         self._newest_measured_s: float | None = None
         self._newest_judged_s: float | None = None
+        # Steady readings of when the newest expected, measured and judged samples arrived.
+        self._expected_at = self._measured_at = self._judged_at = None
         self._level = DivergenceLevel.OK
         self._results: tuple[ChannelResult, ...] = ()
         self._settle_step: int | None = None
@@ -223,53 +237,60 @@ class DivergenceMonitor:
     def stats(self) -> MonitorStats:
         return MonitorStats(**self._counts, last_rejection=self._last_rejection)
 
-    def add_expected(self, sample: StructureSample, step_progress: float, now: float) -> str | None:
+    def add_expected(self, sample: StructureSample, step_progress: float, now: Now | float) -> str | None:
         """Add the predictor's expected configuration; step_progress = 1 marks the step's end."""
+        steady, stamp = _finite_readings(now)
         newest = self._history.newest
         reason = None
         if not (isinstance(step_progress, numbers.Real) and 0 <= step_progress <= 1):
             reason = f"step_progress = {step_progress!r} is not within 0..1"
         elif not (isinstance(sample.step_index, numbers.Integral) and sample.step_index >= 0):
             reason = f"step_index = {sample.step_index!r} is not a non-negative integer"
-        reason = reason or self._sample_problem(sample, None if newest is None else newest.sample.stamp_s, now)
+        reason = reason or self._sample_problem(sample, None if newest is None else newest.sample.stamp_s, stamp)
         if reason is not None:
             return self._reject("expected", reason)
         self._history.add(ExpectedPoint(sample, float(step_progress)))
+        self._expected_at = steady
         self._counts["expected_accepted"] += 1
         return None
 
-    def add_measured(self, sample: StructureSample, now: float) -> str | None:
+    def add_measured(self, sample: StructureSample, now: Now | float) -> str | None:
         """Add a measured configuration and judge it against the expected one at its stamp."""
-        reason = self._sample_problem(sample, self._newest_measured_s, now)
+        steady, stamp = _finite_readings(now)
+        reason = self._sample_problem(sample, self._newest_measured_s, stamp)
         if reason is not None:
             return self._reject("measured", reason)
-        self._newest_measured_s = sample.stamp_s
+        self._newest_measured_s, self._measured_at = sample.stamp_s, steady
         self._counts["measured_accepted"] += 1
         aligned = self._history.at(sample.stamp_s)
         if aligned is None:
             self._counts["unaligned"] += 1
         else:
             self._judge(sample, aligned)
+            self._judged_at = steady
         return None
 
-    def verdict(self, now: float) -> MonitorVerdict:
-        """The verdict at `now`: STALE (no channels, not settled) when data is missing or old,
-        else the worst level of the last judged sample."""
-        _require_finite(now)
+    def verdict(self, now: Now | float) -> MonitorVerdict:
+        """The verdict at `now` (stamped with its stamp reading): STALE (no channels, not settled)
+        when data is missing or old, else the worst level of the last judged sample.
+        measurement_age_s: the newest measurement's age by its stamp, or the time since it
+        arrived (steady) if that is longer."""
+        steady, stamp = _finite_readings(now)
         newest = self._history.newest
         step_index = 0 if newest is None else newest.sample.step_index
-        age = math.inf if self._newest_measured_s is None else max(0.0, now - self._newest_measured_s)
-        stale_reason = self._stale_reason(now)
+        age = (math.inf if self._newest_measured_s is None
+               else max(0.0, stamp - self._newest_measured_s, steady - self._measured_at))
+        stale_reason = self._stale_reason(steady, stamp)
         if stale_reason is not None:
-            return MonitorVerdict(stamp_s=now, level=DivergenceLevel.STALE, step_index=step_index,
+            return MonitorVerdict(stamp_s=stamp, level=DivergenceLevel.STALE, step_index=step_index,
                                   step_settled=False, measurement_age_s=age, summary=f"STALE: {stale_reason}")
         settled = self._settle_step == step_index and self._settle_count >= self.config.settle_samples
-        return MonitorVerdict(stamp_s=now, level=self._level, step_index=step_index, step_settled=settled,
+        return MonitorVerdict(stamp_s=stamp, level=self._level, step_index=step_index, step_settled=settled,
                               measurement_age_s=age, summary=self._summary(step_index, settled),
                               channels=self._results)
 
     def _sample_problem(self, sample, newest_s: float | None, now: float) -> str | None:
-        _require_finite(now)
+        """Why a sample is refused at stamp reading `now`, or None."""
         if not isinstance(sample, StructureSample):
             return f"not a StructureSample but {type(sample).__name__}"
         shape = (len(CHANNELS), ARMS, self.config.n_squares)
@@ -331,19 +352,24 @@ class DivergenceMonitor:
                      for name, tolerance in self.config.settle_tolerances.items())
         self._settle_count = self._settle_count + 1 if within and aligned.step_progress >= 1 else 0
 
-    def _stale_reason(self, now: float) -> str | None:
+    def _stale_reason(self, steady: float, stamp: float) -> str | None:
+        """Why the verdict is STALE, or None: a kind of sample never seen, or its newest older
+        than stale_timeout_s by its stamp, or arrived longer ago than that (steady)."""
         timeout = self.config.stale_timeout_s
         newest_expected = self._history.newest
         ages = (
-            ("measurement", self._newest_measured_s),
-            ("expected configuration", None if newest_expected is None else newest_expected.sample.stamp_s),
-            ("measurement aligned with the expected configuration", self._newest_judged_s),
+            ("measurement", self._newest_measured_s, self._measured_at),
+            ("expected configuration", None if newest_expected is None else newest_expected.sample.stamp_s,
+             self._expected_at),
+            ("measurement aligned with the expected configuration", self._newest_judged_s, self._judged_at),
         )
-        for what, stamp_s in ages:
+        for what, stamp_s, arrived in ages:
             if stamp_s is None:
                 return f"no {what} yet"
-            if now - stamp_s > timeout:
-                return f"newest {what} is {now - stamp_s:.3f} s old (timeout {timeout} s)"
+            if stamp - stamp_s > timeout:
+                return f"newest {what} is {stamp - stamp_s:.3f} s old (timeout {timeout} s)"
+            if steady - arrived > timeout:
+                return f"newest {what} arrived {steady - arrived:.3f} s ago (timeout {timeout} s)"
         return None
 
     def _summary(self, step_index: int, settled: bool) -> str:
@@ -356,6 +382,9 @@ class DivergenceMonitor:
                 f"{worst.threshold:.3g} for {worst.persistence} samples ({worst.detector})")
 
 
-def _require_finite(now: float) -> None:
-    if not math.isfinite(now):
+def _finite_readings(now: Now | float) -> tuple[float, float]:
+    """(steady, stamp) of `now`; ValueError if either is not finite."""
+    steady, stamp = readings(now)
+    if not (math.isfinite(steady) and math.isfinite(stamp)):
         raise ValueError(f"monitor clock {now!r} is not finite")
+    return steady, stamp

@@ -11,7 +11,7 @@ from deploy_ros import interfaces
 from deploy_ros.mock.coil import CoilConfig, CoilMechanismCore
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
-    InputRejections, MonotonicClock, declare, finite_positive, optional_key, state_file)
+    InputRejections, NodeClock, declare, finite_positive, optional_key, state_file)
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 
@@ -55,14 +55,15 @@ class CoilMechanismNode(Node):
         key_file (string, ""): HMAC-SHA256 key file; "" = authentication off.
         state_dir (string, ""): directory of the state file <node name>.json that carries the
             command counter, drum angle and state over a restart; "" = not kept.
-        rate_hz (double, 20.0): state publication (and integration) rate.
+        rate_hz (double, 20.0): state publication (and integration) rate. Time (NodeClock):
+            motion and the timer on the steady clock, command expiry and stamps on the ROS clock.
         fault_jam_at_extension (double, -1.0, settable at run time): jam the drum when uncoiling
             reaches this extension (0..1); < 0 = no jam.
     """
 
     def __init__(self):
         super().__init__("coil_mechanism")
-        self._time = MonotonicClock(self)
+        self._time = NodeClock(self)
         defaults = CoilConfig()
         config = CoilConfig(**{name: finite_positive(name, declare(self, name, getattr(defaults, name), text))
                                for name, text in CONFIG_DESCRIPTIONS.items()})
@@ -78,7 +79,7 @@ class CoilMechanismNode(Node):
         self._pub = self.create_publisher(CoilState, interfaces.COIL_STATE.name, topic_qos(interfaces.COIL_STATE))
         self.create_subscription(CoilCommand, interfaces.COIL_COMMAND.name, self._on_command,
                                  topic_qos(interfaces.COIL_COMMAND))
-        self.create_timer(1.0 / rate, self._publish)
+        self._time.create_timer(1.0 / rate, self._publish)
         self.get_logger().info(f"full extension at {config.full_extension_angle_rad:.3g} rad of drum; "
                                f"authentication {'on' if key else 'off'}")
         if self._core.restored:

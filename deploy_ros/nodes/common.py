@@ -1,4 +1,4 @@
-"""Helpers shared by the node shells: declared parameters, a monotonic clock reading, id lists,
+"""Helpers shared by the node shells: declared parameters, the two clock readings, id lists,
 the package's config files, the optional command key, durable state files and the report of
 refused inputs.
 
@@ -14,6 +14,7 @@ from pathlib import Path
 
 from deploy_ros_msgs.msg import InputRejection
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.parameter import Parameter
 
@@ -21,6 +22,7 @@ from deploy_ros import interfaces
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.security.auth import KeyFileError, load_key, nanoseconds_to_seconds
 from deploy_ros.sequencing.durable import StateFile
+from deploy_ros.timebase import Now
 
 SOURCE_CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
 
@@ -110,28 +112,49 @@ class InputRejections:
                                      + (f" (and {unlogged} more since the last report)" if unlogged else ""))
 
 
-class MonotonicClock:
-    """The node's ROS clock (system or /clock sim time) in float seconds, never going back: the
-    pure cores need non-decreasing time. A step back is held at the last reading and logged once
-    per occurrence."""
+class NodeClock:
+    """A node's two time bases (deploy_ros.timebase): `now()` is the Now the cores take.
+
+    stamp: the node's ROS clock as read (system time, or /clock with use_sim_time). Never held
+    or corrected: a stepped clock must show in this node's stamps, so that the others refuse
+    them (future or stale) instead of this node hiding the step.
+
+    steady: CLOCK_MONOTONIC (rclpy's STEADY_TIME), which a wall-clock step does not move. With
+    use_sim_time the simulated clock instead, held at its last reading should it go back (a
+    simulator reset): simulated time is then the time base of everything, so a paused
+    simulation pauses the timeouts as it pauses the timers. Chosen at start (use_sim_time as
+    the node was started with).
+
+    `create_timer`: a timer on the steady base. A timer on the ROS clock, which rclpy uses by
+    default, stops firing after a backward step of the system clock until the clock has caught
+    up with the timer's next call time (rcl computes it on that clock; seen with libfaketime in
+    test_system_clock_jump.py): after a 1 h step the sequencer would not tick for an hour.
+    """
 
     def __init__(self, node):
         self._node = node
-        self._last = -math.inf
-        self._behind = False
+        self.sim_time = bool(node.get_parameter("use_sim_time").value)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._last_sim = -math.inf
 
-    def now(self) -> float:
-        reading = nanoseconds_to_seconds(self._node.get_clock().now().nanoseconds)
-        if reading < self._last:
-            if not self._behind:
-                self._node.get_logger().warn(
-                    f"clock went back by {self._last - reading:.6f} s; holding time at {self._last:.6f}")
-            self._behind = True
-            return self._last
-        self._behind = False
-        self._last = reading
-        return reading
+    def stamp(self) -> float:
+        """The ROS clock, s: stamps out, and what stamps in are compared to."""
+        return nanoseconds_to_seconds(self._node.get_clock().now().nanoseconds)
+
+    def steady(self) -> float:
+        """The steady clock, s: timeouts, deadlines, windows, liveness."""
+        if self.sim_time:
+            self._last_sim = max(self._last_sim, self.stamp())
+            return self._last_sim
+        return nanoseconds_to_seconds(self._steady.now().nanoseconds)
+
+    def now(self) -> Now:
+        return Now(steady=self.steady(), stamp=self.stamp())
+
+    def create_timer(self, period_s: float, callback):
+        """A timer of the node that runs on the steady base (the ROS clock under sim time)."""
+        return self._node.create_timer(period_s, callback, clock=None if self.sim_time else self._steady)
 
 
-__all__ = ["InputRejections", "Parameter", "MonotonicClock", "declare", "finite_positive", "optional_key",
+__all__ = ["InputRejections", "NodeClock", "Parameter", "declare", "finite_positive", "optional_key",
            "package_config", "state_file", "string_list"]

@@ -9,7 +9,7 @@ from deploy_ros import interfaces
 from deploy_ros.mock.hairpin import HairpinActuatorCore, HairpinConfig, HairpinFaults
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
-    InputRejections, MonotonicClock, Parameter, declare, finite_positive, optional_key, state_file, string_list)
+    InputRejections, NodeClock, Parameter, declare, finite_positive, optional_key, state_file, string_list)
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S
@@ -73,6 +73,8 @@ class HairpinActuatorNode(Node):
             released state and the command counter over a restart; "" = not kept (a restarted
             actuator forgets both: a warning says so).
         status_rate_hz (double, 2.0); tick_rate_hz (double, 50.0): release latency resolution.
+        Time (NodeClock): the ARM window, the release latency and both timers on the steady
+        clock; command expiry and future stamps, and every stamp sent, on the ROS clock.
         Faults, also settable at run time (take effect at the next FIRE):
         fault_stuck (string, ""): comma-separated ids that accept FIRE and never release.
         fault_late (string, ""): ids whose release takes fault_late_s longer.
@@ -85,7 +87,7 @@ class HairpinActuatorNode(Node):
 
     def __init__(self):
         super().__init__("hairpin_actuator")
-        self._time = MonotonicClock(self)
+        self._time = NodeClock(self)
         ids = string_list(declare(self, "actuator_ids", DEFAULT_ACTUATORS, "actuators hosted by this node"))
         sets = declare(self, "set_ids", Parameter.Type.STRING_ARRAY,
                        "hairpin set of each actuator (default: set<k> of set<k>_arm<a>)")
@@ -132,8 +134,8 @@ class HairpinActuatorNode(Node):
                                                  topic_qos(interfaces.ACTUATOR_STATUS))
         self.create_subscription(ReleaseCommand, interfaces.RELEASE_COMMAND.name, self._on_command,
                                  topic_qos(interfaces.RELEASE_COMMAND))
-        self.create_timer(1.0 / tick_rate, self._tick)
-        self.create_timer(1.0 / status_rate, self._publish_all_status)
+        self._time.create_timer(1.0 / tick_rate, self._tick)
+        self._time.create_timer(1.0 / status_rate, self._publish_all_status)
         self._publish_all_status()
         self.get_logger().info(f"hosting {', '.join(f'{i} ({s})' for i, s in zip(ids, sets))}; "
                                f"authentication {'on' if key else 'off'}")
@@ -189,7 +191,7 @@ class HairpinActuatorNode(Node):
                 self._publish_ack(ack)
         self._publish_changed(now)
 
-    def _publish_changed(self, now: float) -> None:
+    def _publish_changed(self, now) -> None:
         for actuator, core in self._cores.items():
             if self._last_state.get(actuator) != core.state:
                 self._publish_status(core, now)
@@ -199,7 +201,7 @@ class HairpinActuatorNode(Node):
         for core in self._cores.values():
             self._publish_status(core, now)
 
-    def _publish_status(self, core: HairpinActuatorCore, now: float) -> None:
+    def _publish_status(self, core: HairpinActuatorCore, now) -> None:
         status = core.status(now)
         self._last_state[status.actuator_id] = status.state
         self._status_pub.publish(translate.actuator_status_msg(status))

@@ -13,7 +13,7 @@ from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, structure_parameters
 from deploy_ros.monitoring.diagnostics import diagnostic_statuses
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
 from deploy_ros.nodes import translate
-from deploy_ros.nodes.common import InputRejections, MonotonicClock, declare, finite_positive
+from deploy_ros.nodes.common import InputRejections, NodeClock, declare, finite_positive
 from deploy_ros.nodes.convert import from_message
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
@@ -99,11 +99,13 @@ class MonitorNode(Node):
         settle_tolerances.<strip channel> (double); noise_sigma.<strip channel> (double);
         chi2.<field> (Chi2Limits: window, warn, fatal, ...);
         cusum.<strip channel>.drift / .warn / .fatal (double).
+    Time (NodeClock): stamps judged and sent on the ROS clock; how long since the newest sample
+    arrived, and the timers, on the steady clock (DivergenceMonitor).
     """
 
     def __init__(self):
         super().__init__("monitor")
-        self._time = MonotonicClock(self)
+        self._time = NodeClock(self)
         squares = declare(self, "structure.longer_longeron_m",
                           [float(v) for v in structure_parameters(DEFAULT_STRUCTURE)["longer_longeron_m"]],
                           "L1 of each square loop (only the count is used here)")
@@ -127,8 +129,8 @@ class MonitorNode(Node):
                                  topic_qos(interfaces.MEASURED_CONFIGURATION))
         self.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name, self._on_state,
                                  topic_qos(interfaces.SEQUENCE_STATE))
-        self.create_timer(1.0 / rate, self._publish_report)
-        self.create_timer(1.0 / diagnostics_rate, self._publish_diagnostics)
+        self._time.create_timer(1.0 / rate, self._publish_report)
+        self._time.create_timer(1.0 / diagnostics_rate, self._publish_diagnostics)
 
     def _sample(self, message: StructureConfiguration, topic: str):
         try:
@@ -155,7 +157,7 @@ class MonitorNode(Node):
 
     def _on_state(self, message: SequenceState) -> None:
         view = translate.sequence_state_view(message)
-        reason = self._states.check(view, self._time.now())
+        reason = self._states.check(view, self._time.stamp())
         if reason is not None:
             self._rejections.reject(interfaces.SEQUENCE_STATE.name, reason)
             return
@@ -172,7 +174,7 @@ class MonitorNode(Node):
     def _publish_diagnostics(self) -> None:
         verdict = self._verdict or self._core.verdict(self._time.now())
         array = DiagnosticArray()
-        array.header.stamp = translate.to_time(self._time.now())
+        array.header.stamp = translate.to_time(self._time.stamp())
         array.status = [DiagnosticStatus(level=bytes([int(entry.level)]), name=entry.name, message=entry.message,
                                          hardware_id=entry.hardware_id or self._hardware_id,
                                          values=[KeyValue(key=k, value=v) for k, v in entry.values])

@@ -10,7 +10,7 @@ from rclpy.node import Node
 
 from deploy_ros import interfaces
 from deploy_ros.nodes import translate
-from deploy_ros.nodes.common import InputRejections, MonotonicClock
+from deploy_ros.nodes.common import InputRejections, NodeClock
 from deploy_ros.nodes.convert import time_msg, to_message
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
@@ -35,12 +35,14 @@ class PredictorNode(Node):
     Each arm's clock in a release step starts at the stamp of its hairpin's RELEASED status (the
     instant the structure starts to move), or, for an arm whose status has not arrived, when the
     step's stage becomes SETTLING (every hairpin acknowledged released); the fold progress then
-    follows deploy_ros.prediction.plan's timing profile.
+    follows deploy_ros.prediction.plan's timing profile. Its times are all stamps (ROS clock):
+    the prediction is matched with measurements by stamp, from release instants that are stamps;
+    only the timer runs on the steady clock (NodeClock).
     """
 
     def __init__(self):
         super().__init__("predictor")
-        self._time = MonotonicClock(self)
+        self._time = NodeClock(self)
         rate = self.declare_parameter("rate_hz", 50.0).value
         if not (math.isfinite(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
@@ -61,10 +63,10 @@ class PredictorNode(Node):
                                  topic_qos(interfaces.SEQUENCE_STATE))
         self.create_subscription(ActuatorStatus, interfaces.ACTUATOR_STATUS.name, self._on_status,
                                  topic_qos(interfaces.ACTUATOR_STATUS))
-        self.create_timer(1.0 / rate, self._publish)
+        self._time.create_timer(1.0 / rate, self._publish)
 
     def _on_status(self, msg: ActuatorStatus) -> None:
-        reason, _ = self._releases.update(translate.actuator_status(msg), self._time.now())
+        reason, _ = self._releases.update(translate.actuator_status(msg), self._time.stamp())
         if reason is not None:
             self._rejections.reject(interfaces.ACTUATOR_STATUS.name, reason)
 
@@ -79,7 +81,7 @@ class PredictorNode(Node):
 
     def _on_state(self, msg: SequenceState) -> None:
         view = translate.sequence_state_view(msg)
-        reason = self._states.check(view, self._time.now())
+        reason = self._states.check(view, self._time.stamp())
         if reason is not None:
             self._rejections.reject(interfaces.SEQUENCE_STATE.name, reason)
             return
@@ -88,11 +90,11 @@ class PredictorNode(Node):
             self._step_index = view.step_index
             self._released_at = None
         if view.stage == SequenceState.STAGE_SETTLING and self._released_at is None:
-            self._released_at = self._time.now()
+            self._released_at = self._time.stamp()
         self._complete = view.state == SequenceState.COMPLETE
 
     def _publish(self) -> None:
-        now = self._time.now()
+        now = self._time.stamp()
         released = self._arm_release_times()
         elapsed = None if released is None else now - released
         progress = self.plan.progress(self._step_index, elapsed, complete=self._complete)

@@ -17,7 +17,7 @@ from rclpy.task import Future
 from deploy_ros import interfaces
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
-    InputRejections, MonotonicClock, Parameter, declare, finite_positive, optional_key, package_config, string_list)
+    InputRejections, NodeClock, Parameter, declare, finite_positive, optional_key, package_config, string_list)
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.security.auth import compute_tag
@@ -27,6 +27,7 @@ from deploy_ros.sequencing import interfaces as core_types
 from deploy_ros.sequencing.interfaces import EventCode, SequencerState, Severity
 from deploy_ros.sequencing.liveness import COIL, LivenessWatch, describe_silent
 from deploy_ros.sequencing.sequence import RELEASE
+from deploy_ros.timebase import Now
 
 ACTIVE = (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM, SequencerState.HOLD)
 TERMINAL = (SequencerState.COMPLETE, SequencerState.ABORTED)
@@ -92,11 +93,16 @@ class SequencerNode(Node):
         start_timeout_s (double, 5.0): a goal waits this long for every actuator of an unreleased
             set, the coil mechanism and the monitor to be heard, else it is refused with the reason.
         tick_rate_hz (double, 20.0): core.tick rate (timeouts); state_rate_hz (double, 2.0).
+    Time (NodeClock, deploy_ros.timebase): every timeout (ack, settle, monitor silence, actuator
+    silence, start_timeout_s) and both timers run on the steady clock; stamps in and out on the
+    ROS clock. A step of this node's system clock changes no timeout: it makes every input look
+    future or stale, so they are refused, the monitor goes STALE and the actuators silent, and
+    the sequencer holds or aborts within those timeouts; nothing is fired on such a view.
     """
 
     def __init__(self):
         super().__init__("sequencer")
-        self._time = MonotonicClock(self)
+        self._time = NodeClock(self)
         self._sequence_file = declare(self, "sequence_file", str(package_config("sequence_default.yaml")),
                                       "deployment sequence loaded at start")
         known = declare(self, "known_actuators", Parameter.Type.STRING_ARRAY,
@@ -170,8 +176,8 @@ class SequencerNode(Node):
         self._starting = False
         if errors:
             self.get_logger().error(f"sequence {self._sequence_file} refused: " + "; ".join(errors))
-        self.create_timer(1.0 / tick_rate, self._tick)
-        self.create_timer(1.0 / state_rate, self._publish_periodic)
+        self._time.create_timer(1.0 / tick_rate, self._tick)
+        self._time.create_timer(1.0 / state_rate, self._publish_periodic)
         self._publish_state(force=True)
 
     # ------------------------------------------------------------ loading
@@ -201,7 +207,7 @@ class SequencerNode(Node):
         journal = None
         try:
             self._journal_dir.mkdir(parents=True, exist_ok=True)
-            journal = Journal.open(path, sequence, now)
+            journal = Journal.open(path, sequence, now.stamp)
             core = SequencerCore(sequence, journal, now, policy=self._policy,
                                  monitor_timeout_s=self._monitor_timeout_s,
                                  future_tolerance_s=self._future_tolerance_s)
@@ -262,7 +268,7 @@ class SequencerNode(Node):
         """An event of the node itself (not of the core); `interface`: see _emit."""
         snapshot = self._core.snapshot(self._time.now()) if self._core is not None else None
         event = core_types.SequenceEvent(
-            self._time.now(), severity, code, snapshot.step_index if snapshot else 0,
+            self._time.stamp(), severity, code, snapshot.step_index if snapshot else 0,
             snapshot.step_id if snapshot else "", actuator_id, detail)
         self._emit(None, (event,), interface)
 
@@ -270,7 +276,7 @@ class SequencerNode(Node):
         now = self._time.now()
         if self._core is None:
             message = SequenceState(state=SequenceState.IDLE, reason=self._refusal)
-            message.header.stamp = translate.to_time(now)
+            message.header.stamp = translate.to_time(now.stamp)
             return message
         return translate.sequence_state_msg(self._core.snapshot(now))
 
@@ -312,22 +318,22 @@ class SequencerNode(Node):
             self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, reason, status.actuator_id,
                                 interfaces.ACTUATOR_STATUS.name)
             return
-        self._watch.seen(status.actuator_id, status.stamp_s)
+        self._watch.seen(status.actuator_id, status.stamp_s, now)
 
     def _on_coil(self, message: CoilState) -> None:
         if self._core is not None:
             coil, now = translate.coil_state(message), self._time.now()
             outputs = self._core.on_coil_state(coil, now)
             if outputs.accepted:
-                self._coil_heard_at = now
-                self._watch.seen(COIL, coil.stamp_s)
+                self._coil_heard_at = now.steady
+                self._watch.seen(COIL, coil.stamp_s, now)
             self._emit(outputs, interface=interfaces.COIL_STATE.name)
 
     def _on_divergence(self, message: DivergenceReport) -> None:
         if self._core is not None:
             outputs = self._core.on_monitor(translate.divergence_report(message), self._time.now())
             if outputs.accepted:
-                self._monitor_heard_at = self._time.now()
+                self._monitor_heard_at = self._time.steady()
             self._emit(outputs, interface=interfaces.DIVERGENCE.name)
 
     def _tick(self) -> None:
@@ -349,13 +355,13 @@ class SequencerNode(Node):
         return [a for set_id, members in self._sequence.actuator_sets.items() if set_id not in released
                 for a in members]
 
-    def _watched(self, now: float) -> list[str]:
+    def _watched(self, now: Now) -> list[str]:
         """What must stay heard now: actuators of unreleased sets, and the coil during a coil step."""
         snapshot = self._core.snapshot(now)
         coil_step = snapshot.steps_completed < snapshot.step_count and snapshot.step_kind != RELEASE
         return self._unreleased_actuators() + ([COIL] if coil_step else [])
 
-    def _check_actuators(self, now: float) -> None:
+    def _check_actuators(self, now: Now) -> None:
         """React once per change to actuators of unreleased sets, or the coil in a coil step, going
         silent while active."""
         state = self._core.snapshot(now).state
@@ -445,8 +451,8 @@ class SequencerNode(Node):
         reason = self._prepare_run(goal_handle.request)
         if reason is None:
             # Every node may not have been heard yet (DDS discovery): wait up to start_timeout_s.
-            deadline = self._time.now() + self._start_timeout_s
-            while self._preflight_problems() and self._time.now() < deadline and not goal_handle.is_cancel_requested:
+            deadline = self._time.steady() + self._start_timeout_s
+            while self._preflight_problems() and self._time.steady() < deadline and not goal_handle.is_cancel_requested:
                 await self._next_tick()
             problems = self._preflight_problems()
             if goal_handle.is_cancel_requested:
@@ -525,7 +531,7 @@ class SequencerNode(Node):
         silent = self._watch.silent(self._unreleased_actuators(), now) if self._core is not None else {}
         if silent:
             problems.append(f"actuators not reporting status: {describe_silent(silent)}")
-        if self._coil_heard_at is None or now - self._coil_heard_at > self._monitor_timeout_s:
+        if self._coil_heard_at is None or now.steady - self._coil_heard_at > self._monitor_timeout_s:
             problems.append("no coil mechanism state")
         # Hearing a node does not mean it hears us yet (DDS matches each endpoint on its own); a
         # command published before its reader matched would be lost (volatile).
@@ -533,7 +539,7 @@ class SequencerNode(Node):
                                                                             interfaces.RELEASE_COMMAND)):
             if publisher.get_subscription_count() == 0:
                 problems.append(f"nothing subscribed to {topic.name} yet")
-        if self._monitor_heard_at is None or now - self._monitor_heard_at > self._monitor_timeout_s:
+        if self._monitor_heard_at is None or now.steady - self._monitor_heard_at > self._monitor_timeout_s:
             problems.append("no monitor report")
         return problems
 

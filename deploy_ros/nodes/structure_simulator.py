@@ -11,7 +11,7 @@ from rclpy.node import Node
 from deploy_ros import interfaces
 from deploy_ros.mock.structure import StructureFaults, StructureSimulator
 from deploy_ros.nodes import translate
-from deploy_ros.nodes.common import InputRejections, MonotonicClock
+from deploy_ros.nodes.common import InputRejections, NodeClock
 from deploy_ros.nodes.convert import to_message
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
@@ -46,11 +46,13 @@ class StructureSimulatorNode(Node):
         actuator id, "" = none), fault_snag_arm (int, -1 = none) and fault_snag_at_s (float,
         time on this node's clock from which that arm stops), fault_dropout (bool: publish
         nothing while true).
+    The plant's time is its stamp clock (ROS clock: release instants are stamps, and so are the
+    measurements it makes); only the timer runs on the steady clock (NodeClock).
     """
 
     def __init__(self):
         super().__init__("structure_simulator")
-        self._time = MonotonicClock(self)
+        self._time = NodeClock(self)
         rate = self.declare_parameter("rate_hz", 50.0).value
         if not (math.isfinite(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
@@ -74,7 +76,7 @@ class StructureSimulatorNode(Node):
                                  topic_qos(interfaces.ACTUATOR_STATUS))
         self.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name, self._on_state,
                                  topic_qos(interfaces.SEQUENCE_STATE))
-        self.create_timer(1.0 / rate, self._publish)
+        self._time.create_timer(1.0 / rate, self._publish)
 
     def _on_parameters(self, params) -> SetParametersResult:
         changes = {FAULT_PARAMETERS[p.name][0]: p.value for p in params if p.name in FAULT_PARAMETERS}
@@ -93,7 +95,7 @@ class StructureSimulatorNode(Node):
 
     def _on_status(self, msg: ActuatorStatus) -> None:
         status = translate.actuator_status(msg)
-        reason, released = self._releases.update(status, self._time.now())
+        reason, released = self._releases.update(status, self._time.stamp())
         if reason is not None:
             self._rejections.reject(interfaces.ACTUATOR_STATUS.name, reason)
         elif released:  # the structure moves from the release instant
@@ -101,7 +103,7 @@ class StructureSimulatorNode(Node):
 
     def _on_state(self, msg: SequenceState) -> None:
         view = translate.sequence_state_view(msg)
-        reason = self._states.check(view, self._time.now())
+        reason = self._states.check(view, self._time.stamp())
         if reason is not None:
             self._rejections.reject(interfaces.SEQUENCE_STATE.name, reason)
             return
@@ -109,7 +111,7 @@ class StructureSimulatorNode(Node):
         self._step_index = view.step_index
 
     def _publish(self) -> None:
-        sample = self.sim.sample(self._time.now(), self._step_index)
+        sample = self.sim.sample(self._time.stamp(), self._step_index)
         if sample is not None:
             self._pub.publish(to_message(sample))
 

@@ -157,7 +157,14 @@ class CommandGate:
     """Admits a command only if it is authentic (when a key is set), not expired, not stamped
     in the future, valid for no longer than max_lifetime_s and newer than the last admitted one:
     the checks shared by every actuator core before it looks at the action. Checking changes
-    nothing; `admit` records the id. `last_command_id` may be restored (after a restart)."""
+    nothing; `admit` records the id. `last_command_id` may be restored (after a restart).
+
+    `now` is the actuator's ROS clock (the stamp reading of deploy_ros.timebase), because
+    `stamp_s` and `expires_s` were made on the sequencer's: expiry is a comparison of two
+    processes' clocks, not a local timeout. If either clock steps by more than the tolerances,
+    every command is refused (expired, or stamped in the future) until they agree again: the
+    sequencer then sees REJECTED acks, or none it accepts, and aborts or holds; nothing fires.
+    Replay protection does not depend on time (command_id only grows)."""
 
     def __init__(self, key: bytes | None = None, future_tolerance_s: float = 0.5,
                  max_lifetime_s: float = MAX_COMMAND_LIFETIME_S, last_command_id: int = 0):
@@ -170,7 +177,7 @@ class CommandGate:
         self.last_command_id = last_command_id
 
     def check(self, command: Command, auth_tag, now: float) -> str | None:
-        """None if the command may be acted on at `now`, else why it is rejected."""
+        """None if the command may be acted on at `now` (the ROS clock, s), else why it is rejected."""
         if not (math.isfinite(command.stamp_s) and math.isfinite(command.expires_s)):
             return f"stamp {command.stamp_s!r} or expiry {command.expires_s!r} is not finite"
         if self._key is not None:

@@ -1,8 +1,9 @@
 """Plain-Python mirrors of the deploy_ros_msgs messages the sequencer consumes and produces.
 
 Field for field the same as msg_defs/ (same names, same constants) so that the ROS node shell
-translates with no logic. Times are float seconds on the node's monotonic or sim clock
-(builtin_interfaces/Time and std_msgs/Header stamps in the messages). Left to the node shell:
+translates with no logic. Times (stamp_s, expires_s) are float seconds of the sender's ROS
+clock, the stamp reading of deploy_ros.timebase (builtin_interfaces/Time and std_msgs/Header
+stamps in the messages). Left to the node shell:
 `auth_tag` (signed by the security layer after the core decides the command) and the
 DivergenceReport `channels` (the sequencer reacts only to the verdict).
 """

@@ -1,8 +1,13 @@
 """Which actuators and mechanisms the sequencer can still hear, and which status reports it refuses.
 
-Pure: times are passed in, on the sequencer node's clock. A source counts as heard at the stamp
-of its newest accepted report, not when the report arrived, so that a late or replayed report
-never makes a dead actuator look alive.
+Pure: times are passed in, on the sequencer node's clocks (deploy_ros.timebase: a `Now`, or one
+float used as both readings). A report's stamp is judged against the stamp reading (the ROS
+clock it was stamped on, in another process). Silence is counted on the steady reading, so that a
+step of this node's ROS clock neither makes every source look lost at once (forward) nor keeps a
+dead one looking alive for the length of the step (backward): a source counts as heard at the
+steady instant its newest accepted report was made, i.e. when it arrived less the age its stamp
+showed then. So a late report (an actuator's transient_local history, delivered after it died)
+counts as old as it is, and a replayed one is refused (not after the last).
 """
 from __future__ import annotations
 
@@ -10,6 +15,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 
 from deploy_ros.mock.hairpin import ActuatorState, ActuatorStatus
+from deploy_ros.timebase import Now, readings, stamp_of
 
 COIL = "coil_mechanism"
 """The source name of the coil mechanism (its CoilState is its status)."""
@@ -20,11 +26,12 @@ of one actuator node can hold (depth 50 at 2 Hz for 4 actuators: about 6 s), so 
 history is accepted and anything older is a replay."""
 
 
-def status_problem(status: ActuatorStatus, actuator_sets: Mapping[str, Sequence[str]] | None, now: float,
+def status_problem(status: ActuatorStatus, actuator_sets: Mapping[str, Sequence[str]] | None, now: Now | float,
                    future_tolerance_s: float, last_stamp_s: float | None = None) -> str | None:
     """Why an ActuatorStatus must be refused, or None: a stamp that is not finite, in the future,
-    stale or not after `last_stamp_s`; an unknown state; an actuator or set the loaded sequence
-    (`actuator_sets`, None = none loaded) does not have."""
+    stale or not after `last_stamp_s` (against the stamp reading of `now`); an unknown state; an
+    actuator or set the loaded sequence (`actuator_sets`, None = none loaded) does not have."""
+    now = stamp_of(now)
     stamp, actuator = status.stamp_s, status.actuator_id
     if not math.isfinite(stamp):
         return f"status of {actuator!r}: stamp {stamp!r} is not finite"
@@ -47,33 +54,42 @@ def status_problem(status: ActuatorStatus, actuator_sets: Mapping[str, Sequence[
 
 
 class LivenessWatch:
-    """When each source last reported (the stamp of its newest accepted report); which are silent
-    (never heard, or not within timeout_s). timeout_s = 0 watches nothing."""
+    """When each source was last heard (steady time its newest accepted report was made); which
+    are silent (never heard, or not within timeout_s on the steady clock). timeout_s = 0 watches
+    nothing."""
 
     def __init__(self, timeout_s: float, future_tolerance_s: float = 0.5):
         self.timeout_s = timeout_s
         self.future_tolerance_s = future_tolerance_s
-        self._last_seen: dict[str, float] = {}
+        self._last_heard: dict[str, float] = {}  # steady
+        self._last_stamp: dict[str, float] = {}  # stamp of the newest accepted report
 
     def check_status(self, status: ActuatorStatus, actuator_sets: Mapping[str, Sequence[str]] | None,
-                     now: float) -> str | None:
+                     now: Now | float) -> str | None:
         """None if the status may be taken, else why not (status_problem, after this actuator's last)."""
         return status_problem(status, actuator_sets, now, self.future_tolerance_s,
-                              self._last_seen.get(status.actuator_id))
+                              self._last_stamp.get(status.actuator_id))
 
-    def seen(self, source: str, stamp_s: float) -> None:
-        """Record an accepted report of `source` stamped `stamp_s`."""
-        self._last_seen[source] = max(stamp_s, self._last_seen.get(source, -math.inf))
+    def seen(self, source: str, stamp_s: float, now: Now | float) -> None:
+        """Record an accepted report of `source` stamped `stamp_s`, received at `now`: heard at
+        the steady instant `now.steady - age`, its age (now.stamp - stamp_s, not below 0) as it
+        arrived."""
+        steady, stamp = readings(now)
+        heard = steady - max(0.0, stamp - stamp_s)
+        self._last_heard[source] = max(heard, self._last_heard.get(source, -math.inf))
+        self._last_stamp[source] = max(stamp_s, self._last_stamp.get(source, -math.inf))
 
-    def silent(self, sources: Iterable[str], now: float) -> dict[str, float | None]:
-        """The silent ones among `sources`: source -> seconds since last heard (None = never)."""
+    def silent(self, sources: Iterable[str], now: Now | float) -> dict[str, float | None]:
+        """The silent ones among `sources`: source -> seconds since last heard on the steady clock
+        (None = never)."""
         if self.timeout_s <= 0:
             return {}
+        steady, _ = readings(now)
         out = {}
         for source in sources:
-            last = self._last_seen.get(source)
-            if last is None or now - last > self.timeout_s:
-                out[source] = None if last is None else now - last
+            last = self._last_heard.get(source)
+            if last is None or steady - last > self.timeout_s:
+                out[source] = None if last is None else steady - last
         return out
 
 
@@ -94,8 +110,10 @@ class ReleaseInstants:
         self._last_stamp: dict[str, float] = {}
         self._released: dict[str, float] = {}
 
-    def update(self, status: ActuatorStatus, now: float) -> tuple[str | None, bool]:
-        """(why the report is refused or None, whether it is a new release)."""
+    def update(self, status: ActuatorStatus, now: Now | float) -> tuple[str | None, bool]:
+        """(why the report is refused or None, whether it is a new release). Stamps only: the
+        release instant is a stamp, compared with the measured configuration's stamps."""
+        now = stamp_of(now)
         reason = status_problem(status, self._actuator_sets, now, self._future_tolerance_s,
                                 self._last_stamp.get(status.actuator_id))
         if reason is not None:

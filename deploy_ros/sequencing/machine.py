@@ -1,9 +1,19 @@
 """The sequencer's pure core: an event-driven state machine that runs one validated sequence.
 
-Every input is a method call carrying `now` (seconds on a monotonic or sim clock: the core never
-reads a clock, sleeps or starts a thread) and returns Outputs: the commands to send, in order,
-and the events to publish. The node shell translates messages to and from the dataclasses of
-`interfaces` and calls `tick(now)` periodically so that timeouts fire.
+Every input is a method call carrying `now` (the core never reads a clock, sleeps or starts a
+thread) and returns Outputs: the commands to send, in order, and the events to publish. The node
+shell translates messages to and from the dataclasses of `interfaces` and calls `tick(now)`
+periodically so that timeouts fire.
+
+Time (deploy_ros.timebase; issue 8, clock jumps): `now` is a `Now` of two readings, or one float
+used as both. The steady reading, which must never decrease, runs everything the core measures
+itself: ack and settle deadlines, the monitor's silence (time since its last accepted report),
+elapsed times. The stamp reading (the ROS clock) is what commands, events and journal records
+are stamped with and what every received stamp is judged against (future, stale, out of
+order). So a step of the ROS clock, either way, changes no deadline; it makes the other nodes'
+stamps look future or stale to this core, which refuses them: the monitor goes silent (STALE),
+the actuators' acks do not count (ack timeout), and this core never fires on such a view. Its
+own commands, stamped on the stepped clock, are refused by the actuators as future or expired.
 
 Safety rules, enforced by the structure of the code:
 - ARM/FIRE go out only from `_arm_targets`/`_fire_armed`, only for the current step, whose index
@@ -32,6 +42,7 @@ from deploy_ros.sequencing.interfaces import (
     RELEASED_RESULTS, SequencerState, Severity, Stage)
 from deploy_ros.sequencing.journal import Journal, JournalError
 from deploy_ros.sequencing.sequence import RELEASE, TENSION, UNCOIL, Sequence, SequenceError, Step, validate
+from deploy_ros.timebase import Now, readings
 
 FULL_EXTENSION = 1.0
 """UNCOIL target: the whole star uncoiled."""
@@ -141,7 +152,7 @@ def _new_arm_token() -> int:
 class SequencerCore:
     """Runs one validated sequence; see the module docstring for the rules it keeps."""
 
-    def __init__(self, sequence: Sequence, journal: Journal, now: float, *,
+    def __init__(self, sequence: Sequence, journal: Journal, now: Now | float, *,
                  policy: ReactionPolicy = ReactionPolicy(), monitor_timeout_s: float = 1.0,
                  future_tolerance_s: float = 0.5):
         """Validate the sequence (SequenceError) and restore progress from the journal (JournalError).
@@ -157,7 +168,8 @@ class SequencerCore:
             raise ValueError(f"monitor_timeout_s must be a positive finite number, not {monitor_timeout_s!r}")
         if not (_is_number(future_tolerance_s) and math.isfinite(future_tolerance_s) and future_tolerance_s >= 0):
             raise ValueError(f"future_tolerance_s must be a finite number >= 0, not {future_tolerance_s!r}")
-        if not (_is_number(now) and math.isfinite(now)):
+        steady, stamp = readings(now)
+        if not all(_is_number(t) and math.isfinite(t) for t in (steady, stamp)):
             raise ValueError(f"now must be a finite number, not {now!r}")
         history = journal.state
         if history.sequence_checksum != sequence.checksum:
@@ -166,7 +178,8 @@ class SequencerCore:
         self._sequence, self._journal, self._policy = sequence, journal, policy
         self._monitor_timeout_s = float(monitor_timeout_s)
         self._future_tolerance_s = float(future_tolerance_s)
-        self._now = float(now)
+        self._now = float(steady)  # the steady reading: deadlines and durations
+        self._stamp = float(stamp)  # the ROS clock: stamps out, and what stamps in are judged against
         self._state, self._reason = SequencerState.READY, ""
         self._step_mode = False
         self._cursor, self._phase, self._deadline = 0, _Phase.NOT_STARTED, None
@@ -196,7 +209,7 @@ class SequencerCore:
 
     # ----------------------------------------------------------------- inputs
 
-    def start(self, now: float, step_mode: bool = False) -> Outputs:
+    def start(self, now: Now | float, step_mode: bool = False) -> Outputs:
         """Run the sequence from READY; with step_mode an operator confirms every step first."""
         def check():
             _require(isinstance(step_mode, bool), f"step_mode must be a bool, not {step_mode!r}")
@@ -209,7 +222,7 @@ class SequencerCore:
             self._enter_step()
         return self._handle(now, check, apply)
 
-    def confirm_step(self, step_index: int, now: float) -> Outputs:
+    def confirm_step(self, step_index: int, now: Now | float) -> Outputs:
         """Step mode: let the step awaiting confirmation run; the index must be that step's."""
         def check():
             _require(self._state is SequencerState.AWAITING_CONFIRM,
@@ -223,23 +236,23 @@ class SequencerCore:
             self._begin_step()
         return self._handle(now, check, apply)
 
-    def on_ack(self, ack: ActuatorAck, now: float) -> Outputs:
+    def on_ack(self, ack: ActuatorAck, now: Now | float) -> Outputs:
         """An actuator's acknowledgement of one of this core's release commands."""
         return self._handle(now, lambda: self._check_ack(ack), lambda: self._apply_ack(ack))
 
-    def on_coil_state(self, coil: CoilState, now: float) -> Outputs:
+    def on_coil_state(self, coil: CoilState, now: Now | float) -> Outputs:
         """The coil mechanism's periodic state."""
         return self._handle(now, lambda: self._check_coil_state(coil), lambda: self._apply_coil_state(coil))
 
-    def on_monitor(self, report: DivergenceReport, now: float) -> Outputs:
+    def on_monitor(self, report: DivergenceReport, now: Now | float) -> Outputs:
         """The monitor's verdict (also its heartbeat)."""
         return self._handle(now, lambda: self._check_report(report), lambda: self._apply_report(report))
 
-    def tick(self, now: float) -> Outputs:
+    def tick(self, now: Now | float) -> Outputs:
         """Let time pass: ack and settle timeouts, a silent monitor."""
         return self._handle(now, lambda: None, lambda: None)
 
-    def hold(self, reason: str, now: float) -> Outputs:
+    def hold(self, reason: str, now: Now | float) -> Outputs:
         """Operator hold: pause, making armed actuators and a moving coil safe; resume goes on."""
         def check():
             _check_reason(reason)
@@ -247,7 +260,7 @@ class SequencerCore:
                      f"cannot hold in state {self._state.name}")
         return self._handle(now, check, lambda: self._hold(f"operator: {reason or 'hold'}"))
 
-    def resume(self, now: float) -> Outputs:
+    def resume(self, now: Now | float) -> Outputs:
         """Go on from HOLD where it was; or, from SAFE_HOLD, accept the operator's decision.
 
         SAFE_HOLD means the journal shows a FIRE with no acknowledgement. The operator first checks
@@ -264,7 +277,7 @@ class SequencerCore:
                 _require(not refusal, f"cannot resume: {refusal}")
         return self._handle(now, check, self._resume)
 
-    def abort(self, reason: str, now: float) -> Outputs:
+    def abort(self, reason: str, now: Now | float) -> Outputs:
         """Operator abort: safe state, final for this core."""
         def check():
             _check_reason(reason)
@@ -272,13 +285,15 @@ class SequencerCore:
                      f"cannot abort in state {self._state.name}")
         return self._handle(now, check, lambda: self._abort(f"operator: {reason or 'abort'}"))
 
-    def snapshot(self, now: float) -> SequencerSnapshot:
-        """The state to publish as SequenceState (and RunDeployment feedback/result)."""
+    def snapshot(self, now: Now | float) -> SequencerSnapshot:
+        """The state to publish as SequenceState (and RunDeployment feedback/result): stamped
+        with the stamp reading, elapsed times on the steady one."""
+        steady, stamp = readings(now)
         steps = self._sequence.steps
         step = steps[min(self._cursor, len(steps) - 1)]
-        clock = self._stopped_at if self._stopped_at is not None else now
+        clock = self._stopped_at if self._stopped_at is not None else steady
         return SequencerSnapshot(
-            stamp_s=now, state=self._state,
+            stamp_s=stamp, state=self._state,
             stage=Stage.DONE if self._state is SequencerState.COMPLETE else STAGE_OF_PHASE[self._phase],
             sequence_id=self._sequence.id, sequence_checksum=self._sequence.checksum,
             step_index=step.index, step_count=len(steps), step_id=step.id, step_kind=step.kind,
@@ -290,16 +305,19 @@ class SequencerCore:
 
     # ------------------------------------------------------- input plumbing
 
-    def _handle(self, now: float, check, apply) -> Outputs:
-        """Validate time, let deadlines pass, then check (may refuse, changing nothing) and apply."""
+    def _handle(self, now: Now | float, check, apply) -> Outputs:
+        """Validate time, let deadlines pass, then check (may refuse, changing nothing) and apply.
+        The steady reading may not go back; the stamp reading may (a step of the ROS clock)."""
         self._commands_out, self._events_out = [], []
+        steady, stamp = readings(now)
         try:
-            _require(_is_number(now) and math.isfinite(now), f"time {now!r} is not a finite number")
-            _require(now >= self._now, f"time {now} is before the previous input's {self._now}: "
-                                       f"the core needs a monotonic clock")
+            _require(all(_is_number(t) and math.isfinite(t) for t in (steady, stamp)),
+                     f"time {now!r} is not a finite number")
+            _require(steady >= self._now, f"time {steady} is before the previous input's {self._now}: "
+                                          f"the core needs a monotonic (steady) clock")
         except _Rejected as rejection:
             return self._rejected(rejection)
-        self._now = float(now)
+        self._now, self._stamp = float(steady), float(stamp)
         try:
             self._check_deadlines()
             try:
@@ -318,14 +336,14 @@ class SequencerCore:
 
     def _event(self, severity: Severity, code: EventCode, detail: str, actuator_id: str = "") -> None:
         step = self._sequence.steps[min(self._cursor, len(self._sequence.steps) - 1)]
-        self._events_out.append(SequenceEvent(self._now, severity, code, step.index, step.id, actuator_id, detail))
+        self._events_out.append(SequenceEvent(self._stamp, severity, code, step.index, step.id, actuator_id, detail))
 
     def _record(self, record_type: str, **fields) -> None:
         """Journal a record durably; after a journal failure records are skipped (the core is ABORTED)."""
         if self._journal_broken:
             return
         try:
-            self._journal.append(record_type, self._now, **fields)
+            self._journal.append(record_type, self._stamp, **fields)
         except JournalError:
             self._journal_broken = True
             raise
@@ -444,7 +462,7 @@ class SequencerCore:
                                              or actuator in self._unconfirmed):
             raise RuntimeError(f"sequencer bug: refusing a second FIRE to {actuator}")
         command = ReleaseCommand(
-            stamp_s=self._now, expires_s=self._now + step.ack_timeout_s, actuator_id=actuator,
+            stamp_s=self._stamp, expires_s=self._stamp + step.ack_timeout_s, actuator_id=actuator,
             set_id=step.set_id, step_index=step.index, action=action, command_id=self._next_command_id,
             arm_token=self._tokens.get(actuator, 0) if action is not ReleaseAction.DISARM else 0)
         self._record(f"{action.name}_SENT", step_index=step.index, set_id=step.set_id, actuator_id=actuator,
@@ -467,7 +485,7 @@ class SequencerCore:
         """Journal, then hand out, one coil command; returns its command id."""
         step = self._step
         command = CoilCommand(
-            stamp_s=self._now, expires_s=self._now + step.ack_timeout_s, command_id=self._next_command_id,
+            stamp_s=self._stamp, expires_s=self._stamp + step.ack_timeout_s, command_id=self._next_command_id,
             step_index=step.index, action=action,
             rate_rad_s=step.rate_rad_s if action is CoilAction.UNCOIL else 0.0,
             target_extension=FULL_EXTENSION if action is CoilAction.UNCOIL else 0.0,
@@ -586,7 +604,7 @@ class SequencerCore:
             _require(_is_integer(value) and value >= 0,
                      f"coil {name} {value!r} is not a non-negative integer")
         _require(isinstance(coil.brake_engaged, bool) and isinstance(coil.fault, str), "coil brake/fault mistyped")
-        self._check_stamp("coil state", coil.stamp_s, oldest=self._now - self._monitor_timeout_s,
+        self._check_stamp("coil state", coil.stamp_s, oldest=self._stamp - self._monitor_timeout_s,
                           previous=None if self._coil is None else self._coil.stamp_s)
 
     def _apply_coil_state(self, coil: CoilState) -> None:
@@ -625,13 +643,14 @@ class SequencerCore:
                  and report.measurement_age_s >= 0,
                  f"report measurement_age_s {report.measurement_age_s!r} is not a finite age")
         _require(isinstance(report.summary, str), "report summary is not a string")
-        self._check_stamp("report", report.stamp_s, oldest=self._now - self._monitor_timeout_s,
+        self._check_stamp("report", report.stamp_s, oldest=self._stamp - self._monitor_timeout_s,
                           previous=None if self._report is None else self._report.stamp_s)
 
     def _check_stamp(self, what: str, stamp_s: float, oldest: float, previous: float | None = None) -> None:
-        """Refuse an input stamped in the future (beyond the tolerance), before `oldest`, or not after `previous`."""
-        _require(stamp_s <= self._now + self._future_tolerance_s,
-                 f"{what} stamped {stamp_s - self._now:.3f} s in the future (tolerance {self._future_tolerance_s:g} s)")
+        """Refuse an input stamped in the future (beyond the tolerance), before `oldest`, or not after
+        `previous`: against the stamp reading, the clock the sender stamped on."""
+        _require(stamp_s <= self._stamp + self._future_tolerance_s,
+                 f"{what} stamped {stamp_s - self._stamp:.3f} s in the future (tolerance {self._future_tolerance_s:g} s)")
         _require(stamp_s >= oldest, f"{what} stamp {stamp_s:.3f} is stale (older than {oldest:.3f})")
         _require(previous is None or stamp_s > previous,
                  f"{what} stamp {stamp_s:.6f} is not after the last accepted {previous!r:.20} "
