@@ -1,0 +1,220 @@
+"""A real clock step in a real process (issue 8): the sequencer's wall clock is stepped by an hour,
+back and then forward, in the middle of a deployment, every node a real process over real DDS.
+
+The step is injected with libfaketime (the python-libfaketime wheel vendors libfaketime.so.1): the
+sequencer runs with LD_PRELOAD of it, FAKETIME_TIMESTAMP_FILE naming a file that holds the offset
+("+0", "-3600"), FAKETIME_NO_CACHE=1 so that every clock read re-reads the file, and
+DONT_FAKE_MONOTONIC=1: CLOCK_REALTIME (so the ROS clock) steps, CLOCK_MONOTONIC does not, as in an
+NTP step or a settimeofday. Fast DDS and rclpy run unchanged under it (DDS traffic goes on across
+the steps both ways).
+
+What must hold, and is checked from the test's own node:
+* while the clock is stepped nothing is armed or fired, and the timeouts still expire on the
+  steady clock: the sequencer holds once the monitor has been silent for monitor_timeout_s
+  (every report now looks an hour away and is refused) and aborts once the actuators have been
+  silent for actuator_timeout_s, seconds after the step, not an hour later (with the ROS clock
+  held, as before, nothing at all happened: neither its timers nor its timeouts ran);
+* once the clock is right again, a new goal goes on from the journal, and over the whole run
+  every hairpin is fired exactly once, set 2 only after set 1.
+
+`deploy-ros launch --nodes-only` starts the nodes; the launcher's sequencer is stopped before any
+goal and started again by the test under libfaketime with the run's parameter file (same journal,
+key). The test is flight software and operator. Every wait is on a condition, with generous
+deadlines (2 loaded cores).
+"""
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from system_harness import ALL_ACTUATORS, STRUCTURE, alive, child_pid, launch, observe, stamp_s, system_config, until
+
+libfaketime = pytest.importorskip("libfaketime", reason="python-libfaketime (requirements.lock) ships libfaketime.so")
+
+from deploy_ros import interfaces  # noqa: E402
+
+FAKETIME_SO = Path(libfaketime.__file__).resolve().parent / "vendor" / "libfaketime" / "src" / "libfaketime.so.1"
+HOUR = 3600.0
+NODES = ["sequencer", "coil_mechanism", "hairpin_set1=hairpin_actuator", "hairpin_set2=hairpin_actuator",
+         "predictor", "structure_simulator", "monitor"]
+# A goal to a (re)started sequencer waits up to start_timeout_s for every node to be heard.
+SETTINGS = {"sequencer": {"start_timeout_s": 20.0}}
+MONITOR_TIMEOUT_S, ACTUATOR_TIMEOUT_S = 1.5, 3.5  # system_harness.FAST
+MARGIN_S = 3.0  # delivery and scheduling on a loaded 2-core machine
+SET1, SET2 = ALL_ACTUATORS[:4], ALL_ACTUATORS[4:]
+ARM, FIRE = 1, 2
+
+
+class SteppedClock:
+    """The wall clock of the processes started with `env()`: true time + `offset` s."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.set(0.0)
+
+    def set(self, offset: float) -> None:
+        temporary = self.path.with_suffix(".new")
+        temporary.write_text(f"{offset:+.0f}\n")
+        os.replace(temporary, self.path)  # a reader sees the old offset or the new one, whole
+
+    def env(self, base: dict) -> dict:
+        preload = " ".join(p for p in (str(FAKETIME_SO), base.get("LD_PRELOAD", "")) if p)
+        return dict(base, LD_PRELOAD=preload, FAKETIME_TIMESTAMP_FILE=str(self.path), FAKETIME_NO_CACHE="1",
+                    DONT_FAKE_MONOTONIC="1", FAKETIME_FORCE_MONOTONIC_FIX="0")
+
+
+def _goal(ros_node, launcher, client, timeout=60.0, answer_within=5.0):
+    """Send a run_deployment goal until one is answered (a goal sent before the server's endpoints
+    matched is lost; a second one while one runs is refused, so repeating is harmless)."""
+    from deploy_ros_msgs.action import RunDeployment
+
+    deadline, futures = time.monotonic() + timeout, []
+    while time.monotonic() < deadline:
+        futures.append(client.send_goal_async(RunDeployment.Goal()))
+        resend_at = time.monotonic() + answer_within
+        until(ros_node, launcher, lambda: any(f.done() for f in futures) or time.monotonic() > resend_at,
+              answer_within + 5.0, "an answer to the goal")
+        answered = [f for f in futures if f.done()]
+        if answered:
+            handle = answered[0].result()
+            assert handle.accepted
+            return handle
+    raise AssertionError(f"no answer to the run_deployment goal within {timeout} s")
+
+
+def _result(ros_node, handle, timeout):
+    return ros_node.wait_future(handle.get_result_async(), timeout, "the run_deployment result").result
+
+
+def _states_since(seen, since):
+    return [(t, s) for t, s in seen.states if t > since]
+
+
+def _first_state(seen, since, state):
+    return next((t for t, s in _states_since(seen, since) if s.state == state), None)
+
+
+def _events_since(seen, since, code):
+    return [e for t, e in seen.events if t > since and e.code == code]
+
+
+def _monitor_ok(ros_node, launcher, seen, since, what, for_s=1.0):
+    """Wait until the monitor has reported OK for `for_s` s (the sequencer hears it too) and the
+    sequencer's own view, if it changed since `since`, last changed to OK: a goal started on a
+    STALE view would be held at once (reaction_stale)."""
+    from deploy_ros_msgs.msg import DivergenceReport
+
+    def ok():
+        views = [e for t, e in seen.events if t > since and e.code in ("MONITOR_STALE", "DIVERGENCE")]
+        if views and not views[-1].detail.startswith("monitor OK"):
+            return False
+        reports = [(t, r.level) for t, r in seen.reports if t > since]
+        if not reports or reports[-1][1] != DivergenceReport.OK:
+            return False
+        ok_since = reports[-1][0]
+        for t, level in reversed(reports):
+            if level != DivergenceReport.OK:
+                break
+            ok_since = t
+        return time.monotonic() - ok_since >= for_s
+    until(ros_node, launcher, ok, 60, what)
+
+
+def _release_commands(seen, since=0.0, until_t=float("inf"), actions=(ARM, FIRE)):
+    return [c for t, c in seen.commands if since < t <= until_t and c.action in actions]
+
+
+def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(tmp_path, spawn, ros_node,
+                                                                               ros_environ):
+    from deploy_ros_msgs.action import RunDeployment
+    from deploy_ros_msgs.msg import ActuatorStatus, SequenceState
+    from rclpy.action import ActionClient
+
+    assert FAKETIME_SO.is_file(), FAKETIME_SO
+    seen = observe(ros_node)
+    released_at = {}
+    ros_node.node.create_subscription(
+        ActuatorStatus, interfaces.ACTUATOR_STATUS.name,
+        lambda m: released_at.setdefault(m.actuator_id, time.monotonic()) if m.state == ActuatorStatus.RELEASED
+        else None, 50)
+    client = ActionClient(ros_node.node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
+    run_dir = tmp_path / "run"
+    launcher = launch(spawn, system_config(tmp_path, SETTINGS, uncoil_rate=1.0, nodes=NODES), run_dir,
+                      "--nodes-only")
+    first = child_pid(launcher, "sequencer")
+    launcher.wait_for_output(r"^nodes started", 60)
+    os.kill(first, signal.SIGTERM)  # before any goal; a clean stop also drops its journal lock
+    launcher.wait_for_output(rf"process sequencer \(pid {first}\) exited", 30)
+    assert not alive(first)
+
+    clock = SteppedClock(tmp_path / "faketime")
+    started_at = time.monotonic()
+    spawn([sys.executable, "-m", "deploy_ros.nodes.sequencer", "--ros-args", "-r", "__node:=sequencer",
+           "--params-file", str(STRUCTURE), "--params-file", str(run_dir / "parameters.yaml")],
+          env=clock.env(ros_environ), name="sequencer under libfaketime")
+    until(ros_node, launcher, lambda: _states_since(seen, started_at) and client.server_is_ready(), 60,
+          "the sequencer under libfaketime")
+    assert _states_since(seen, started_at)[-1][1].state == SequenceState.READY
+    _monitor_ok(ros_node, launcher, seen, started_at, "the sequencer to hear the monitor OK")
+
+    # ---- 1. an hour back during the uncoil
+    handle = _goal(ros_node, launcher, client)
+    until(ros_node, launcher, lambda: seen.coil and seen.coil[-1][1].extension > 0.2, 60, "the uncoil under way")
+    clock.set(-HOUR)
+    stepped = time.monotonic()
+    # The injection works: the sequencer's own stamps are now an hour behind.
+    until(ros_node, launcher, lambda: any(stamp_s(s.header.stamp) < time.time() - HOUR + 60
+                                          for _, s in _states_since(seen, stepped)), 10, "a state stamped -1 h")
+    until(ros_node, launcher, lambda: _first_state(seen, stepped, SequenceState.ABORTED), 30, "the abort")
+    held_at = _first_state(seen, stepped, SequenceState.HOLD)
+    aborted_at = _first_state(seen, stepped, SequenceState.ABORTED)
+    hold = next(s for t, s in seen.states if t == held_at)
+    result = _result(ros_node, handle, 10)
+    # Every input is refused as stamped an hour ahead; the monitor counts as silent, then the actuators.
+    assert any("in the future" in e.detail for e in _events_since(seen, stepped, "INPUT_REJECTED"))
+    assert held_at is not None and "monitor silent" in hold.reason, hold.reason
+    assert held_at - stepped <= MONITOR_TIMEOUT_S + MARGIN_S, held_at - stepped
+    assert "actuator status lost" in result.reason and result.final_state == SequenceState.ABORTED, result
+    assert ACTUATOR_TIMEOUT_S - 0.5 <= aborted_at - stepped <= ACTUATOR_TIMEOUT_S + MARGIN_S, aborted_at - stepped
+    assert not _release_commands(seen), "an ARM or FIRE while the clock was an hour back"
+    print(f"\nstep -1 h during the uncoil: HOLD after {held_at - stepped:.2f} s, ABORT after "
+          f"{aborted_at - stepped:.2f} s ({result.reason})")
+
+    # ---- 2. put right; a new goal goes on from the journal; an hour forward once set 1 is out
+    clock.set(0.0)
+    corrected = time.monotonic()
+    _monitor_ok(ros_node, launcher, seen, corrected, "the monitor heard again once the clock is right")
+    handle = _goal(ros_node, launcher, client)
+    until(ros_node, launcher, lambda: any("set1" in s.released_sets for _, s in _states_since(seen, corrected)), 90,
+          "set 1 released")
+    clock.set(+HOUR)
+    stepped = time.monotonic()
+    until(ros_node, launcher, lambda: _first_state(seen, stepped, SequenceState.ABORTED), 30, "the second abort")
+    aborted_at = _first_state(seen, stepped, SequenceState.ABORTED)
+    result = _result(ros_node, handle, 10)
+    # Reports are an hour old (refused as stale); set 2 is never fired: if ARMed before the monitor
+    # counted as silent, the ARMs (stamped an hour ahead) are refused by the actuators and their
+    # REJECTED acks (an hour behind) by the sequencer: the ack timeout.
+    assert any("stale" in e.detail for e in _events_since(seen, stepped, "INPUT_REJECTED"))
+    assert aborted_at - stepped <= ACTUATOR_TIMEOUT_S + MARGIN_S, aborted_at - stepped
+    assert result.final_state == SequenceState.ABORTED, result
+    assert not [c for c in _release_commands(seen, since=stepped, actions=(FIRE,))], "a FIRE an hour ahead"
+    assert not [a for a in SET2 if a in released_at], "a set 2 hairpin released while the clock was wrong"
+    held_at = _first_state(seen, stepped, SequenceState.HOLD)
+    print(f"step +1 h after set 1: HOLD after {held_at - stepped if held_at else float('nan'):.2f} s, ABORT "
+          f"after {aborted_at - stepped:.2f} s ({result.reason}); set 2 ARMs sent while stepped: "
+          f"{len(_release_commands(seen, since=stepped, actions=(ARM,)))}")
+
+    # ---- 3. put right again: the deployment completes; every hairpin fired once, in order
+    clock.set(0.0)
+    _monitor_ok(ros_node, launcher, seen, time.monotonic(), "the monitor heard again once the clock is right")
+    result = _result(ros_node, _goal(ros_node, launcher, client), 120)
+    assert result.success and result.final_state == SequenceState.COMPLETE, result
+    assert list(result.released_sets) == ["set1", "set2"], result
+    assert seen.fires() == {a: 1 for a in ALL_ACTUATORS}, seen.fires()
+    first_set2_fire = min(t for t, c in seen.commands if c.action == FIRE and c.actuator_id in SET2)
+    assert all(released_at[a] < first_set2_fire for a in SET1)
+    assert launcher.poll() is None
