@@ -15,7 +15,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
 from deploy_ros import interfaces
-from deploy_ros.nodes.common import package_config
+from deploy_ros.nodes.common import NodeClock, package_config
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.recording.schema import split_type_name
@@ -99,7 +99,7 @@ class RecorderNode(Node):
                 topic_qos(topic), raw=True,
                 event_callbacks=SubscriptionEventCallbacks(
                     message_lost=functools.partial(self._on_lost, topic.name)))
-        self.create_timer(WAKE_PERIOD_S, lambda: None)
+        NodeClock(self).create_timer(WAKE_PERIOD_S, lambda: None)  # steady: a clock step does not stop it
         self.get_logger().info(f"recording {len(topics)} topics to {path}")
 
     def _declare(self, name: str, default, description: str):
