@@ -1,5 +1,6 @@
-"""A real clock step in a real process (issue 8): the sequencer's wall clock is stepped by an hour,
-back and then forward, in the middle of a deployment, every node a real process over real DDS.
+"""A real clock step in a real process (issue 8), every node a real process over real DDS: the
+sequencer's wall clock is stepped by an hour, back and then forward, in the middle of a
+deployment; then an actuator node's, forward, just before its set is armed.
 
 The step is injected with libfaketime (the python-libfaketime wheel vendors libfaketime.so.1): the
 sequencer runs with LD_PRELOAD of it, FAKETIME_TIMESTAMP_FILE naming a file that holds the offset
@@ -14,12 +15,14 @@ What must hold, and is checked from the test's own node:
   (every report now looks an hour away and is refused) and aborts once the actuators have been
   silent for actuator_timeout_s, seconds after the step, not an hour later (with the ROS clock
   held, as before, nothing at all happened: neither its timers nor its timeouts ran);
+* an actuator whose clock is an hour ahead is silent to the sequencer (its statuses look future)
+  and refuses its commands as expired: abort, nothing of its set fired;
 * once the clock is right again, a new goal goes on from the journal, and over the whole run
   every hairpin is fired exactly once, set 2 only after set 1.
 
-`deploy-ros launch --nodes-only` starts the nodes; the launcher's sequencer is stopped before any
-goal and started again by the test under libfaketime with the run's parameter file (same journal,
-key). The test is flight software and operator. Every wait is on a condition, with generous
+`deploy-ros launch --nodes-only` starts the nodes; the node to step is stopped before any goal
+and started again by the test under libfaketime with the run's parameter file (same journal,
+state directory, key). The test is flight software and operator. Every wait is on a condition, with generous
 deadlines (2 loaded cores).
 """
 import os
@@ -30,7 +33,8 @@ from pathlib import Path
 
 import pytest
 
-from system_harness import ALL_ACTUATORS, STRUCTURE, alive, child_pid, launch, observe, stamp_s, system_config, until
+from system_harness import (
+    ALL_ACTUATORS, STRUCTURE, alive, child_pid, launch, observe, resume, stamp_s, system_config, until)
 
 libfaketime = pytest.importorskip("libfaketime", reason="python-libfaketime (requirements.lock) ships libfaketime.so")
 
@@ -127,15 +131,17 @@ def _release_commands(seen, since=0.0, until_t=float("inf"), actions=(ARM, FIRE)
     return [c for t, c in seen.commands if since < t <= until_t and c.action in actions]
 
 
-def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(tmp_path, spawn, ros_node,
-                                                                               ros_environ):
+def _system(tmp_path, spawn, ros_node, ros_environ, name: str, executable: str):
+    """The nodes of `deploy-ros launch --nodes-only`, node `name` stopped before any goal and
+    started again under libfaketime with the run's parameter file; (launcher, clock, seen,
+    released_at, client), once the sequencer's action server is ready and its monitor OK."""
     from deploy_ros_msgs.action import RunDeployment
-    from deploy_ros_msgs.msg import ActuatorStatus, SequenceState
+    from deploy_ros_msgs.msg import ActuatorStatus
     from rclpy.action import ActionClient
 
     assert FAKETIME_SO.is_file(), FAKETIME_SO
     seen = observe(ros_node)
-    released_at = {}
+    released_at = {}  # actuator -> when the test first saw its RELEASED status
     ros_node.node.create_subscription(
         ActuatorStatus, interfaces.ACTUATOR_STATUS.name,
         lambda m: released_at.setdefault(m.actuator_id, time.monotonic()) if m.state == ActuatorStatus.RELEASED
@@ -144,21 +150,30 @@ def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(t
     run_dir = tmp_path / "run"
     launcher = launch(spawn, system_config(tmp_path, SETTINGS, uncoil_rate=1.0, nodes=NODES), run_dir,
                       "--nodes-only")
-    first = child_pid(launcher, "sequencer")
+    first = child_pid(launcher, name)
     launcher.wait_for_output(r"^nodes started", 60)
-    os.kill(first, signal.SIGTERM)  # before any goal; a clean stop also drops its journal lock
-    launcher.wait_for_output(rf"process sequencer \(pid {first}\) exited", 30)
+    os.kill(first, signal.SIGTERM)  # before any goal; a clean stop (the sequencer's drops its journal lock)
+    launcher.wait_for_output(rf"process {name} \(pid {first}\) exited", 30)
     assert not alive(first)
 
     clock = SteppedClock(tmp_path / "faketime")
     started_at = time.monotonic()
-    spawn([sys.executable, "-m", "deploy_ros.nodes.sequencer", "--ros-args", "-r", "__node:=sequencer",
+    spawn([sys.executable, "-m", f"deploy_ros.nodes.{executable}", "--ros-args", "-r", f"__node:={name}",
            "--params-file", str(STRUCTURE), "--params-file", str(run_dir / "parameters.yaml")],
-          env=clock.env(ros_environ), name="sequencer under libfaketime")
+          env=clock.env(ros_environ), name=f"{name} under libfaketime")
     until(ros_node, launcher, lambda: _states_since(seen, started_at) and client.server_is_ready(), 60,
-          "the sequencer under libfaketime")
-    assert _states_since(seen, started_at)[-1][1].state == SequenceState.READY
+          "the sequencer's state and action server")
     _monitor_ok(ros_node, launcher, seen, started_at, "the sequencer to hear the monitor OK")
+    return launcher, clock, seen, released_at, client
+
+
+def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(tmp_path, spawn, ros_node,
+                                                                               ros_environ):
+    from deploy_ros_msgs.msg import SequenceState
+
+    launcher, clock, seen, released_at, client = _system(tmp_path, spawn, ros_node, ros_environ,
+                                                         "sequencer", "sequencer")
+    assert seen.state().state == SequenceState.READY
 
     # ---- 1. an hour back during the uncoil
     handle = _goal(ros_node, launcher, client)
@@ -218,3 +233,49 @@ def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(t
     first_set2_fire = min(t for t, c in seen.commands if c.action == FIRE and c.actuator_id in SET2)
     assert all(released_at[a] < first_set2_fire for a in SET1)
     assert launcher.poll() is None
+
+
+def test_actuator_wall_clock_stepped_an_hour_forward_before_its_set_refuses_commands_and_nothing_fires(
+        tmp_path, spawn, ros_node, ros_environ):
+    from deploy_ros_msgs.msg import InputRejection, SequenceState
+
+    launcher, clock, seen, released_at, client = _system(tmp_path, spawn, ros_node, ros_environ,
+                                                         "hairpin_set2", "hairpin_actuator")
+    refused = []  # (t, InputRejection) of every node
+    ros_node.node.create_subscription(InputRejection, interfaces.INPUT_REJECTIONS.name,
+                                      lambda m: refused.append((time.monotonic(), m)), 50)
+    handle = _goal(ros_node, launcher, client)
+    until(ros_node, launcher, lambda: "set1" in seen.state().released_sets, 90, "set 1 released")
+    clock.set(+HOUR)
+    stepped = time.monotonic()
+    until(ros_node, launcher, lambda: _first_state(seen, stepped, SequenceState.ABORTED), 30, "the abort")
+    aborted_at = _first_state(seen, stepped, SequenceState.ABORTED)
+    result = _result(ros_node, handle, 10)
+    # Its statuses, an hour ahead, are refused by the sequencer: set 2 silent, abort. An ARM that
+    # went out before is refused by the actuator as expired, its REJECTED ack by the sequencer.
+    assert any("status of 'set2_arm" in e.detail and "in the future" in e.detail
+               for e in _events_since(seen, stepped, "INPUT_REJECTED"))
+    arms = _release_commands(seen, since=stepped, actions=(ARM,))
+    expired = [m for t, m in refused if t > stepped and m.node == "/hairpin_set2" and "expired" in m.reason]
+    assert len(expired) >= len([c for c in arms if c.actuator_id in SET2]), (arms, expired)
+    assert result.final_state == SequenceState.ABORTED and aborted_at - stepped <= ACTUATOR_TIMEOUT_S + MARGIN_S
+    assert not _release_commands(seen, since=stepped, actions=(FIRE,)) and not [a for a in SET2 if a in released_at]
+    print(f"\nactuator +1 h after set 1: ABORT after {aborted_at - stepped:.2f} s ({result.reason}); "
+          f"ARMs sent while stepped: {len(arms)}, refused as expired: {len(expired)}")
+
+    clock.set(0.0)
+    corrected = time.monotonic()
+    _monitor_ok(ros_node, launcher, seen, corrected, "the monitor OK once the clock is right")
+    handle = _goal(ros_node, launcher, client)
+    # The new core over the journal starts at set 2's ARM; if that comes before its first monitor
+    # report, it holds ("not arming set2: no monitor report received"): the operator resumes.
+    until(ros_node, launcher, lambda: seen.state().state in (SequenceState.HOLD, SequenceState.COMPLETE)
+          and _states_since(seen, corrected + 0.5), 90, "the run to hold or complete")
+    if seen.state().state == SequenceState.HOLD:
+        assert "not arming set2" in seen.state().reason, seen.state().reason
+        assert resume(ros_node, "clock right again").accepted
+    result = _result(ros_node, handle, 120)
+    assert result.success and result.final_state == SequenceState.COMPLETE, result
+    assert seen.fires() == {a: 1 for a in ALL_ACTUATORS}, seen.fires()
+    first_set2_fire = min(t for t, c in seen.commands if c.action == FIRE and c.actuator_id in SET2)
+    assert all(released_at[a] < first_set2_fire for a in SET1)
