@@ -9,7 +9,11 @@ expected configurations it publishes, and reads the node's user + system CPU tim
                       computes a new configuration (the worst case)
   scenario dynamics:  timing=dynamics, a release that latches after ~0.4 s, then static
 
-  .venv/bin/python tools/predictor_cpu.py [--rate 200] [--seconds 10] [--scenario all]
+and, in this process (--ticks), what one tick of a release costs on the node's stream path
+(table sample, serialization in place) against the exact path it replaced (module model,
+message objects, rosidl serialization), with the ratio.
+
+  .venv/bin/python tools/predictor_cpu.py [--rate 200] [--seconds 10] [--scenario all] [--ticks]
 """
 from __future__ import annotations
 
@@ -22,12 +26,20 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import rclpy
 from deploy_ros_msgs.msg import SequenceState, StructureConfiguration
+from rclpy.serialization import serialize_message
 
 from deploy_ros import interfaces
+from deploy_ros.benchmark.speed_accuracy import best_time
+from deploy_ros.configuration import ARMS
+from deploy_ros.kinematics.config import load_structure
+from deploy_ros.nodes.convert import ConfigurationEncoder, to_message
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.structure_params import DEFAULT_SEQUENCE
+from deploy_ros.prediction.plan import DeploymentPlan
+from deploy_ros.prediction.stream import PredictionStream
 from deploy_ros.sequencing.sequence import load_validated
 
 SCENARIOS = {
@@ -98,12 +110,40 @@ def measure(scenario: str, rate_hz: float, seconds: float, domain_id: int) -> di
             "cpu_fraction_of_one_core": round(cpu / wall, 4), "released": released}
 
 
+def tick_costs(ticks: int = 2000) -> dict:
+    """Microseconds per tick of a release (four arms at their own progress), both paths."""
+    sequence = load_validated(DEFAULT_SEQUENCE)
+    plan = DeploymentPlan(load_structure()[0], sequence.steps, 2.0)
+    step = min(plan.release_of_step)
+    stream, encoder = PredictionStream(plan), ConfigurationEncoder(ARMS, plan.module.n, plan.steps[step].id)
+    elapsed = np.linspace(0.0, 2.0, ticks)
+
+    def exact():
+        for t in elapsed:
+            progress = plan.progress(step, t + np.array([0.0, 0.01, 0.02, 0.03]))
+            sample = plan.sample(t, step, progress.partial, progress.full)
+            serialize_message(to_message(sample, plan.steps[step].id, progress.step_progress))
+
+    def streamed():
+        for t in elapsed:
+            progress = plan.progress(step, t + np.array([0.0, 0.01, 0.02, 0.03]))
+            encoder.fill(stream.sample(t, step, progress), progress.step_progress)
+            encoder.stamped(t)
+    exact_us, stream_us = (best_time(path) / ticks * 1e6 for path in (exact, streamed))
+    return {"ticks": ticks, "exact_path_us": round(exact_us, 1), "stream_path_us": round(stream_us, 1),
+            "speedup": round(exact_us / stream_us, 1)}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--rate", type=float, default=200.0, help="rate_hz of the node (default 200)")
     parser.add_argument("--seconds", type=float, default=10.0, help="measurement window (default 10 s)")
     parser.add_argument("--scenario", choices=[*SCENARIOS, "all"], default="all")
+    parser.add_argument("--ticks", action="store_true", help="only the in-process cost per tick, both paths")
     args = parser.parse_args()
+    if args.ticks:
+        print(json.dumps(tick_costs()), flush=True)
+        return 0
     domain_id = random.randint(150, 230)
     for scenario in SCENARIOS if args.scenario == "all" else [args.scenario]:
         print(json.dumps(measure(scenario, args.rate, args.seconds, domain_id)), flush=True)

@@ -2,19 +2,22 @@
 from __future__ import annotations
 
 import math
+import threading
 
-import rclpy
 import numpy as np
 from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfiguration
 from rclpy.node import Node
 
 from deploy_ros import interfaces
+from deploy_ros.configuration import ARMS
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import InputRejections, NodeClock
-from deploy_ros.nodes.convert import time_msg, to_message
+from deploy_ros.nodes.convert import ConfigurationEncoder
+from deploy_ros.nodes.pacing import PacedLoop
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.structure_params import declare_plan
+from deploy_ros.prediction.stream import PredictionStream
 from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.liveness import ReleaseInstants
 
@@ -29,15 +32,20 @@ class PredictorNode(Node):
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every state refused (of
         another sequence, a step out of range, a bad stamp).
     Parameters: rate_hz (float, 50.0); release_duration_s (float, 2.0: nominal snap duration);
-        timing (string, "nominal": smoothstep over release_duration_s, as the mock plant moves;
-        "dynamics": the reduced-order dynamics of deploy_ros.dynamics, nominal material properties);
+        timing (string, "nominal": smoothstep over release_duration_s; "dynamics": the
+        reduced-order dynamics of deploy_ros.dynamics, nominal material properties; the mock
+        plant takes the same parameter);
         sequence_file (string); structure.* (see config/prototype_1p7m.yaml).
     Each arm's clock in a release step starts at the stamp of its hairpin's RELEASED status (the
     instant the structure starts to move), or, for an arm whose status has not arrived, when the
     step's stage becomes SETTLING (every hairpin acknowledged released); the fold progress then
     follows deploy_ros.prediction.plan's timing profile. Its times are all stamps (ROS clock):
     the prediction is matched with measurements by stamp, from release instants that are stamps;
-    only the timer runs on the steady clock (NodeClock).
+    only the pacing runs on the steady clock.
+    Cost (docs/performance.md): the stream comes from deploy_ros.prediction.stream (a release
+    from its table), serialized in place (ConfigurationEncoder), paced by a PacedLoop thread
+    rather than an executor timer (a timer on /clock under use_sim_time); callbacks and the
+    loop share the sequence state under a lock.
     """
 
     def __init__(self):
@@ -47,26 +55,35 @@ class PredictorNode(Node):
         if not (math.isfinite(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
         self.plan, self.sequence = declare_plan(self)
-        timing = self.declare_parameter("timing", "nominal").value
-        if timing != "nominal":
-            self.plan = self.plan.with_timing(timing)
         self._states = SequenceStateFilter(self.sequence.checksum)
         self._rejections = InputRejections(self)
         self._step_index = 0
         self._released_at: float | None = None
         self._releases = ReleaseInstants(self.sequence.actuator_sets)
         self._complete = False
-        self._last_key, self._last_msg = None, None
+        self._lock = threading.Lock()
+        self._stream = PredictionStream(self.plan)
+        self._encoders = {step_id: ConfigurationEncoder(ARMS, self.plan.module.n, step_id)
+                          for step_id in {"", *(step.id for step in self.plan.steps)}}
         self._pub = self.create_publisher(StructureConfiguration, interfaces.EXPECTED_CONFIGURATION.name,
                                           topic_qos(interfaces.EXPECTED_CONFIGURATION))
         self.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name, self._on_state,
                                  topic_qos(interfaces.SEQUENCE_STATE))
         self.create_subscription(ActuatorStatus, interfaces.ACTUATOR_STATUS.name, self._on_status,
                                  topic_qos(interfaces.ACTUATOR_STATUS))
-        self._time.create_timer(1.0 / rate, self._publish)
+        if self._time.sim_time:
+            self._time.create_timer(1.0 / rate, self._publish)
+        else:
+            self._loop = PacedLoop(self, rate, self._publish)
+
+    def destroy_node(self):
+        if hasattr(self, "_loop"):
+            self._loop.stop()
+        super().destroy_node()
 
     def _on_status(self, msg: ActuatorStatus) -> None:
-        reason, _ = self._releases.update(translate.actuator_status(msg), self._time.stamp())
+        with self._lock:
+            reason, _ = self._releases.update(translate.actuator_status(msg), self._time.stamp())
         if reason is not None:
             self._rejections.reject(interfaces.ACTUATOR_STATUS.name, reason)
 
@@ -81,31 +98,28 @@ class PredictorNode(Node):
 
     def _on_state(self, msg: SequenceState) -> None:
         view = translate.sequence_state_view(msg)
-        reason = self._states.check(view, self._time.stamp())
+        with self._lock:
+            reason = self._states.check(view, self._time.stamp())
+            if reason is None:
+                self._states.accept(view)
+                if view.step_index != self._step_index:
+                    self._step_index = view.step_index
+                    self._released_at = None
+                if view.stage == SequenceState.STAGE_SETTLING and self._released_at is None:
+                    self._released_at = self._time.stamp()
+                self._complete = view.state == SequenceState.COMPLETE
         if reason is not None:
             self._rejections.reject(interfaces.SEQUENCE_STATE.name, reason)
-            return
-        self._states.accept(view)
-        if view.step_index != self._step_index:
-            self._step_index = view.step_index
-            self._released_at = None
-        if view.stage == SequenceState.STAGE_SETTLING and self._released_at is None:
-            self._released_at = self._time.stamp()
-        self._complete = view.state == SequenceState.COMPLETE
 
     def _publish(self) -> None:
-        now = self._time.stamp()
-        released = self._arm_release_times()
-        elapsed = None if released is None else now - released
-        progress = self.plan.progress(self._step_index, elapsed, complete=self._complete)
-        key = (self._step_index, progress.step_progress, progress.partial.tobytes(), progress.full.tobytes())
-        if key != self._last_key:  # an unchanged configuration is only restamped
-            sample = self.plan.sample(now, self._step_index, progress.partial, progress.full)
-            steps = self.plan.steps
-            step_id = steps[self._step_index].id if self._step_index < len(steps) else ""
-            self._last_key, self._last_msg = key, to_message(sample, step_id or "", progress.step_progress)
-        self._last_msg.header.stamp = time_msg(now)
-        self._pub.publish(self._last_msg)
+        with self._lock:
+            now = self._time.stamp()
+            step_index, complete, released = self._step_index, self._complete, self._arm_release_times()
+        progress = self.plan.progress(step_index, None if released is None else now - released, complete=complete)
+        steps = self.plan.steps
+        encoder = self._encoders[steps[step_index].id if step_index < len(steps) else ""]
+        encoder.fill(self._stream.sample(now, step_index, progress), progress.step_progress)
+        self._pub.publish(encoder.stamped(now))
 
 
 def main(args=None):

@@ -16,7 +16,10 @@ def declare_plan(node, release_duration_default: float = 2.0):
     """(plan, sequence) from the node's parameters; raises with the reason when they are invalid.
 
     Parameters: structure.* (see config/prototype_1p7m.yaml; defaults from it), sequence_file
-    (string), release_duration_s (float, nominal duration of a release's snap).
+    (string), release_duration_s (float, nominal duration of a release's snap), timing (string,
+    "nominal": smoothstep over release_duration_s; "dynamics": the reduced-order dynamics of
+    deploy_ros.dynamics, nominal material properties). The predictor and the mock plant declare
+    the same ones, so that one parameter file makes them agree.
     """
     defaults = structure_parameters(DEFAULT_STRUCTURE)
     params = {}
@@ -25,6 +28,7 @@ def declare_plan(node, release_duration_default: float = 2.0):
                                              ParameterDescriptor(description="see config/prototype_1p7m.yaml")).value
     sequence_file = node.declare_parameter("sequence_file", str(DEFAULT_SEQUENCE)).value
     duration = node.declare_parameter("release_duration_s", release_duration_default).value
+    timing = node.declare_parameter("timing", "nominal").value
     sequence = load_validated(sequence_file)
     module = module_from_parameters(params)
-    return DeploymentPlan(module, sequence.steps, duration), sequence
+    return DeploymentPlan(module, sequence.steps, duration, timing), sequence

@@ -40,7 +40,8 @@ class StructureSimulatorNode(Node):
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every status, state or fault
         parameter refused (an unknown actuator, another sequence, a bad stamp or value).
     Parameters: rate_hz (float, 50.0); noise_fold_deg (float, 0.2); noise_size (float, 0.002);
-        seed (int, 0); release_duration_s (float, 2.0); sequence_file (string); structure.*;
+        seed (int, 0); release_duration_s (float, 2.0); timing (string, "nominal" | "dynamics":
+        how a release moves, as the predictor's parameter); sequence_file (string); structure.*;
         faults, settable at run time: fault_inner_square_incomplete (bool),
         fault_lagging_arm (int, -1 = none), fault_lag_s (float), fault_stuck_hairpin (string
         actuator id, "" = none), fault_snag_arm (int, -1 = none) and fault_snag_at_s (float,
