@@ -42,7 +42,7 @@ from deploy_ros.sequencing.interfaces import (
     RELEASED_RESULTS, SequencerState, Severity, Stage)
 from deploy_ros.sequencing.journal import Journal, JournalError
 from deploy_ros.sequencing.sequence import RELEASE, TENSION, UNCOIL, Sequence, SequenceError, Step, validate
-from deploy_ros.timebase import Now, readings
+from deploy_ros.timebase import Now, readings, steady_of
 
 FULL_EXTENSION = 1.0
 """UNCOIL target: the whole star uncoiled."""
@@ -663,22 +663,24 @@ class SequencerCore:
                 and self._step.kind == RELEASE):
             self._check_settled()
 
-    def _monitor_condition(self) -> DivergenceLevel:
-        """The monitor's verdict as the sequencer sees it now: STALE also when silent or measurements old."""
+    def _monitor_condition(self, at: float | None = None) -> DivergenceLevel:
+        """The monitor's verdict as the sequencer sees it now (or at steady time `at`): STALE also
+        when silent or measurements old."""
+        now = self._now if at is None else at
         received = self._report_received_at
         if received is None:
-            since = self._run_started_at if self._run_started_at is not None else self._now
-            return DivergenceLevel.STALE if self._now - since > self._monitor_timeout_s else DivergenceLevel.OK
-        if (self._now - received > self._monitor_timeout_s
+            since = self._run_started_at if self._run_started_at is not None else now
+            return DivergenceLevel.STALE if now - since > self._monitor_timeout_s else DivergenceLevel.OK
+        if (now - received > self._monitor_timeout_s
                 or self._report.measurement_age_s > self._monitor_timeout_s):
             return DivergenceLevel.STALE
         return DivergenceLevel(self._report.level)
 
-    def _monitor_description(self) -> str:
-        """Why the monitor's verdict is what it is, for hold and abort reasons."""
+    def _monitor_description(self, at: float | None = None) -> str:
+        """Why the monitor's verdict is what it is (now, or at steady time `at`), for hold and abort reasons."""
         if self._report_received_at is None:
             return "no monitor report received"
-        age = self._now - self._report_received_at
+        age = (self._now if at is None else at) - self._report_received_at
         if age > self._monitor_timeout_s:
             return f"monitor silent for {age:.3g} s (timeout {self._monitor_timeout_s:g} s)"
         if self._report.measurement_age_s > self._monitor_timeout_s:
@@ -687,13 +689,20 @@ class SequencerCore:
         level = DivergenceLevel(self._report.level).name
         return f"monitor {level}" + (f": {self._report.summary}" if self._report.summary else "")
 
-    def _interlock_problem(self) -> str:
-        """Why ARM/FIRE may not go out now ("" when they may): the monitor must be live, fresh, not STALE/FATAL."""
+    def _interlock_problem(self, at: float | None = None) -> str:
+        """Why ARM/FIRE may not go out now, or at steady time `at` ("" when they may): the monitor
+        must be live, fresh, not STALE/FATAL."""
         if self._report_received_at is None:
             return "no monitor report received"
-        if self._monitor_condition() in (DivergenceLevel.STALE, DivergenceLevel.FATAL):
-            return self._monitor_description()
+        if self._monitor_condition(at) in (DivergenceLevel.STALE, DivergenceLevel.FATAL):
+            return self._monitor_description(at)
         return ""
+
+    def interlock_problem(self, now: Now | float) -> str:
+        """Why ARM/FIRE could not go out at `now` ("" when they could); changes nothing. A start
+        waits for "" (as for every node to be heard): a first step held at once on a monitor that
+        has not yet seen measurements, or on a core that has not yet heard it, helps nobody."""
+        return self._interlock_problem(max(self._now, steady_of(now)))
 
     def _react_to_monitor(self) -> None:
         """Apply the policy to the monitor's verdict; events only when the verdict changes."""
