@@ -62,6 +62,7 @@ class PredictorNode(Node):
         self._releases = ReleaseInstants(self.sequence.actuator_sets)
         self._complete = False
         self._lock = threading.Lock()
+        self._held: tuple[int, bool] | None = None  # (step, complete) of the held configuration last filled
         self._stream = PredictionStream(self.plan)
         self._encoders = {step_id: ConfigurationEncoder(ARMS, self.plan.module.n, step_id)
                           for step_id in {"", *(step.id for step in self.plan.steps)}}
@@ -115,10 +116,13 @@ class PredictorNode(Node):
         with self._lock:
             now = self._time.stamp()
             step_index, complete, released = self._step_index, self._complete, self._arm_release_times()
-        progress = self.plan.progress(step_index, None if released is None else now - released, complete=complete)
         steps = self.plan.steps
         encoder = self._encoders[steps[step_index].id if step_index < len(steps) else ""]
-        encoder.fill(self._stream.sample(now, step_index, progress), progress.step_progress)
+        moving = not complete and step_index in self.plan.release_of_step
+        if moving or self._held != (step_index, complete):  # a held configuration is only restamped
+            progress = self.plan.progress(step_index, None if released is None else now - released, complete=complete)
+            encoder.fill(self._stream.sample(now, step_index, progress), progress.step_progress)
+            self._held = None if moving else (step_index, complete)
         self._pub.publish(encoder.stamped(now))
 
 
