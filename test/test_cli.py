@@ -68,3 +68,10 @@ def test_interfaces_table_one_topic(capsys):
     assert cli.main(["interfaces", "--name", interfaces.SEQUENCE_STATE.name]) == 0
     out = capsys.readouterr().out
     assert "reliable/transient_local/1" in out and interfaces.SEQUENCE_STATE.type in out
+
+
+def test_soak_refuses_a_directory_that_already_holds_a_soak_and_touches_nothing(tmp_path, capsys):
+    (tmp_path / "run-0000").mkdir()
+    assert cli.main(["soak", "--runs", "1", "--out", str(tmp_path)]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run-0000"]

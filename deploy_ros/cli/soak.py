@@ -22,8 +22,8 @@ def register(subparsers) -> None:
     parser.add_argument("--runs", type=int, default=20, help="number of deployments (default 20)")
     parser.add_argument("--seed", type=int, default=1, help="seed of the fault plans (default 1)")
     parser.add_argument("--domain", type=int, default=150, help="ROS_DOMAIN_ID of the runs (default 150)")
-    parser.add_argument("--out", metavar="DIR", help="directory for the runs and soak.json (default: a new "
-                                                     "temporary directory)")
+    parser.add_argument("--out", metavar="DIR", help="directory for the runs and soak.json, new or without "
+                                                     "runs in it (default: a new temporary directory)")
     parser.set_defaults(func=run)
 
 
@@ -37,6 +37,8 @@ def run(args) -> int:
     if not 1 <= args.domain <= 232:
         raise InputError("--domain", f"{args.domain} is outside 1..232")
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="deploy-ros-soak-"))
+    if out.exists() and (not out.is_dir() or any(out.glob("run-*")) or (out / "soak.json").exists()):
+        raise InputError("--out", f"{out} already holds a soak (or is not a directory): pick a new directory")
     out.mkdir(parents=True, exist_ok=True)
     rng = random.Random(args.seed)
     totals = dict(fired_twice=0, fired_out_of_order=0, journal_entries_lost=0, bad_inputs_accepted=0)
@@ -56,11 +58,13 @@ def run(args) -> int:
               f"({result.outcome}) in {result.duration_s:.1f} s, {result.goals} goal(s); {plan.describe()}; "
               f"counts {[getattr(counts, n) for n in totals]}" + "".join(f"\n    {d}" for d in counts.details),
               flush=True)
-    summary = dict(runs=args.runs, seed=args.seed, deployed=sum(r["deployed"] for r in runs),
-                   bad_inputs_refusals_asked=sum(r["bad_inputs"] for r in runs),
-                   fires=sum(r["fires"] for r in runs), wall_time_s=round(time.monotonic() - started, 1),
-                   **totals, per_run=runs)
-    (out / "soak.json").write_text(json.dumps(summary, indent=2))
+        # Rewritten after every run: a soak stopped early keeps what it audited (complete: false).
+        summary = dict(runs=args.runs, runs_audited=len(runs), complete=len(runs) == args.runs, seed=args.seed,
+                       deployed=sum(r["deployed"] for r in runs),
+                       bad_inputs_refusals_asked=sum(r["bad_inputs"] for r in runs),
+                       fires=sum(r["fires"] for r in runs), wall_time_s=round(time.monotonic() - started, 1),
+                       **totals, per_run=runs)
+        (out / "soak.json").write_text(json.dumps(summary, indent=2))
     print(f"soak: {args.runs} runs in {summary['wall_time_s']:.0f} s, {summary['deployed']} deployed, "
           f"{summary['fires']} FIRE commands, {summary['bad_inputs_refusals_asked']} refusals of bad input asked; "
           f"fired twice {totals['fired_twice']}, fired out of order {totals['fired_out_of_order']}, journal "
