@@ -16,7 +16,7 @@ so no traffic leaves loopback and concurrent tests or runs do not see each other
 * ``ros_environ -> dict``: ``ros_env(ros_domain_id)``.
 * ``spawn(cmd, env=None, name=None, cwd=None) -> Child``: starts a process in its own process
   group (stdout+stderr to a log file); on teardown the whole group gets SIGTERM, then SIGKILL
-  after a grace period. Children also get SIGTERM if the test process dies (PR_SET_PDEATHSIG;
+  after a grace period. Children are also killed if the test process dies (PR_SET_PDEATHSIG;
   call spawn from the test's main thread), so none is orphaned. The logs of every child are printed when a test fails.
 * ``ros_node -> RosNode``: an rclpy node in a context of its own on ``ros_domain_id`` with an
   executor; ``spin_until(predicate, timeout, what)`` and ``wait_future(future, timeout, what)``.

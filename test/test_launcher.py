@@ -5,6 +5,7 @@ import importlib.util
 import io
 import os
 import signal
+import subprocess
 import sys
 import textwrap
 import time
@@ -150,6 +151,28 @@ def test_stop_all_escalates_and_leaves_no_grandchild(tmp_path):
     time.sleep(0.2)
     assert not _alive(grandchild) and not _alive(polite.pid) and not _alive(stubborn.pid)
     assert "up" in polite.log_tail()
+
+
+def test_a_child_that_ignores_sigterm_still_dies_with_its_launcher(tmp_path):
+    """What a node wedged in its shutdown looks like to its parent's death: it must not outlive it."""
+    parent_script = textwrap.dedent("""
+        import subprocess, sys, time
+        from deploy_ros.launcher.processes import die_with_parent
+        child = subprocess.Popen([sys.executable, "-c", "import signal, time; "
+                                  "signal.signal(signal.SIGTERM, signal.SIG_IGN); print('ready', flush=True); "
+                                  "time.sleep(60)"], stdout=subprocess.PIPE, preexec_fn=die_with_parent)
+        child.stdout.readline()
+        print(child.pid, flush=True)
+        time.sleep(60)
+    """)
+    parent = subprocess.Popen([sys.executable, "-c", parent_script], stdout=subprocess.PIPE, text=True)
+    child = int(parent.stdout.readline())
+    parent.kill()
+    parent.wait(10)
+    deadline = time.monotonic() + 10
+    while _alive(child) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _alive(child)
 
 
 def test_newly_exited_reports_each_exit_once(tmp_path):

@@ -1,5 +1,5 @@
 """Child processes of the launcher: started in their own process groups, logged to files, tied
-to the launcher's life (PR_SET_PDEATHSIG on Linux) and stopped in order, SIGINT first.
+to the launcher's life (PR_SET_PDEATHSIG, SIGKILL, on Linux) and stopped in order, SIGINT first.
 
 Stopping sends SIGINT to every group (rclpy nodes shut down cleanly on it), waits, then SIGTERM,
 then SIGKILL, so no child and no grandchild outlives `stop_all`. No ROS here.
@@ -22,10 +22,16 @@ except (OSError, AttributeError):  # not Linux
 
 
 def die_with_parent():
-    """preexec_fn: the child gets SIGTERM when its parent dies, so none is orphaned."""
+    """preexec_fn: the child is killed (SIGKILL) when its parent dies, so none is orphaned.
+
+    Not SIGTERM: a node wedged in its shutdown outlives that (seen: a Fast DDS 2.14 deadlock
+    between its event thread and a discovery thread left a monitor running for good after its
+    launcher was gone). The orderly stop is stop_all's; a parent that died had none, and every
+    node's durable state (journal, state files) is fsync'd, so an abrupt end loses nothing.
+    """
     # Between fork and exec in the child: no imports, no locks.
     if _prctl is not None:
-        _prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        _prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 @dataclass
