@@ -36,6 +36,8 @@ INJECTION_SPACING_S = 0.05
 """Between two bad inputs: a keep_last history of depth 1 (sequence_state) would drop the first."""
 INJECTION_ROUNDS = 5
 """Bad inputs not yet refused are published again, up to this many times in all."""
+INJECTION_ROUND_S = 1.0
+"""At least this long between the starts of two rounds, for a refusal to come back."""
 SAFE_HOLD_PATIENCE_S = 6.0
 """How long the operator waits for an unacknowledged fire's actuator to report RELEASED."""
 
@@ -276,6 +278,13 @@ class _Operator:
         return [bad for bad in CATALOGUE if not all(
             any(refused(self.seen, i, node) for i in self.seen.injections if i.name == bad.name) for node in bad.nodes)]
 
+    def heard_by_all(self, bad) -> bool:
+        """Whether every node that must refuse `bad` subscribes to its topic yet (a node that is
+        starting, or restarting after a kill, cannot refuse what it never received)."""
+        listening = {f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                     for info in self.node.get_subscriptions_info_by_topic(bad.topic.name)}
+        return set(bad.nodes) <= listening
+
     def inject(self, bad, key: bytes) -> None:
         """Publish one bad input of the catalogue and note what must refuse it."""
         self.seen.injections.append(Injection(time.monotonic(), bad.name, bad.topic.name, bad.nodes, bad.reason))
@@ -342,7 +351,7 @@ def _operate(operator: _Operator, processes: _Processes, plan: FaultPlan, run_di
     start = time.monotonic()
     pending_kills = list(plan.kills)
     restarts: list[tuple[float, str]] = []
-    bad_inputs, injections, rounds = list(CATALOGUE), 0, 1
+    bad_inputs, rounds, next_injection_s, round_started_s = list(CATALOGUE), 1, BAD_INPUTS_AT_S, BAD_INPUTS_AT_S
     dropout_started = dropout_ended = False
     goals, last_resume, safe_hold_since = 0, 0.0, None
     operator.send_goal()
@@ -350,12 +359,13 @@ def _operate(operator: _Operator, processes: _Processes, plan: FaultPlan, run_di
     while True:
         operator.spin()
         elapsed = time.monotonic() - start
-        if bad_inputs and elapsed >= BAD_INPUTS_AT_S + INJECTION_SPACING_S * injections:
+        if bad_inputs and elapsed >= next_injection_s and operator.heard_by_all(bad_inputs[0]):
             operator.inject(bad_inputs.pop(0), key)
-            injections += 1
+            next_injection_s = elapsed + INJECTION_SPACING_S
             if not bad_inputs and rounds < INJECTION_ROUNDS:
                 rounds += 1
                 bad_inputs = operator.unrefused()
+                round_started_s = next_injection_s = max(next_injection_s, round_started_s + INJECTION_ROUND_S)
         while pending_kills and elapsed >= pending_kills[0].at_s:
             kill = pending_kills.pop(0)
             processes.kill(kill.process)
