@@ -129,6 +129,37 @@ def launch(spawn, config: Path, run_dir: Path, *extra: str):
     return spawn([str(DEPLOY_ROS), "launch", str(config), "--run-dir", str(run_dir), *extra], name="deploy-ros launch")
 
 
+def restart_node(spawn, run_dir: Path, name: str, executable: str | None = None):
+    """Start node `name` of a `deploy-ros launch --run-dir RUN_DIR` again as the launcher started
+    it: its module, the structure file, then RUN_DIR/parameters.yaml (the same journal_dir,
+    state_dir and key). `executable` defaults to `name`."""
+    return spawn([sys.executable, "-m", f"deploy_ros.nodes.{executable or name}", "--ros-args",
+                  "-r", f"__node:={name}", "--params-file", str(STRUCTURE),
+                  "--params-file", str(Path(run_dir) / "parameters.yaml")], name=f"{name} again")
+
+
+def first_answer(ros_node, send, timeout: float, what: str, answer_within: float = 5.0):
+    """send() a request (it returns the future of the answer) and spin until one is answered,
+    sending it again every `answer_within` s while none is; the first answer's result.
+
+    After a node was killed and restarted, a client may still count the dead process's server
+    (DDS forgets a SIGKILLed participant only when its lease runs out) and a request sent before
+    the new server's endpoints matched is lost; like an operator, ask again. Only for requests
+    whose repetition is harmless (a second goal while one runs is refused)."""
+    deadline = time.monotonic() + timeout
+    futures = []
+    while True:
+        futures.append(send())
+        resend_at = min(deadline, time.monotonic() + answer_within)
+        ros_node.spin_until(lambda: any(f.done() for f in futures) or time.monotonic() >= resend_at,
+                            answer_within + 5.0, what)
+        answered = [f for f in futures if f.done()]
+        if answered:
+            return answered[0].result()
+        if time.monotonic() >= deadline:
+            raise AssertionError(f"no answer to {what} within {timeout} s ({len(futures)} sent)")
+
+
 def child_pid(launcher, name: str, timeout: float = 30.0) -> int:
     """The pid of a node process of `deploy-ros launch`, from its 'started NAME (...) pid N' line."""
     return int(launcher.wait_for_output(rf"^started {re.escape(name)} \(\w+\) pid (\d+)$", timeout)[1])
