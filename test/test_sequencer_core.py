@@ -631,13 +631,15 @@ def test_random_runs_never_fire_twice_or_out_of_order(scratch, seed):
     assert core.snapshot(now).released_sets == journal.released_sets
 
 
-def test_interlock_problem_tells_a_start_to_wait_for_a_monitor_verdict_an_arm_could_go_out_on(scratch):
+def test_start_problem_tells_a_start_to_wait_for_a_verdict_about_its_step_an_arm_could_go_out_on(scratch):
     core = make_core(scratch, monitor_timeout_s=1.0)
-    assert core.interlock_problem(0.0) == "no monitor report received"
+    assert core.start_problem(0.0) == "no monitor report received"
     core.on_monitor(ok_report(0.1, level=DivergenceLevel.STALE), 0.1)  # monitor up, no measurements yet
-    assert "STALE" in core.interlock_problem(0.2)
+    assert "STALE" in core.start_problem(0.2)
+    core.on_monitor(ok_report(0.25, step_index=2), 0.25)  # still judging a previous sequencer's step
+    assert core.start_problem(0.3) == "the monitor judges step 2; the sequence begins at step 0"
     core.on_monitor(ok_report(0.3), 0.3)
-    assert core.interlock_problem(0.4) == ""
-    assert "silent" in core.interlock_problem(1.5)  # asked later, without an input in between
-    assert core.interlock_problem(0.5) == ""  # asking changed nothing, not even the core's time
+    assert core.start_problem(0.4) == ""
+    assert "silent" in core.start_problem(1.5)  # asked later, without an input in between
+    assert core.start_problem(0.5) == ""  # asking changed nothing, not even the core's time
     assert core.snapshot(0.5).state is SequencerState.READY

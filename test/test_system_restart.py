@@ -37,10 +37,10 @@ SET1, SET2 = ALL_ACTUATORS[:4], ALL_ACTUATORS[4:]
 # A goal to a freshly (re)started sequencer waits up to start_timeout_s for every node to be heard:
 # DDS discovery of a new process on a loaded 2-core machine can take longer than the default 5 s.
 # A monitor FATAL holds instead of aborting, and the test, as operator, resumes holds the monitor's
-# verdict caused once it is OK again (`_Operator`): nothing makes the predictor and the plant hear
-# a restarted sequencer's /deploy/sequence_state before it commands the next step, so on a loaded
-# machine the monitor can judge set 2's snap against a prediction still at step 1 (about 1 run in
-# 10 of these tests under load) and report a FATAL divergence that is no fault of the structure.
+# verdict caused once it is OK again (`_Operator`; a loaded machine can make the monitor STALE for a
+# moment). A FATAL must not come, though: a restarted sequencer starts only once the monitor judges
+# the step it begins at (SequencerCore.start_problem), so the predictor cannot still be predicting
+# the previous sequencer's step while the plant moves on (seen in ~1 run in 10 before that wait).
 RESTARTABLE = {"sequencer": {"start_timeout_s": 20.0, "reaction_fatal": "hold"}}
 ARM, FIRE = 1, 2  # ReleaseCommand actions (also ActuatorAck.action)
 RELEASED, ALREADY_RELEASED = 1, 2  # ActuatorAck results
@@ -276,6 +276,7 @@ def test_sequencer_killed_after_set1_resumes_from_its_journal_and_fires_every_ha
     assert list(result.released_sets) == ["set1", "set2"] and result.steps_completed == 4, result
     until(ros_node, launcher, lambda: seen.state().state == SequenceState.COMPLETE, 10, "state COMPLETE")
     print(f"monitor holds resumed: {operator.resumed}")
+    assert not [reason for reason in operator.resumed if "FATAL" in reason], operator.resumed
 
     second_life = _check_lives(seen, acks, statuses, journal, restarted_at)
     # Set 1, known released from the journal, is not even armed again; set 2 is armed and fired once.
@@ -356,6 +357,7 @@ def test_fire_with_a_lost_release_ack_restarts_in_safe_hold_and_that_hairpin_is_
     assert list(result.released_sets) == ["set1", "set2"] and result.steps_completed == 4, result
     until(ros_node, launcher, lambda: seen.state().state == SequenceState.COMPLETE, 10, "state COMPLETE")
     print(f"monitor holds resumed: {operator.resumed}")
+    assert not [reason for reason in operator.resumed if "FATAL" in reason], operator.resumed
 
     second_life = _check_lives(seen, acks, statuses, journal, restarted_at)
     # As designed: the next run ARMs the unacknowledged one (only it: the others are known released),

@@ -92,7 +92,8 @@ class SequencerNode(Node):
         reaction_actuator_lost (string, "abort"): hold or abort.
         start_timeout_s (double, 5.0): a goal waits this long for every actuator of an unreleased
             set, the coil mechanism and the monitor to be heard, and for a monitor verdict an ARM
-            may go out on (not STALE or FATAL), else it is refused with the reason.
+            may go out on (not STALE or FATAL) about the step it begins at, else it is refused
+            with the reason.
         tick_rate_hz (double, 20.0): core.tick rate (timeouts); state_rate_hz (double, 2.0).
     Time (NodeClock, deploy_ros.timebase): every timeout (ack, settle, monitor silence, actuator
     silence, start_timeout_s) and both timers run on the steady clock; stamps in and out on the
@@ -526,7 +527,7 @@ class SequencerNode(Node):
 
     def _preflight_problems(self) -> list[str]:
         """What must be heard before a deployment starts: every actuator of an unreleased set, the
-        coil mechanism, and a monitor report the core's interlock would let an ARM through on."""
+        coil mechanism, and a monitor report a start would not be held on at once (start_problem)."""
         now = self._time.now()
         problems = []
         silent = self._watch.silent(self._unreleased_actuators(), now) if self._core is not None else {}
@@ -542,8 +543,8 @@ class SequencerNode(Node):
                 problems.append(f"nothing subscribed to {topic.name} yet")
         if self._monitor_heard_at is None or now.steady - self._monitor_heard_at > self._monitor_timeout_s:
             problems.append("no monitor report")
-        elif self._core is not None and (interlock := self._core.interlock_problem(now)):
-            problems.append(interlock)
+        elif self._core is not None and (held := self._core.start_problem(now)):
+            problems.append(held)
         return problems
 
     def _start_run(self, goal) -> str | None:

@@ -698,11 +698,19 @@ class SequencerCore:
             return self._monitor_description(at)
         return ""
 
-    def interlock_problem(self, now: Now | float) -> str:
-        """Why ARM/FIRE could not go out at `now` ("" when they could); changes nothing. A start
-        waits for "" (as for every node to be heard): a first step held at once on a monitor that
-        has not yet seen measurements, or on a core that has not yet heard it, helps nobody."""
-        return self._interlock_problem(max(self._now, steady_of(now)))
+    def start_problem(self, now: Now | float) -> str:
+        """Why a start at `now` would be held at once ("" when it would not); changes nothing. A
+        start waits for "" as for every node to be heard: a monitor verdict an ARM could go out
+        on, about the step the sequence begins at. (A monitor that has not seen measurements yet
+        is STALE; after a restart, the predictor and monitor judge the previous sequencer's step
+        until they hear this one, and the plant moving on would look FATAL to them.)"""
+        problem = self._interlock_problem(max(self._now, steady_of(now)))
+        if problem:
+            return problem
+        step = self._sequence.steps[min(self._cursor, len(self._sequence.steps) - 1)]
+        if self._report.step_index != step.index:
+            return f"the monitor judges step {self._report.step_index}; the sequence begins at step {step.index}"
+        return ""
 
     def _react_to_monitor(self) -> None:
         """Apply the policy to the monitor's verdict; events only when the verdict changes."""
