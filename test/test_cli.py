@@ -75,3 +75,11 @@ def test_soak_refuses_a_directory_that_already_holds_a_soak_and_touches_nothing(
     assert cli.main(["soak", "--runs", "1", "--out", str(tmp_path)]) == 2
     assert "--out" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run-0000"]
+
+
+def test_soak_refuses_a_domain_where_nodes_already_run_and_touches_nothing(tmp_path, ros_node, ros_domain_id, capsys):
+    out = tmp_path / "soak"
+    assert cli.main(["soak", "--runs", "1", "--domain", str(ros_domain_id), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--domain" in err and ros_node.node.get_name() in err
+    assert not out.exists()

@@ -30,7 +30,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from deploy_ros.soak.audit import audit
     from deploy_ros.soak.faults import plan_faults
-    from deploy_ros.soak.runner import run_once
+    from deploy_ros.soak.runner import nodes_on_domain, run_once
 
     if args.runs < 1:
         raise InputError("--runs", f"{args.runs} must be at least 1")
@@ -39,6 +39,10 @@ def run(args) -> int:
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="deploy-ros-soak-"))
     if out.exists() and (not out.is_dir() or any(out.glob("run-*")) or (out / "soak.json").exists()):
         raise InputError("--out", f"{out} already holds a soak (or is not a directory): pick a new directory")
+    running = nodes_on_domain(args.domain)
+    if running:
+        raise InputError("--domain", f"ROS domain {args.domain} already has nodes running ({', '.join(running)}): "
+                                     f"stop them (a stopped soak's leftovers?) or pick another domain")
     out.mkdir(parents=True, exist_ok=True)
     rng = random.Random(args.seed)
     totals = dict(fired_twice=0, fired_out_of_order=0, journal_entries_lost=0, bad_inputs_accepted=0)

@@ -24,6 +24,7 @@ import yaml
 
 from deploy_ros import interfaces
 from deploy_ros.nodes.common import package_config
+from deploy_ros.launcher.processes import die_with_parent
 from deploy_ros.soak.audit import FORGED_COMMAND_ID, Injection, Observation, refused
 from deploy_ros.mock.hairpin import ActuatorState
 from deploy_ros.soak.bad_inputs import CATALOGUE, message_type
@@ -102,7 +103,7 @@ class _Processes:
     def start(self, command: list[str], log_name: str) -> subprocess.Popen:
         with open(self.run_dir.parent / f"soak-{log_name}.log", "ab") as log:
             child = subprocess.Popen(command, env=self.env, stdin=subprocess.DEVNULL, stdout=log,
-                                     stderr=subprocess.STDOUT, start_new_session=True)
+                                     stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=die_with_parent)
         self.children.append(child)
         return child
 
@@ -294,6 +295,29 @@ class _Operator:
         self.executor.shutdown()
         self.action.destroy()
         self.node.destroy_node()
+
+
+def nodes_on_domain(domain_id: int, listen_s: float = 2.0) -> list[str]:
+    """The ROS nodes discovered on `domain_id` within `listen_s` (loopback): a soak needs a domain
+    of its own, or its audit counts another system's commands (a stopped soak's leftovers did)."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node("soak_domain_probe", context=context)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        end = time.monotonic() + listen_s
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.1)
+        names = sorted(name for name in node.get_node_names() if name != "soak_domain_probe")
+        executor.shutdown()
+        node.destroy_node()
+        return names
+    finally:
+        context.try_shutdown()
 
 
 def run_once(directory: Path, plan: FaultPlan, domain_id: int) -> RunResult:
