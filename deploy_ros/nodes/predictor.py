@@ -62,7 +62,8 @@ class PredictorNode(Node):
         self._releases = ReleaseInstants(self.sequence.actuator_sets)
         self._complete = False
         self._lock = threading.Lock()
-        self._held: tuple[int, bool] | None = None  # (step, complete) of the held configuration last filled
+        self._filled = None  # what the configuration in the encoders was computed from
+        self._latched = None  # what a configuration that no longer changes depends on: only restamped
         self._stream = PredictionStream(self.plan)
         self._encoders = {step_id: ConfigurationEncoder(ARMS, self.plan.module.n, step_id)
                           for step_id in {"", *(step.id for step in self.plan.steps)}}
@@ -118,11 +119,17 @@ class PredictorNode(Node):
             step_index, complete, released = self._step_index, self._complete, self._arm_release_times()
         steps = self.plan.steps
         encoder = self._encoders[steps[step_index].id if step_index < len(steps) else ""]
-        moving = not complete and step_index in self.plan.release_of_step
-        if moving or self._held != (step_index, complete):  # a held configuration is only restamped
+        # What the configuration depends on: a held step's is fixed; a release's moves with time
+        # from its arms' release instants until every arm has latched (tau = 1), then is fixed.
+        depends_on = (step_index, complete, None if released is None else released.tobytes())
+        if depends_on != self._latched:
             progress = self.plan.progress(step_index, None if released is None else now - released, complete=complete)
-            encoder.fill(self._stream.sample(now, step_index, progress), progress.step_progress)
-            self._held = None if moving else (step_index, complete)
+            filled = (depends_on, None if progress.tau is None else progress.tau.tobytes())
+            if filled != self._filled:  # also unchanged while no arm has released (tau = 0)
+                encoder.fill(self._stream.sample(now, step_index, progress), progress.step_progress)
+                self._filled = filled
+            if progress.tau is None or np.all(progress.tau >= 1.0):
+                self._latched = depends_on
         self._pub.publish(encoder.stamped(now))
 
 
