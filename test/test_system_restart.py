@@ -235,6 +235,18 @@ def _slow_release_acks(sequence_path: Path, ack_timeout_s: float) -> None:
 
 # ------------------------------------------------------------------ tests
 
+def _deploys_to_the_end(ros_node, launcher, operator, client, seen) -> None:
+    """A goal sent now completes the deployment (both sets), with no monitor FATAL on the way."""
+    from deploy_ros_msgs.msg import SequenceState
+
+    result = operator.result(_send_goal(ros_node, client), 90)
+    assert result.success and result.final_state == SequenceState.COMPLETE, (result, operator.resumed)
+    assert list(result.released_sets) == ["set1", "set2"] and result.steps_completed == 4, result
+    until(ros_node, launcher, lambda: seen.state().state == SequenceState.COMPLETE, 10, "state COMPLETE")
+    print(f"monitor holds resumed: {operator.resumed}")
+    assert not [reason for reason in operator.resumed if "FATAL" in reason], operator.resumed
+
+
 def test_sequencer_killed_after_set1_resumes_from_its_journal_and_fires_every_hairpin_once_in_order(
         tmp_path, spawn, ros_node):
     from deploy_ros_msgs.action import RunDeployment
@@ -271,12 +283,7 @@ def test_sequencer_killed_after_set1_resumes_from_its_journal_and_fires_every_ha
         f"the restarted sequencer acted by itself: {_brief(_second_life(seen, restarted_at))}"
 
     # Flight software sends the goal again: it goes on from the journal and completes.
-    result = operator.result(_send_goal(ros_node, client), 90)
-    assert result.success and result.final_state == SequenceState.COMPLETE, (result, operator.resumed)
-    assert list(result.released_sets) == ["set1", "set2"] and result.steps_completed == 4, result
-    until(ros_node, launcher, lambda: seen.state().state == SequenceState.COMPLETE, 10, "state COMPLETE")
-    print(f"monitor holds resumed: {operator.resumed}")
-    assert not [reason for reason in operator.resumed if "FATAL" in reason], operator.resumed
+    _deploys_to_the_end(ros_node, launcher, operator, client, seen)
 
     second_life = _check_lives(seen, acks, statuses, journal, restarted_at)
     # Set 1, known released from the journal, is not even armed again; set 2 is armed and fired once.
@@ -352,12 +359,7 @@ def test_fire_with_a_lost_release_ack_restarts_in_safe_hold_and_that_hairpin_is_
                             30, "/sequencer/resume")
     assert response.accepted and response.state == SequenceState.READY, response.message
 
-    result = operator.result(_send_goal(ros_node, client), 90)
-    assert result.success and result.final_state == SequenceState.COMPLETE, (result, operator.resumed)
-    assert list(result.released_sets) == ["set1", "set2"] and result.steps_completed == 4, result
-    until(ros_node, launcher, lambda: seen.state().state == SequenceState.COMPLETE, 10, "state COMPLETE")
-    print(f"monitor holds resumed: {operator.resumed}")
-    assert not [reason for reason in operator.resumed if "FATAL" in reason], operator.resumed
+    _deploys_to_the_end(ros_node, launcher, operator, client, seen)
 
     second_life = _check_lives(seen, acks, statuses, journal, restarted_at)
     # As designed: the next run ARMs the unacknowledged one (only it: the others are known released),
