@@ -89,7 +89,9 @@ def fast_sequence(path: Path, uncoil_rate: float = 2.0) -> Path:
     """The default sequence with a faster uncoil and short timeouts, written with its checksum."""
     mapping = yaml.safe_load(DEFAULT_SEQUENCE.read_text())["sequence"]
     for step in mapping["steps"]:
-        step["ack_timeout_s"] = 1.0
+        # 2 s, not 1: once, after a node's SIGKILL and restart, no ack of a whole actuator process
+        # arrived within 1 s in a fresh-clone CI run (delivery stalled, cause not found).
+        step["ack_timeout_s"] = 2.0
         step["settle_timeout_s"] = {"uncoil": 20.0, "release": 6.0, "tension": 6.0}[step["kind"]]
         if step["kind"] == "uncoil":
             step["rate_rad_s"] = uncoil_rate

@@ -144,8 +144,8 @@ def test_stop_all_escalates_and_leaves_no_grandchild(tmp_path):
     grandchild = int(stubborn.log_path.read_text().split()[-1])
     assert group.newly_exited() == []
     start = time.monotonic()
-    codes = group.stop_all(grace_s=0.5)
-    assert time.monotonic() - start < 15
+    codes = group.stop_all(grace_s=2.0)  # 0.5 s: a loaded machine once needed longer for KeyboardInterrupt
+    assert time.monotonic() - start < 20
     assert codes["polite"] == -signal.SIGINT or codes["polite"] == 1  # KeyboardInterrupt
     assert codes["stubborn"] == -signal.SIGKILL
     time.sleep(0.2)

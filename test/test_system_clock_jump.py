@@ -4,7 +4,7 @@ deployment; then an actuator node's, forward, just before its set is armed.
 
 The step is injected with libfaketime (the python-libfaketime wheel vendors libfaketime.so.1): the
 sequencer runs with LD_PRELOAD of it, FAKETIME_TIMESTAMP_FILE naming a file that holds the offset
-("+0", "-3600"), FAKETIME_NO_CACHE=1 so that every clock read re-reads the file, and
+("+0", "-3600"), FAKETIME_CACHE_DURATION=1 so that the file is re-read every second, and
 DONT_FAKE_MONOTONIC=1: CLOCK_REALTIME (so the ROS clock) steps, CLOCK_MONOTONIC does not, as in an
 NTP step or a settimeofday. Fast DDS and rclpy run unchanged under it (DDS traffic goes on across
 the steps both ways).
@@ -66,7 +66,10 @@ class SteppedClock:
 
     def env(self, base: dict) -> dict:
         preload = " ".join(p for p in (str(FAKETIME_SO), base.get("LD_PRELOAD", "")) if p)
-        return dict(base, LD_PRELOAD=preload, FAKETIME_TIMESTAMP_FILE=str(self.path), FAKETIME_NO_CACHE="1",
+        # The offset file is re-read once a second, not on every clock read (FAKETIME_NO_CACHE): with
+        # Fast DDS's threads all reading the clock, libfaketime's re-parse raced itself once
+        # ("failed to parse FAKETIME timestamp ... +0") and the sequencer died of SIGSEGV.
+        return dict(base, LD_PRELOAD=preload, FAKETIME_TIMESTAMP_FILE=str(self.path), FAKETIME_CACHE_DURATION="1",
                     DONT_FAKE_MONOTONIC="1", FAKETIME_FORCE_MONOTONIC_FIX="0")
 
 
