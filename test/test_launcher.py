@@ -127,8 +127,11 @@ def _alive(pid):
 
 def test_stop_all_escalates_and_leaves_no_grandchild(tmp_path):
     group = ProcessGroup(tmp_path)
-    polite = group.start("polite", [sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"],
-                         dict(os.environ))
+    # Its own SIGINT handler, as every node's (run_node): a child started from a background job
+    # inherits SIGINT ignored, and Python then installs none (seen in a fresh-clone run under nohup).
+    polite = group.start("polite", [sys.executable, "-c", "import signal, time; "
+                                    "signal.signal(signal.SIGINT, signal.default_int_handler); "
+                                    "print('up', flush=True); time.sleep(60)"], dict(os.environ))
     stubborn_script = textwrap.dedent("""
         import signal, subprocess, sys, time
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -144,8 +147,8 @@ def test_stop_all_escalates_and_leaves_no_grandchild(tmp_path):
     grandchild = int(stubborn.log_path.read_text().split()[-1])
     assert group.newly_exited() == []
     start = time.monotonic()
-    codes = group.stop_all(grace_s=2.0)  # 0.5 s: a loaded machine once needed longer for KeyboardInterrupt
-    assert time.monotonic() - start < 20
+    codes = group.stop_all(grace_s=0.5)
+    assert time.monotonic() - start < 15
     assert codes["polite"] == -signal.SIGINT or codes["polite"] == 1  # KeyboardInterrupt
     assert codes["stubborn"] == -signal.SIGKILL
     time.sleep(0.2)
