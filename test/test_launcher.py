@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from system_harness import alive
+
 from deploy_ros.launcher import config as launch_config
 from deploy_ros.launcher.config import LaunchConfigError, NodeSpec, load_launch_config
 from deploy_ros.launcher.operator import StaleHoldResumer
@@ -116,15 +118,6 @@ def test_node_command_runs_the_module_with_its_name_and_parameter_files():
 
 # ------------------------------------------------------------------ processes
 
-def _alive(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    with open(f"/proc/{pid}/stat") as stat:
-        return stat.read().split(")")[-1].split()[0] != "Z"
-
-
 def test_stop_all_escalates_and_leaves_no_grandchild(tmp_path):
     group = ProcessGroup(tmp_path)
     # Its own SIGINT handler, as every node's (run_node): a child started from a background job
@@ -152,7 +145,7 @@ def test_stop_all_escalates_and_leaves_no_grandchild(tmp_path):
     assert codes["polite"] == -signal.SIGINT or codes["polite"] == 1  # KeyboardInterrupt
     assert codes["stubborn"] == -signal.SIGKILL
     time.sleep(0.2)
-    assert not _alive(grandchild) and not _alive(polite.pid) and not _alive(stubborn.pid)
+    assert not alive(grandchild) and not alive(polite.pid) and not alive(stubborn.pid)
     assert "up" in polite.log_tail()
 
 
@@ -173,9 +166,9 @@ def test_a_child_that_ignores_sigterm_still_dies_with_its_launcher(tmp_path):
     parent.kill()
     parent.wait(10)
     deadline = time.monotonic() + 10
-    while _alive(child) and time.monotonic() < deadline:
+    while alive(child) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert not _alive(child)
+    assert not alive(child)
 
 
 def test_newly_exited_reports_each_exit_once(tmp_path):
