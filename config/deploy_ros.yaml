@@ -15,6 +15,8 @@ launcher:
     run_timeout_s: 300.0      # the whole deployment
     hold_timeout_s: 20.0      # a HOLD longer than this is aborted (0 = wait for an operator)
     resume_stale_after_s: 2.0 # a HOLD the monitor's STALE caused is resumed once OK this long (0 = never)
+    rest_timeout_s: 5.0       # a run that did not deploy: wait this long for the coil to come to rest
+                              # (its STOP carried out) before the nodes are stopped (0 = do not wait)
     step_mode: false
     authenticate: true        # a fresh HMAC-SHA256 key per run for sequencer, actuators and coil
 

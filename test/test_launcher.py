@@ -69,6 +69,7 @@ def test_node_entries_name_or_name_equals_executable():
     ({"nodes": []}, "non-empty list"),
     ({"run_timeout_s": -1.0}, "run_timeout_s"),
     ({"hold_timeout_s": float("nan")}, "hold_timeout_s"),
+    ({"rest_timeout_s": -0.5}, "rest_timeout_s"),
     ({"step_mode": "yes"}, "step_mode"),
     ({"colour": "blue"}, "unknown launcher settings"),
     ({"structure_file": "missing.yaml"}, "does not exist"),

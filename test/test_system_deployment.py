@@ -130,7 +130,7 @@ def test_inner_square_incomplete_holds_then_resumes_once_the_structure_recovers(
 
 
 def test_actuator_process_killed_mid_sequence_is_detected_and_made_safe(tmp_path, spawn, ros_node):
-    from deploy_ros_msgs.msg import CoilCommand, SequenceState
+    from deploy_ros_msgs.msg import CoilCommand, CoilState, SequenceState
 
     seen = observe(ros_node)
     launcher = launch(spawn, system_config(tmp_path, uncoil_rate=0.8), tmp_path / "run")
@@ -140,12 +140,20 @@ def test_actuator_process_killed_mid_sequence_is_detected_and_made_safe(tmp_path
     assert run_to_exit(ros_node, launcher) == 1, launcher.output()
     final = seen.state()
     assert final.state == SequenceState.ABORTED and final.step_id == "uncoil", final
-    assert "actuator status lost" in final.reason and "set2_arm0" in final.reason
-    assert "set1_arm0" not in final.reason  # only the dead process's actuators
+    # The first of the dead process's actuators to pass the timeout aborts; only they are named.
+    assert "actuator status lost" in final.reason and "set2_arm" in final.reason, final.reason
+    assert "set1_arm" not in final.reason, final.reason
     assert not seen.fires(), "nothing may fire after the loss"
-    # Safe state: the moving coil was commanded to STOP, and accepted it.
-    stops = [c for _, c in seen.coil_commands if c.action == CoilCommand.STOP]
-    assert len(stops) == 1 and any(s.last_command_id == stops[0].command_id for _, s in seen.coil)
+    # Safe state: the moving coil was commanded to STOP and came to rest on it before the launcher
+    # stopped the nodes. A HOLD (a stream delayed by the kill) then the ABORT may each send a STOP
+    # while the drum still turns; after the first STOP, nothing but STOP goes to the coil.
+    commands = [c for _, c in seen.coil_commands]
+    first_stop = next(i for i, c in enumerate(commands) if c.action == CoilCommand.STOP)
+    assert all(c.action == CoilCommand.STOP for c in commands[first_stop:]), commands
+    final_coil = seen.coil[-1][1]
+    assert final_coil.last_command_id == commands[-1].command_id, final_coil
+    assert final_coil.state == CoilState.STOPPED and final_coil.rate_rad_s == 0.0, final_coil
+    assert "coil STOPPED" in launcher.output()
     assert re.search(r"process hairpin_set2 \(pid \d+\) exited with code -9", launcher.output())
 
 

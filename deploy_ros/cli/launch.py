@@ -166,6 +166,8 @@ def run(args) -> int:
             deployment_started.append(True)
             outcome = session.run(args.step_mode or config.step_mode, config.run_timeout_s, config.hold_timeout_s,
                                   config.resume_stale_after_s, supervise, lambda: bool(signals))
+            if not outcome.deployed:  # a second signal cuts the wait short
+                session.wait_coil_at_rest(config.rest_timeout_s, lambda: len(signals) > 1)
     finally:
         if session is not None:
             session.close()

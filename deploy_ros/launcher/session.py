@@ -20,11 +20,12 @@ from rclpy.executors import SingleThreadedExecutor
 from deploy_ros import interfaces
 from deploy_ros.launcher.operator import StaleHoldResumer
 from deploy_ros.launcher.progress import (
-    SHOWN_EVENTS, STATES, Display, Outcome, Progress, event_line, mean_folds, name_of, worse_level)
+    COIL_STATES, SHOWN_EVENTS, STATES, Display, Outcome, Progress, event_line, mean_folds, name_of, worse_level)
 from deploy_ros.nodes.qos import topic_qos
 
 READY, COMPLETE = SequenceState.READY, SequenceState.COMPLETE
 REFUSED_STATES = (SequenceState.IDLE, SequenceState.SAFE_HOLD, SequenceState.COMPLETE, SequenceState.ABORTED)
+COIL_MOVING = (CoilState.UNCOILING, CoilState.TENSIONING)
 
 
 class DeploymentSession:
@@ -216,6 +217,19 @@ class DeploymentSession:
         result = result_future.result().result
         self.spin(0.0)
         return self._outcome(result.success and not give_up, give_up or result.reason, result)
+
+    def wait_coil_at_rest(self, timeout_s: float, stop_requested) -> None:
+        """After a run that did not deploy: spin until the coil reports it is not moving (its STOP
+        carried out), so that nodes and recording are stopped on the safe state; at most `timeout_s`."""
+        if not self.coil_seen or self.progress.coil_state not in COIL_MOVING or timeout_s <= 0:
+            return
+        self.display.line(f"[{self.elapsed():6.1f} s] waiting up to {timeout_s:g} s for the coil to come to rest")
+        deadline = self.clock() + timeout_s
+        while self.progress.coil_state in COIL_MOVING and self.clock() < deadline and not stop_requested():
+            self.spin()
+        state = name_of(COIL_STATES, self.progress.coil_state)
+        self.display.line(f"[{self.elapsed():6.1f} s] coil {state}"
+                          + (f": still moving after {timeout_s:g} s" if self.progress.coil_state in COIL_MOVING else ""))
 
     def _outcome(self, deployed: bool, reason: str, result=None) -> Outcome:
         self.display.update(self.progress, self.elapsed())
