@@ -22,10 +22,10 @@ from deploy_ros.launcher.operator import StaleHoldResumer
 from deploy_ros.launcher.progress import (
     COIL_STATES, SHOWN_EVENTS, STATES, Display, Outcome, Progress, event_line, mean_folds, name_of, worse_level)
 from deploy_ros.nodes.qos import topic_qos
+from deploy_ros.sequencing.interfaces import COIL_MOVING
 
 READY, COMPLETE = SequenceState.READY, SequenceState.COMPLETE
 REFUSED_STATES = (SequenceState.IDLE, SequenceState.SAFE_HOLD, SequenceState.COMPLETE, SequenceState.ABORTED)
-COIL_MOVING = (CoilState.UNCOILING, CoilState.TENSIONING)
 
 
 class DeploymentSession:
@@ -221,7 +221,7 @@ class DeploymentSession:
     def wait_coil_at_rest(self, timeout_s: float, stop_requested) -> None:
         """After a run that did not deploy: spin until the coil reports it is not moving (its STOP
         carried out), so that nodes and recording are stopped on the safe state; at most `timeout_s`."""
-        if not self.coil_seen or self.progress.coil_state not in COIL_MOVING or timeout_s <= 0:
+        if self.progress.coil_state not in COIL_MOVING or timeout_s <= 0:
             return
         self.display.line(f"[{self.elapsed():6.1f} s] waiting up to {timeout_s:g} s for the coil to come to rest")
         deadline = self.clock() + timeout_s

@@ -27,11 +27,10 @@ from dataclasses import dataclass
 
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate
 from deploy_ros.sequencing.durable import StateFile
-from deploy_ros.sequencing.interfaces import CoilAction, CoilCommand, CoilState, CoilStatus
+from deploy_ros.sequencing.interfaces import COIL_MOVING, CoilAction, CoilCommand, CoilState, CoilStatus
 from deploy_ros.validation import require_finite_fields
 from deploy_ros.timebase import Now, readings
 
-_MOVING = (CoilStatus.UNCOILING, CoilStatus.TENSIONING)
 SAVE_PERIOD_S = 0.5
 """While moving, the drum angle and tension are saved at least this often."""
 
@@ -143,7 +142,7 @@ class CoilMechanismCore:
         self._gate.last_command_id, self._last_rejected_command_id = ids["last_command_id"], \
             ids["last_rejected_command_id"]
         self._status, self._brake, self._fault = status, brake, fault
-        if status in _MOVING:
+        if status in COIL_MOVING:
             self._stop(CoilStatus.STOPPED)
         return (f"restored {status.name} -> {self._status.name} at extension {self.extension:.3f}, "
                 f"last command id {ids['last_command_id']}")
@@ -154,7 +153,7 @@ class CoilMechanismCore:
             return
         changed = (self._status, self._brake, self._fault, self._gate.last_command_id,
                    self._last_rejected_command_id, self._tension_setpoint)
-        if changed == self._saved and not (self._status in _MOVING and now - self._saved_at >= SAVE_PERIOD_S):
+        if changed == self._saved and not (self._status in COIL_MOVING and now - self._saved_at >= SAVE_PERIOD_S):
             return
         self._store.save({"status": self._status.name, "angle": self._angle, "tension": self._tension,
                           "tension_setpoint": self._tension_setpoint, "brake": self._brake, "fault": self._fault,
@@ -175,7 +174,7 @@ class CoilMechanismCore:
             return self._uncoil(command)
         if command.action == CoilAction.TENSION_CORDS:
             return self._tension_cords(command)
-        if self._status in _MOVING:
+        if self._status in COIL_MOVING:
             return "cannot release the brake while the mechanism is moving"
         self._brake = False
         return None

@@ -78,6 +78,10 @@ class CoilStatus(IntEnum):
     JAMMED = 6
 
 
+COIL_MOVING = (CoilStatus.UNCOILING, CoilStatus.TENSIONING)
+"""The coil states in which the drum turns or the cords are being pulled: a STOP has work to do."""
+
+
 class DivergenceLevel(IntEnum):
     """deploy_ros_msgs/DivergenceReport level constants."""
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 from enum import Enum, StrEnum
 
 from deploy_ros.sequencing.interfaces import (
-    AckResult, ActuatorAck, CoilAction, CoilCommand, CoilState, CoilStatus, DivergenceLevel,
+    COIL_MOVING, AckResult, ActuatorAck, CoilAction, CoilCommand, CoilState, CoilStatus, DivergenceLevel,
     DivergenceReport, EventCode, ReleaseAction, ReleaseCommand, SequenceEvent, SequencerSnapshot,
     RELEASED_RESULTS, SequencerState, Severity, Stage)
 from deploy_ros.sequencing.journal import Journal, JournalError
@@ -50,7 +50,6 @@ FULL_EXTENSION = 1.0
 COIL_TARGET = {UNCOIL: CoilStatus.EXTENDED, TENSION: CoilStatus.TENSIONED}
 """The coil state that completes a coil step."""
 
-COIL_MOVING = (CoilStatus.UNCOILING, CoilStatus.TENSIONING)
 ACTIVE = (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM, SequencerState.HOLD)
 VALID_RESULTS = {
     ReleaseAction.ARM: (AckResult.ACCEPTED, AckResult.ALREADY_RELEASED, AckResult.REJECTED, AckResult.FAILED),
