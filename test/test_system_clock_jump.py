@@ -170,6 +170,25 @@ def _system(tmp_path, spawn, ros_node, ros_environ, name: str, executable: str):
     return launcher, clock, seen, released_at, client
 
 
+def _step_until_abort(ros_node, launcher, seen, clock, handle, offset_s):
+    """Step the process's wall clock by `offset_s` and wait for the abort it must cause; the
+    monotonic time of the step, of the first ABORTED state after it, and the goal's result."""
+    from deploy_ros_msgs.msg import SequenceState
+
+    clock.set(offset_s)
+    stepped = time.monotonic()
+    until(ros_node, launcher, lambda: _first_state(seen, stepped, SequenceState.ABORTED), 30, "the abort")
+    return stepped, _first_state(seen, stepped, SequenceState.ABORTED), _result(ros_node, handle, 10)
+
+
+def _put_right(ros_node, launcher, seen, clock) -> float:
+    """Undo the step and wait for the monitor OK again; the monotonic time of the correction."""
+    clock.set(0.0)
+    corrected = time.monotonic()
+    _monitor_ok(ros_node, launcher, seen, corrected, "the monitor OK once the clock is right")
+    return corrected
+
+
 def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(tmp_path, spawn, ros_node,
                                                                                ros_environ):
     from deploy_ros_msgs.msg import SequenceState
@@ -181,16 +200,11 @@ def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(t
     # ---- 1. an hour back during the uncoil
     handle = _goal(ros_node, launcher, client)
     until(ros_node, launcher, lambda: seen.coil and seen.coil[-1][1].extension > 0.2, 60, "the uncoil under way")
-    clock.set(-HOUR)
-    stepped = time.monotonic()
-    # The injection works: the sequencer's own stamps are now an hour behind.
-    until(ros_node, launcher, lambda: any(stamp_s(s.header.stamp) < time.time() - HOUR + 60
-                                          for _, s in _states_since(seen, stepped)), 10, "a state stamped -1 h")
-    until(ros_node, launcher, lambda: _first_state(seen, stepped, SequenceState.ABORTED), 30, "the abort")
+    stepped, aborted_at, result = _step_until_abort(ros_node, launcher, seen, clock, handle, -HOUR)
+    # The injection works: the sequencer's own stamps were an hour behind.
+    assert any(stamp_s(s.header.stamp) < time.time() - HOUR + 60 for _, s in _states_since(seen, stepped))
     held_at = _first_state(seen, stepped, SequenceState.HOLD)
-    aborted_at = _first_state(seen, stepped, SequenceState.ABORTED)
     hold = next(s for t, s in seen.states if t == held_at)
-    result = _result(ros_node, handle, 10)
     # Every input is refused as stamped an hour ahead; the monitor counts as silent, then the actuators.
     assert any("in the future" in e.detail for e in _events_since(seen, stepped, "INPUT_REJECTED"))
     assert held_at is not None and "monitor silent" in hold.reason, hold.reason
@@ -202,17 +216,11 @@ def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(t
           f"{aborted_at - stepped:.2f} s ({result.reason})")
 
     # ---- 2. put right; a new goal goes on from the journal; an hour forward once set 1 is out
-    clock.set(0.0)
-    corrected = time.monotonic()
-    _monitor_ok(ros_node, launcher, seen, corrected, "the monitor heard again once the clock is right")
+    corrected = _put_right(ros_node, launcher, seen, clock)
     handle = _goal(ros_node, launcher, client)
     until(ros_node, launcher, lambda: any("set1" in s.released_sets for _, s in _states_since(seen, corrected)), 90,
           "set 1 released")
-    clock.set(+HOUR)
-    stepped = time.monotonic()
-    until(ros_node, launcher, lambda: _first_state(seen, stepped, SequenceState.ABORTED), 30, "the second abort")
-    aborted_at = _first_state(seen, stepped, SequenceState.ABORTED)
-    result = _result(ros_node, handle, 10)
+    stepped, aborted_at, result = _step_until_abort(ros_node, launcher, seen, clock, handle, +HOUR)
     # Reports are an hour old (refused as stale); set 2 is never fired: if ARMed before the monitor
     # counted as silent, the ARMs (stamped an hour ahead) are refused by the actuators and their
     # REJECTED acks (an hour behind) by the sequencer: the ack timeout.
@@ -227,8 +235,7 @@ def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(t
           f"{len(_release_commands(seen, since=stepped, actions=(ARM,)))}")
 
     # ---- 3. put right again: the deployment completes; every hairpin fired once, in order
-    clock.set(0.0)
-    _monitor_ok(ros_node, launcher, seen, time.monotonic(), "the monitor heard again once the clock is right")
+    _put_right(ros_node, launcher, seen, clock)
     result = _result(ros_node, _goal(ros_node, launcher, client), 120)
     assert result.success and result.final_state == SequenceState.COMPLETE, result
     assert list(result.released_sets) == ["set1", "set2"], result
@@ -249,11 +256,7 @@ def test_actuator_wall_clock_stepped_an_hour_forward_before_its_set_refuses_comm
                                       lambda m: refused.append((time.monotonic(), m)), 50)
     handle = _goal(ros_node, launcher, client)
     until(ros_node, launcher, lambda: "set1" in seen.state().released_sets, 90, "set 1 released")
-    clock.set(+HOUR)
-    stepped = time.monotonic()
-    until(ros_node, launcher, lambda: _first_state(seen, stepped, SequenceState.ABORTED), 30, "the abort")
-    aborted_at = _first_state(seen, stepped, SequenceState.ABORTED)
-    result = _result(ros_node, handle, 10)
+    stepped, aborted_at, result = _step_until_abort(ros_node, launcher, seen, clock, handle, +HOUR)
     # Its statuses, an hour ahead, are refused by the sequencer: set 2 silent, abort. An ARM that
     # went out before is refused by the actuator as expired, its REJECTED ack by the sequencer.
     assert any("status of 'set2_arm" in e.detail and "in the future" in e.detail
@@ -266,9 +269,7 @@ def test_actuator_wall_clock_stepped_an_hour_forward_before_its_set_refuses_comm
     print(f"\nactuator +1 h after set 1: ABORT after {aborted_at - stepped:.2f} s ({result.reason}); "
           f"ARMs sent while stepped: {len(arms)}, refused as expired: {len(expired)}")
 
-    clock.set(0.0)
-    corrected = time.monotonic()
-    _monitor_ok(ros_node, launcher, seen, corrected, "the monitor OK once the clock is right")
+    corrected = _put_right(ros_node, launcher, seen, clock)
     handle = _goal(ros_node, launcher, client)
     # The new core over the journal starts at set 2's ARM; if that comes before its first monitor
     # report, it holds ("not arming set2: no monitor report received"): the operator resumes.
