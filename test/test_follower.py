@@ -27,8 +27,7 @@ def test_bad_states_are_refused_with_the_reason(state, reason):
 
 def test_states_must_come_in_order_and_idle_carries_no_sequence():
     follower = SequenceStateFilter("sha256:abc")
-    assert follower.check(view(99.0), now=100.0) is None
-    follower.accept(view(99.0))
+    assert follower.admit(view(99.0), now=100.0) is None
     assert "repeated or out of order" in follower.check(view(99.0), now=100.0)
     assert "repeated or out of order" in follower.check(view(98.0), now=100.0)
     idle = view(99.5, state=SequencerState.IDLE, stage=Stage.NONE, step_index=0, step_count=0, checksum="")

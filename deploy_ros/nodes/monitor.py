@@ -157,11 +157,10 @@ class MonitorNode(Node):
 
     def _on_state(self, message: SequenceState) -> None:
         view = translate.sequence_state_view(message)
-        reason = self._states.check(view, self._time.stamp())
+        reason = self._states.admit(view, self._time.stamp())
         if reason is not None:
             self._rejections.reject(interfaces.SEQUENCE_STATE.name, reason)
             return
-        self._states.accept(view)
         self._sequence_step = view.step_index
 
     def _publish_report(self) -> None:

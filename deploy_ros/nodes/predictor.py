@@ -101,9 +101,8 @@ class PredictorNode(Node):
     def _on_state(self, msg: SequenceState) -> None:
         view = translate.sequence_state_view(msg)
         with self._lock:
-            reason = self._states.check(view, self._time.stamp())
+            reason = self._states.admit(view, self._time.stamp())
             if reason is None:
-                self._states.accept(view)
                 if view.step_index != self._step_index:
                     self._step_index = view.step_index
                     self._released_at = None

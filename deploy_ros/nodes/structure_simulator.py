@@ -104,11 +104,10 @@ class StructureSimulatorNode(Node):
 
     def _on_state(self, msg: SequenceState) -> None:
         view = translate.sequence_state_view(msg)
-        reason = self._states.check(view, self._time.stamp())
+        reason = self._states.admit(view, self._time.stamp())
         if reason is not None:
             self._rejections.reject(interfaces.SEQUENCE_STATE.name, reason)
             return
-        self._states.accept(view)
         self._step_index = view.step_index
 
     def _publish(self) -> None:

@@ -25,7 +25,7 @@ class SequenceStateView:
 
 
 class SequenceStateFilter:
-    """`check` a SequenceState before acting on it, `accept` the ones acted on."""
+    """`admit` a SequenceState before acting on it: `check` it, and record it if it passes."""
 
     def __init__(self, sequence_checksum: str | None = None, future_tolerance_s: float = 0.5):
         """`sequence_checksum`: the sequence this follower was built for (None = any)."""
@@ -51,6 +51,10 @@ class SequenceStateFilter:
             return f"stamp {view.stamp_s:.6f} is not after the last accepted {self._last_stamp_s:.6f} (repeated or out of order)"
         return None
 
-    def accept(self, view: SequenceStateView) -> None:
-        """Record `view` as acted on: later states must be stamped after it."""
-        self._last_stamp_s = view.stamp_s
+    def admit(self, view: SequenceStateView, now: float) -> str | None:
+        """`check` `view`; if it passes, record it as acted on (later states must be stamped after
+        it) and return None, else return why not and record nothing."""
+        reason = self.check(view, now)
+        if reason is None:
+            self._last_stamp_s = view.stamp_s
+        return reason
