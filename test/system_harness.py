@@ -187,6 +187,7 @@ class Observer:
     events: list = field(default_factory=list)  # (t, SequenceEvent)
     reports: list = field(default_factory=list)  # (t, DivergenceReport)
     coil: list = field(default_factory=list)  # (t, CoilState)
+    rejections: list = field(default_factory=list)  # (t, InputRejection) of every node
 
     def fires(self) -> Counter:
         from deploy_ros_msgs.msg import ReleaseCommand
@@ -204,9 +205,10 @@ class Observer:
 
 
 def observe(ros_node) -> Observer:
-    """Subscribe the test's node to release/coil commands, state, events, divergence, coil state."""
+    """Subscribe the test's node to release/coil commands, state, events, divergence, coil state
+    and every node's input rejections."""
     from deploy_ros_msgs.msg import (
-        CoilCommand, CoilState, DivergenceReport, ReleaseCommand, SequenceEvent, SequenceState)
+        CoilCommand, CoilState, DivergenceReport, InputRejection, ReleaseCommand, SequenceEvent, SequenceState)
 
     seen = Observer()
     node = ros_node.node
@@ -216,7 +218,8 @@ def observe(ros_node) -> Observer:
             (SequenceState, interfaces.SEQUENCE_STATE, seen.states),
             (SequenceEvent, interfaces.SEQUENCE_EVENTS, seen.events),
             (DivergenceReport, interfaces.DIVERGENCE, seen.reports),
-            (CoilState, interfaces.COIL_STATE, seen.coil)):
+            (CoilState, interfaces.COIL_STATE, seen.coil),
+            (InputRejection, interfaces.INPUT_REJECTIONS, seen.rejections)):
         node.create_subscription(message_type, topic.name, lambda m, s=store: s.append((time.monotonic(), m)),
                                  topic_qos(topic))
     return seen

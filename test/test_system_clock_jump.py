@@ -1,22 +1,35 @@
 """A real clock step in a real process (issue 8), every node a real process over real DDS: the
-sequencer's wall clock is stepped by an hour, back and then forward, in the middle of a
-deployment; then an actuator node's, forward, just before its set is armed.
+sequencer's wall clock is stepped an hour back in the middle of a deployment, twice (during the
+uncoil, then once set 1 is out); then an actuator node's, just before its set is armed.
 
 The step is injected with libfaketime (the python-libfaketime wheel vendors libfaketime.so.1): the
-sequencer runs with LD_PRELOAD of it, FAKETIME_TIMESTAMP_FILE naming a file that holds the offset
+process runs with LD_PRELOAD of it, FAKETIME_TIMESTAMP_FILE naming a file that holds the offset
 ("+0", "-3600"), FAKETIME_CACHE_DURATION=1 so that the file is re-read every second, and
 DONT_FAKE_MONOTONIC=1: CLOCK_REALTIME (so the ROS clock) steps, CLOCK_MONOTONIC does not, as in an
-NTP step or a settimeofday. Fast DDS and rclpy run unchanged under it (DDS traffic goes on across
-the steps both ways).
+NTP step or a settimeofday. Fast DDS and rclpy run unchanged under it.
+
+Only backward steps are injected. The vendored libfaketime fakes clock_gettime and
+pthread_cond_timedwait but not sem_timedwait, pthread_cond_clockwait or pthread_mutex_timedlock, so
+in a process stepped forward every wait with a CLOCK_REALTIME deadline (Fast DDS's shared-memory
+listener, libstdc++'s system_clock waits) lasts an hour on the kernel's true clock: measured with a
+1 s deadline, 1.00 s unstepped and still waiting after 8 s at +1 h. Such a process goes deaf a few
+seconds after the step and stays deaf after the clock is put right (a bare rclpy echo node did the
+same), which no real clock step does: the kernel and the process then agree on the time. A backward
+step only makes those deadlines lie in the past. Both directions of every stamp check are still
+met: a sequencer behind sends commands the actuators find expired and finds every input in the
+future; an actuator behind sends statuses the sequencer finds stale and finds every command in the
+future. Forward steps are covered per core with explicit times in test/test_clock_jump.py.
 
 What must hold, and is checked from the test's own node:
 * while the clock is stepped nothing is armed or fired, and the timeouts still expire on the
   steady clock: the sequencer holds once the monitor has been silent for monitor_timeout_s
-  (every report now looks an hour away and is refused) and aborts once the actuators have been
+  (every report now looks an hour ahead and is refused) and aborts once the actuators have been
   silent for actuator_timeout_s, seconds after the step, not an hour later (with the ROS clock
   held, as before, nothing at all happened: neither its timers nor its timeouts ran);
-* an actuator whose clock is an hour ahead is silent to the sequencer (its statuses look future)
-  and refuses its commands as expired: abort, nothing of its set fired;
+* an ARM the stepped sequencer sends (if set 2 is armed before the monitor counts as silent) is
+  refused by its actuator as expired;
+* an actuator whose clock is an hour behind is silent to the sequencer (its statuses look stale)
+  and refuses its commands as stamped in the future: abort, nothing of its set fired;
 * once the clock is right again, a new goal goes on from the journal, and over the whole run
   every hairpin is fired exactly once, set 2 only after set 1.
 
@@ -215,24 +228,28 @@ def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(t
     print(f"\nstep -1 h during the uncoil: HOLD after {held_at - stepped:.2f} s, ABORT after "
           f"{aborted_at - stepped:.2f} s ({result.reason})")
 
-    # ---- 2. put right; a new goal goes on from the journal; an hour forward once set 1 is out
+    # ---- 2. put right; a new goal goes on from the journal; an hour back again once set 1 is out
     corrected = _put_right(ros_node, launcher, seen, clock)
     handle = _goal(ros_node, launcher, client)
     until(ros_node, launcher, lambda: any("set1" in s.released_sets for _, s in _states_since(seen, corrected)), 90,
           "set 1 released")
-    stepped, aborted_at, result = _step_until_abort(ros_node, launcher, seen, clock, handle, +HOUR)
-    # Reports are an hour old (refused as stale); set 2 is never fired: if ARMed before the monitor
-    # counted as silent, the ARMs (stamped an hour ahead) are refused by the actuators and their
-    # REJECTED acks (an hour behind) by the sequencer: the ack timeout.
-    assert any("stale" in e.detail for e in _events_since(seen, stepped, "INPUT_REJECTED"))
+    stepped, aborted_at, result = _step_until_abort(ros_node, launcher, seen, clock, handle, -HOUR)
+    # Reports look an hour ahead again; set 2 is never fired: an ARM made on the stepped clock (if
+    # set 2 was armed before the monitor counted as silent) is refused by its actuator as expired,
+    # and the REJECTED ack (an hour ahead) by the sequencer: the ack timeout.
+    assert any("in the future" in e.detail for e in _events_since(seen, stepped, "INPUT_REJECTED"))
     assert aborted_at - stepped <= ACTUATOR_TIMEOUT_S + MARGIN_S, aborted_at - stepped
     assert result.final_state == SequenceState.ABORTED, result
-    assert not [c for c in _release_commands(seen, since=stepped, actions=(FIRE,))], "a FIRE an hour ahead"
+    assert not [c for c in _release_commands(seen, since=stepped, actions=(FIRE,))], "a FIRE an hour back"
     assert not [a for a in SET2 if a in released_at], "a set 2 hairpin released while the clock was wrong"
+    stepped_arms = [c for c in _release_commands(seen, since=stepped, actions=(ARM,))
+                    if stamp_s(c.stamp) < time.time() - HOUR + 60]
+    expired = [m for t, m in seen.rejections if t > stepped and "expired" in m.reason]
+    assert len(expired) >= len(stepped_arms), (stepped_arms, expired)
     held_at = _first_state(seen, stepped, SequenceState.HOLD)
-    print(f"step +1 h after set 1: HOLD after {held_at - stepped if held_at else float('nan'):.2f} s, ABORT "
+    print(f"step -1 h after set 1: HOLD after {held_at - stepped if held_at else float('nan'):.2f} s, ABORT "
           f"after {aborted_at - stepped:.2f} s ({result.reason}); set 2 ARMs sent while stepped: "
-          f"{len(_release_commands(seen, since=stepped, actions=(ARM,)))}")
+          f"{len(stepped_arms)}, refused as expired: {len(expired)}")
 
     # ---- 3. put right again: the deployment completes; every hairpin fired once, in order
     _put_right(ros_node, launcher, seen, clock)
@@ -245,29 +262,29 @@ def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(t
     assert launcher.poll() is None
 
 
-def test_actuator_wall_clock_stepped_an_hour_forward_before_its_set_refuses_commands_and_nothing_fires(
+def test_actuator_wall_clock_stepped_an_hour_back_before_its_set_refuses_commands_and_nothing_fires(
         tmp_path, spawn, ros_node, ros_environ):
-    from deploy_ros_msgs.msg import InputRejection, SequenceState
+    from deploy_ros_msgs.msg import SequenceState
 
     launcher, clock, seen, released_at, client = _system(tmp_path, spawn, ros_node, ros_environ,
                                                          "hairpin_set2", "hairpin_actuator")
-    refused = []  # (t, InputRejection) of every node
-    ros_node.node.create_subscription(InputRejection, interfaces.INPUT_REJECTIONS.name,
-                                      lambda m: refused.append((time.monotonic(), m)), 50)
     handle = _goal(ros_node, launcher, client)
     until(ros_node, launcher, lambda: "set1" in seen.state().released_sets, 90, "set 1 released")
-    stepped, aborted_at, result = _step_until_abort(ros_node, launcher, seen, clock, handle, +HOUR)
-    # Its statuses, an hour ahead, are refused by the sequencer: set 2 silent, abort. An ARM that
-    # went out before is refused by the actuator as expired, its REJECTED ack by the sequencer.
-    assert any("status of 'set2_arm" in e.detail and "in the future" in e.detail
-               for e in _events_since(seen, stepped, "INPUT_REJECTED"))
-    arms = _release_commands(seen, since=stepped, actions=(ARM,))
-    expired = [m for t, m in refused if t > stepped and m.node == "/hairpin_set2" and "expired" in m.reason]
-    assert len(expired) >= len([c for c in arms if c.actuator_id in SET2]), (arms, expired)
+    stepped, aborted_at, result = _step_until_abort(ros_node, launcher, seen, clock, handle, -HOUR)
+    # Its statuses, an hour old, are refused by the sequencer: set 2 silent, abort. An ARM that
+    # reached it once its clock had moved (the sequencer had refused a status of it) is refused as
+    # stamped in the future, and the REJECTED ack (an hour old) by the sequencer.
+    stale = [t for t, e in seen.events if t > stepped and e.code == "INPUT_REJECTED"
+             and "status of 'set2_arm" in e.detail and "is stale" in e.detail]
+    assert stale, [e.detail for e in _events_since(seen, stepped, "INPUT_REJECTED")]
+    arms = [c for c in _release_commands(seen, since=stale[0], actions=(ARM,)) if c.actuator_id in SET2]
+    refused = [m for t, m in seen.rejections
+               if t > stepped and m.node == "/hairpin_set2" and "in the future" in m.reason]
+    assert len(refused) >= len(arms), (arms, refused)
     assert result.final_state == SequenceState.ABORTED and aborted_at - stepped <= ACTUATOR_TIMEOUT_S + MARGIN_S
     assert not _release_commands(seen, since=stepped, actions=(FIRE,)) and not [a for a in SET2 if a in released_at]
-    print(f"\nactuator +1 h after set 1: ABORT after {aborted_at - stepped:.2f} s ({result.reason}); "
-          f"ARMs sent while stepped: {len(arms)}, refused as expired: {len(expired)}")
+    print(f"\nactuator -1 h after set 1: ABORT after {aborted_at - stepped:.2f} s ({result.reason}); "
+          f"set 2 ARMs sent once its clock had moved: {len(arms)}, refused as in the future: {len(refused)}")
 
     corrected = _put_right(ros_node, launcher, seen, clock)
     handle = _goal(ros_node, launcher, client)
