@@ -7,9 +7,8 @@ import math
 from pathlib import Path
 
 from deploy_ros.cli import InputError
+from deploy_ros.cli.structure_option import add_structure_option, load_structure_option
 from deploy_ros.dynamics.fidelity import DEFAULT_SCENES, load_scenes
-from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, load_structure
-from deploy_ros.kinematics.strip import GeometryError
 
 
 def register(subparsers) -> None:
@@ -19,8 +18,7 @@ def register(subparsers) -> None:
                     "same inputs; print a table (or JSON) and optionally write it with PNG charts.")
     parser.add_argument("--json", action="store_true", help="print the JSON document instead of the table")
     parser.add_argument("--out", type=Path, help="directory for bench.json, bench.txt and the PNG charts (created)")
-    parser.add_argument("--structure", type=Path, default=DEFAULT_STRUCTURE,
-                        help=f"structure parameter file (default {DEFAULT_STRUCTURE.name})")
+    add_structure_option(parser)
     parser.add_argument("--scenes", type=Path, default=DEFAULT_SCENES,
                         help=f"scene file (default {DEFAULT_SCENES.name})")
     parser.add_argument("--samples", type=int, default=128, help="even strip rotations per square (default 128)")
@@ -34,10 +32,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from deploy_ros.benchmark.report import BenchSettings, as_json, format_report, run_bench, write_outputs
 
-    try:
-        module, scheme = load_structure(args.structure)
-    except GeometryError as error:
-        raise InputError("--structure", str(error)) from None
+    module, scheme = load_structure_option(args)
     try:
         scenes = load_scenes(args.scenes)
     except ValueError as error:
