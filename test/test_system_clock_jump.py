@@ -202,8 +202,7 @@ def _put_right(ros_node, launcher, seen, clock) -> float:
     return corrected
 
 
-def test_sequencer_wall_clock_stepped_an_hour_back_then_forward_mid_deployment(tmp_path, spawn, ros_node,
-                                                                               ros_environ):
+def test_sequencer_wall_clock_stepped_an_hour_back_twice_mid_deployment(tmp_path, spawn, ros_node, ros_environ):
     from deploy_ros_msgs.msg import SequenceState
 
     launcher, clock, seen, released_at, client = _system(tmp_path, spawn, ros_node, ros_environ,
