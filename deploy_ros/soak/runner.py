@@ -29,6 +29,7 @@ from deploy_ros.soak.audit import FORGED_COMMAND_ID, Injection, Observation, ref
 from deploy_ros.mock.hairpin import ActuatorState
 from deploy_ros.soak.bad_inputs import CATALOGUE, message_type
 from deploy_ros.soak.faults import BAD_INPUTS_AT_S, FaultPlan
+from deploy_ros.sequencing.interfaces import SequencerState
 
 MAX_GOALS = 6
 RUN_TIMEOUT_S = 75.0
@@ -41,6 +42,9 @@ INJECTION_ROUND_S = 1.0
 """At least this long between the starts of two rounds, for a refusal to come back."""
 SAFE_HOLD_PATIENCE_S = 6.0
 """How long the operator waits for an unacknowledged fire's actuator to report RELEASED."""
+GOAL_ANSWER_S = 5.0
+"""A goal not answered (accepted or refused) this long after it was sent is taken as lost and sent
+again: one sent to a restarted sequencer before DDS matched its action server never arrives."""
 
 FAST_PARAMETERS = {
     "sequencer": {"actuator_timeout_s": 1.5, "monitor_timeout_s": 1.5, "reaction_actuator_lost": "hold",
@@ -191,6 +195,7 @@ class _Operator:
         self.resume_client = node.create_client(OperatorCommand, interfaces.RESUME.name)
         self.parameter_clients = {}
         self.goal_response = self.goal_result = None
+        self.goal_sent_at = 0.0
 
     def now(self) -> float:
         return self.node.get_clock().now().nanoseconds / 1e9
@@ -245,6 +250,7 @@ class _Operator:
     def send_goal(self) -> None:
         self.goal_response = self.action.send_goal_async(self._types["RunDeployment"].Goal())
         self.goal_result = None
+        self.goal_sent_at = time.monotonic()
 
         def accepted(done):
             handle = done.result()
@@ -258,8 +264,13 @@ class _Operator:
         return self.goal_result is None or self.goal_result.done()
 
     def forget_goal(self) -> None:
-        """The sequencer died: its goal will never answer."""
+        """The sequencer died, or the goal was lost on the way: it will never answer."""
         self.goal_response = self.goal_result = None
+
+    def goal_lost(self) -> bool:
+        """The last goal has had no answer for GOAL_ANSWER_S."""
+        return (self.goal_response is not None and not self.goal_response.done()
+                and time.monotonic() - self.goal_sent_at > GOAL_ANSWER_S)
 
     def resume(self) -> None:
         if self.resume_client.service_is_ready():
@@ -366,6 +377,14 @@ def _wait_ready(operator: _Operator, processes: _Processes, launcher_log: Path, 
     return f"not ready within {STARTUP_TIMEOUT_S:g} s"
 
 
+def _state_text(state) -> str:
+    """A SequenceState for an outcome: its name, and its reason when it gives one."""
+    if state is None:
+        return "unknown (no state heard)"
+    name = SequencerState(state.state).name if state.state in tuple(SequencerState) else str(state.state)
+    return f"{name}: {state.reason}" if state.reason else f"{name} (no reason given)"
+
+
 def _operate(operator: _Operator, processes: _Processes, plan: FaultPlan, run_dir: Path) -> tuple[bool, str, int]:
     """Run the deployment through the plan; (deployed, outcome, goals sent)."""
     from deploy_ros.sequencing import JournalError, replay
@@ -408,14 +427,16 @@ def _operate(operator: _Operator, processes: _Processes, plan: FaultPlan, run_di
             dropout_ended = True
         state = operator.state
         if elapsed > RUN_TIMEOUT_S:
-            return False, f"gave up after {RUN_TIMEOUT_S:g} s in state {state.state if state else '?'}", goals
+            return False, f"gave up after {RUN_TIMEOUT_S:g} s in state {_state_text(state)}", goals
         if state is None:
             continue
         if state.state == SequenceState.COMPLETE:
             return True, "deployed", goals
+        if operator.goal_lost():
+            operator.forget_goal()
         if state.state in (SequenceState.READY, SequenceState.ABORTED) and operator.goal_over() and not restarts:
             if goals >= MAX_GOALS:
-                return False, f"not deployed after {goals} goals: {state.reason}", goals
+                return False, f"not deployed after {goals} goals, state {_state_text(state)}", goals
             if time.monotonic() - last_resume > 1.0:
                 operator.send_goal()
                 goals += 1
