@@ -60,7 +60,8 @@ NODES = ["sequencer", "coil_mechanism", "hairpin_set1=hairpin_actuator", "hairpi
 # A goal to a (re)started sequencer waits up to start_timeout_s for every node to be heard.
 SETTINGS = {"sequencer": {"start_timeout_s": 20.0}}
 MONITOR_TIMEOUT_S, ACTUATOR_TIMEOUT_S = 1.5, 3.5  # system_harness.FAST
-MARGIN_S = 3.0  # delivery and scheduling on a loaded 2-core machine
+FAKETIME_CACHE_S = 1  # libfaketime re-reads the offset file this often: a step takes effect up to this late
+MARGIN_S = FAKETIME_CACHE_S + 3.0  # and delivery and scheduling on a loaded 2-core machine
 SET1, SET2 = ALL_ACTUATORS[:4], ALL_ACTUATORS[4:]
 ARM, FIRE = 1, 2
 
@@ -82,8 +83,9 @@ class SteppedClock:
         # The offset file is re-read once a second, not on every clock read (FAKETIME_NO_CACHE): with
         # Fast DDS's threads all reading the clock, libfaketime's re-parse raced itself once
         # ("failed to parse FAKETIME timestamp ... +0") and the sequencer died of SIGSEGV.
-        return dict(base, LD_PRELOAD=preload, FAKETIME_TIMESTAMP_FILE=str(self.path), FAKETIME_CACHE_DURATION="1",
-                    DONT_FAKE_MONOTONIC="1", FAKETIME_FORCE_MONOTONIC_FIX="0")
+        return dict(base, LD_PRELOAD=preload, FAKETIME_TIMESTAMP_FILE=str(self.path),
+                    FAKETIME_CACHE_DURATION=str(FAKETIME_CACHE_S), DONT_FAKE_MONOTONIC="1",
+                    FAKETIME_FORCE_MONOTONIC_FIX="0")
 
 
 def _goal(ros_node, launcher, client, timeout=60.0, answer_within=5.0):
