@@ -25,11 +25,11 @@ import yaml
 from deploy_ros import interfaces
 from deploy_ros.nodes.common import package_config
 from deploy_ros.launcher.processes import die_with_parent
+from deploy_ros.launcher.progress import STATES, name_of
 from deploy_ros.soak.audit import FORGED_COMMAND_ID, Injection, Observation, refused
 from deploy_ros.mock.hairpin import ActuatorState
 from deploy_ros.soak.bad_inputs import CATALOGUE, message_type
 from deploy_ros.soak.faults import BAD_INPUTS_AT_S, FaultPlan
-from deploy_ros.sequencing.interfaces import SequencerState
 
 MAX_GOALS = 6
 RUN_TIMEOUT_S = 75.0
@@ -381,7 +381,7 @@ def _state_text(state) -> str:
     """A SequenceState for an outcome: its name, and its reason when it gives one."""
     if state is None:
         return "unknown (no state heard)"
-    name = SequencerState(state.state).name if state.state in tuple(SequencerState) else str(state.state)
+    name = name_of(STATES, state.state)
     return f"{name}: {state.reason}" if state.reason else f"{name} (no reason given)"
 
 
