@@ -47,7 +47,8 @@ from pathlib import Path
 import pytest
 
 from system_harness import (
-    ALL_ACTUATORS, STRUCTURE, alive, child_pid, launch, observe, resume, stamp_s, system_config, until)
+    ALL_ACTUATORS, STRUCTURE, alive, child_pid, first_answer, launch, observe, resume, stamp_s, system_config,
+    until)
 
 libfaketime = pytest.importorskip("libfaketime", reason="python-libfaketime (requirements.lock) ships libfaketime.so")
 
@@ -88,23 +89,16 @@ class SteppedClock:
                     FAKETIME_FORCE_MONOTONIC_FIX="0")
 
 
-def _goal(ros_node, launcher, client, timeout=60.0, answer_within=5.0):
-    """Send a run_deployment goal until one is answered (a goal sent before the server's endpoints
-    matched is lost; a second one while one runs is refused, so repeating is harmless)."""
+def _goal(ros_node, launcher, client, timeout=60.0):
+    """A run_deployment goal, sent again until one is answered (system_harness.first_answer); it
+    must be accepted, with `deploy-ros launch` still running."""
     from deploy_ros_msgs.action import RunDeployment
 
-    deadline, futures = time.monotonic() + timeout, []
-    while time.monotonic() < deadline:
-        futures.append(client.send_goal_async(RunDeployment.Goal()))
-        resend_at = time.monotonic() + answer_within
-        until(ros_node, launcher, lambda: any(f.done() for f in futures) or time.monotonic() > resend_at,
-              answer_within + 5.0, "an answer to the goal")
-        answered = [f for f in futures if f.done()]
-        if answered:
-            handle = answered[0].result()
-            assert handle.accepted
-            return handle
-    raise AssertionError(f"no answer to the run_deployment goal within {timeout} s")
+    handle = first_answer(ros_node, lambda: client.send_goal_async(RunDeployment.Goal()), timeout,
+                          "an answer to the run_deployment goal")
+    assert launcher.poll() is None, f"deploy-ros launch exited ({launcher.poll()}):\n{launcher.output()}"
+    assert handle.accepted
+    return handle
 
 
 def _result(ros_node, handle, timeout):
