@@ -49,3 +49,11 @@ class StructureSample:
     def channel(self, name: str) -> np.ndarray:
         """The (arms, squares) array of one channel."""
         return self.values[CHANNELS.index(name)]
+
+
+SENSOR_NOISE_SPEC = np.array([0.2, 0.2, 0.2, 0.002])
+"""Sensor noise spec, 1 sigma per channel (CHANNELS order: deg, deg, deg, d/d_f)."""
+
+SENSOR_BIAS_SPEC = np.array([0.5, 0.5, 0.5, 0.005])
+"""Largest constant sensor bias per channel within spec (CHANNELS order): a calibration offset
+that a healthy sensor may carry for a whole run, 2.5 sigma of its noise."""
