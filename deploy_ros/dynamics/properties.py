@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
+from typing import Mapping
+
+import numpy as np
 
 
 def _spec(unit: str, source: str, note: str) -> dict:
@@ -136,3 +139,42 @@ def property_table(properties: PrototypeProperties = PROTOTYPE) -> list[dict]:
     rows += [{"name": name, "value": value, "unit": unit, "source": "derived", "note": note}
              for name, value, unit, note in derived]
     return rows
+
+
+PROPERTY_RANGES: Mapping[str, tuple[float, float]] = {
+    # TRAC flange laminates of two to four thin plies (17-30 um each, ref. 15); 70 um nominal.
+    "laminate_thickness_m": (50e-6, 100e-6),
+    # bending modulus of [+-45GF/0CF/+-45GF]: +-45 glass outside (~12 GPa) up to a stiffer
+    # carbon share (~30 GPa); no measured figure for the prototype's laminate.
+    "laminate_bending_modulus_pa": (12e9, 30e9),
+    # 2 g nominal: a printed or machined strip-cord clip with its share of cord, half to twice.
+    "connector_mass_kg": (1e-3, 4e-3),
+    # ref. 4: the peak moment of a tape spring fold is several times its propagation moment.
+    "peak_to_propagation_moment": (2.0, 8.0),
+    # where the straight branch reaches the peak: a few degrees of rotation (0.05 rad nominal).
+    "snap_rotation_rad": (0.02, 0.1),
+    # viscous fold damping: no measured figure; a decade around 2e-5 N m s/rad.
+    "hinge_damping_nms_per_rad": (5e-6, 5e-5),
+    # flange cross-section of TRAC longerons, 75-110 deg (1.6 rad nominal).
+    "flange_subtended_angle_rad": (1.3, 1.9),
+}
+"""Plausible range (low, high) of each uncertain property, where a simulated structure draws
+its own values (draw_properties); every other field keeps its PROTOTYPE value."""
+
+LOG_UNIFORM_RATIO = 3.0
+"""A range whose high/low is at least this is drawn log-uniform (every decade alike)."""
+
+
+def draw_properties(rng: np.random.Generator, ranges: Mapping[str, tuple[float, float]] = PROPERTY_RANGES,
+                    base: PrototypeProperties = PROTOTYPE) -> PrototypeProperties:
+    """`base` with every field of `ranges` drawn within its range: uniform, or log-uniform for a
+    wide one (LOG_UNIFORM_RATIO)."""
+    drawn = {}
+    for name, (low, high) in ranges.items():
+        if not 0 < low <= high:
+            raise ValueError(f"range of {name} = {(low, high)} must have 0 < low <= high")
+        if high / low >= LOG_UNIFORM_RATIO:
+            drawn[name] = float(math.exp(rng.uniform(math.log(low), math.log(high))))
+        else:
+            drawn[name] = float(rng.uniform(low, high))
+    return replace(base, **drawn)
