@@ -5,7 +5,7 @@ import pytest
 from deploy_ros.configuration import CHANNELS, DEPLOYED, FOLDED, FULL
 from deploy_ros.kinematics.config import load_structure
 from deploy_ros.kinematics.strip import GeometryError
-from deploy_ros.mock.structure import StructureFaults, StructureSimulator
+from deploy_ros.mock.structure import Plant, StructureFaults, StructureSimulator
 from deploy_ros.prediction.plan import DeploymentPlan, smoothstep
 from deploy_ros.sequencing.sequence import load_sequence
 
@@ -57,7 +57,7 @@ def test_plan_refuses_a_sequence_that_does_not_fit_the_module():
 @pytest.mark.parametrize("timing", ["nominal", "dynamics"])
 def test_noise_free_plant_matches_the_prediction(plan, timing):
     plan = plan.with_timing(timing)
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, noise_fold_deg=0.0, noise_size=0.0)
+    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan), noise_fold_deg=0.0, noise_size=0.0)
     released(sim, "set1", 10.0)
     for t in (10.0, 10.2, 10.7, 12.5):
         expected = plan.progress(1, t - 10.0)
@@ -68,7 +68,8 @@ def test_noise_free_plant_matches_the_prediction(plan, timing):
 
 
 def test_noise_has_the_configured_spread(plan):
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, noise_fold_deg=0.5, noise_size=0.01, seed=3)
+    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan),
+                             noise_fold_deg=0.5, noise_size=0.01, seed=3)
     samples = np.array([sim.sample(float(i), 0).values for i in range(1, 400)])
     spread = samples.std(axis=0)
     assert spread[0].mean() == pytest.approx(0.5, rel=0.1)
@@ -76,7 +77,7 @@ def test_noise_has_the_configured_spread(plan):
 
 
 def test_inner_square_incomplete_stalls_until_the_next_set_releases(plan):
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, noise_fold_deg=0, noise_size=0,
+    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan), noise_fold_deg=0, noise_size=0,
                              faults=StructureFaults(inner_square_incomplete=True))
     released(sim, "set1", 0.0)
     stalled = sim.true_sample(5.0, 1)
@@ -88,7 +89,7 @@ def test_inner_square_incomplete_stalls_until_the_next_set_releases(plan):
 
 
 def test_lagging_arm_and_stuck_hairpin_affect_only_their_arm(plan):
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, noise_fold_deg=0, noise_size=0,
+    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan), noise_fold_deg=0, noise_size=0,
                              faults=StructureFaults(lagging_arm=2, lag_s=0.5, stuck_hairpin="set1_arm3"))
     released(sim, "set1", 0.0)
     size = sim.true_sample(1.0, 1).channel("deployed_size")[:, 0]
@@ -97,7 +98,8 @@ def test_lagging_arm_and_stuck_hairpin_affect_only_their_arm(plan):
 
 
 def test_dropout_gives_no_measurement_and_unknown_actuators_are_reported(plan):
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, faults=StructureFaults(dropout=True))
+    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan),
+                             faults=StructureFaults(dropout=True))
     assert sim.sample(1.0, 0) is None
     assert not sim.on_released("set9_arm0", 1.0)
     sim.faults.dropout = False
@@ -105,7 +107,7 @@ def test_dropout_gives_no_measurement_and_unknown_actuators_are_reported(plan):
 
 
 def test_a_snagged_arm_stops_where_it_was_and_fold_progress_covers_a_time_series(plan):
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, noise_fold_deg=0, noise_size=0,
+    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan), noise_fold_deg=0, noise_size=0,
                              faults=StructureFaults(snag_arm=1, snag_at_s=0.8))
     released(sim, "set1", 0.0)
     released(sim, "set2", 3.0)

@@ -1,19 +1,25 @@
 """Mock plant: the configuration a real structure would show, per arm, as hairpins release.
 
-Each arm deploys on its own once its hairpin of a set is released, along the timing profile of
-its deploy_ros.prediction.plan (nominal smoothstep, or the reduced-order dynamics), with
-Gaussian sensor noise. Injectable faults (see StructureFaults)
-reproduce what the paper's FE model and tests found, and sensor failures.
+The simulated structure has its own truth (Plant), independent of the predictor's parameters:
+each arm deploys on its own once its hairpin of a set is released, along the plant's own
+timing (PlantTiming: a nominal smoothstep or the reduced-order dynamics of its own material
+properties, stretched per arm), and its sensors carry a constant bias within spec besides
+Gaussian noise. PlantSpec describes how simulated structures vary and draws one. Injectable
+faults (see StructureFaults) reproduce what the paper's FE model and tests found, and sensor
+failures.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Mapping
 
 import numpy as np
 
-from ..configuration import ARMS, CHANNELS, StructureSample
-from ..prediction.plan import DeploymentPlan
+from ..configuration import ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, StructureSample
+from ..dynamics.properties import PROPERTY_RANGES, PrototypeProperties, draw_properties
+from ..kinematics.module import Module
+from ..prediction.plan import TIMINGS, DeploymentPlan, NominalTiming
 
 INCOMPLETE_PROGRESS = 0.8
 """Where the inner square stalls in its own step under the flange-interference fault."""
@@ -50,13 +56,150 @@ class StructureFaults:
             raise ValueError("snag_at_s must not be NaN")
 
 
+MAX_ARM_SPREAD = 0.5
+"""arm_spread must stay below this: an arm's duration factor 1 ± arm_spread stays well above 0."""
+
+
+@dataclass(frozen=True)
+class PlantTiming:
+    """The plant's own release timing: each release's base profile, stretched per arm.
+
+    base: a timing profile with progress(release_index, elapsed_s) and duration_s(release_index)
+    (NominalTiming, DynamicsTiming). arm_scale (releases, arms): arm a takes arm_scale[j, a]
+    times as long as the base through release j.
+    """
+
+    base: object
+    arm_scale: np.ndarray
+
+    def __post_init__(self):
+        scale = np.array(self.arm_scale, dtype=float)
+        if scale.ndim != 2 or scale.shape[1] != ARMS or not np.all(np.isfinite(scale) & (scale > 0)):
+            raise ValueError(f"arm_scale must be (releases, {ARMS}) finite factors > 0, got {self.arm_scale!r}")
+        scale.flags.writeable = False
+        object.__setattr__(self, "arm_scale", scale)
+
+    def progress(self, release_index: int, elapsed_s) -> np.ndarray:
+        """Progress of release `release_index` at times elapsed_s (..., arms) after each arm's release."""
+        return self.base.progress(release_index, np.asarray(elapsed_s, dtype=float) / self.arm_scale[release_index])
+
+    def duration_s(self, release_index: int, arm: int) -> float:
+        """When that arm reaches the end of release `release_index` (its latch)."""
+        return self.base.duration_s(release_index) * float(self.arm_scale[release_index, arm])
+
+
+@dataclass(frozen=True)
+class Plant:
+    """One simulated structure: its timing, the constant bias of its sensors (channels, arms,
+    squares; channel units) and the material properties its dynamics came from (None: nominal)."""
+
+    timing: PlantTiming
+    bias: np.ndarray
+    properties: PrototypeProperties | None = None
+
+    def __post_init__(self):
+        bias = np.array(self.bias, dtype=float)
+        if bias.ndim != 3 or bias.shape[:2] != (len(CHANNELS), ARMS) or not np.all(np.isfinite(bias)):
+            raise ValueError(f"bias must be finite, shaped ({len(CHANNELS)}, {ARMS}, squares), got {bias.shape}")
+        bias.flags.writeable = False  # constant over a run
+        object.__setattr__(self, "bias", bias)
+
+    @classmethod
+    def as_predicted(cls, plan: DeploymentPlan) -> "Plant":
+        """The structure `plan` predicts: its timing on every arm, unbiased sensors."""
+        return cls(PlantTiming(plan.timing, np.ones((len(plan.scheme), ARMS))),
+                   np.zeros((len(CHANNELS), ARMS, plan.module.n)))
+
+    def describe(self, ranges: Mapping[str, tuple[float, float]] = PROPERTY_RANGES) -> str:
+        """One line for a log: per release each arm's duration, the largest bias per channel as a
+        fraction of the spec, and the drawn properties (those of `ranges`)."""
+        releases = len(self.timing.arm_scale)
+        durations = "; ".join(
+            f"release {j}: " + " ".join(f"{self.timing.duration_s(j, arm):.3f}" for arm in range(ARMS)) + " s"
+            for j in range(releases))
+        worst = np.abs(self.bias).reshape(len(CHANNELS), -1).max(axis=1) / SENSOR_BIAS_SPEC
+        bias = " ".join(f"{name} {fraction:.2f}" for name, fraction in zip(CHANNELS, worst))
+        text = f"{type(self.timing.base).__name__}; arm durations {durations}; largest bias / spec: {bias}"
+        if self.properties is not None:
+            text += "; properties " + " ".join(f"{name}={getattr(self.properties, name):.3g}" for name in ranges)
+        return text
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """How simulated structures vary; draw() gives one of them.
+
+    release_duration_s: each release's duration along smoothstep (timing "nominal" only).
+    timing: "nominal" (smoothstep), or "dynamics": the reduced-order dynamics of material
+        properties drawn within property_ranges (deploy_ros.dynamics.properties).
+    arm_spread: each arm's duration factor is drawn uniformly within 1 ± arm_spread of its release's.
+    bias_fraction: each channel element's constant sensor bias is drawn uniformly within
+        ± bias_fraction × SENSOR_BIAS_SPEC (1: anywhere within spec). The default 0.5 keeps the
+        bias within 1.25 σ of the noise spec, under the 2 σ drift of the monitor's CUSUM: the
+        monitor normalizes residuals by the noise alone, so a bias near the full spec alarms in
+        nominal runs.
+    """
+
+    release_duration_s: float = 2.0
+    timing: str = "nominal"
+    arm_spread: float = 0.02
+    bias_fraction: float = 0.5
+    property_ranges: Mapping[str, tuple[float, float]] = field(default_factory=PROPERTY_RANGES.copy)
+
+    def __post_init__(self):
+        if not (math.isfinite(self.release_duration_s) and self.release_duration_s > 0):
+            raise ValueError(f"release_duration_s = {self.release_duration_s!r} must be finite and > 0")
+        if self.timing not in TIMINGS:
+            raise ValueError(f"timing = {self.timing!r} must be one of {', '.join(TIMINGS)}")
+        if not 0 <= self.arm_spread < MAX_ARM_SPREAD:  # False for NaN too
+            raise ValueError(f"arm_spread = {self.arm_spread!r} must be within [0, {MAX_ARM_SPREAD})")
+        if not 0 <= self.bias_fraction <= 1:
+            raise ValueError(f"bias_fraction = {self.bias_fraction!r} must be within [0, 1]")
+
+    def draw(self, module: Module, scheme, rng: np.random.Generator,
+             library: tuple[tuple[PrototypeProperties, object], ...] = ()) -> Plant:
+        """One structure of `module` released along `scheme`. With timing "dynamics" its
+        properties and their timing come from `library` (see dynamics_library) when given, else
+        they are drawn and integrated (deploy_ros.dynamics.timing.dynamics_timing)."""
+        properties = None
+        if self.timing == "nominal":
+            base = NominalTiming(self.release_duration_s)
+        elif library:
+            properties, base = library[rng.integers(len(library))]
+        else:
+            properties, base = self._draw_dynamics(module, scheme, rng)
+        scale = 1 + rng.uniform(-self.arm_spread, self.arm_spread, (len(scheme), ARMS))
+        within_spec = rng.uniform(-1, 1, (len(CHANNELS), ARMS, module.n)) * SENSOR_BIAS_SPEC[:, None, None]
+        return Plant(PlantTiming(base, scale), self.bias_fraction * within_spec, properties)
+
+    def dynamics_library(self, module: Module, scheme, size: int, seed: int = 0):
+        """`size` (properties, timing profile) pairs drawn and integrated once, for draw() to
+        pick from: a Monte-Carlo then draws a dynamics plant without integrating it."""
+        rng = np.random.default_rng(seed)
+        return tuple(self._draw_dynamics(module, scheme, rng) for _ in range(size))
+
+    def _draw_dynamics(self, module: Module, scheme, rng: np.random.Generator):
+        from ..dynamics.timing import dynamics_timing  # scipy's integrators load only when chosen
+
+        properties = draw_properties(rng, self.property_ranges)
+        return properties, dynamics_timing(module, scheme, properties)
+
+
 class StructureSimulator:
     """Per-arm deployment driven by actuator releases; call on_released, then sample(t)."""
 
-    def __init__(self, plan: DeploymentPlan, actuator_sets, noise_fold_deg: float = 0.2,
-                 noise_size: float = 0.002, seed: int = 0, faults: StructureFaults | None = None):
-        """`actuator_sets`: set id -> actuator ids in arm order (the sequence's `actuators`)."""
+    def __init__(self, plan: DeploymentPlan, actuator_sets, plant: Plant,
+                 noise_fold_deg: float = float(SENSOR_NOISE_SPEC[0]),
+                 noise_size: float = float(SENSOR_NOISE_SPEC[CHANNELS.index("deployed_size")]),
+                 seed=0, faults: StructureFaults | None = None):
+        """`plan`: the module and the sequence's release steps (its timing is the predictor's, not
+        used here); `actuator_sets`: set id -> actuator ids in arm order (the sequence's
+        `actuators`); `plant`: how this structure moves and its sensors' bias; `seed`: of the
+        sensor noise (anything numpy.random.default_rng takes)."""
+        if plant.timing.arm_scale.shape[0] != len(plan.scheme) or plant.bias.shape[2] != plan.module.n:
+            raise ValueError("the plant does not fit the plan: drawn for another module or scheme")
         self.plan = plan
+        self.plant = plant
         self.faults = faults or StructureFaults()
         self.noise = np.array([noise_fold_deg, noise_fold_deg, noise_fold_deg, noise_size])
         if np.any(~np.isfinite(self.noise) | (self.noise < 0)):
@@ -93,7 +236,7 @@ class StructureSimulator:
         t = np.asarray(t, dtype=float)[..., None]
         arm_time = np.where(np.arange(ARMS) == f.snag_arm, np.minimum(t, f.snag_at_s), t)
         elapsed = np.where(np.isnan(start), 0.0, np.maximum(arm_time[..., None, :] - start, 0.0))
-        progress = np.stack([self.plan.timing.progress(j, elapsed[..., j, :]) for j in range(len(self.plan.scheme))],
+        progress = np.stack([self.plant.timing.progress(j, elapsed[..., j, :]) for j in range(len(self.plan.scheme))],
                             axis=-2)
         return np.where(np.isnan(start), 0.0, progress)
 
@@ -119,11 +262,11 @@ class StructureSimulator:
         return self.plan.sample(t, step_index, *self.fold_progress(t))
 
     def sample(self, t: float, step_index: int) -> StructureSample | None:
-        """What the sensors report at time t, or None while they drop out."""
+        """What the sensors report at time t (truth + bias + noise), or None while they drop out."""
         if self.faults.dropout:
             return None
         truth = self.true_sample(t, step_index)
         noise = self._rng.normal(size=truth.values.shape) * self.noise[:, None, None]
-        values = truth.values + noise
+        values = truth.values + self.plant.bias + noise
         values[CHANNELS.index("deployed_size")] = np.clip(values[CHANNELS.index("deployed_size")], 0.0, None)
         return StructureSample(truth.stamp_s, truth.step_index, values, truth.phases, truth.points)

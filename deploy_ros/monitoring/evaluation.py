@@ -20,7 +20,7 @@ import numpy as np
 from deploy_ros.configuration import ARMS, CHANNELS
 from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, load_structure
 from deploy_ros.kinematics.module import module_from_progress
-from deploy_ros.mock.structure import INCOMPLETE_PROGRESS, StructureFaults, StructureSimulator
+from deploy_ros.mock.structure import INCOMPLETE_PROGRESS, Plant, StructureFaults, StructureSimulator
 from deploy_ros.monitoring.channels import STRIP_CHANNELS, compute_residuals
 from deploy_ros.monitoring.detectors import Chi2Limits, CusumLimits, ThresholdLimits
 from deploy_ros.monitoring.monitor import MonitorConfig, build_detectors
@@ -139,7 +139,8 @@ class Deployment:
 
     def measured_truth(self, timing: RunTiming, case: FaultCase) -> np.ndarray:
         """Noise-free measured values (ticks, channels, arms, squares) at the measurement stamps."""
-        sim = StructureSimulator(self.plan, self.sequence.actuator_sets, faults=case.faults)
+        sim = StructureSimulator(self.plan, self.sequence.actuator_sets, Plant.as_predicted(self.plan),
+                                 faults=case.faults)
         for row, set_id in enumerate(self.release_sets):
             for arm, actuator in enumerate(self.sequence.actuator_sets[set_id]):
                 sim.on_released(actuator, timing.arm_release_s[row, arm])
