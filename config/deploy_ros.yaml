@@ -103,10 +103,14 @@ structure_simulator:
   ros__parameters:
     sequence_file: sequence_default.yaml
     rate_hz: 50.0
-    release_duration_s: 2.0
+    # the simulated structure's own truth, independent of the predictor's parameters:
+    release_duration_s: 2.0   # each release's duration along smoothstep (timing nominal)
+    timing: nominal           # nominal | dynamics (properties drawn within PROPERTY_RANGES)
+    arm_spread: 0.02          # each arm's release duration within +-2 % of its set's
+    bias_fraction: 0.5        # constant sensor bias within +-this fraction of SENSOR_BIAS_SPEC (1 alarms today's monitor)
     noise_fold_deg: 0.2
     noise_size: 0.002
-    seed: 1
+    seed: 1                   # draws the structure (durations, bias, properties) and its noise
     fault_inner_square_incomplete: false
     fault_lagging_arm: -1
     fault_lag_s: 0.0

@@ -1,4 +1,6 @@
 """The mock plant's own truth: its timing, per-arm spread and sensor bias, apart from the predictor's."""
+import sys
+
 import numpy as np
 import pytest
 
@@ -131,3 +133,19 @@ def test_a_plant_drawn_for_another_module_is_refused():
     with pytest.raises(ValueError, match="does not fit"):
         StructureSimulator(PLAN, SEQUENCE.actuator_sets, plant)
 
+
+NODE = [sys.executable, "-m", "deploy_ros.nodes.structure_simulator", "--ros-args"]
+
+
+@pytest.mark.parametrize("value, reason", [("arm_spread:=0.6", "arm_spread = 0.6 must be within [0, 0.5)"),
+                                           ("bias_fraction:=.nan", "bias_fraction = nan must be within [0, 1]")])
+def test_the_node_refuses_a_bad_plant_at_start(spawn, value, reason):
+    node = spawn(NODE + ["-p", value], name="bad_plant")
+    assert node.wait(timeout=30) == 2
+    assert reason in node.output()
+
+
+def test_the_node_logs_the_plant_it_simulates(spawn):
+    node = spawn(NODE + ["-p", "release_duration_s:=2.3", "-p", "bias_fraction:=0.2"], name="plant")
+    line = node.wait_for_output(r"simulated structure \(nominal\): .*", timeout=30).group(0)
+    assert "release 0: 2.2" in line or "release 0: 2.3" in line

@@ -1,4 +1,4 @@
-"""Declare the shared `structure.*` and `sequence_file` parameters and build the plan from them."""
+"""Declare the shared `structure.*` and `sequence_file` parameters, and the predictor's plan from them."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -12,14 +12,12 @@ from deploy_ros.sequencing.sequence import load_validated
 DEFAULT_SEQUENCE = Path(__file__).resolve().parents[2] / "config" / "sequence_default.yaml"
 
 
-def declare_plan(node, release_duration_default: float = 2.0):
-    """(plan, sequence) from the node's parameters; raises with the reason when they are invalid.
+def declare_structure(node):
+    """(module, sequence) from the node's parameters; raises with the reason when they are invalid.
 
     Parameters: structure.* (see config/prototype_1p7m.yaml; defaults from it), sequence_file
-    (string), release_duration_s (float, nominal duration of a release's snap), timing (string,
-    "nominal": smoothstep over release_duration_s; "dynamics": the reduced-order dynamics of
-    deploy_ros.dynamics, nominal material properties). The predictor and the mock plant declare
-    the same ones, so that one parameter file makes them agree.
+    (string). The predictor and the mock plant declare the same ones, so that one parameter
+    file gives them the same geometry and sequence.
     """
     defaults = structure_parameters(DEFAULT_STRUCTURE)
     params = {}
@@ -27,8 +25,16 @@ def declare_plan(node, release_duration_default: float = 2.0):
         params[key] = node.declare_parameter(f"structure.{key}", value,
                                              ParameterDescriptor(description="see config/prototype_1p7m.yaml")).value
     sequence_file = node.declare_parameter("sequence_file", str(DEFAULT_SEQUENCE)).value
+    sequence = load_validated(sequence_file)
+    return module_from_parameters(params), sequence
+
+
+def declare_plan(node, release_duration_default: float = 2.0):
+    """The predictor's (plan, sequence): declare_structure's, plus release_duration_s (float,
+    nominal duration of a release's snap) and timing (string, "nominal": smoothstep over
+    release_duration_s; "dynamics": the reduced-order dynamics of deploy_ros.dynamics, nominal
+    material properties)."""
+    module, sequence = declare_structure(node)
     duration = node.declare_parameter("release_duration_s", release_duration_default).value
     timing = node.declare_parameter("timing", "nominal").value
-    sequence = load_validated(sequence_file)
-    module = module_from_parameters(params)
     return DeploymentPlan(module, sequence.steps, duration, timing), sequence

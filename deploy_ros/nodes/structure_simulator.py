@@ -4,18 +4,20 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfiguration
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from deploy_ros import interfaces
-from deploy_ros.mock.structure import StructureFaults, StructureSimulator
+from deploy_ros.mock.structure import PlantSpec, StructureFaults, StructureSimulator
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import InputRejections, NodeClock
 from deploy_ros.nodes.convert import to_message
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
-from deploy_ros.nodes.structure_params import declare_plan
+from deploy_ros.nodes.structure_params import declare_structure
+from deploy_ros.prediction.plan import DeploymentPlan
 from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.liveness import ReleaseInstants
 
@@ -31,7 +33,7 @@ FAULT_PARAMETERS = {
 
 
 class StructureSimulatorNode(Node):
-    """The mock plant: per-arm deployment driven by hairpin releases, with sensor noise.
+    """The mock plant: per-arm deployment driven by hairpin releases, with sensor bias and noise.
 
     Subscribes: /deploy/actuator_status (deploy_ros_msgs/ActuatorStatus): RELEASED starts that
         arm's squares of the set; /deploy/sequence_state (deploy_ros_msgs/SequenceState): step index
@@ -40,8 +42,15 @@ class StructureSimulatorNode(Node):
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every status, state or fault
         parameter refused (an unknown actuator, another sequence, a bad stamp or value).
     Parameters: rate_hz (float, 50.0); noise_fold_deg (float, 0.2); noise_size (float, 0.002);
-        seed (int, 0); release_duration_s (float, 2.0); timing (string, "nominal" | "dynamics":
-        how a release moves, as the predictor's parameter); sequence_file (string); structure.*;
+        seed (int, 0: draws the simulated structure and its sensor noise); sequence_file
+        (string) and structure.* (the geometry and sequence, as the predictor's);
+        the simulated structure's own truth, independent of the predictor's parameters of the
+        same names (deploy_ros.mock.structure.PlantSpec): release_duration_s (float, 2.0);
+        timing (string, "nominal" | "dynamics": smoothstep over release_duration_s, or the
+        reduced-order dynamics of material properties drawn within PROPERTY_RANGES);
+        arm_spread (float, 0.02: each arm's release duration within ±that fraction of its
+        set's); bias_fraction (float, 0.5: constant sensor bias per channel, arm and square
+        within ±that fraction of SENSOR_BIAS_SPEC; see PlantSpec for why not 1);
         faults, settable at run time: fault_inner_square_incomplete (bool),
         fault_lagging_arm (int, -1 = none), fault_lag_s (float), fault_stuck_hairpin (string
         actuator id, "" = none), fault_snag_arm (int, -1 = none) and fault_snag_at_s (float,
@@ -57,14 +66,20 @@ class StructureSimulatorNode(Node):
         rate = self.declare_parameter("rate_hz", 50.0).value
         if not (math.isfinite(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
-        plan, sequence = declare_plan(self)
+        module, sequence = declare_structure(self)
+        spec = PlantSpec(**{name: self.declare_parameter(name, getattr(PlantSpec, name)).value
+                            for name in ("release_duration_s", "timing", "arm_spread", "bias_fraction")})
         faults = StructureFaults(**{field: self.declare_parameter(name, default).value
                                     for name, (field, default) in FAULT_PARAMETERS.items()})
+        plan = DeploymentPlan(module, sequence.steps, spec.release_duration_s)  # geometry and steps only
+        plant_seed, noise_seed = np.random.SeedSequence(self.declare_parameter("seed", 0).value).spawn(2)
+        plant = spec.draw(module, plan.scheme, np.random.default_rng(plant_seed))
+        self.get_logger().info(f"simulated structure ({spec.timing}): {plant.describe()}")
         self.sim = StructureSimulator(
-            plan, sequence.actuator_sets,
+            plan, sequence.actuator_sets, plant,
             noise_fold_deg=self.declare_parameter("noise_fold_deg", 0.2).value,
             noise_size=self.declare_parameter("noise_size", 0.002).value,
-            seed=self.declare_parameter("seed", 0).value, faults=faults)
+            seed=noise_seed, faults=faults)
         self._actuator_sets = sequence.actuator_sets
         self._step_index = 0
         self._releases = ReleaseInstants(sequence.actuator_sets)
