@@ -11,13 +11,13 @@ failures.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Mapping
 
 import numpy as np
 
 from ..configuration import ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, StructureSample
-from ..dynamics.properties import PROPERTY_RANGES, PrototypeProperties, draw_properties
+from ..dynamics.properties import PROPERTY_RANGES, PROTOTYPE, PrototypeProperties, draw_properties
 from ..kinematics.module import Module
 from ..prediction.plan import TIMINGS, DeploymentPlan, NominalTiming
 
@@ -110,18 +110,19 @@ class Plant:
         return cls(PlantTiming(plan.timing, np.ones((len(plan.scheme), ARMS))),
                    np.zeros((len(CHANNELS), ARMS, plan.module.n)))
 
-    def describe(self, ranges: Mapping[str, tuple[float, float]] = PROPERTY_RANGES) -> str:
+    def describe(self) -> str:
         """One line for a log: per release each arm's duration, the largest bias per channel as a
-        fraction of the spec, and the drawn properties (those of `ranges`)."""
-        releases = len(self.timing.arm_scale)
+        fraction of the spec, and the properties drawn apart from PROTOTYPE's."""
         durations = "; ".join(
             f"release {j}: " + " ".join(f"{self.timing.duration_s(j, arm):.3f}" for arm in range(ARMS)) + " s"
-            for j in range(releases))
+            for j in range(len(self.timing.arm_scale)))
         worst = np.abs(self.bias).reshape(len(CHANNELS), -1).max(axis=1) / SENSOR_BIAS_SPEC
         bias = " ".join(f"{name} {fraction:.2f}" for name, fraction in zip(CHANNELS, worst))
         text = f"{type(self.timing.base).__name__}; arm durations {durations}; largest bias / spec: {bias}"
         if self.properties is not None:
-            text += "; properties " + " ".join(f"{name}={getattr(self.properties, name):.3g}" for name in ranges)
+            drawn = {spec.name: getattr(self.properties, spec.name) for spec in fields(self.properties)}
+            text += "; properties " + " ".join(f"{name}={value:.3g}" for name, value in drawn.items()
+                                               if value != getattr(PROTOTYPE, name))
         return text
 
 
