@@ -5,10 +5,9 @@ import sys
 from deploy_ros import interfaces
 from deploy_ros.dynamics.timing import dynamics_timing
 from deploy_ros.kinematics.config import load_structure
-from deploy_ros.nodes.common import package_config
 from deploy_ros.nodes.convert import time_s
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.sequencing import load_sequence
+from deploy_ros.sequencing import DEFAULT_SEQUENCE, load_sequence
 
 
 def test_dynamics_timing_streams_the_release_and_latches_it_on_time(spawn, ros_node):
@@ -24,7 +23,7 @@ def test_dynamics_timing_streams_the_release_and_latches_it_on_time(spawn, ros_n
     ros_node.spin_until(lambda: len(received) > 3, timeout=30, what="expected configurations")
     publisher = ros_node.node.create_publisher(SequenceState, interfaces.SEQUENCE_STATE.name,
                                                topic_qos(interfaces.SEQUENCE_STATE))
-    sequence = load_sequence(package_config("sequence_default.yaml"))  # the predictor's default
+    sequence = load_sequence(DEFAULT_SEQUENCE)  # the predictor's default
     state = SequenceState(state=SequenceState.RUNNING, stage=SequenceState.STAGE_SETTLING, step_index=1,
                           step_count=4, step_id="release_set1", step_kind="release",
                           sequence_checksum=sequence.checksum)

@@ -18,7 +18,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from deploy_ros import interfaces
 from deploy_ros.cli.main import main as deploy_ros_main
-from deploy_ros.nodes.common import package_config
+from deploy_ros.model.files import config_path
 from deploy_ros.nodes.convert import time_msg
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.recorder import ROSOUT, message_class
@@ -199,7 +199,7 @@ def check_recording(path, player, started_ns):
         assert metadata[RUN_METADATA]["run_name"] == "test-run"
         for name, file in ((CONFIGURATION_METADATA, "deploy_ros.yaml"), (STRUCTURE_METADATA, "prototype_1p7m.yaml"),
                            (SEQUENCE_METADATA, "sequence_default.yaml")):
-            assert metadata[name]["content"] == Path(package_config(file)).read_text(encoding="utf-8")
+            assert metadata[name]["content"] == config_path(file).read_text(encoding="utf-8")
         assert not [key for key, value in metadata[RECORDING_METADATA].items() if key.startswith("dropped:")]
         assert metadata[RECORDING_METADATA][f"received:{interfaces.SEQUENCE_EVENTS.name}"] == str(
             player.sent[interfaces.SEQUENCE_EVENTS.name])

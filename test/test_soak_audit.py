@@ -1,8 +1,7 @@
 """The soak's audit: each of the four counts found when it happens, 0 when it does not."""
 import random
 
-from deploy_ros.sequencing import Journal, load_sequence
-from deploy_ros.nodes.common import package_config
+from deploy_ros.sequencing import DEFAULT_SEQUENCE, Journal, load_sequence
 from deploy_ros.soak.audit import FORGED_COMMAND_ID, Injection, Observation, audit
 from deploy_ros.soak.faults import FIRST_KILL_AT_S, plan_faults
 
@@ -29,7 +28,7 @@ def test_a_second_fire_and_a_fire_before_the_earlier_set_released_are_counted():
 
 
 def test_commands_seen_without_a_journal_record_are_lost_entries(tmp_path):
-    sequence = load_sequence(package_config("sequence_default.yaml"))
+    sequence = load_sequence(DEFAULT_SEQUENCE)
     journal = Journal.open(tmp_path / "j.jsonl", sequence, 0.0)
     journal.append("COIL_SENT", 0.1, step_index=0, action=1, command_id=1)
     journal.close()

@@ -37,10 +37,9 @@ from deploy_ros.configuration import ARMS
 from deploy_ros.kinematics.config import load_structure
 from deploy_ros.nodes.convert import ConfigurationEncoder, to_message
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.nodes.structure_params import DEFAULT_SEQUENCE
 from deploy_ros.prediction.plan import DeploymentPlan
 from deploy_ros.prediction.stream import PredictionStream
-from deploy_ros.sequencing.sequence import load_validated
+from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
 SCENARIOS = {
     "static": {"timing": "nominal", "release_duration_s": 2.0, "release": False},

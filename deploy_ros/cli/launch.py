@@ -46,11 +46,10 @@ def register(subparsers) -> None:
 def _actuator_ids(config) -> list[str]:
     """Every actuator of the sequencer's sequence file (empty if it cannot be read: the sequencer
     then refuses it and the launcher reports the sequencer's reason)."""
-    from deploy_ros.nodes.common import package_config
-    from deploy_ros.sequencing import SequenceError, load_sequence
+    from deploy_ros.sequencing import DEFAULT_SEQUENCE, SequenceError, load_sequence
 
     sequencer = config.nodes_of("sequencer")[0].name
-    path = config.parameter(sequencer, "sequence_file") or str(package_config("sequence_default.yaml"))
+    path = config.parameter(sequencer, "sequence_file") or str(DEFAULT_SEQUENCE)
     try:
         sequence = load_sequence(path)
     except SequenceError:
@@ -85,13 +84,13 @@ def _serve(session, display, supervise, signals) -> int:
 
 
 def run(args) -> int:
-    from deploy_ros.launcher.config import LaunchConfigError, load_launch_config, node_command, write_run_parameters
+    from deploy_ros.launcher.config import (
+        DEFAULT_CONFIG, LaunchConfigError, load_launch_config, node_command, write_run_parameters)
     from deploy_ros.launcher.processes import ProcessGroup
     from deploy_ros.launcher.progress import Display, Outcome, summary
-    from deploy_ros.nodes.common import package_config
     from deploy_ros.security.auth import generate_key_file
 
-    path = args.config or str(package_config("deploy_ros.yaml"))
+    path = args.config or str(DEFAULT_CONFIG)
     try:
         config = load_launch_config(path)
     except LaunchConfigError as error:

@@ -21,12 +21,13 @@ import numpy as np
 import yaml
 
 from ..kinematics.module import Module, module_from_progress, scheme_progress
+from ..model.files import config_path
 from ..prediction.plan import smoothstep
 from .integrate import REFERENCE_DYNAMICS, DynamicsMethod, event_located, latch_time_error
 from .model import build_step_model
 from .properties import PROTOTYPE, PrototypeProperties
 
-DEFAULT_SCENES = Path(__file__).resolve().parents[2] / "config" / "scenes.yaml"
+DEFAULT_SCENES = config_path("scenes.yaml")
 NOMINAL_RELEASE_S = 2.0
 """The plan's nominal release duration (the predictor's release_duration_s default)."""
 

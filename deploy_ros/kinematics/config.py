@@ -5,10 +5,12 @@ from pathlib import Path
 
 import yaml
 
+from deploy_ros.model.files import config_path
+
 from .module import Module, ReleaseStep, SquareLoop, scheme_from_groups
 from .strip import GeometryError
 
-DEFAULT_STRUCTURE = Path(__file__).resolve().parents[2] / "config" / "prototype_1p7m.yaml"
+DEFAULT_STRUCTURE = config_path("prototype_1p7m.yaml")
 
 _LIST_KEYS = ("longer_longeron_m", "strip_width_m", "fold_location", "inner_fold_location")
 

@@ -29,6 +29,11 @@ from pathlib import Path
 
 import yaml
 
+from deploy_ros.model.files import config_path
+
+DEFAULT_CONFIG = config_path("deploy_ros.yaml")
+"""The default launch configuration: the 1.7 m prototype with mock hardware."""
+
 NODE_EXECUTABLES = ("sequencer", "hairpin_actuator", "coil_mechanism", "predictor", "monitor",
                     "structure_simulator", "recorder")
 """Executables of deploy_ros (setup.py console scripts, modules deploy_ros.nodes.<name>)."""

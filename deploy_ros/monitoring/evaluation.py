@@ -26,10 +26,8 @@ from deploy_ros.monitoring.detectors import Chi2Limits, CusumLimits, ThresholdLi
 from deploy_ros.monitoring.monitor import MonitorConfig, build_detectors
 from deploy_ros.prediction.plan import DeploymentPlan, channel_values
 from deploy_ros.sequencing.interfaces import DivergenceLevel
-from deploy_ros.sequencing.sequence import load_validated
+from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 from deploy_ros.validation import require_finite_fields
-
-DEFAULT_SEQUENCE = Path(__file__).resolve().parents[2] / "config" / "sequence_default.yaml"
 
 _WARN = int(DivergenceLevel.WARN)
 

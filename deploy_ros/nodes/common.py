@@ -1,6 +1,5 @@
 """Helpers shared by the node shells: declared parameters, the two clock readings, id lists,
-the package's config files, the optional command key, durable state files and the report of
-refused inputs.
+the optional command key, durable state files and the report of refused inputs.
 
 Process start and shutdown are deploy_ros.nodes.runner's `run_node`; message translation of
 the sequencing and mock-hardware dataclasses is deploy_ros.nodes.translate.
@@ -23,22 +22,6 @@ from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.security.auth import KeyFileError, load_key, nanoseconds_to_seconds
 from deploy_ros.sequencing.durable import StateFile
 from deploy_ros.timebase import Now
-
-SOURCE_CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
-
-
-def package_config(name: str) -> Path:
-    """A file of the package's config/: the installed share directory (colcon) if it has it,
-    else the source tree (pip editable install)."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        installed = Path(get_package_share_directory("deploy_ros")) / "config" / name
-        if installed.is_file():
-            return installed
-    except Exception:  # no ament_index_python, no AMENT_PREFIX_PATH, or not installed by colcon
-        pass
-    return SOURCE_CONFIG_DIR / name
-
 
 def declare(node, name: str, default, description: str, read_only: bool = False):
     """Declare one parameter with its default (or a Parameter.Type: no default) and description;
@@ -157,4 +140,4 @@ class NodeClock:
 
 
 __all__ = ["InputRejections", "NodeClock", "Parameter", "declare", "finite_positive", "optional_key",
-           "package_config", "state_file", "string_list"]
+           "state_file", "string_list"]

@@ -15,7 +15,8 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
 from deploy_ros import interfaces
-from deploy_ros.nodes.common import NodeClock, package_config
+from deploy_ros.model.files import config_path
+from deploy_ros.nodes.common import NodeClock
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.recording.schema import split_type_name
@@ -77,7 +78,7 @@ class RecorderNode(Node):
         output = self._declare("output_path", "", f"MCAP file; empty = {DEFAULT_DIRECTORY}/<run_name>-<UTC start>.mcap")
         embedded = {}
         for metadata, name, default, what in EMBEDDED_FILES:
-            path = self._declare(name, str(package_config(default)), f"{what}, embedded in the recording")
+            path = self._declare(name, str(config_path(default)), f"{what}, embedded in the recording")
             embedded[metadata] = _file_metadata(name, path)
         topics = interfaces.TOPICS + ((ROSOUT,) if self._declare("record_rosout", True, "record /rosout") else ())
         path = Path(output) if output else run_file_path(DEFAULT_DIRECTORY, run_name, started)

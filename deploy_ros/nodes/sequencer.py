@@ -17,7 +17,7 @@ from rclpy.task import Future
 from deploy_ros import interfaces
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
-    InputRejections, NodeClock, Parameter, declare, finite_positive, optional_key, package_config, string_list)
+    InputRejections, NodeClock, Parameter, declare, finite_positive, optional_key, string_list)
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.security.auth import compute_tag
@@ -26,7 +26,7 @@ from deploy_ros.sequencing import (
 from deploy_ros.sequencing import interfaces as core_types
 from deploy_ros.sequencing.interfaces import EventCode, SequencerState, Severity
 from deploy_ros.sequencing.liveness import COIL, LivenessWatch, describe_silent
-from deploy_ros.sequencing.sequence import RELEASE
+from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, RELEASE
 from deploy_ros.timebase import Now
 
 ACTIVE = (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM, SequencerState.HOLD)
@@ -105,7 +105,7 @@ class SequencerNode(Node):
     def __init__(self):
         super().__init__("sequencer")
         self._time = NodeClock(self)
-        self._sequence_file = declare(self, "sequence_file", str(package_config("sequence_default.yaml")),
+        self._sequence_file = declare(self, "sequence_file", str(DEFAULT_SEQUENCE),
                                       "deployment sequence loaded at start")
         known = declare(self, "known_actuators", Parameter.Type.STRING_ARRAY,
                         "actuator inventory (unset = not checked)")

@@ -1,15 +1,11 @@
 """Declare the shared `structure.*` and `sequence_file` parameters and build the plan from them."""
 from __future__ import annotations
 
-from pathlib import Path
-
 from rcl_interfaces.msg import ParameterDescriptor
 
 from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, module_from_parameters, structure_parameters
 from deploy_ros.prediction.plan import DeploymentPlan
-from deploy_ros.sequencing.sequence import load_validated
-
-DEFAULT_SEQUENCE = Path(__file__).resolve().parents[2] / "config" / "sequence_default.yaml"
+from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
 
 def declare_plan(node, release_duration_default: float = 2.0):

@@ -7,11 +7,12 @@ from deploy_ros.sequencing.journal import (
     Journal, JournalError, JournalInUse, JournalState, UnconfirmedFire, replay)
 from deploy_ros.sequencing.machine import Outputs, Reaction, ReactionPolicy, SequencerCore
 from deploy_ros.sequencing.sequence import (
-    Sequence, SequenceError, Step, compute_checksum, load_sequence, load_validated, validate, write_sequence)
+    DEFAULT_SEQUENCE, Sequence, SequenceError, Step, compute_checksum, load_sequence, load_validated, validate,
+    write_sequence)
 
 __all__ = [
     "Journal", "JournalError", "JournalInUse", "JournalState", "UnconfirmedFire", "replay",
     "Outputs", "Reaction", "ReactionPolicy", "SequencerCore",
-    "Sequence", "SequenceError", "Step", "compute_checksum", "load_sequence", "load_validated", "validate",
-    "write_sequence",
+    "DEFAULT_SEQUENCE", "Sequence", "SequenceError", "Step", "compute_checksum", "load_sequence", "load_validated",
+    "validate", "write_sequence",
 ]

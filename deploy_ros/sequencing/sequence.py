@@ -18,7 +18,11 @@ from types import MappingProxyType
 
 import yaml
 
+from deploy_ros.model.files import config_path
 from deploy_ros.sequencing.durable import write_text_atomically
+
+DEFAULT_SEQUENCE = config_path("sequence_default.yaml")
+"""The package's default sequence: the 1.7 m prototype's 2-step deployment."""
 
 UNCOIL, RELEASE, TENSION = "uncoil", "release", "tension"
 STEP_KINDS = (UNCOIL, RELEASE, TENSION)

@@ -23,9 +23,11 @@ from pathlib import Path
 import yaml
 
 from deploy_ros import interfaces
-from deploy_ros.nodes.common import package_config
+from deploy_ros.kinematics.config import DEFAULT_STRUCTURE
+from deploy_ros.launcher.config import DEFAULT_CONFIG
 from deploy_ros.launcher.processes import die_with_parent
 from deploy_ros.launcher.progress import STATES, name_of
+from deploy_ros.sequencing import DEFAULT_SEQUENCE
 from deploy_ros.soak.audit import FORGED_COMMAND_ID, Injection, Observation, refused
 from deploy_ros.mock.hairpin import ActuatorState
 from deploy_ros.soak.bad_inputs import CATALOGUE, message_type
@@ -74,7 +76,7 @@ def write_run_config(directory: Path, plan: FaultPlan) -> tuple[Path, dict]:
     parameters, a fast sequence) in `directory`; its path and the sequence's actuator sets."""
     from deploy_ros.sequencing import load_sequence, write_sequence
 
-    mapping = copy.deepcopy(yaml.safe_load(package_config("sequence_default.yaml").read_text())["sequence"])
+    mapping = copy.deepcopy(yaml.safe_load(DEFAULT_SEQUENCE.read_text())["sequence"])
     for step in mapping["steps"]:
         step["ack_timeout_s"] = 1.0
         step["settle_timeout_s"] = {"uncoil": 20.0, "release": 8.0, "tension": 8.0}[step["kind"]]
@@ -82,10 +84,10 @@ def write_run_config(directory: Path, plan: FaultPlan) -> tuple[Path, dict]:
             step["rate_rad_s"] = 2.0
     sequence_path = directory / "sequence.yaml"
     write_sequence(sequence_path, mapping)
-    document = yaml.safe_load(package_config("deploy_ros.yaml").read_text())
+    document = yaml.safe_load(DEFAULT_CONFIG.read_text())
     layers = [FAST_PARAMETERS, plan.parameters,
               {name: {"sequence_file": str(sequence_path)} for name in ("sequencer", "predictor", "structure_simulator")},
-              {"launcher": {"nodes": NODES, "structure_file": str(package_config("prototype_1p7m.yaml"))}}]
+              {"launcher": {"nodes": NODES, "structure_file": str(DEFAULT_STRUCTURE)}}]
     for layer in layers:
         for name, values in layer.items():
             section = document.setdefault(name, {"ros__parameters": {}})

@@ -1,0 +1,1 @@
+"""The bottom layer: plain data shared by every core."""
