@@ -1,27 +1,53 @@
-"""`ros2 launch deploy_ros deploy.launch.py [config:=FILE] [run_dir:=DIR]` on a full ROS 2 install.
+"""`ros2 launch deploy_ros deploy.launch.py [config:=FILE] [run_dir:=DIR] [use_sim_time:=true]
+[start_deployment:=true]` on a full ROS 2 install.
 
 Starts the same node processes with the same parameter files as `deploy-ros launch`: the nodes
 listed in the configuration's `launcher` section (default: the package's config/deploy_ros.yaml),
 each given launcher.structure_file and then the run's parameter file (paths resolved, the
 sequencer's journal in <run_dir>/journal, and a fresh HMAC key per run when
-launcher.authenticate is true). DDS stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
+launcher.authenticate is true), and use_sim_time. DDS stays on loopback
+(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
 
-It only starts the nodes; run the deployment with the action, e.g.
+A node that exits ends the launch with a non-zero exit code, as `deploy-ros launch` stops when a
+node dies. (Jazzy's launch exits non-zero only on an error, so the handler raises one.)
+
+start_deployment:=true also sends the goal, once the sequencer's action server is up,
     ros2 action send_goal --feedback /sequencer/run_deployment deploy_ros_msgs/action/RunDeployment "{}"
-or use `deploy-ros launch`, which also shows progress and a summary.
+and ends the launch when the goal is finished: exit 0 whatever the result (`send_goal` prints the
+status but does not return it), and the sequencer waits its start_timeout_s for every node to
+report. Otherwise send that goal yourself, or use `deploy-ros launch`, which waits for every node,
+shows progress and exits 0 only once deployed.
 """
-import os
 import tempfile
 from pathlib import Path
 
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
+from launch.actions import (
+    DeclareLaunchArgument, ExecuteProcess, OpaqueFunction, RegisterEventHandler, SetEnvironmentVariable, Shutdown)
+from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from deploy_ros.launcher.config import load_launch_config, write_run_parameters
+from deploy_ros import interfaces
+from deploy_ros.launcher.config import DEFAULT_CONFIG, load_launch_config, write_run_parameters
 from deploy_ros.security.auth import generate_key_file
+
+GOAL_COMMAND = ["ros2", "action", "send_goal", "--feedback", interfaces.RUN_DEPLOYMENT.name,
+                interfaces.RUN_DEPLOYMENT.type, "{}"]
+
+
+def _flag(context, name: str) -> bool:
+    value = LaunchConfiguration(name).perform(context).strip().lower()
+    if value not in ("true", "false"):
+        raise ValueError(f"launch argument {name}:={value!r} must be true or false")
+    return value == "true"
+
+
+def _node_exited(event, context):
+    """Any node exiting outside a shutdown ends the launch, non-zero."""
+    if not context.is_shutdown:
+        raise RuntimeError(f"node process {event.action.name} exited with code {event.returncode}; "
+                           "ending the launch")
 
 
 def _nodes(context, *args, **kwargs):
@@ -34,19 +60,30 @@ def _nodes(context, *args, **kwargs):
         key_file = run_dir / "command.key"
         generate_key_file(str(key_file))
     parameters = write_run_parameters(config, run_dir, key_file)
-    return [Node(package="deploy_ros", executable=spec.executable, name=spec.name, output="screen",
-                 parameters=[str(config.structure_file), str(parameters)],
-                 additional_env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
-            for spec in config.nodes]
+    sim_time = {"use_sim_time": _flag(context, "use_sim_time")}
+    nodes = [Node(package="deploy_ros", executable=spec.executable, name=spec.name, output="screen",
+                  parameters=[str(config.structure_file), str(parameters), sim_time],
+                  additional_env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+             for spec in config.nodes]
+    actions = nodes + [RegisterEventHandler(OnProcessExit(target_action=node, on_exit=_node_exited))
+                       for node in nodes]
+    if _flag(context, "start_deployment"):
+        goal = ExecuteProcess(cmd=GOAL_COMMAND, name="run_deployment", output="screen")
+        actions += [goal, RegisterEventHandler(OnProcessExit(
+            target_action=goal, on_exit=[Shutdown(reason="the run_deployment goal is finished")]))]
+    return actions
 
 
 def generate_launch_description():
-    default_config = os.path.join(get_package_share_directory("deploy_ros"), "config", "deploy_ros.yaml")
     return LaunchDescription([
         SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
-        DeclareLaunchArgument("config", default_value=default_config,
+        DeclareLaunchArgument("config", default_value=str(DEFAULT_CONFIG),
                               description="launch configuration (ROS parameter file with a launcher section)"),
         DeclareLaunchArgument("run_dir", default_value="",
                               description="directory for the run's parameters, key and journal (default: new temp dir)"),
+        DeclareLaunchArgument("use_sim_time", default_value="false",
+                              description="every node on the /clock of a simulator"),
+        DeclareLaunchArgument("start_deployment", default_value="false",
+                              description="send the run_deployment goal and end the launch when it is finished"),
         OpaqueFunction(function=_nodes),
     ])

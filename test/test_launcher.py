@@ -1,7 +1,7 @@
 """deploy_ros.launcher without ROS: the launch configuration, the run's parameter file, process
 supervision, the progress display and the launcher's resume policy; and launch/deploy.launch.py
 with stand-ins for the launch packages a full ROS install has."""
-import importlib.util
+import functools
 import io
 import os
 import signal
@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from launch_stub import launch_arguments, load_launch_file
 from system_harness import alive
 
 from deploy_ros.launcher import config as launch_config
@@ -296,46 +297,52 @@ def test_resumer_leaves_operator_and_divergence_holds_alone():
 
 # ------------------------------------------------------------------ launch/deploy.launch.py
 
-def _stub_launch_packages(monkeypatch, share: Path):
-    class Action:
-        def __init__(self, *args, **kwargs):
-            self.args, self.kwargs = args, kwargs
+def _launch_file(monkeypatch):
+    return load_launch_file(ROOT / "launch" / "deploy.launch.py", functools.partial(monkeypatch.setitem, sys.modules))
 
-    class LaunchConfiguration:
-        def __init__(self, name):
-            self.name = name
 
-        def perform(self, context):
-            return context[self.name]
-
-    modules = {
-        "launch": types.SimpleNamespace(LaunchDescription=lambda actions: list(actions)),
-        "launch.actions": types.SimpleNamespace(DeclareLaunchArgument=Action, OpaqueFunction=Action,
-                                                SetEnvironmentVariable=Action),
-        "launch.substitutions": types.SimpleNamespace(LaunchConfiguration=LaunchConfiguration),
-        "launch_ros.actions": types.SimpleNamespace(Node=Action),
-        "launch_ros": types.SimpleNamespace(),
-        "ament_index_python.packages": types.SimpleNamespace(get_package_share_directory=lambda name: str(share)),
-    }
-    for name, module in modules.items():
-        monkeypatch.setitem(sys.modules, name, module)
-    return Action
+def _launch_context(tmp_path, **arguments):
+    return {"config": str(DEFAULT_CONFIG), "run_dir": str(tmp_path / "run"), "use_sim_time": "false",
+            "start_deployment": "false", **arguments}
 
 
 def test_launch_file_starts_the_same_nodes_with_the_same_parameter_files(monkeypatch, tmp_path):
-    _stub_launch_packages(monkeypatch, ROOT)
-    spec = importlib.util.spec_from_file_location("deploy_launch", ROOT / "launch" / "deploy.launch.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    actions = module.generate_launch_description()
-    env, config_arg, run_dir_arg, opaque = actions
+    module = _launch_file(monkeypatch)
+    description = module.generate_launch_description()
+    env, opaque = description[0], description[-1]
     assert env.args == ("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    assert config_arg.kwargs["default_value"] == str(ROOT / "config" / "deploy_ros.yaml")
-    nodes = opaque.kwargs["function"]({"config": str(DEFAULT_CONFIG), "run_dir": str(tmp_path / "run")})
+    assert launch_arguments(description) == {"config": str(DEFAULT_CONFIG), "run_dir": "", "use_sim_time": "false",
+                                             "start_deployment": "false"}
+    actions = opaque.kwargs["function"](_launch_context(tmp_path, use_sim_time="true"))
     config = load_launch_config(DEFAULT_CONFIG)
+    nodes = actions[:len(config.nodes)]
     assert [(n.kwargs["name"], n.kwargs["executable"]) for n in nodes] == [(s.name, s.executable) for s in config.nodes]
     for node in nodes:
         assert node.kwargs["package"] == "deploy_ros"
-        assert node.kwargs["parameters"] == [str(config.structure_file), str(tmp_path / "run" / "parameters.yaml")]
+        assert node.kwargs["parameters"] == [str(config.structure_file), str(tmp_path / "run" / "parameters.yaml"),
+                                             {"use_sim_time": True}]
         assert node.kwargs["additional_env"] == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     assert (tmp_path / "run" / "command.key").stat().st_mode & 0o077 == 0
+    # Every node's exit is watched; no goal is sent unless asked.
+    handlers = [action.args[0].kwargs for action in actions[len(nodes):]]
+    assert [h["target_action"] for h in handlers] == nodes
+    assert all(h["on_exit"] is module._node_exited for h in handlers)
+
+
+def test_a_node_exit_ends_the_launch_with_an_error_unless_it_is_shutting_down(monkeypatch):
+    module = _launch_file(monkeypatch)
+    event = types.SimpleNamespace(action=types.SimpleNamespace(name="monitor-6"), returncode=2)
+    with pytest.raises(RuntimeError, match="monitor-6 exited with code 2"):
+        module._node_exited(event, types.SimpleNamespace(is_shutdown=False))
+    assert module._node_exited(event, types.SimpleNamespace(is_shutdown=True)) is None
+
+
+def test_launch_file_start_deployment_sends_the_goal_and_ends_the_launch_with_it(monkeypatch, tmp_path):
+    module = _launch_file(monkeypatch)
+    function = module.generate_launch_description()[-1].kwargs["function"]
+    goal, handler = function(_launch_context(tmp_path, start_deployment="true"))[-2:]
+    assert goal.kwargs["cmd"] == ["ros2", "action", "send_goal", "--feedback", "/sequencer/run_deployment",
+                                  "deploy_ros_msgs/action/RunDeployment", "{}"]
+    assert handler.args[0].kwargs["target_action"] is goal
+    with pytest.raises(ValueError, match="start_deployment:='yes' must be true or false"):
+        function(_launch_context(tmp_path / "other", start_deployment="yes"))
