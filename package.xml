@@ -11,19 +11,23 @@
   <maintainer email="deploy-ros@example.com">deploy_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <depend>rclpy</depend>
-  <depend>deploy_ros_msgs</depend>
-  <depend>builtin_interfaces</depend>
-  <depend>std_msgs</depend>
-  <depend>geometry_msgs</depend>
-  <depend>diagnostic_msgs</depend>
-
-  <!-- Python libraries with rosdep keys; mpmath and mcap-ros2-support come from
-       requirements.lock (pip) where rosdep has no key for them. -->
+  <!-- Everything deploy_ros/ and launch/ import (test/test_packaging.py checks it against the
+       imports), as rosdep keys. mpmath has no key: requirements-no-rosdep.txt (pip). -->
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>deploy_ros_msgs</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <!-- launch/deploy.launch.py start_deployment:=true runs `ros2 action send_goal` -->
+  <exec_depend>ros2action</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
