@@ -1,32 +1,15 @@
 """What a ROS 2 install reads of the package: setup.py's entry points, package.xml (every
 import declared with its rosdep key) and the interface package's package.xml. The install
-itself, as colcon does it: the executables where `ros2 run` finds them."""
+itself, as colcon does it, is test_installed_layout.py."""
 
 import ast
 import pathlib
-import subprocess
 import sys
 import xml.etree.ElementTree as ElementTree
 
 from deploy_ros.launcher.config import NODE_EXECUTABLES
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-
-
-def test_setup_py_install_puts_executables_where_ros2_run_finds_them(tmp_path):
-    (tmp_path / "egg").mkdir()
-    result = subprocess.run(
-        [sys.executable, "setup.py", "-q", "egg_info", "--egg-base", str(tmp_path / "egg"),
-         "build", "--build-base", str(tmp_path / "build"),
-         "install", "--prefix", str(tmp_path / "prefix"), "--record", str(tmp_path / "record"),
-         "--single-version-externally-managed"],
-        cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, result.stdout + result.stderr
-    prefix = tmp_path / "prefix"
-    for name in NODE_EXECUTABLES + ("deploy-ros",):
-        assert (prefix / "lib" / "deploy_ros" / name).is_file(), name
-    assert (prefix / "share" / "deploy_ros" / "package.xml").is_file()
-    assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "deploy_ros").is_file()
 
 
 def test_entry_points_name_every_node():
