@@ -39,6 +39,32 @@ def prefix(tmp_path_factory) -> Path:
     return work / "prefix"
 
 
+def _files_module_at(package_dir: Path):
+    """deploy_ros/model/files.py loaded from a copy in `package_dir` (a deploy_ros/ elsewhere)."""
+    import importlib.util
+
+    (package_dir / "model").mkdir(parents=True)
+    copy = package_dir / "model" / "files.py"
+    copy.write_text((ROOT / "deploy_ros" / "model" / "files.py").read_text())
+    spec = importlib.util.spec_from_file_location("files_copy", copy)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_config_lookup_source_tree_then_the_prefix_share_else_an_error_naming_where_it_looked(tmp_path):
+    source = tmp_path / "src"
+    (source / "config").mkdir(parents=True)
+    (source / "package.xml").write_text("<package/>")
+    assert _files_module_at(source / "deploy_ros").config_path("a.yaml") == source / "config" / "a.yaml"
+    installed = _files_module_at(tmp_path / "prefix" / SITE_PACKAGES / "deploy_ros")
+    with pytest.raises(FileNotFoundError, match="no config directory; looked in .*prefix/share/deploy_ros/config"):
+        installed.config_dir()
+    installed.config_dir.cache_clear()
+    (tmp_path / "prefix" / "share" / "deploy_ros" / "config").mkdir(parents=True)
+    assert installed.config_path("a.yaml") == tmp_path / "prefix" / "share" / "deploy_ros" / "config" / "a.yaml"
+
+
 def installed_env(ros_environ: dict, prefix: Path, *python_path: Path) -> dict:
     """The environment of a sourced install: its site-packages first, the prefix (and the venv,
     which holds deploy_ros_msgs) in AMENT_PREFIX_PATH."""
