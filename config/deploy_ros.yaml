@@ -107,7 +107,7 @@ structure_simulator:
     release_duration_s: 2.0   # each release's duration along smoothstep (timing nominal)
     timing: nominal           # nominal | dynamics (properties drawn within PROPERTY_RANGES)
     arm_spread: 0.02          # each arm's release duration within +-2 % of its set's
-    bias_fraction: 0.5        # constant sensor bias within +-this fraction of SENSOR_BIAS_SPEC (1 alarms today's monitor)
+    bias_fraction: 1.0        # constant sensor bias within +-this fraction of SENSOR_BIAS_SPEC
     noise_fold_deg: 0.2
     noise_size: 0.002
     seed: 1                   # draws the structure (durations, bias, properties) and its noise

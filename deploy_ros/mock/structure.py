@@ -135,16 +135,13 @@ class PlantSpec:
         properties drawn within property_ranges (deploy_ros.dynamics.properties).
     arm_spread: each arm's duration factor is drawn uniformly within 1 ± arm_spread of its release's.
     bias_fraction: each channel element's constant sensor bias is drawn uniformly within
-        ± bias_fraction × SENSOR_BIAS_SPEC (1: anywhere within spec). The default 0.5 keeps the
-        bias within 1.25 σ of the noise spec, under the 2 σ drift of the monitor's CUSUM: the
-        monitor normalizes residuals by the noise alone, so a bias near the full spec alarms in
-        nominal runs.
+        ± bias_fraction × SENSOR_BIAS_SPEC (1, the default: anywhere within spec).
     """
 
     release_duration_s: float = 2.0
     timing: str = "nominal"
     arm_spread: float = 0.02
-    bias_fraction: float = 0.5
+    bias_fraction: float = 1.0
     property_ranges: Mapping[str, tuple[float, float]] = field(default_factory=PROPERTY_RANGES.copy)
 
     def __post_init__(self):

@@ -49,8 +49,8 @@ class StructureSimulatorNode(Node):
         timing (string, "nominal" | "dynamics": smoothstep over release_duration_s, or the
         reduced-order dynamics of material properties drawn within PROPERTY_RANGES);
         arm_spread (float, 0.02: each arm's release duration within ±that fraction of its
-        set's); bias_fraction (float, 0.5: constant sensor bias per channel, arm and square
-        within ±that fraction of SENSOR_BIAS_SPEC; see PlantSpec for why not 1);
+        set's); bias_fraction (float, 1.0: constant sensor bias per channel, arm and square
+        within ±that fraction of SENSOR_BIAS_SPEC);
         faults, settable at run time: fault_inner_square_incomplete (bool),
         fault_lagging_arm (int, -1 = none), fault_lag_s (float), fault_stuck_hairpin (string
         actuator id, "" = none), fault_snag_arm (int, -1 = none) and fault_snag_at_s (float,
