@@ -57,3 +57,42 @@ SENSOR_NOISE_SPEC = np.array([0.2, 0.2, 0.2, 0.002])
 SENSOR_BIAS_SPEC = np.array([0.5, 0.5, 0.5, 0.005])
 """Largest constant sensor bias per channel within spec (CHANNELS order): a calibration offset
 that a healthy sensor may carry for a whole run, 2.5 sigma of its noise."""
+
+STARTED_PROGRESS = 0.02
+"""Fold progress from which an arm counts as moving in its release (above sensor noise and bias)."""
+
+LATCHED_PROGRESS = 0.98
+"""Fold progress from which an arm counts as latched: within sensor bias of the flat end."""
+
+
+@dataclass(frozen=True)
+class ReleaseEnvelope:
+    """When the arms of the current release may start and latch, as the predictor streams it.
+
+    release_stamps_s (arms,): when each arm's hairpin released (stamp, s); NaN: not yet or no
+    release in this step. The limits count from each arm's own release: by latest_start_s its
+    progress must reach STARTED_PROGRESS and by latest_latch_s LATCHED_PROGRESS; a latch before
+    earliest_latch_s is early (reported, no fault); predicted_latch_s is the prediction's own.
+    What the predictor learned from the releases seen so far: time_scale (observed / model
+    time, 1 with none), arm_spread (half the range of the arms' latch times over their median,
+    as a fraction), releases_learned (how many releases that comes from).
+    """
+
+    release_stamps_s: np.ndarray
+    latest_start_s: float = np.inf
+    earliest_latch_s: float = 0.0
+    predicted_latch_s: float = 0.0
+    latest_latch_s: float = np.inf
+    time_scale: float = 1.0
+    arm_spread: float = 0.0
+    releases_learned: int = 0
+
+    @classmethod
+    def none(cls) -> "ReleaseEnvelope":
+        """No release under way: no arm released, no limit."""
+        return cls(np.full(ARMS, np.nan))
+
+    @property
+    def active(self) -> bool:
+        """Whether any arm has released."""
+        return bool(np.isfinite(self.release_stamps_s).any())

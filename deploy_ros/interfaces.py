@@ -100,7 +100,7 @@ EXPECTED_CONFIGURATION = Topic(
 MEASURED_CONFIGURATION = Topic(
     f"{NAMESPACE}/measured_configuration", _msg("StructureConfiguration"),
     QosSpec("best_effort", "volatile", 10), "50 Hz",
-    ("structure_simulator", "flight_software"), ("monitor", "recorder"))
+    ("structure_simulator", "flight_software"), ("monitor", "predictor", "recorder"))
 DIVERGENCE = Topic(
     f"{NAMESPACE}/divergence", _msg("DivergenceReport"),
     QosSpec("reliable", "volatile", 20), "10 Hz (heartbeat)",

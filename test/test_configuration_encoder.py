@@ -6,8 +6,8 @@ import pytest
 from deploy_ros_msgs.msg import StructureConfiguration
 from rclpy.serialization import deserialize_message, serialize_message
 
-from deploy_ros.configuration import CHANNELS, StructureSample
-from deploy_ros.nodes.convert import ConfigurationEncoder, from_message, to_message
+from deploy_ros.configuration import CHANNELS, ReleaseEnvelope, StructureSample
+from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration, from_message, to_message
 
 
 def random_sample(rng, arms, n, stamp_s, step_index):
@@ -43,3 +43,47 @@ def test_restamping_changes_only_the_stamp():
     np.testing.assert_array_equal(decoded.points, sample.points)
     np.testing.assert_array_equal(decoded.phases, sample.phases)
     assert message.step_id == "release_set2" and message.step_index == 3 and message.step_progress == 0.5
+
+
+def test_envelope_is_written_in_place_and_decoded_from_the_bytes():
+    encoder = ConfigurationEncoder(4, 3, "release_set1")
+    sample = random_sample(np.random.default_rng(1), 4, 3, 100.0, 1)
+    encoder.fill(sample, 0.5)
+    envelope = ReleaseEnvelope(np.array([99.5, math.nan, 99.75, 99.8]), 0.44, 0.9, 1.8, 3.95, 1.2, 0.03, 1)
+    encoder.fill_envelope(envelope)
+    raw = encoder.stamped(100.0)
+    decoded = deserialize_message(raw, StructureConfiguration)
+    assert decoded == to_message(sample, "release_set1", 0.5, envelope)
+    measured, progress, read = decode_configuration(raw, 3)
+    np.testing.assert_array_equal(measured.values, sample.values)
+    np.testing.assert_array_equal(measured.phases, sample.phases)
+    assert (measured.stamp_s, measured.step_index, progress) == (100.0, 1, 0.5)
+    np.testing.assert_allclose(read.release_stamps_s, envelope.release_stamps_s, atol=1e-6)
+    assert (read.latest_start_s, read.latest_latch_s, read.releases_learned) == (0.44, 3.95, 1)
+
+
+@pytest.mark.parametrize("corrupt, reason", [
+    (lambda raw: raw[:100], "message ends"),
+    (lambda raw: raw[:-8], "inside squares"),
+    (lambda raw: b"\x01\x00" + raw[2:], "not a little-endian CDR"),
+])
+def test_decoding_refuses_malformed_bytes(corrupt, reason):
+    encoder = ConfigurationEncoder(4, 3, "")
+    encoder.fill(random_sample(np.random.default_rng(2), 4, 3, 5.0, 0))
+    with pytest.raises(ValueError, match=reason):
+        decode_configuration(corrupt(encoder.stamped(5.0)), 3)
+
+
+@pytest.mark.parametrize("spoil, reason", [
+    (lambda m: setattr(m.squares[3].key_points[2], "x", math.nan), "non-finite key point"),
+    (lambda m: setattr(m.squares[1], "outer_fold_deg", math.inf), "non-finite value"),
+    (lambda m: setattr(m.squares[2], "phase", 7), "unknown phase 7"),
+    (lambda m: setattr(m.squares[2], "square", 9), "unknown strip"),
+    (lambda m: setattr(m.squares[2], "square", m.squares[1].square), "appears twice"),
+    (lambda m: m.squares.pop(), "squares has 11 entries"),
+])
+def test_decoding_refuses_what_from_message_refuses(spoil, reason):
+    message = to_message(random_sample(np.random.default_rng(3), 4, 3, 5.0, 0))
+    spoil(message)
+    with pytest.raises(ValueError, match=reason):
+        decode_configuration(serialize_message(message), 3)

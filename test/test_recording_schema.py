@@ -47,8 +47,8 @@ def test_installed_structure_configuration_has_every_nested_type_once():
     text = message_definition("deploy_ros_msgs/msg/StructureConfiguration")
     assert text.startswith(load_installed_definition("deploy_ros_msgs", "msg", "StructureConfiguration"))
     headers = [line for line in text.splitlines() if line.startswith("MSG: ")]
-    assert headers == ["MSG: deploy_ros_msgs/SquareConfiguration", "MSG: geometry_msgs/Point",
-                       "MSG: std_msgs/Header", "MSG: builtin_interfaces/Time"]
+    assert headers == ["MSG: deploy_ros_msgs/ReleaseEnvelope", "MSG: builtin_interfaces/Time",
+                       "MSG: deploy_ros_msgs/SquareConfiguration", "MSG: geometry_msgs/Point", "MSG: std_msgs/Header"]
     assert text.count(DELIMITER) == len(headers)
 
 

@@ -10,15 +10,18 @@ from deploy_ros_msgs.msg import SquareConfiguration, StructureConfiguration
 from geometry_msgs.msg import Point
 from rclpy.serialization import serialize_message
 
-from deploy_ros.configuration import ARMS, CHANNELS, DEPLOYED, StructureSample
+from deploy_ros.configuration import ARMS, CHANNELS, DEPLOYED, ReleaseEnvelope, StructureSample
 
 FRAME_ID = "structure"
 N_POINTS = 8
+ENVELOPE_DOUBLES = ("latest_start_s", "earliest_latch_s", "predicted_latch_s", "latest_latch_s", "time_scale",
+                    "arm_spread")
+"""The float64 fields of deploy_ros_msgs/ReleaseEnvelope, in message order."""
 
 
 def time_msg(stamp_s: float) -> Time:
     """builtin_interfaces/Time of a time in seconds (exact to the nanosecond)."""
-    sec, nanosec = divmod(int(round(stamp_s * 1e9)), 10**9)
+    sec, nanosec = _sec_nanosec(stamp_s)
     return Time(sec=sec, nanosec=nanosec)
 
 
@@ -26,14 +29,21 @@ def time_s(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def to_message(sample: StructureSample, step_id: str = "", step_progress: float = math.nan) -> StructureConfiguration:
-    """The message of a sample, squares arm-major, numbered from 1 (innermost)."""
+def to_message(sample: StructureSample, step_id: str = "", step_progress: float = math.nan,
+               envelope: ReleaseEnvelope | None = None) -> StructureConfiguration:
+    """The message of a sample, squares arm-major, numbered from 1 (innermost), with the release
+    envelope of an expected configuration (None: ReleaseEnvelope.none(), no release)."""
     msg = StructureConfiguration()
     msg.header.stamp = time_msg(sample.stamp_s)
     msg.header.frame_id = FRAME_ID
     msg.step_index = int(sample.step_index)
     msg.step_id = step_id
     msg.step_progress = float(step_progress)
+    envelope = envelope or ReleaseEnvelope.none()
+    msg.envelope.release_stamps = [Time() if math.isnan(t) else time_msg(t) for t in envelope.release_stamps_s]
+    for name in ENVELOPE_DOUBLES:
+        setattr(msg.envelope, name, float(getattr(envelope, name)))
+    msg.envelope.releases_learned = int(envelope.releases_learned)
     values = sample.values.tolist()
     squares = []
     for arm in range(sample.values.shape[1]):
@@ -62,10 +72,14 @@ class ConfigurationEncoder:
     def __init__(self, arms: int, n_squares: int, step_id: str):
         shape = (arms, n_squares)
         n_values = len(CHANNELS) * arms * n_squares
-        markers = 1.0 + np.arange(n_values + arms * n_squares * N_POINTS * 3 + 1) * 2.0**-30
+        n_points = arms * n_squares * N_POINTS * 3
+        markers = 1.0 + np.arange(n_values + n_points + 1 + len(ENVELOPE_DOUBLES)) * 2.0**-30
         template = StructureSample(1.0, 0, markers[:n_values].reshape((len(CHANNELS),) + shape),
-                                   np.zeros(shape, dtype=np.uint8), markers[n_values:-1].reshape(shape + (N_POINTS, 3)))
-        message = to_message(template, step_id, markers[-1])
+                                   np.zeros(shape, dtype=np.uint8),
+                                   markers[n_values:n_values + n_points].reshape(shape + (N_POINTS, 3)))
+        envelope_markers = markers[n_values + n_points + 1:]
+        envelope = ReleaseEnvelope(np.full(ARMS, 1.0), *envelope_markers)
+        message = to_message(template, step_id, markers[n_values + n_points], envelope)
         self._buffer = bytearray(serialize_message(message))
         if self._buffer[1] != 1:
             raise ValueError("the serialized StructureConfiguration is not little-endian CDR")
@@ -77,14 +91,19 @@ class ConfigurationEncoder:
                                       count=(len(self._buffer) - base) // 8)
         slots = (offsets - base) // 8
         self._value_slots = slots[:n_values].reshape((len(CHANNELS),) + shape)
-        self._point_slots = slots[n_values:-1].reshape(shape + (N_POINTS, 3))
-        self._progress_slot = slots[-1]
+        self._point_slots = slots[n_values:n_values + n_points].reshape(shape + (N_POINTS, 3))
+        self._progress_slot = slots[n_values + n_points]
+        self._envelope_slots = slots[n_values + n_points + 1:]
         self._bytes = np.frombuffer(memoryview(self._buffer), dtype=np.uint8)
         self._phase_offsets = np.array([self._field_offset(message, square, "phase")
                                         for square in message.squares]).reshape(shape)
         self._step_index_offset = self._field_offset(message, message, "step_index")
         self._sec_offset = self._field_offset(message, message.header.stamp, "sec")
         self._nanosec_offset = self._field_offset(message, message.header.stamp, "nanosec")
+        self._release_offsets = [(self._field_offset(message, stamp, "sec"), self._field_offset(message, stamp, "nanosec"))
+                                 for stamp in message.envelope.release_stamps]
+        self._learned_offset = self._field_offset(message, message.envelope, "releases_learned")
+        self.fill_envelope(ReleaseEnvelope.none())
 
     def _marker_offset(self, pattern: bytes) -> int:
         """Where a float64 marker lies in the template; it must be there exactly once."""
@@ -116,12 +135,26 @@ class ConfigurationEncoder:
         self._bytes[self._phase_offsets] = sample.phases
         struct.pack_into("<I", self._buffer, self._step_index_offset, int(sample.step_index))
 
+    def fill_envelope(self, envelope: ReleaseEnvelope) -> None:
+        """Write the release envelope (kept until the next fill_envelope)."""
+        self._doubles[self._envelope_slots] = [getattr(envelope, name) for name in ENVELOPE_DOUBLES]
+        for (sec_at, nanosec_at), stamp in zip(self._release_offsets, envelope.release_stamps_s):
+            sec, nanosec = (0, 0) if math.isnan(stamp) else _sec_nanosec(stamp)
+            struct.pack_into("<i", self._buffer, sec_at, sec)
+            struct.pack_into("<I", self._buffer, nanosec_at, nanosec)
+        struct.pack_into("<I", self._buffer, self._learned_offset, int(envelope.releases_learned))
+
     def stamped(self, stamp_s: float) -> bytes:
         """The message last filled, stamped at stamp_s (exact to the nanosecond, as time_msg)."""
-        sec, nanosec = divmod(int(round(stamp_s * 1e9)), 10**9)
+        sec, nanosec = _sec_nanosec(stamp_s)
         struct.pack_into("<i", self._buffer, self._sec_offset, sec)
         struct.pack_into("<I", self._buffer, self._nanosec_offset, nanosec)
         return bytes(self._buffer)
+
+
+def _sec_nanosec(stamp_s: float) -> tuple[int, int]:
+    """(sec, nanosec) of a time in seconds, exact to the nanosecond."""
+    return divmod(int(round(stamp_s * 1e9)), 10**9)
 
 
 def from_message(msg: StructureConfiguration, n_squares: int) -> StructureSample:
@@ -152,3 +185,95 @@ def from_message(msg: StructureConfiguration, n_squares: int) -> StructureSample
     if not math.isfinite(stamp) or stamp <= 0:
         raise ValueError(f"header.stamp {stamp} is not a valid time")
     return StructureSample(stamp, int(msg.step_index), values, phases, points)
+
+
+class _CdrReader:
+    """Little-endian CDR read cursor over a serialized message; ValueError when it runs out."""
+
+    def __init__(self, raw: bytes):
+        if len(raw) < 4 or raw[1] != 1:
+            raise ValueError("not a little-endian CDR message")
+        self.raw = raw
+        self.at = 4  # past the encapsulation header; alignment counts from here
+
+    def align(self, size: int) -> None:
+        self.at += -(self.at - 4) % size
+
+    def take(self, fmt: str, size: int):
+        self.align(size)
+        if self.at + struct.calcsize(fmt) > len(self.raw):
+            raise ValueError(f"message ends at byte {len(self.raw)}, inside a field at {self.at}")
+        values = struct.unpack_from(fmt, self.raw, self.at)
+        self.at += struct.calcsize(fmt)
+        return values
+
+    def string(self) -> str:
+        (length,) = self.take("<I", 4)
+        if length < 1 or self.at + length > len(self.raw):
+            raise ValueError(f"string of length {length} does not fit the message")
+        text = self.raw[self.at:self.at + length - 1]
+        self.at += length
+        return text.decode("utf-8", errors="replace")
+
+
+_SQUARE_DOUBLES = len(CHANNELS) + N_POINTS * 3
+"""float64 fields of one serialized SquareConfiguration, after its three uint8."""
+
+
+def decode_configuration(raw: bytes, n_squares: int) -> tuple[StructureSample, float, ReleaseEnvelope]:
+    """(sample without key points, step_progress, envelope) of a serialized StructureConfiguration,
+    read from the bytes without building message objects; ValueError naming what is wrong, as
+    from_message (ids, phases, non-finite values or key points, a bad stamp), or a malformed message."""
+    reader = _CdrReader(bytes(raw))
+    sec, nanosec = reader.take("<iI", 4)
+    reader.string()  # frame_id
+    (step_index,) = reader.take("<I", 4)
+    reader.string()  # step_id
+    (step_progress,) = reader.take("<d", 8)
+    releases = [reader.take("<iI", 4) for _ in range(ARMS)]
+    doubles = reader.take("<" + "d" * len(ENVELOPE_DOUBLES), 8)
+    (learned,) = reader.take("<I", 4)
+    (count,) = reader.take("<I", 4)
+    expected = ARMS * n_squares
+    if count != expected:
+        raise ValueError(f"squares has {count} entries, expected {ARMS} arms x {n_squares} squares = {expected}")
+    first = reader.at
+    reader.at += 3
+    reader.align(8)
+    block = np.arange(count) * (8 + 8 * _SQUARE_DOUBLES)
+    double_at = reader.at + block
+    end = double_at[-1] + 8 * _SQUARE_DOUBLES
+    if end > len(reader.raw):
+        raise ValueError(f"message ends at byte {len(reader.raw)}, inside squares (need {end})")
+    ids_at = np.concatenate([[first], double_at[1:] - 8])
+    data = np.frombuffer(reader.raw, dtype=np.uint8)
+    arm, square, phase = (data[ids_at + k].astype(int) for k in range(3))
+    doubles_all = np.frombuffer(reader.raw, dtype="<f8", count=(end - reader.at) // 8, offset=reader.at)
+    fields = doubles_all[(block // 8)[:, None] + np.arange(_SQUARE_DOUBLES)]
+    values_rows = fields[:, :len(CHANNELS)]
+    bad = ~((arm < ARMS) & (square >= 1) & (square <= n_squares) & (phase <= DEPLOYED)
+            & np.isfinite(fields).all(axis=1))
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        where = f"strip arm={arm[k]} square={square[k]}"
+        if not (arm[k] < ARMS and 1 <= square[k] <= n_squares):
+            raise ValueError(f"unknown {where} (arms 0..{ARMS - 1}, squares 1..{n_squares})")
+        if phase[k] > DEPLOYED:
+            raise ValueError(f"{where}: unknown phase {phase[k]}")
+        if not np.isfinite(values_rows[k]).all():
+            raise ValueError(f"{where}: non-finite value in {tuple(values_rows[k].tolist())}")
+        raise ValueError(f"{where}: non-finite key point")
+    index = arm * n_squares + square - 1
+    if np.unique(index).size != count:
+        raise ValueError("a strip appears twice")
+    values = np.empty((len(CHANNELS), ARMS, n_squares))
+    values.reshape(len(CHANNELS), -1)[:, index] = values_rows.T
+    phases = np.empty(ARMS * n_squares, dtype=np.uint8)
+    phases[index] = phase
+    stamp = sec + nanosec * 1e-9
+    if stamp <= 0:
+        raise ValueError(f"header.stamp {stamp} is not a valid time")
+    release_stamps = np.array([s + n * 1e-9 if (s, n) != (0, 0) else np.nan for s, n in releases])
+    envelope = ReleaseEnvelope(release_stamps, *doubles, releases_learned=int(learned))
+    sample = StructureSample(stamp, int(step_index), values, phases.reshape(ARMS, n_squares))
+    return sample, float(step_progress), envelope

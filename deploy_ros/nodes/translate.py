@@ -144,15 +144,17 @@ def divergence_report(message: msg.DivergenceReport) -> core.DivergenceReport:
 
 
 def divergence_report_msg(verdict, frame_id: str = "structure") -> msg.DivergenceReport:
-    """A monitor verdict (deploy_ros.monitoring.MonitorVerdict) with its channel results."""
+    """A monitor verdict (deploy_ros.monitoring.monitor.MonitorVerdict) with its channel results."""
     out = msg.DivergenceReport()
     out.header.stamp, out.header.frame_id = to_time(verdict.stamp_s), frame_id
     out.level, out.step_index = int(verdict.level), int(verdict.step_index)
     out.step_settled = bool(verdict.step_settled)
     out.measurement_age_s = float(min(verdict.measurement_age_s, 1e9))  # inf (never measured) as 1e9 s
     out.summary = verdict.summary
+    out.fold_progress = [float(v) for v in verdict.fold_progress]
+    out.time_scale, out.notes = float(verdict.time_scale), verdict.notes
     channels = []
-    for result in getattr(verdict, "channels", ()):
+    for result in verdict.channels:
         channel = msg.DivergenceChannel()
         channel.arm, channel.square = int(result.arm), int(result.square)
         channel.channel, channel.detector, channel.level = result.channel, result.detector, int(result.level)

@@ -7,7 +7,10 @@ uint8 STALE=3              # measurements stopped or too old: no verdict, distin
 std_msgs/Header header
 uint8 level                # worst over all channels
 uint32 step_index
-bool step_settled          # the step's expected end configuration is reached and held
+bool step_settled          # the step's end is seen in the measurement and held: every arm latched (a release), within tolerance
 float64 measurement_age_s  # age of the newest measurement at publish time
-DivergenceChannel[<=512] channels   # channels that are not OK (all of them when verbose)
+DivergenceChannel[<=512] channels   # results that are not OK (every shape channel when verbose)
+float64[4] fold_progress   # per arm: progress of the current release read off the measurement; NaN: none
+float64 time_scale         # learned time scale of the envelope in effect (1: nothing learned yet)
 string summary
+string notes               # reported, not a fault: a latch earlier than the envelope's earliest

@@ -3,4 +3,5 @@ std_msgs/Header header     # stamp: time the configuration refers to; frame_id: 
 uint32 step_index          # sequence step this configuration belongs to
 string step_id
 float64 step_progress      # 0..1 along the step's nominal path; NaN when unknown (measured)
+ReleaseEnvelope envelope   # expected only: the timing envelope of the step's release (unused when measured)
 SquareConfiguration[<=64] squares   # every arm x square loop, arm-major
