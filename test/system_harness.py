@@ -73,14 +73,14 @@ def started_pids(launcher) -> dict:
 
 
 # The test machine (2 cores) runs eight processes per test, often beside other work: allow a
-# second of silence before STALE, and 0.2 s of timing error between prediction and plant.
+# second of silence before STALE.
 # A process killed with SIGKILL can stall DDS delivery to the others for about 3 s (seen once
 # in four full runs: every actuator and the coil "silent" 3 s after the monitor was killed), so
 # actuator silence counts as lost only after 3.5 s.
 FAST = {
     "launcher": {"startup_timeout_s": 40.0, "run_timeout_s": 60.0, "hold_timeout_s": 30.0},
     "sequencer": {"actuator_timeout_s": 3.5, "monitor_timeout_s": 1.5},
-    "monitor": {"stale_timeout_s": 1.0, "timing_tolerance_s": 0.2},
+    "monitor": {"stale_timeout_s": 1.0},
     "coil_mechanism": {"arm_length_m": 0.6, "max_accel_rad_s2": 4.0, "tension_rate_n_s": 6.0},
 }
 

@@ -15,9 +15,10 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from deploy_ros.configuration import ARMS, CHANNELS, FULL, StructureSample
+from deploy_ros.configuration import ARMS, ReleaseEnvelope, StructureSample
 from deploy_ros.mock.coil import CoilConfig, CoilMechanismCore
 from deploy_ros.mock.hairpin import ActuatorState, ActuatorStatus, HairpinActuatorCore, HairpinConfig
+from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
 from deploy_ros.security.auth import CommandGate
 from deploy_ros.sequencing import Journal, SequencerCore
@@ -27,6 +28,7 @@ from deploy_ros.sequencing.interfaces import (
 from deploy_ros.sequencing.liveness import LivenessWatch
 from deploy_ros.timebase import Now, readings
 from sequencing_harness import default_mapping, make_sequence, scratch  # noqa: F401 (scratch is a fixture)
+from test_monitor_core import PATHS
 
 HOUR = 3600.0
 T0 = 1.7e9
@@ -310,20 +312,16 @@ def test_a_late_status_counts_as_old_as_its_stamp_shows():
 # ------------------------------------------------------------------------------- the monitor
 
 
-def expected_values(t):
-    ramp = np.arange(len(CHANNELS) * ARMS * 3, dtype=float).reshape(len(CHANNELS), ARMS, 3)
-    return 90.0 + ramp + (1.0 + ramp) * (t - T0)
-
-
 def sample(stamp):
-    return StructureSample(stamp, 1, expected_values(stamp), np.full((ARMS, 3), FULL))
+    """The folded star of the uncoil step, as the sensors see it."""
+    return StructureSample(stamp, 0, PATHS.step(0).values[0][:, None, :].repeat(ARMS, 1), np.zeros((ARMS, 3)))
 
 
 def feed(monitor, clock, start, end, period=0.02):
-    """Expected and measured samples stamped on the senders' (right) clocks; the reasons of refusals."""
+    """Stream points and measured samples stamped on the senders' (right) clocks; the reasons of refusals."""
     reasons, t = [], start
     while t <= end + 1e-9:
-        reasons.append(monitor.add_expected(sample(T0 + t), 0.5, clock.at(t)))
+        reasons.append(monitor.add_expected(ExpectedPoint(T0 + t, 0, 1.0, ReleaseEnvelope.none()), clock.at(t)))
         reasons.append(monitor.add_measured(sample(T0 + t - 0.01), clock.at(t)))
         t += period
     return [r for r in reasons if r]
@@ -331,8 +329,8 @@ def feed(monitor, clock, start, end, period=0.02):
 
 @pytest.mark.parametrize("step", [-HOUR, +HOUR])
 def test_monitor_verdict_goes_stale_not_ok_when_its_clock_steps(step):
-    config = MonitorConfig(n_squares=3, detectors=("threshold",), stale_timeout_s=0.5)
-    monitor, clock = DivergenceMonitor(config), Clock()
+    config = MonitorConfig(detectors=("threshold",), stale_timeout_s=0.5)
+    monitor, clock = DivergenceMonitor(PATHS, config), Clock()
     assert not feed(monitor, clock, 0.0, 2.0)
     assert monitor.verdict(clock.at(2.0)).level == DivergenceLevel.OK
     clock.offset = step

@@ -102,9 +102,10 @@ def test_coil_jam_parameter():
 
 def test_monitor_parameters_round_trip_to_the_default_config():
     flat = config_parameters(MonitorConfig())
-    assert "n_squares" not in flat and flat["thresholds.inner_fold.warn"] == MonitorConfig().thresholds["inner_fold"].warn
+    assert flat["thresholds.inner_fold.warn"] == MonitorConfig().thresholds["inner_fold"].warn
+    assert flat["progress.stall_s"] == MonitorConfig().progress.stall_s
     assert all(not isinstance(v, (dict, set, frozenset, tuple)) for v in flat.values())
-    assert MonitorConfig.from_mapping({**nest(flat), "n_squares": 3}) == MonitorConfig()
+    assert MonitorConfig.from_mapping(nest(flat)) == MonitorConfig()
     assert nest({"a.b.c": 1, "a.d": 2, "e": 3}) == {"a": {"b": {"c": 1}, "d": 2}, "e": 3}
 
 

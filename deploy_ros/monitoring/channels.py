@@ -1,5 +1,6 @@
-"""Monitor channels and residuals: measured minus expected per strip channel, plus the spread of
-each channel's residual across the four arms (arm symmetry), with per-phase enabling.
+"""Shape channels and residuals: measured minus expected (the nearest admissible configuration)
+per strip channel, plus the spread of each channel's residual across the four arms (arm
+symmetry), with per-phase enabling.
 
 Channel names are those of DivergenceChannel.channel: the CHANNELS of deploy_ros.configuration
 without the unit suffix, and "arm_symmetry_<channel>" for the spread of <channel> across arms.
@@ -25,36 +26,36 @@ MONITOR_CHANNELS = STRIP_CHANNELS + SYMMETRY_CHANNELS
 @dataclass(frozen=True)
 class ChannelResiduals:
     """One channel's residuals as (rows, squares) arrays: `values`, the arm each value is
-    reported on (`arms`), whether it is judged in the expected phase (`enabled`), and how fast
-    the expected value changes (`expected_rate`, |channel units| per s: what a timing error of
-    the prediction turns into residual). Strip channels have one row per arm; symmetry channels
-    one row, reported on the arm farthest from the median, with the largest rate over the arms."""
+    reported on (`arms`) and whether it is judged in the expected phase (`enabled`). Strip
+    channels have one row per arm; symmetry channels one row, reported on the arm farthest from
+    the median."""
 
     values: np.ndarray
     arms: np.ndarray
     enabled: np.ndarray
-    expected_rate: np.ndarray
 
 
 def compute_residuals(measured: np.ndarray, expected: np.ndarray, expected_phases: np.ndarray,
-                      channel_phases: Mapping[str, frozenset[int]],
-                      expected_rates: np.ndarray | None = None) -> dict[str, ChannelResiduals]:
+                      channel_phases: Mapping[str, frozenset[int]]) -> dict[str, ChannelResiduals]:
     """Residuals of every monitor channel from (channels, arms, squares) value arrays; a
     channel is enabled for a strip when the strip's expected phase is in channel_phases, and
-    a symmetry channel for a square when it is enabled on every arm. expected_rates (same
-    shape, channel units per s) defaults to zero: a configuration at rest."""
+    a symmetry channel for a square when it is enabled on every arm."""
     residual = measured - expected
-    rates = np.zeros(residual.shape) if expected_rates is None else np.abs(expected_rates)
     n_arms, n_squares = expected_phases.shape
     arm_rows = np.broadcast_to(np.arange(n_arms)[:, None], (n_arms, n_squares))
     result = {}
     for index, (strip, symmetry) in enumerate(zip(STRIP_CHANNELS, SYMMETRY_CHANNELS)):
         per_arm = residual[index]
-        result[strip] = ChannelResiduals(
-            per_arm, arm_rows, np.isin(expected_phases, list(channel_phases[strip])), rates[index])
+        result[strip] = ChannelResiduals(per_arm, arm_rows, _in_phases(expected_phases, channel_phases[strip]))
         spread = per_arm.max(axis=0) - per_arm.min(axis=0)
         odd_arm = np.abs(per_arm - np.median(per_arm, axis=0)).argmax(axis=0)
-        all_enabled = np.isin(expected_phases, list(channel_phases[symmetry])).all(axis=0)
-        result[symmetry] = ChannelResiduals(spread[None, :], odd_arm[None, :], all_enabled[None, :],
-                                            rates[index].max(axis=0)[None, :])
+        all_enabled = _in_phases(expected_phases, channel_phases[symmetry]).all(axis=0)
+        result[symmetry] = ChannelResiduals(spread[None, :], odd_arm[None, :], all_enabled[None, :])
     return result
+
+
+def _in_phases(phases: np.ndarray, enabled_in: frozenset[int]) -> np.ndarray:
+    """Where a phase array holds one of the phases `enabled_in` (phases are 0..3)."""
+    table = np.zeros(256, dtype=bool)
+    table[list(enabled_in)] = True
+    return table[phases]

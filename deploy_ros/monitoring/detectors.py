@@ -1,6 +1,7 @@
-"""Divergence detectors, all on the Detector protocol: a fixed threshold with a persistence count
+"""Residual detectors, all on the Detector protocol: a fixed threshold with a persistence count
 (as the cFS Limit Checker does) on raw residuals, and a windowed χ² per strip and a two-sided
-CUSUM per channel on noise-normalized residuals (see ResidualNoise)."""
+CUSUM per channel on noise-normalized residuals (see ResidualNoise). The monitor runs them on
+shape residuals: measured minus the nearest admissible configuration."""
 from __future__ import annotations
 
 import math
@@ -39,7 +40,7 @@ class Detector(Protocol):
 _OK, _WARN, _FATAL = int(DivergenceLevel.OK), int(DivergenceLevel.WARN), int(DivergenceLevel.FATAL)
 
 
-class _PersistentLevels:
+class PersistentLevels:
     """Levels from a statistic per output key: WARN (FATAL) once it has been over warn (fatal)
     for `persistence` consecutive enabled samples; disabled elements are OK and restart the count.
     warn and fatal may be arrays broadcasting against the statistic."""
@@ -97,7 +98,7 @@ class ThresholdDetector:
 
     def __init__(self, limits: Mapping[str, ThresholdLimits]):
         self._limits = dict(limits)
-        self._levels = _PersistentLevels()
+        self._levels = PersistentLevels()
 
     def update(self, residuals: Mapping[str, ChannelResiduals], now: float) -> dict[str, DetectorOutput]:
         outputs = {}
@@ -113,13 +114,10 @@ class ThresholdDetector:
 
 @dataclass(frozen=True)
 class ResidualNoise:
-    """What a residual within spec looks like, for noise normalization: sensor noise `sigma`
-    (1 σ, channel units) per strip channel, and `timing_tolerance_s`, how far the prediction's
-    timing may be off. z = residual / sqrt(sigma² + (timing_tolerance_s · expected rate)²), so
-    residual that a timing error within tolerance explains during motion counts as noise."""
+    """What a residual within spec looks like, for noise normalization: its spread `sigma`
+    (1 σ, channel units) per strip channel; z = residual / sigma."""
 
     sigma: Mapping[str, float]
-    timing_tolerance_s: float
 
     def __post_init__(self):
         if set(self.sigma) != set(STRIP_CHANNELS):
@@ -127,17 +125,14 @@ class ResidualNoise:
         for channel, sigma in self.sigma.items():
             if not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0):
                 raise ValueError(f"noise sigma[{channel!r}] = {sigma!r} must be finite and > 0")
-        if not (math.isfinite(self.timing_tolerance_s) and self.timing_tolerance_s >= 0):
-            raise ValueError(f"timing_tolerance_s = {self.timing_tolerance_s!r} must be finite and >= 0")
 
     def normalized(self, residuals: Mapping[str, ChannelResiduals],
                    channels: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
         """(enabled, z) of the given strip channels, stacked on a new first axis."""
         enabled = np.stack([residuals[channel].enabled for channel in channels])
         values = np.stack([residuals[channel].values for channel in channels])
-        rates = np.stack([residuals[channel].expected_rate for channel in channels])
         sigma = np.array([self.sigma[channel] for channel in channels]).reshape((-1,) + (1,) * (values.ndim - 1))
-        return enabled, values / np.hypot(sigma, self.timing_tolerance_s * rates)
+        return enabled, values / sigma
 
 
 @dataclass(frozen=True)
@@ -170,7 +165,7 @@ class Chi2Detector:
         self._squares: np.ndarray | None = None  # (window, arms, squares): per-sample sums of z²
         self._dof: np.ndarray | None = None
         self._next = 0
-        self._levels = _PersistentLevels()
+        self._levels = PersistentLevels()
 
     def update(self, residuals: Mapping[str, ChannelResiduals], now: float) -> dict[str, DetectorOutput]:
         enabled, z = self._noise.normalized(residuals, STRIP_CHANNELS)
@@ -227,7 +222,7 @@ class CusumDetector:
         self._noise = noise
         self._upper: np.ndarray | float = 0.0
         self._lower: np.ndarray | float = 0.0
-        self._levels = _PersistentLevels()
+        self._levels = PersistentLevels()
 
     def update(self, residuals: Mapping[str, ChannelResiduals], now: float) -> dict[str, DetectorOutput]:
         if not self._channels:

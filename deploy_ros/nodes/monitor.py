@@ -1,4 +1,4 @@
-"""Monitor node: measured against expected configuration through DivergenceMonitor, over ROS."""
+"""Monitor node: measured configurations judged against the admissible paths through DivergenceMonitor, over ROS."""
 from __future__ import annotations
 
 import dataclasses
@@ -9,18 +9,21 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from deploy_ros import interfaces
-from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, structure_parameters
+from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.diagnostics import diagnostic_statuses
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import InputRejections, NodeClock, declare, finite_positive
-from deploy_ros.nodes.convert import from_message
+from deploy_ros.nodes.convert import decode_configuration
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
+from deploy_ros.nodes.structure_params import declare_structure
+from deploy_ros.prediction.path import AdmissiblePaths
+from deploy_ros.prediction.plan import DeploymentPlan
 from deploy_ros.sequencing.follower import SequenceStateFilter
 
 def config_parameters(defaults: MonitorConfig) -> dict[str, object]:
-    """Every MonitorConfig field (but n_squares) as flat ROS parameters: nested mappings and
+    """Every MonitorConfig field as flat ROS parameters: nested mappings and
     limit dataclasses become dotted names (thresholds.inner_fold.warn), sets and tuples lists.
     Derived from the dataclass so that the node follows the core as it grows."""
     flat: dict[str, object] = {}
@@ -39,8 +42,7 @@ def config_parameters(defaults: MonitorConfig) -> dict[str, object]:
             flat[name] = value
 
     for item in dataclasses.fields(MonitorConfig):
-        if item.name != "n_squares":
-            add(item.name, getattr(defaults, item.name))
+        add(item.name, getattr(defaults, item.name))
     return flat
 
 
@@ -56,12 +58,12 @@ def nest(flat: Mapping[str, object]) -> dict:
     return nested
 
 
-def monitor_config(node, n_squares: int) -> MonitorConfig:
+def monitor_config(node) -> MonitorConfig:
     """Declare every monitor parameter (defaults: MonitorConfig's) and build the config."""
     values = {name: declare(node, name, default, "see deploy_ros.monitoring.monitor.MonitorConfig")
               for name, default in config_parameters(MonitorConfig()).items()}
     try:
-        return MonitorConfig.from_mapping({**nest(values), "n_squares": n_squares})
+        return MonitorConfig.from_mapping(nest(values))
     except (TypeError, ValueError) as error:
         raise ValueError(f"monitor parameters: {error}") from None
 
@@ -74,11 +76,13 @@ def gate_settled(verdict, sequence_step: int | None):
 
 
 class MonitorNode(Node):
-    """Compares the measured with the expected configuration, aligned by stamps; flags divergence
-    per arm and square loop (threshold + persistence), STALE when data stops, and step settling.
+    """Judges each measured configuration against the admissible paths of the step the predictor
+    streams: shape, arm symmetry, stalls and the predictor's timing envelope; STALE when data
+    stops; step settling when every arm is seen latched.
 
-    Subscribes:
-        /deploy/expected_configuration (deploy_ros_msgs/StructureConfiguration): the predictor's.
+    Subscribes (serialized, decoded without building message objects: decode_configuration):
+        /deploy/expected_configuration (deploy_ros_msgs/StructureConfiguration): the predictor's
+            step, step progress and release envelope.
         /deploy/measured_configuration (deploy_ros_msgs/StructureConfiguration): sensors,
             structure_simulator or flight software (best effort; reliable publishers match too).
         /deploy/sequence_state (deploy_ros_msgs/SequenceState): the sequencer's step; step_settled
@@ -89,16 +93,18 @@ class MonitorNode(Node):
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every configuration or state refused.
     Parameters:
         rate_hz (double, 10.0); diagnostics_rate_hz (double, 1.0); hardware_id (string, "").
-        structure.longer_longeron_m (double[], config/prototype_1p7m.yaml): one entry per square.
+        structure.<name> (config/prototype_1p7m.yaml) and sequence_file (string): the paths judged.
         Every field of deploy_ros.monitoring.monitor.MonitorConfig, with its defaults, nested
         fields as dotted names (config_parameters() derives them from the dataclass):
-        stale_timeout_s, align_tolerance_s, history_s, future_tolerance_s, timing_tolerance_s
-            (double); settle_samples (int); verbose (bool); detectors (string[]);
+        stale_timeout_s, align_tolerance_s, history_s, future_tolerance_s (double);
+        settle_samples (int); verbose (bool); detectors (string[]);
         thresholds.<channel>.warn / .fatal (double), .persistence (int);
         channel_phases.<channel> (int[]: strip phases 0..3 in which it is judged);
         settle_tolerances.<strip channel> (double); noise_sigma.<strip channel> (double);
         chi2.<field> (Chi2Limits: window, warn, fatal, ...);
-        cusum.<strip channel>.drift / .warn / .fatal (double).
+        cusum.<strip channel>.drift / .warn / .fatal (double);
+        progress.lag_s, progress.lag_fraction, progress.stall_s, progress.stall_progress,
+        progress.overdue_fatal_s (double), progress.persistence (int).
     Time (NodeClock): stamps judged and sent on the ROS clock; how long since the newest sample
     arrived, and the timers, on the steady clock (DivergenceMonitor).
     """
@@ -106,11 +112,10 @@ class MonitorNode(Node):
     def __init__(self):
         super().__init__("monitor")
         self._time = NodeClock(self)
-        squares = declare(self, "structure.longer_longeron_m",
-                          [float(v) for v in structure_parameters(DEFAULT_STRUCTURE)["longer_longeron_m"]],
-                          "L1 of each square loop (only the count is used here)")
-        self._n_squares = len(squares)
-        self._core = DivergenceMonitor(monitor_config(self, self._n_squares))
+        module, sequence = declare_structure(self)
+        self._n_squares = module.n
+        self._core = DivergenceMonitor(AdmissiblePaths(DeploymentPlan(module, sequence.steps, 1.0)),
+                                       monitor_config(self))
         rate = finite_positive("rate_hz", declare(self, "rate_hz", 10.0, "DivergenceReport rate, Hz"))
         diagnostics_rate = finite_positive("diagnostics_rate_hz", declare(
             self, "diagnostics_rate_hz", 1.0, "/diagnostics rate, Hz"))
@@ -124,34 +129,36 @@ class MonitorNode(Node):
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, interfaces.DIAGNOSTICS.name,
                                                       topic_qos(interfaces.DIAGNOSTICS))
         self.create_subscription(StructureConfiguration, interfaces.EXPECTED_CONFIGURATION.name, self._on_expected,
-                                 topic_qos(interfaces.EXPECTED_CONFIGURATION))
+                                 topic_qos(interfaces.EXPECTED_CONFIGURATION), raw=True)
         self.create_subscription(StructureConfiguration, interfaces.MEASURED_CONFIGURATION.name, self._on_measured,
-                                 topic_qos(interfaces.MEASURED_CONFIGURATION))
+                                 topic_qos(interfaces.MEASURED_CONFIGURATION), raw=True)
         self.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name, self._on_state,
                                  topic_qos(interfaces.SEQUENCE_STATE))
         self._time.create_timer(1.0 / rate, self._publish_report)
         self._time.create_timer(1.0 / diagnostics_rate, self._publish_diagnostics)
 
-    def _sample(self, message: StructureConfiguration, topic: str):
+    def _decoded(self, raw: bytes, topic: str):
         try:
-            return from_message(message, self._n_squares)
+            return decode_configuration(raw, self._n_squares)
         except ValueError as error:
             self._rejections.reject(topic, str(error))
             return None
 
-    def _on_expected(self, message: StructureConfiguration) -> None:
+    def _on_expected(self, raw: bytes) -> None:
         topic = interfaces.EXPECTED_CONFIGURATION.name
-        sample = self._sample(message, topic)
-        if sample is not None:
-            reason = self._core.add_expected(sample, message.step_progress, self._time.now())
+        decoded = self._decoded(raw, topic)
+        if decoded is not None:
+            sample, step_progress, envelope = decoded
+            point = ExpectedPoint(sample.stamp_s, sample.step_index, step_progress, envelope)
+            reason = self._core.add_expected(point, self._time.now())
             if reason:
                 self._rejections.reject(topic, reason)
 
-    def _on_measured(self, message: StructureConfiguration) -> None:
+    def _on_measured(self, raw: bytes) -> None:
         topic = interfaces.MEASURED_CONFIGURATION.name
-        sample = self._sample(message, topic)
-        if sample is not None:
-            reason = self._core.add_measured(sample, self._time.now())
+        decoded = self._decoded(raw, topic)
+        if decoded is not None:
+            reason = self._core.add_measured(decoded[0], self._time.now())
             if reason:
                 self._rejections.reject(topic, reason)
 

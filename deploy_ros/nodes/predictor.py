@@ -9,14 +9,16 @@ from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfigur
 from rclpy.node import Node
 
 from deploy_ros import interfaces
-from deploy_ros.configuration import ARMS
+from deploy_ros.configuration import ARMS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC
 from deploy_ros.nodes import translate
-from deploy_ros.nodes.common import InputRejections, NodeClock
-from deploy_ros.nodes.convert import ConfigurationEncoder
+from deploy_ros.nodes.common import InputRejections, NodeClock, declare
+from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration
 from deploy_ros.nodes.pacing import PacedLoop
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.structure_params import declare_plan
+from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings, ReleaseObserver, ScaledTiming
+from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.stream import PredictionStream
 from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.liveness import ReleaseInstants
@@ -27,15 +29,24 @@ class PredictorNode(Node):
 
     Subscribes: /deploy/sequence_state (deploy_ros_msgs/SequenceState): step, stage, state;
         /deploy/actuator_status (deploy_ros_msgs/ActuatorStatus): when each arm's hairpin released.
+        /deploy/measured_configuration (deploy_ros_msgs/StructureConfiguration, serialized):
+        when each arm of a release latched, to learn from (learn = true).
     Publishes: /deploy/expected_configuration (deploy_ros_msgs/StructureConfiguration) at rate_hz;
-        step_progress = 1 once the step's nominal end configuration is reached;
+        step_progress = 1 once the step's nominal end configuration is reached; envelope: the
+        release's timing envelope (deploy_ros.prediction.envelope) and what was learned;
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every state refused (of
         another sequence, a step out of range, a bad stamp).
     Parameters: rate_hz (float, 50.0); release_duration_s (float, 2.0: nominal snap duration);
         timing (string, "nominal": smoothstep over release_duration_s; "dynamics": the
         reduced-order dynamics of deploy_ros.dynamics, nominal material properties; the mock
         plant takes the same parameter);
-        sequence_file (string); structure.* (see config/prototype_1p7m.yaml).
+        sequence_file (string); structure.* (see config/prototype_1p7m.yaml);
+        envelope.fastest (float, 0.5), envelope.slowest (float, 2.0): a latch before (after)
+        this factor of the predicted time is early (late); envelope.arm_spread (float, 0.05):
+        an arm's own duration may differ from its set's by this fraction; envelope.allowance_s
+        (float, 0.1): added to the latest start and latch; envelope.learned_ratio (float, 2.0):
+        once a release was seen, the envelope is its time scale / and x this; learn (bool, true):
+        rescale the next releases' prediction and envelope by the releases seen.
     Each arm's clock in a release step starts at the stamp of its hairpin's RELEASED status (the
     instant the structure starts to move), or, for an arm whose status has not arrived, when the
     step's stage becomes SETTLING (every hairpin acknowledged released); the fold progress then
@@ -55,6 +66,13 @@ class PredictorNode(Node):
         if not (math.isfinite(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
         self.plan, self.sequence = declare_plan(self)
+        self._model_timing = self.plan.timing
+        settings = EnvelopeSettings(**{name: declare(self, f"envelope.{name}", default, "see EnvelopeSettings")
+                                       for name, default in vars(EnvelopeSettings()).items()})
+        self._envelopes = EnvelopeModel(self.plan.timing, len(self.plan.scheme), settings)
+        self._learn = declare(self, "learn", True, "learn the time scale from the releases seen")
+        self._paths = AdmissiblePaths(self.plan)
+        self._observer = ReleaseObserver(np.hypot(SENSOR_NOISE_SPEC, SENSOR_BIAS_SPEC))
         self._states = SequenceStateFilter(self.sequence.checksum)
         self._rejections = InputRejections(self)
         self._step_index = 0
@@ -73,6 +91,9 @@ class PredictorNode(Node):
                                  topic_qos(interfaces.SEQUENCE_STATE))
         self.create_subscription(ActuatorStatus, interfaces.ACTUATOR_STATUS.name, self._on_status,
                                  topic_qos(interfaces.ACTUATOR_STATUS))
+        if self._learn:
+            self.create_subscription(StructureConfiguration, interfaces.MEASURED_CONFIGURATION.name,
+                                     self._on_measured, topic_qos(interfaces.MEASURED_CONFIGURATION), raw=True)
         if self._time.sim_time:
             self._time.create_timer(1.0 / rate, self._publish)
         else:
@@ -98,6 +119,31 @@ class PredictorNode(Node):
         instants = (self._releases.instant(actuator) for actuator in self.sequence.actuator_sets[step.set_id])
         return np.array([fallback if t is None else t for t in instants])
 
+    def _on_measured(self, raw: bytes) -> None:
+        """Learn from a release once every arm is seen latched: its time scale rescales the rest."""
+        try:
+            sample = decode_configuration(raw, self.plan.module.n)[0]
+        except ValueError as error:
+            self._rejections.reject(interfaces.MEASURED_CONFIGURATION.name, str(error))
+            return
+        with self._lock:
+            released = self._arm_release_times()
+            release = self.plan.release_of_step.get(self._step_index)
+            if released is None or not np.isfinite(released).all() or sample.stamp_s < released.max():
+                return
+            latched = self._observer.observe(self._paths.step(self._step_index), sample.stamp_s, sample.values)
+            if latched is None:
+                return
+            try:
+                learned = self._envelopes.learn(release, latched - released)
+            except ValueError as error:
+                self._rejections.reject(interfaces.MEASURED_CONFIGURATION.name, f"not learned from: {error}")
+                return
+            self.plan = self.plan.with_timing(ScaledTiming(self._model_timing, learned.time_scale))
+            self._latched = None
+        self.get_logger().info(f"learned from release {release + 1}: time scale {learned.time_scale:.3f} "
+                               f"of the model, arm spread {learned.arm_spread:.1%}")
+
     def _on_state(self, msg: SequenceState) -> None:
         view = translate.sequence_state_view(msg)
         with self._lock:
@@ -106,6 +152,7 @@ class PredictorNode(Node):
                 if view.step_index != self._step_index:
                     self._step_index = view.step_index
                     self._released_at = None
+                    self._observer.reset()
                 if view.stage == SequenceState.STAGE_SETTLING and self._released_at is None:
                     self._released_at = self._time.stamp()
                 self._complete = view.state == SequenceState.COMPLETE
@@ -116,13 +163,17 @@ class PredictorNode(Node):
         with self._lock:
             now = self._time.stamp()
             step_index, complete, released = self._step_index, self._complete, self._arm_release_times()
-        steps = self.plan.steps
+            plan = self.plan
+            envelope = self._envelopes.envelope(None if complete else plan.release_of_step.get(step_index),
+                                                np.full(ARMS, np.nan) if released is None else released)
+        steps = plan.steps
         encoder = self._encoders[steps[step_index].id if step_index < len(steps) else ""]
+        encoder.fill_envelope(envelope)
         # What the configuration depends on: a held step's is fixed; a release's moves with time
         # from its arms' release instants until every arm has latched (tau = 1), then is fixed.
         depends_on = (step_index, complete, None if released is None else released.tobytes())
         if depends_on != self._latched:
-            progress = self.plan.progress(step_index, None if released is None else now - released, complete=complete)
+            progress = plan.progress(step_index, None if released is None else now - released, complete=complete)
             filled = (depends_on, None if progress.tau is None else progress.tau.tobytes())
             if filled != self._filled:  # also unchanged while no arm has released (tau = 0)
                 encoder.fill(self._stream.sample(now, step_index, progress), progress.step_progress)

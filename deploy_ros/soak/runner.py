@@ -51,7 +51,7 @@ again: one sent to a restarted sequencer before DDS matched its action server ne
 FAST_PARAMETERS = {
     "sequencer": {"actuator_timeout_s": 1.5, "monitor_timeout_s": 1.5, "reaction_actuator_lost": "hold",
                   "reaction_fatal": "hold", "start_timeout_s": 10.0},
-    "monitor": {"stale_timeout_s": 1.0, "timing_tolerance_s": 0.2},
+    "monitor": {"stale_timeout_s": 1.0},
     "coil_mechanism": {"arm_length_m": 0.6, "max_accel_rad_s2": 4.0, "tension_rate_n_s": 6.0},
     "predictor": {"release_duration_s": 1.0},
     "structure_simulator": {"release_duration_s": 1.0},

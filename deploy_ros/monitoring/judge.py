@@ -1,0 +1,109 @@
+"""One judgement of measured configurations against the admissible paths, for a batch of runs.
+
+Shape: the residual of each arm from its nearest admissible configuration (StepPath.project),
+judged by the residual detectors (threshold, chi2, cusum). Progress: the fold progress that
+projection reads off the measurement, judged by the ProgressJudge against the other arms and
+the predictor's envelope. The monitor judges a batch of one; its evaluation many runs at once.
+Shape arrays are laid out as the detectors take them: (rows, runs x squares).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from deploy_ros.configuration import LATCHED_PROGRESS
+from deploy_ros.monitoring.channels import ChannelResiduals, compute_residuals
+from deploy_ros.monitoring.detectors import Detector, DetectorOutput
+from deploy_ros.monitoring.progress import ProgressJudge, ProgressLimits, ProgressOutput
+from deploy_ros.prediction.path import AdmissiblePaths
+
+
+@dataclass(frozen=True)
+class ShapeJudgement:
+    """What one sample of every run showed of its shape: the worst shape level per run (batch,);
+    fold progress (batch, arms; NaN in a held step); the shape residuals and each detector's
+    outputs by channel (rows, batch x squares); whether every enabled strip channel is within
+    its settle tolerance (batch,)."""
+
+    level: np.ndarray
+    tau: np.ndarray
+    residuals: Mapping[str, ChannelResiduals]
+    outputs: Mapping[str, Mapping[str, DetectorOutput]]
+    within: np.ndarray
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """One sample's shape judgement, its progress tests (None in a held step), the worst level
+    of both per run (batch,), and whether the sample is at the step's end: every arm latched
+    (a release) and the shape within its settle tolerances (batch,)."""
+
+    shape: ShapeJudgement
+    progress: ProgressOutput | None
+    level: np.ndarray
+    at_end: np.ndarray
+
+
+class ShapeJudge:
+    """Projection on the step's admissible path and the residual detectors, which keep their
+    state across samples and steps."""
+
+    def __init__(self, paths: AdmissiblePaths, detectors: list[Detector], scale: np.ndarray,
+                 channel_phases: Mapping[str, frozenset[int]], settle_tolerances: Mapping[str, float]):
+        """`scale` (channels,): the residual spread within spec that weighs channels in the projection."""
+        self.paths = paths
+        self._detectors = detectors
+        self._scale = np.asarray(scale, dtype=float)
+        self._channel_phases = channel_phases
+        self._settle = settle_tolerances
+
+    def judge(self, stamp_s: float, step_index: int, measured: np.ndarray) -> ShapeJudgement:
+        """Judge measured values (batch, channels, arms, squares) of step `step_index`."""
+        tau, residual, phases = self.paths.step(step_index).project(measured, self._scale)
+        batch, channels, arms, squares = measured.shape
+        columns = batch * squares
+        as_columns = np.moveaxis(measured, 0, 2).reshape(channels, arms, columns)
+        residuals = compute_residuals(
+            as_columns, as_columns - np.moveaxis(residual, 0, 2).reshape(channels, arms, columns),
+            np.moveaxis(phases, 0, 1).reshape(arms, columns), self._channel_phases)
+        level = np.zeros(batch, dtype=np.uint8)
+        outputs = {}
+        for detector in self._detectors:
+            outputs[detector.name] = detected = detector.update(residuals, stamp_s)
+            for output in detected.values():
+                level = np.maximum(level, output.level.reshape(-1, batch, squares).max(axis=(0, 2)))
+        within = np.ones(batch, dtype=bool)
+        for name, tolerance in self._settle.items():
+            channel = residuals[name]
+            outside = channel.enabled & (np.abs(channel.values) > tolerance)
+            within &= ~outside.reshape(-1, batch, squares).any(axis=(0, 2))
+        return ShapeJudgement(level, tau, residuals, outputs, within)
+
+
+class StructureJudge:
+    """Shape and progress tests of one sequence step after another; the progress tests restart
+    with each step."""
+
+    def __init__(self, shape: ShapeJudge, progress: ProgressLimits = ProgressLimits()):
+        self._shape = shape
+        self._progress = ProgressJudge(progress)
+        self._step: int | None = None
+
+    def judge(self, stamp_s, step_index: int, measured: np.ndarray, release_s: np.ndarray,
+              latest_start_s, earliest_latch_s, latest_latch_s) -> Judgement:
+        """Judge measured values (batch, channels, arms, squares) of step `step_index` at stamp(s)
+        (batch,); release_s (batch, arms) and the envelope's limits as ProgressJudge.update takes them."""
+        if step_index != self._step:
+            self._step = step_index
+            self._progress.reset()
+        shape = self._shape.judge(float(np.max(stamp_s)), step_index, measured)
+        if not self._shape.paths.step(step_index).moving:
+            return Judgement(shape, None, shape.level, shape.within)
+        progress = self._progress.update(stamp_s, shape.tau, release_s, latest_start_s, earliest_latch_s,
+                                         latest_latch_s)
+        level = shape.level
+        for output in progress.tests.values():
+            level = np.maximum(level, output.level.max(axis=1))
+        return Judgement(shape, progress, level, shape.within & (shape.tau >= LATCHED_PROGRESS).all(axis=1))

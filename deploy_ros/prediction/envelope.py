@@ -1,0 +1,150 @@
+"""The timing envelope of each release, and what the releases seen so far teach about the next.
+
+The model knows least when along its path a release gets: the dynamics moves the latch from
+0.24 s to 0.57 s over plausible properties, and the nominal 2 s snap is far from either. So the
+predictor streams, with the expected configuration, an envelope around its prediction: an arm
+must have started (STARTED_PROGRESS) within `slowest` times the predicted time to start, and
+latched (LATCHED_PROGRESS) within `slowest` times the predicted latch, each widened by the per-arm
+spread and an allowance; a latch before `fastest` times the prediction is early. Once a release
+has been seen (ReleaseLearner), its time scale (observed over predicted latch) rescales the next
+prediction and narrows its envelope to [scale / learned_ratio, scale * learned_ratio], never wider
+than the declared one.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..configuration import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS, ReleaseEnvelope
+from .path import StepPath
+
+
+@dataclass(frozen=True)
+class EnvelopeSettings:
+    """How wide the envelope is around the prediction (factors of its times, s)."""
+
+    fastest: float = 0.5
+    slowest: float = 2.0
+    arm_spread: float = 0.05
+    allowance_s: float = 0.1
+    learned_ratio: float = 2.0
+
+    def __post_init__(self):
+        for name in ("fastest", "slowest", "allowance_s", "learned_ratio"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"envelope {name} = {value!r} must be finite and > 0")
+        if not self.fastest <= 1 <= self.slowest:
+            raise ValueError(f"envelope factors need fastest <= 1 <= slowest, got {self.fastest}, {self.slowest}")
+        if not 0 <= self.arm_spread < 0.5:
+            raise ValueError(f"envelope arm_spread = {self.arm_spread!r} must be within [0, 0.5)")
+        if self.learned_ratio < 1:
+            raise ValueError(f"envelope learned_ratio = {self.learned_ratio!r} must be >= 1")
+
+
+def crossing_time_s(timing, release_index: int, level: float, resolution_s: float = 1e-3) -> float:
+    """When release `release_index` of a timing profile first reaches progress `level`."""
+    horizon = timing.duration_s(release_index)
+    grid = np.arange(0.0, horizon + resolution_s, resolution_s)
+    reached = np.flatnonzero(timing.progress(release_index, grid) >= level)
+    return float(grid[reached[0]]) if reached.size else float(horizon)
+
+
+@dataclass(frozen=True)
+class Learned:
+    """What the releases seen so far showed: their time scale (observed over the model's latch,
+    geometric mean), the per-arm spread of the latest, and how many releases."""
+
+    time_scale: float = 1.0
+    arm_spread: float = 0.0
+    releases: int = 0
+
+
+class EnvelopeModel:
+    """The envelope of each release of a timing profile, learning from the releases seen."""
+
+    def __init__(self, timing, releases: int, settings: EnvelopeSettings = EnvelopeSettings()):
+        self.settings = settings
+        self._start_s = [crossing_time_s(timing, j, STARTED_PROGRESS) for j in range(releases)]
+        self._latch_s = [crossing_time_s(timing, j, LATCHED_PROGRESS) for j in range(releases)]
+        self.learned = Learned()
+        self._seen: dict[int, np.ndarray] = {}
+
+    def envelope(self, release_index: int | None, release_stamps_s, learned: Learned | None = None) -> ReleaseEnvelope:
+        """The envelope of release `release_index` with each arm's release stamp (NaN: not yet),
+        after what was learned (default: this model's); None: no release in this step (no
+        limits, what was learned)."""
+        s, learned = self.settings, learned or self.learned
+        if release_index is None:
+            return ReleaseEnvelope(np.full(ARMS, np.nan), time_scale=learned.time_scale,
+                                   arm_spread=learned.arm_spread, releases_learned=learned.releases)
+        if learned.releases:
+            fastest = learned.time_scale / s.learned_ratio
+            slowest = min(s.slowest, learned.time_scale * s.learned_ratio)
+        else:
+            fastest, slowest = s.fastest, s.slowest
+        start, latch = self._start_s[release_index], self._latch_s[release_index]
+        late = slowest * (1 + s.arm_spread)
+        return ReleaseEnvelope(
+            release_stamps_s=np.asarray(release_stamps_s, dtype=float).copy(),
+            latest_start_s=late * start + s.allowance_s, earliest_latch_s=fastest * (1 - s.arm_spread) * latch,
+            predicted_latch_s=learned.time_scale * latch, latest_latch_s=late * latch + s.allowance_s,
+            time_scale=learned.time_scale, arm_spread=learned.arm_spread, releases_learned=learned.releases)
+
+    def learned_from(self, seen: dict[int, np.ndarray]) -> Learned:
+        """What releases seen through to the latch teach: {release index: each arm's latch, s
+        after its own release}; the spread is the latest release's."""
+        scales, spread = [], 0.0
+        for release_index, latch_elapsed_s in seen.items():
+            latch = np.asarray(latch_elapsed_s, dtype=float)
+            if latch.shape != (ARMS,) or not (np.isfinite(latch).all() and (latch > 0).all()):
+                raise ValueError(f"latch times {latch.tolist()} must be {ARMS} finite times > 0")
+            median = float(np.median(latch))
+            scales.append(median / self._latch_s[release_index])
+            spread = float((latch.max() - latch.min()) / (2 * median))
+        if not scales:
+            return Learned()
+        return Learned(float(np.exp(np.mean(np.log(scales)))), spread, len(scales))
+
+    def learn(self, release_index: int, latch_elapsed_s) -> Learned:
+        """Take a release seen through to the latch: each arm's latch, s after its own release."""
+        self.learned = self.learned_from({**self._seen, release_index: latch_elapsed_s})
+        self._seen[release_index] = np.asarray(latch_elapsed_s, dtype=float)
+        return self.learned
+
+
+class ReleaseObserver:
+    """Each arm's latch in the current release, read off measured configurations: the first
+    sample whose projection on the release's path reaches LATCHED_PROGRESS."""
+
+    def __init__(self, scale: np.ndarray):
+        self._scale = np.asarray(scale, dtype=float)
+        self._latched_s = np.full(ARMS, np.nan)
+
+    def reset(self) -> None:
+        self._latched_s = np.full(ARMS, np.nan)
+
+    def observe(self, path: StepPath, stamp_s: float, values: np.ndarray) -> np.ndarray | None:
+        """Take one measured sample (channels, arms, squares) of a release step: every arm's latch
+        stamp once all have latched (then once only), else None."""
+        if np.isfinite(self._latched_s).all():
+            return None
+        tau, _, _ = path.project(values, self._scale)
+        self._latched_s = np.where(np.isnan(self._latched_s) & (tau >= LATCHED_PROGRESS), stamp_s, self._latched_s)
+        return self._latched_s.copy() if np.isfinite(self._latched_s).all() else None
+
+
+@dataclass(frozen=True)
+class ScaledTiming:
+    """A timing profile stretched by a learned time scale (> 1: slower than the model)."""
+
+    base: object
+    scale: float
+
+    def progress(self, release_index: int, elapsed_s) -> np.ndarray:
+        return self.base.progress(release_index, np.asarray(elapsed_s, dtype=float) / self.scale)
+
+    def duration_s(self, release_index: int) -> float:
+        return self.base.duration_s(release_index) * self.scale

@@ -1,0 +1,98 @@
+"""The admissible configurations of every sequence step, and a measured configuration's place on them.
+
+The kinematics guarantee the path, not the timing: during a release each arm moves along the
+configurations of its released folds at some progress tau in [0, 1], the same for all four arms;
+between releases it holds one configuration. `StepPath.project` finds, per arm, the tau whose
+configuration is nearest the measured one (channels weighted by their spread within spec) and
+what is left over: the fold progress read off the measurement itself, and the shape residual.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kinematics.module import module_from_progress
+from .plan import DeploymentPlan, channel_values
+
+PATH_ENTRIES = 65
+"""Grid points in tau per release path: linear interpolation between them is within 0.02 deg
+of the model (0.1 of the sensor noise), the projection within 2e-4 in tau."""
+
+
+@dataclass(frozen=True)
+class StepPath:
+    """One arm's admissible configurations in one step: channel values (entries, channels,
+    squares) and phases (entries, squares) along tau; one entry for a step that holds still."""
+
+    values: np.ndarray
+    phases: np.ndarray
+
+    @property
+    def moving(self) -> bool:
+        """Whether the step is a release (a path, not a point)."""
+        return self.values.shape[0] > 1
+
+    def project(self, measured: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(tau (..., arms), residual (..., channels, arms, squares), phases (..., arms, squares))
+        of measured values (..., channels, arms, squares): the nearest point of the path per arm,
+        distance in units of `scale` (channels,); tau is NaN for a step that holds still."""
+        entries, channels, squares = self.values.shape
+        weights = (1.0 / np.asarray(scale, dtype=float))[:, None]
+        x = np.moveaxis(measured, -3, -2) * weights  # (..., arms, channels, squares)
+        x = x.reshape(x.shape[:-2] + (channels * squares,))
+        if not self.moving:
+            residual = measured - self.values[0][..., None, :]
+            phases = np.broadcast_to(self.phases[0], measured.shape[:-3] + measured.shape[-2:])
+            return np.full(measured.shape[:-3] + measured.shape[-2:-1], np.nan), residual, phases
+        path = (self.values * weights).reshape(entries, channels * squares)
+        distance = (path * path).sum(axis=1) - 2.0 * x @ path.T  # |x - p|^2 less |x|^2: (..., arms, entries)
+        nearest = distance.argmin(axis=-1)
+        inner = np.clip(nearest, 1, entries - 2)
+        before, at, after = (np.take_along_axis(distance, (inner + k)[..., None], -1)[..., 0] for k in (-1, 0, 1))
+        curvature = before - 2 * at + after
+        offset = np.divide(0.5 * (before - after), curvature, out=np.zeros_like(at), where=curvature > 0)
+        position = np.clip(inner + np.clip(offset, -1.0, 1.0), 0, entries - 1)  # parabola's vertex
+        tau = position / (entries - 1)
+        return tau, measured - self.at(tau), self.phases[np.rint(position).astype(int)]
+
+    def at(self, tau: np.ndarray) -> np.ndarray:
+        """The path's values (..., channels, arms, squares) at progress tau (..., arms) in [0, 1],
+        linearly interpolated between its entries."""
+        entries = self.values.shape[0]
+        position = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0) * (entries - 1)
+        low = np.minimum(np.floor(position).astype(int), max(entries - 2, 0))
+        weight = (position - low)[..., None, None]
+        high = np.minimum(low + 1, entries - 1)
+        values = self.values[low] * (1 - weight) + self.values[high] * weight  # (..., arms, channels, squares)
+        return np.moveaxis(values, -2, -3)
+
+
+class AdmissiblePaths:
+    """Every step's StepPath for a plan: a release's path of its folds, a held step's one configuration."""
+
+    def __init__(self, plan: DeploymentPlan, entries: int = PATH_ENTRIES):
+        if entries < 3:
+            raise ValueError(f"a path needs at least 3 entries, got {entries}")
+        self.plan = plan
+        grid = np.linspace(0.0, 1.0, entries)
+        self._paths = []
+        for index in range(len(plan.steps)):
+            release = plan.release_of_step.get(index)
+            if release is None:
+                progress = plan.release_path(plan.releases_done_before(index), None, np.zeros(1))
+            else:
+                progress = plan.release_path(release, release, grid)
+            state = module_from_progress(plan.module, *progress)
+            self._paths.append(StepPath(np.ascontiguousarray(channel_values(state).transpose(1, 0, 2)),
+                                        state.phases.astype(np.uint8)))
+        flat = module_from_progress(plan.module, *plan.release_path(len(plan.scheme), None, np.zeros(1)))
+        self._complete = StepPath(np.ascontiguousarray(channel_values(flat).transpose(1, 0, 2)),
+                                  flat.phases.astype(np.uint8))
+
+    def __len__(self) -> int:
+        return len(self._paths)
+
+    def step(self, step_index: int) -> StepPath:
+        """The path of sequence step `step_index`; past the last step, the flat structure."""
+        return self._paths[step_index] if step_index < len(self._paths) else self._complete
