@@ -1,4 +1,5 @@
 """The monitor evaluation: its batch computation agrees with DivergenceMonitor sample by sample,
+faults depart from the healthy plant at their onset, the plant classes lie inside the envelope,
 and a handful of runs give the stable JSON keys with sane values."""
 import json
 import math
@@ -7,81 +8,98 @@ import numpy as np
 import pytest
 
 from deploy_ros.cli import main as cli
-from deploy_ros.configuration import StructureSample
+from deploy_ros.configuration import ARMS, LATCHED_PROGRESS, StructureSample
+from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.evaluation import (
-    FAULTS, Deployment, evaluate, evaluate_batch, run_inputs, smoothstep_inverse, sweep_settings)
-from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
-from deploy_ros.prediction.plan import smoothstep
+    FAULTS, PLANT_CLASSES, Deployment, Setting, _judge_step, draw_run, evaluate, fault_case, learned_envelopes,
+    run_generator, simulate_step, sweep_settings, true_progress)
+from deploy_ros.monitoring.monitor import DivergenceMonitor
+from deploy_ros.prediction.envelope import EnvelopeModel
 from deploy_ros.sequencing.interfaces import DivergenceLevel
 
 DEPLOYMENT = Deployment()
 SEED = 11
+DEFAULT = Setting("default")
 
 
-def monitor_latency(config: MonitorConfig, run: int, fault: str | None) -> float:
-    """Feed DivergenceMonitor one run tick by tick, as the node would; onset to the first
-    non-OK verdict judged on a measurement stamped at or after onset (NaN: none)."""
-    inputs = run_inputs(DEPLOYMENT, SEED, run)
-    case = inputs.cases[fault]
-    measured = DEPLOYMENT.measured_truth(inputs.timing, case) + inputs.noise
-    monitor = DivergenceMonitor(config)
-    for k, t in enumerate(DEPLOYMENT.ticks_s):
-        monitor.add_expected(StructureSample(t, 0, inputs.expected[k], inputs.phases[k]), 0.0, now=t)
-        stamp = t - inputs.timing.stamp_lag_s
-        if k == 0 or stamp >= case.dropout_from_s:
-            if monitor.verdict(t).level == DivergenceLevel.STALE and k:
-                return t - case.onset_s
-            continue
-        assert monitor.add_measured(StructureSample(stamp, 0, measured[k], inputs.phases[k]), now=t) is None
-        if monitor.verdict(t).level != DivergenceLevel.OK and stamp >= case.onset_s:
-            return t - case.onset_s
-    return math.nan
+def runs_of(class_name, count, fault):
+    index = list(PLANT_CLASSES).index(class_name)
+    runs = [draw_run(DEPLOYMENT, PLANT_CLASSES[class_name], index, SEED, run) for run in range(count)]
+    cases = [fault_case(fault, DEPLOYMENT, run, run_generator(SEED, index, k, "fault")) for k, run in enumerate(runs)]
+    return runs, cases
 
 
-@pytest.mark.parametrize("fault", [None, "snag", "dropout"])
+@pytest.mark.parametrize("fault", [None, "stuck_hairpin", "snag"])
 def test_batch_evaluation_agrees_with_the_divergence_monitor(fault):
-    config = MonitorConfig()
-    runs = [0, 1]
-    batch = evaluate_batch([("default", config)], runs, SEED, DEPLOYMENT)
-    direct = [monitor_latency(config, run, fault) for run in runs]
-    if fault is None:
-        assert list(batch.false_alarms["default"]) == [0, 0] and all(math.isnan(latency) for latency in direct)
-    else:
-        np.testing.assert_allclose(batch.latencies["default"][fault], direct, atol=1e-9)
-        assert all(0 < latency < 1.0 for latency in direct)
+    runs, cases = runs_of("nominal x0.5-2", 3, fault)
+    row = 0
+    members = [k for k, case in enumerate(cases) if fault is None or case.row == row] or [0]
+    runs, cases = [runs[k] for k in members], [cases[k] for k in members]
+    batch = _judge_step(DEPLOYMENT, [DEFAULT], simulate_step(DEPLOYMENT, [DEFAULT], runs, cases, row, "nominal",
+                                                              np.random.default_rng(5)))["default"][0]
+    step = simulate_step(DEPLOYMENT, [DEFAULT], runs, cases, row, "nominal", np.random.default_rng(5))
+    monitors = [DivergenceMonitor(DEPLOYMENT.paths) for _ in runs]
+    envelopes = [EnvelopeModel(DEPLOYMENT.predictors["nominal"], 2).envelope(row, run.release_s[row]) for run in runs]
+    first = np.full(len(runs), np.nan)
+    for k, now in enumerate(step.t):
+        measured = step.measured(k)
+        for index, monitor in enumerate(monitors):
+            released = np.where(now >= step.release_s[index], step.release_s[index], np.nan)
+            envelope = type(envelopes[index])(released, *[getattr(envelopes[index], name) for name in (
+                "latest_start_s", "earliest_latch_s", "predicted_latch_s", "latest_latch_s")])
+            assert monitor.add_expected(ExpectedPoint(now, step.step_index, 0.5, envelope), now=now) is None
+            sample = StructureSample(now, step.step_index, measured[index], np.zeros((ARMS, 3), dtype=np.uint8))
+            assert monitor.add_measured(sample, now=now) is None
+            if np.isnan(first[index]) and now >= step.onsets[index] \
+                    and monitor.verdict(now).level in (DivergenceLevel.WARN, DivergenceLevel.FATAL):
+                first[index] = now - step.onsets[index]
+    np.testing.assert_array_equal(np.isnan(batch), np.isnan(first))
+    np.testing.assert_allclose(batch[np.isfinite(batch)], first[np.isfinite(first)], atol=1e-9)
+    if fault is not None:
+        assert np.isfinite(first).all()
 
 
-def test_fault_onsets_are_where_the_plant_departs_from_nominal():
-    for progress in (0.05, 0.5, 0.95):
-        assert float(smoothstep(smoothstep_inverse(progress))) == pytest.approx(progress, abs=1e-12)
-    inputs = run_inputs(DEPLOYMENT, SEED, 3)
-    nominal = DEPLOYMENT.measured_truth(inputs.timing, inputs.cases[None])
-    stamps = DEPLOYMENT.ticks_s - inputs.timing.stamp_lag_s
+def test_fault_onsets_are_where_the_plant_departs_from_healthy():
+    runs, healthy = runs_of("nominal x0.5-2", 1, None)
+    t = np.arange(-0.5, 6.0, 0.01)
     for fault in ("stuck_hairpin", "inner_square_incomplete", "lagging_arm", "coil_jam", "snag"):
-        faulty = DEPLOYMENT.measured_truth(inputs.timing, inputs.cases[fault])
-        departed = np.abs(faulty - nominal).max(axis=(1, 2, 3)) > 1e-9
-        onset = inputs.cases[fault].onset_s
-        assert not departed[stamps <= onset].any(), fault
-        assert departed[stamps > onset + 0.05].any(), fault
+        _, (case,) = runs_of("nominal x0.5-2", 1, fault)
+        departed = np.abs(true_progress(runs[0], case, case.row, t)
+                          - true_progress(runs[0], healthy[0], case.row, t)).max(axis=1) > 1e-9
+        assert not departed[t <= case.onset_s].any(), fault
+        assert departed[t > case.onset_s + 0.05].any(), fault
+
+
+@pytest.mark.parametrize("class_name", list(PLANT_CLASSES))
+def test_every_plant_class_latches_before_the_envelope_says_it_must(class_name):
+    runs, _ = runs_of(class_name, 20, None)
+    predictor = PLANT_CLASSES[class_name].predictor_timing
+    for row in range(len(DEPLOYMENT.release_steps)):
+        _, _, latest_latch = learned_envelopes(DEPLOYMENT, DEFAULT, runs, predictor, row)
+        latest_plant = np.array([np.max(run.latch_s[row]) for run in runs])
+        assert (latest_plant < latest_latch).all(), (row, latest_plant.max(), latest_latch.min())
+    scale = np.array([run.plant.timing.arm_scale for run in runs])
+    assert scale.min() >= 0.95 and scale.max() <= 1.05 and scale.std() > 0.01  # each arm within 5 % of its set
 
 
 def test_evaluation_of_a_few_runs_has_the_stable_keys_and_sane_values():
     settings = sweep_settings()[:2]
-    result = json.loads(json.dumps(evaluate(settings, runs=3, seed=SEED, workers=1)))
-    assert {"detectors", "default"} <= set(result)
-    assert [entry["name"] for entry in result["detectors"]] == [name for name, _ in settings]
-    assert result["default"] == result["detectors"][0]
-    for entry in result["detectors"]:
-        assert {"name", "false_alarm_rate", "faults"} <= set(entry) and entry["false_alarm_rate"] >= 0
+    classes = ["nominal x2", "dynamics plant, nominal predictor"]
+    result = json.loads(json.dumps(evaluate(settings, runs=3, seed=SEED, workers=1, classes=classes)))
+    assert {"detectors", "default", "plant_classes", "runs", "seed"} <= set(result)
+    assert [entry["name"] for entry in result["detectors"]] == [setting.name for setting in settings]
+    assert result["default"] == result["detectors"][0] and list(result["plant_classes"]) == classes
+    for entry in result["detectors"] + [per[name] for per in result["plant_classes"].values() for name in per]:
+        assert {"false_alarm_rate", "false_alarms", "faults"} <= set(entry) and entry["false_alarm_rate"] >= 0
         assert set(entry["faults"]) == set(FAULTS)
         for figures in entry["faults"].values():
             assert set(figures) == {"detected_fraction", "latency_median_s", "latency_p95_s"}
             assert 0 <= figures["detected_fraction"] <= 1
             if figures["detected_fraction"]:
-                assert 0 < figures["latency_median_s"] <= figures["latency_p95_s"] < DEPLOYMENT.ticks_s[-1]
+                assert 0 < figures["latency_median_s"] <= figures["latency_p95_s"] < 5.0
     default = result["default"]
-    assert default["false_alarm_rate"] == 0
-    assert all(figures["detected_fraction"] == 1 and figures["latency_median_s"] < 0.5
+    assert default["false_alarms"] == 0
+    assert all(figures["detected_fraction"] == 1 and figures["latency_median_s"] < 0.6
                for figures in default["faults"].values())
 
 
@@ -90,4 +108,6 @@ def test_evaluate_monitor_refuses_bad_arguments(capsys):
     assert "--runs" in capsys.readouterr().err
     assert cli.main(["evaluate-monitor", "--workers", "0"]) == 2
     with pytest.raises(ValueError, match="distinct names"):
-        evaluate([("a", MonitorConfig()), ("a", MonitorConfig())], runs=1)
+        evaluate([Setting("a"), Setting("a")], runs=1)
+    with pytest.raises(ValueError, match="plant classes"):
+        evaluate([DEFAULT], runs=1, classes=["rigid"])

@@ -1,11 +1,15 @@
-"""Monte-Carlo evaluation of the divergence monitor on simulated deployments: false alarms in
-nominal runs, detection probability and latency per fault, for any set of monitor settings.
+"""Monte-Carlo evaluation of the divergence monitor against simulated structures that are not the
+model: false alarms in healthy runs, detection and latency per fault, per plant class and setting.
 
-Pure Python over the same cores the nodes run: the predictor's DeploymentPlan, the mock plant
-(StructureSimulator) and the monitor's residuals and detectors. The monitor's time alignment is
-reproduced exactly (expected samples at the predictor's ticks, each measurement between two of
-them); runs are laid side by side as extra square columns so that every detector judges a whole
-batch of runs per sample. docs/monitor.md describes the scenario and the fault models.
+Each run draws its own structure (deploy_ros.mock.structure.PlantSpec): a time scale against the
+prediction, each arm's duration within ±arm_spread of its set's, a constant sensor bias within
+spec, noise within spec, and for a dynamics-timed plant material properties of its own. Each
+release step is simulated on its own, from lead_s before the release to tail_s past the later
+of the envelope's latest latch and the plant's; the predictor contributes what the monitor uses
+of it, the step and its release envelope, learning from the first release as the predictor node
+does. The monitor's cores judge a batch of runs per sample: the projection and the shape
+detectors once (ShapeJudge), the progress tests per setting (ProgressJudge).
+docs/monitor.md describes the plant classes and the fault models.
 """
 from __future__ import annotations
 
@@ -17,83 +21,101 @@ from typing import Sequence
 
 import numpy as np
 
-from deploy_ros.configuration import ARMS, CHANNELS
+from deploy_ros.configuration import ARMS, LATCHED_PROGRESS, SENSOR_NOISE_SPEC
 from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, load_structure
-from deploy_ros.kinematics.module import module_from_progress
-from deploy_ros.mock.structure import INCOMPLETE_PROGRESS, Plant, StructureFaults, StructureSimulator
-from deploy_ros.monitoring.channels import STRIP_CHANNELS, compute_residuals
-from deploy_ros.monitoring.detectors import Chi2Limits, CusumLimits, ThresholdLimits
-from deploy_ros.monitoring.monitor import MonitorConfig, build_detectors
-from deploy_ros.prediction.plan import DeploymentPlan, channel_values
+from deploy_ros.mock.structure import INCOMPLETE_PROGRESS, Plant, PlantSpec
+from deploy_ros.monitoring.monitor import MonitorConfig, build_shape_judge
+from deploy_ros.monitoring.progress import ProgressJudge
+from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings, crossing_time_s
+from deploy_ros.prediction.path import AdmissiblePaths
+from deploy_ros.prediction.plan import DeploymentPlan
 from deploy_ros.sequencing.interfaces import DivergenceLevel
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 from deploy_ros.validation import require_finite_fields
 
 _WARN = int(DivergenceLevel.WARN)
 
-FAULTS = ("stuck_hairpin", "inner_square_incomplete", "lagging_arm", "dropout", "coil_jam", "snag")
+FAULTS = ("stuck_hairpin", "inner_square_incomplete", "lagging_arm", "dropout", "coil_jam", "snag", "set_stuck")
 """Fault classes, each simulated at random onsets (see fault_case)."""
+
+NOMINAL_LATCH_FRACTION = 0.5 - math.sin(math.asin(1 - 2 * LATCHED_PROGRESS) / 3)
+"""Fraction of a smoothstep release's duration at which it reaches LATCHED_PROGRESS."""
+
+
+@dataclass(frozen=True)
+class PlantClass:
+    """Simulated structures of one kind against one predictor: the plant's timing ("nominal":
+    smoothstep; "dynamics": the dynamics of properties drawn within PROPERTY_RANGES), the
+    predictor's timing, and for a nominal plant its latch over the predictor's, log-uniform
+    within `scale`."""
+
+    plant_timing: str
+    predictor_timing: str
+    scale: tuple[float, float] = (1.0, 1.0)
+
+
+PLANT_CLASSES = {
+    "nominal x1": PlantClass("nominal", "nominal"),
+    "nominal x0.5": PlantClass("nominal", "nominal", (0.5, 0.5)),
+    "nominal x2": PlantClass("nominal", "nominal", (2.0, 2.0)),
+    "nominal x0.5-2": PlantClass("nominal", "nominal", (0.5, 2.0)),
+    "dynamics plant, nominal predictor": PlantClass("dynamics", "nominal"),
+    "dynamics plant, dynamics predictor": PlantClass("dynamics", "dynamics"),
+    "nominal x0.5-2, dynamics predictor": PlantClass("nominal", "dynamics", (0.5, 2.0)),
+}
+"""The plant classes evaluated, every one inside the default envelope (a dynamics plant against
+the nominal predictor latches early: reported, no fault)."""
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """The simulated stretch of a deployment and how runs vary. Times in s.
+    """How each release step is simulated and how runs vary. Times in s.
 
-    The stretch: rest (end of the uncoil) for lead_s, each release step's nominal motion
-    (release_duration_s) followed by step_gap_s (settling, ARM/FIRE of the next set), tail_s
-    of rest after the last. Predictor and sensors run at rate_hz.
-    Nominal spread, drawn per run: each arm's hairpin releases within ±release_jitter_s of
-    nominal; the predictor's step clock starts acknowledgement_delay_s after the last arm's
-    release (as the predictor node does, on the sequencer's SETTLING); sensor noise is a
-    fraction in noise_fraction of the spec (MonitorConfig().noise_sigma); measurements lag the
-    predictor's ticks by 10..90 % of a period.
-    Faults, drawn per run: lag_s of a lagging arm; stall_progress, how far a snagged arm or a
-    jammed coil has gone through its release step at onset.
+    rate_hz: sensors and predictor. release_duration_s: the nominal predictor's release time.
+    lead_s / tail_s: simulated before each release, and past the later of the envelope's latest
+    latch and the plant's last. release_jitter_s: each arm's hairpin releases within ± this.
+    arm_spread, bias_fraction: the plants' (PlantSpec); noise_fraction: sensor noise as a
+    fraction of the spec, drawn per run. lag_s: a lagging arm's delay; stall_progress: how far a
+    snagged arm or a jammed coil has gone through its release at onset. dynamics_plants: the
+    library of dynamics plants drawn from (integrated once per worker).
     """
 
     rate_hz: float = 50.0
     release_duration_s: float = 2.0
-    lead_s: float = 2.0
-    step_gap_s: float = 1.5
-    tail_s: float = 2.0
+    lead_s: float = 0.5
+    tail_s: float = 1.0
     release_jitter_s: float = 0.02
-    acknowledgement_delay_s: float = 0.01
+    arm_spread: float = 0.05
+    bias_fraction: float = 1.0
     noise_fraction: tuple[float, float] = (0.5, 1.0)
     lag_s: tuple[float, float] = (0.2, 1.0)
     stall_progress: tuple[float, float] = (0.05, 0.95)
+    dynamics_plants: int = 16
 
     def __post_init__(self):
-        require_finite_fields(self, ("rate_hz", "release_duration_s", "lead_s", "step_gap_s", "tail_s"))
-        require_finite_fields(self, ("release_jitter_s", "acknowledgement_delay_s"), allow_zero=True)
+        require_finite_fields(self, ("rate_hz", "release_duration_s", "lead_s", "tail_s"))
+        require_finite_fields(self, ("release_jitter_s", "arm_spread", "bias_fraction"), allow_zero=True)
         for name, low_bound, high_bound in (("noise_fraction", 0, math.inf), ("lag_s", 0, math.inf),
                                             ("stall_progress", 0, 1)):
             low, high = getattr(self, name)
             if not low_bound <= low <= high <= high_bound:
                 raise ValueError(f"{name} = {(low, high)} must be a range within [{low_bound}, {high_bound}]")
+        if self.dynamics_plants < 1:
+            raise ValueError(f"dynamics_plants = {self.dynamics_plants} must be >= 1")
 
 
 @dataclass(frozen=True)
-class FaultCase:
-    """One run's fault: the plant faults, the time from which the whole structure stops
-    (coil jam), the time measurements stop (dropout), and the onset latency is counted from."""
+class Setting:
+    """One monitor setting evaluated: the monitor's config and the predictor's envelope."""
 
-    faults: StructureFaults
-    frozen_from_s: float = math.inf
-    dropout_from_s: float = math.inf
-    onset_s: float = math.inf
-
-
-@dataclass(frozen=True)
-class RunTiming:
-    """One run's timing: per release step (rows) each arm's release and the predictor's start."""
-
-    arm_release_s: np.ndarray
-    predictor_start_s: np.ndarray
-    stamp_lag_s: float
+    name: str
+    monitor: MonitorConfig = MonitorConfig()
+    envelope: EnvelopeSettings = EnvelopeSettings()
 
 
 class Deployment:
-    """The plan, the sequence's release sets and the sample times of the simulated stretch."""
+    """The structure, the sequence, the admissible paths, both predictor timings and the library
+    of dynamics plants: what every run shares."""
 
     def __init__(self, scenario: Scenario = Scenario(), structure_file: Path = DEFAULT_STRUCTURE,
                  sequence_file: Path = DEFAULT_SEQUENCE):
@@ -101,265 +123,332 @@ class Deployment:
         self.files = (Path(structure_file), Path(sequence_file))
         module, _ = load_structure(structure_file)
         self.sequence = load_validated(sequence_file)
-        self.plan = DeploymentPlan(module, self.sequence.steps, scenario.release_duration_s)
-        self.release_steps = sorted(self.plan.release_of_step)
-        period = scenario.release_duration_s + scenario.step_gap_s
-        self.nominal_release_s = scenario.lead_s + period * np.arange(len(self.release_steps))
-        end = self.nominal_release_s[-1] + scenario.release_duration_s + scenario.tail_s
-        self.ticks_s = np.arange(int(math.ceil(end * scenario.rate_hz)) + 1) / scenario.rate_hz
-        # the sequencer enters a release step (ARM/FIRE) half a gap before its release
-        self.step_begins_s = np.concatenate([[-math.inf], self.nominal_release_s[1:] - scenario.step_gap_s / 2])
+        nominal = DeploymentPlan(module, self.sequence.steps, scenario.release_duration_s)
+        self.predictors = {"nominal": nominal.timing, "dynamics": nominal.with_timing("dynamics").timing}
+        self.plan = nominal
+        self.paths = AdmissiblePaths(nominal)
+        self.release_steps = sorted(nominal.release_of_step)
+        self._library = None
 
     @property
-    def release_sets(self) -> list[str]:
-        return [self.plan.steps[index].set_id for index in self.release_steps]
+    def library(self):
+        """The dynamics plants to draw from, integrated on first use."""
+        if self._library is None:
+            spec = PlantSpec(timing="dynamics")
+            self._library = spec.dynamics_library(self.plan.module, self.plan.scheme, self.scenario.dynamics_plants)
+        return self._library
 
-    def timing(self, rng: np.random.Generator) -> RunTiming:
-        """Nominal per-arm release times within the jitter, and the predictor's clock starts."""
+    def draw_plant(self, plant_class: PlantClass, rng: np.random.Generator) -> Plant:
+        """One structure of the class: a nominal plant's duration puts its mean latch at a drawn
+        factor of the predictor's."""
         s = self.scenario
-        jitter = rng.uniform(-s.release_jitter_s, s.release_jitter_s, (len(self.release_steps), ARMS))
-        arm_release = self.nominal_release_s[:, None] + jitter
-        return RunTiming(arm_release, arm_release.max(axis=1) + s.acknowledgement_delay_s,
-                         rng.uniform(0.1, 0.9) / s.rate_hz)
-
-    def expected(self, timing: RunTiming) -> tuple[np.ndarray, np.ndarray]:
-        """The predictor's expected values (ticks, channels, arms, squares) and phases (ticks,
-        arms, squares) at its ticks, from DeploymentPlan.progress as the predictor node calls it."""
-        partial, full = [], []
-        for t in self.ticks_s:
-            current = int(np.searchsorted(self.step_begins_s, t, side="right")) - 1
-            start = timing.predictor_start_s[current]
-            progress = self.plan.progress(self.release_steps[current], None if t < start else t - start)
-            partial.append(progress.partial)
-            full.append(progress.full)
-        state = module_from_progress(self.plan.module, np.array(partial), np.array(full))
-        return np.moveaxis(channel_values(state), 0, 1), state.phases.astype(np.uint8)
-
-    def measured_truth(self, timing: RunTiming, case: FaultCase) -> np.ndarray:
-        """Noise-free measured values (ticks, channels, arms, squares) at the measurement stamps."""
-        sim = StructureSimulator(self.plan, self.sequence.actuator_sets, Plant.as_predicted(self.plan),
-                                 faults=case.faults)
-        for row, set_id in enumerate(self.release_sets):
-            for arm, actuator in enumerate(self.sequence.actuator_sets[set_id]):
-                sim.on_released(actuator, timing.arm_release_s[row, arm])
-        stamps = self.ticks_s - timing.stamp_lag_s
-        state = module_from_progress(self.plan.module, *sim.fold_progress(np.minimum(stamps, case.frozen_from_s)))
-        return np.moveaxis(channel_values(state), 0, 1)
+        if plant_class.plant_timing == "dynamics":
+            spec = PlantSpec(timing="dynamics", arm_spread=s.arm_spread, bias_fraction=s.bias_fraction)
+            return spec.draw(self.plan.module, self.plan.scheme, rng, library=self.library)
+        low, high = plant_class.scale
+        factor = math.exp(rng.uniform(math.log(low), math.log(high)))
+        predictor = self.predictors[plant_class.predictor_timing]
+        latch = np.mean([crossing_time_s(predictor, j, LATCHED_PROGRESS) for j in range(len(self.release_steps))])
+        spec = PlantSpec(release_duration_s=factor * latch / NOMINAL_LATCH_FRACTION, arm_spread=s.arm_spread,
+                         bias_fraction=s.bias_fraction)
+        return spec.draw(self.plan.module, self.plan.scheme, rng)
 
 
-def smoothstep_inverse(progress: float) -> float:
-    """u with smoothstep(u) = progress (0..1): the time fraction of a release at that progress."""
-    return 0.5 - math.sin(math.asin(1 - 2 * progress) / 3)
-
-
-def fault_case(fault: str | None, deployment: Deployment, timing: RunTiming, rng: np.random.Generator) -> FaultCase:
-    """A fault of class `fault` (None: nominal) at a random onset; onset = when the plant first
-    departs from its nominal behaviour (a stuck or lagging arm: when it should have started)."""
-    s = deployment.scenario
-    sets, actuators = deployment.release_sets, deployment.sequence.actuator_sets
-    arm, row = int(rng.integers(ARMS)), int(rng.integers(len(sets)))
-    stall_time_s = s.release_duration_s * smoothstep_inverse(rng.uniform(*s.stall_progress))
-    if fault is None:
-        return FaultCase(StructureFaults())
-    if fault == "stuck_hairpin":
-        return FaultCase(StructureFaults(stuck_hairpin=actuators[sets[row]][arm]), onset_s=timing.arm_release_s[row, arm])
-    if fault == "inner_square_incomplete":
-        onset = timing.arm_release_s[0].min() + s.release_duration_s * smoothstep_inverse(INCOMPLETE_PROGRESS)
-        return FaultCase(StructureFaults(inner_square_incomplete=True), onset_s=onset)
-    if fault == "lagging_arm":
-        lag = rng.uniform(*s.lag_s)
-        return FaultCase(StructureFaults(lagging_arm=arm, lag_s=lag), onset_s=timing.arm_release_s[0, arm])
-    if fault == "dropout":
-        onset = rng.uniform(s.lead_s / 2, deployment.ticks_s[-1] - s.tail_s / 2)
-        return FaultCase(StructureFaults(), dropout_from_s=onset, onset_s=onset)
-    if fault == "coil_jam":
-        onset = timing.arm_release_s[row].min() + stall_time_s
-        return FaultCase(StructureFaults(), frozen_from_s=onset, onset_s=onset)
-    if fault == "snag":
-        onset = timing.arm_release_s[row, arm] + stall_time_s
-        return FaultCase(StructureFaults(snag_arm=arm, snag_at_s=onset), onset_s=onset)
-    raise ValueError(f"unknown fault {fault!r}; faults are {FAULTS}")
-
-
-def run_generator(seed: int, run: int, stream: str) -> np.random.Generator:
-    """One of a run's independent random streams ("timing", "noise", "fault"), fresh at each
-    call: run r sees the same draws in every fault class (common random numbers), whatever
-    the batching."""
-    return np.random.default_rng([seed, run, ("timing", "noise", "fault").index(stream)])
+def run_generator(seed: int, plant_class: int, run: int, stream: str) -> np.random.Generator:
+    """One of a run's independent random streams, fresh at each call: run r of a class sees the
+    same draws in every fault class (common random numbers), whatever the batching."""
+    return np.random.default_rng([seed, plant_class, run, ("plant", "timing", "fault").index(stream)])
 
 
 @dataclass(frozen=True)
-class RunInputs:
-    """Everything one run feeds the monitor: its timing, the predictor's expected values and
-    phases at the ticks, sensor noise at the measurement stamps, and its case of every fault
-    class (None: nominal)."""
+class FaultCase:
+    """One run's fault: its release (row), arm, and the plant change, with the onset latency
+    is counted from (s after the nominal release instant of its step)."""
 
-    timing: RunTiming
-    expected: np.ndarray
-    phases: np.ndarray
-    noise: np.ndarray
-    cases: dict[str | None, FaultCase]
+    fault: str | None
+    row: int = 0
+    arm: int = 0
+    lag_s: float = 0.0
+    stall_progress: float = 1.0
+    onset_s: float = math.inf
 
 
-def run_inputs(deployment: Deployment, seed: int, run: int) -> RunInputs:
-    """Run `run` of the evaluation seeded `seed`, the same whatever the batching."""
-    timing = deployment.timing(run_generator(seed, run, "timing"))
-    expected, phases = deployment.expected(timing)
-    noise_rng = run_generator(seed, run, "noise")
-    spec = np.array([MonitorConfig().noise_sigma[name] for name in STRIP_CHANNELS])
-    sigma = spec * noise_rng.uniform(*deployment.scenario.noise_fraction)
-    noise = noise_rng.standard_normal(expected.shape) * sigma[None, :, None, None]
-    cases = {fault: fault_case(fault, deployment, timing, run_generator(seed, run, "fault"))
-             for fault in (None,) + FAULTS}
-    return RunInputs(timing, expected, phases, noise, cases)
+@dataclass(frozen=True)
+class Run:
+    """One run: its plant, each arm's release (releases, arms, s from the step's nominal release),
+    its sensor noise level (fraction of spec) and each arm's latch (releases, arms, s after its
+    release: what the predictor learns from)."""
+
+    plant: Plant
+    release_s: np.ndarray
+    noise_fraction: float
+    latch_s: np.ndarray
+
+
+def draw_run(deployment: Deployment, plant_class: PlantClass, class_index: int, seed: int, run: int) -> Run:
+    s = deployment.scenario
+    plant = deployment.draw_plant(plant_class, run_generator(seed, class_index, run, "plant"))
+    rng = run_generator(seed, class_index, run, "timing")
+    release = rng.uniform(-s.release_jitter_s, s.release_jitter_s, (len(deployment.release_steps), ARMS))
+    latch = np.array([[reach_time_s(plant, row, arm, LATCHED_PROGRESS) for arm in range(ARMS)]
+                      for row in range(len(deployment.release_steps))])
+    return Run(plant, release, float(rng.uniform(*s.noise_fraction)), latch)
+
+
+def reach_time_s(plant: Plant, row: int, arm: int, progress: float, resolution_s: float = 1e-3) -> float:
+    """When the arm reaches `progress` of release `row`, s after its own release (its latch if never)."""
+    horizon = plant.timing.duration_s(row, arm)
+    grid = np.arange(0.0, horizon + resolution_s, resolution_s)
+    elapsed = np.zeros(grid.shape + (ARMS,))
+    elapsed[:, arm] = grid
+    reached = np.flatnonzero(plant.timing.progress(row, elapsed)[:, arm] >= progress)
+    return float(grid[reached[0]]) if reached.size else float(horizon)
+
+
+def fault_case(fault: str | None, deployment: Deployment, run: Run, rng: np.random.Generator) -> FaultCase:
+    """A fault of class `fault` (None: healthy) at a random place; onset = when the plant first
+    departs from its healthy behaviour (a stuck or lagging arm: its release)."""
+    s = deployment.scenario
+    arm, row = int(rng.integers(ARMS)), int(rng.integers(len(deployment.release_steps)))
+    lag, stall = rng.uniform(*s.lag_s), rng.uniform(*s.stall_progress)
+    if fault is None or fault == "dropout":
+        return FaultCase(fault, row, arm)
+    if fault == "stuck_hairpin":
+        return FaultCase(fault, row, arm, onset_s=run.release_s[row, arm])
+    if fault == "set_stuck":
+        return FaultCase(fault, row, arm, onset_s=run.release_s[row].min())
+    if fault == "lagging_arm":
+        return FaultCase(fault, 0, arm, lag_s=lag, onset_s=run.release_s[0, arm])
+    if fault == "inner_square_incomplete":
+        onset = min(run.release_s[0, a] + reach_time_s(run.plant, 0, a, INCOMPLETE_PROGRESS) for a in range(ARMS))
+        return FaultCase(fault, 0, arm, stall_progress=INCOMPLETE_PROGRESS, onset_s=onset)
+    if fault == "coil_jam":
+        onset = min(run.release_s[row, a] + reach_time_s(run.plant, row, a, stall) for a in range(ARMS))
+        return FaultCase(fault, row, arm, stall_progress=stall, onset_s=onset)
+    if fault == "snag":
+        onset = run.release_s[row, arm] + reach_time_s(run.plant, row, arm, stall)
+        return FaultCase(fault, row, arm, stall_progress=stall, onset_s=onset)
+    raise ValueError(f"unknown fault {fault!r}; faults are {FAULTS}")
+
+
+def true_progress(run: Run, case: FaultCase, row: int, t: np.ndarray) -> np.ndarray:
+    """Each arm's fold progress (times, arms) in release `row` at times t (s from its nominal release)."""
+    start = run.release_s[row].copy()
+    if case.fault == "lagging_arm":
+        start[case.arm] += case.lag_s
+    if case.fault == "coil_jam" and case.row == row:
+        t = np.minimum(t, case.onset_s)
+    elapsed = np.maximum(t[:, None] - start, 0.0)
+    if case.fault == "snag" and case.row == row:
+        elapsed[:, case.arm] = np.maximum(np.minimum(t, case.onset_s) - start[case.arm], 0.0)
+    tau = run.plant.timing.progress(row, elapsed)
+    if case.fault == "stuck_hairpin" and case.row == row:
+        tau[:, case.arm] = 0.0
+    if case.fault == "set_stuck" and case.row == row:
+        tau[:] = 0.0
+    if case.fault == "inner_square_incomplete" and row == 0:
+        tau = np.minimum(tau, INCOMPLETE_PROGRESS)
+    return tau
+
+
+def learned_envelopes(deployment: Deployment, setting: Setting, runs: Sequence[Run], predictor: str,
+                      row: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per run (latest start, earliest latch, latest latch) of release `row`, after learning from
+    the healthy releases before it as the predictor node does (from the plant's latch times)."""
+    limits = np.empty((len(runs), 3))
+    model = EnvelopeModel(deployment.predictors[predictor], len(deployment.release_steps), setting.envelope)
+    for index, run in enumerate(runs):
+        learned = model.learned_from({earlier: run.latch_s[earlier] for earlier in range(row)})
+        envelope = model.envelope(row, run.release_s[row], learned)
+        limits[index] = envelope.latest_start_s, envelope.earliest_latch_s, envelope.latest_latch_s
+    return limits[:, 0], limits[:, 1], limits[:, 2]
 
 
 @dataclass(frozen=True)
 class BatchResult:
-    """Per setting: false-alarm episodes of each nominal run, and per fault the latency of each
+    """Per setting: false-alarm episodes of each healthy run, and per fault the latency of each
     run (s from onset; NaN: not detected)."""
 
     false_alarms: dict[str, np.ndarray]
     latencies: dict[str, dict[str, np.ndarray]]
 
 
-def evaluate_batch(settings: Sequence[tuple[str, MonitorConfig]], runs: Sequence[int], seed: int,
+@dataclass(frozen=True)
+class StepRuns:
+    """Release `row` of a batch of runs as the monitor sees it: sample stamps (s from the nominal
+    release), each run's arm releases (runs, arms), onsets (runs,), the envelope's limits per
+    setting (runs,) x 3, and `measured(k)`: the measured values (runs, channels, arms, squares)
+    of sample k (noise drawn in sample order: call it once per sample, in order)."""
+
+    row: int
+    step_index: int
+    t: np.ndarray
+    release_s: np.ndarray
+    onsets: np.ndarray
+    envelopes: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
+    measured: object
+
+
+def simulate_step(deployment: Deployment, settings: Sequence[Setting], runs: Sequence[Run],
+                  cases: Sequence[FaultCase], row: int, predictor: str, noise_rng: np.random.Generator) -> StepRuns:
+    """Release `row` of every run: true progress per arm, through the path, plus bias and noise."""
+    s = deployment.scenario
+    envelopes = {setting.name: learned_envelopes(deployment, setting, runs, predictor, row) for setting in settings}
+    plant_end = max(float(np.max(run.latch_s[row] + run.release_s[row])) for run in runs)
+    end = max(plant_end, max(float(limits[2].max()) for limits in envelopes.values())) + s.tail_s
+    t = np.arange(-s.lead_s, end, 1.0 / s.rate_hz)
+    tau = np.stack([true_progress(run, case, row, t) for run, case in zip(runs, cases)], axis=1)  # (t, runs, arms)
+    bias = np.stack([run.plant.bias for run in runs])
+    sigma = np.array([run.noise_fraction for run in runs])[:, None, None, None] * SENSOR_NOISE_SPEC[None, :, None, None]
+    step_index = deployment.release_steps[row]
+    path = deployment.paths.step(step_index)
+
+    def measured(k: int) -> np.ndarray:
+        return path.at(tau[k]) + bias + sigma * noise_rng.standard_normal(bias.shape)
+
+    return StepRuns(row, step_index, t, np.stack([run.release_s[row] for run in runs]),
+                    np.array([case.onset_s for case in cases]), envelopes, measured)
+
+
+def _judge_step(deployment: Deployment, settings: Sequence[Setting],
+                step: StepRuns) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Judge a simulated release: per setting each run's latency from onset to its first alarm
+    at or after it (s, NaN: none) and its count of alarm episodes (OK → not OK)."""
+    runs = len(step.onsets)
+    shape = build_shape_judge(deployment.paths, settings[0].monitor)
+    progress = {setting.name: ProgressJudge(setting.monitor.progress) for setting in settings}
+    first = {setting.name: np.full(runs, np.nan) for setting in settings}
+    episodes = {setting.name: np.zeros(runs, dtype=int) for setting in settings}
+    alarmed = {setting.name: np.zeros(runs, dtype=bool) for setting in settings}
+    for k, now in enumerate(step.t):
+        judged = shape.judge(now, step.step_index, step.measured(k))
+        released = np.where(now >= step.release_s, step.release_s, np.nan)
+        for setting in settings:
+            name = setting.name
+            output = progress[name].update(now, judged.tau, released, *step.envelopes[name])
+            level = judged.level
+            for test in output.tests.values():
+                level = np.maximum(level, test.level.max(axis=1))
+            alarm = level >= _WARN
+            episodes[name] += alarm & ~alarmed[name]
+            alarmed[name] = alarm
+            newly = np.isnan(first[name]) & alarm & (now >= step.onsets)
+            first[name][newly] = now
+    return {name: (first[name] - step.onsets, episodes[name]) for name in first}
+
+
+def _stale_latencies(rate_hz: float, onsets: np.ndarray, config: MonitorConfig) -> np.ndarray:
+    """Onset to the first sample tick at which the newest measurement before the dropout is
+    older than stale_timeout_s (the monitor's STALE)."""
+    newest = np.floor(onsets * rate_hz) / rate_hz
+    return np.ceil((newest + config.stale_timeout_s) * rate_hz + 1e-9) / rate_hz - onsets
+
+
+def evaluate_batch(settings: Sequence[Setting], class_name: str, runs: Sequence[int], seed: int,
                    deployment: Deployment) -> BatchResult:
-    """Nominal and every fault class for the given run indices, every setting judging each."""
-    inputs = [run_inputs(deployment, seed, run) for run in runs]
-    expected = np.stack([run.expected for run in inputs], -1)
-    phases = np.stack([run.phases for run in inputs], -1)
-    noise = np.stack([run.noise for run in inputs], -1)
-    lags = np.array([run.timing.stamp_lag_s for run in inputs])
-    measured_stamps = deployment.ticks_s[:, None] - lags
-    false_alarms = {}
-    latencies = {name: {} for name, _ in settings}
+    """Healthy runs and every fault class of plant class `class_name` for the given run indices."""
+    plant_class = PLANT_CLASSES[class_name]
+    class_index = list(PLANT_CLASSES).index(class_name)
+    drawn = [draw_run(deployment, plant_class, class_index, seed, run) for run in runs]
+    noise_seed = [seed, class_index, runs[0], len(runs)]
+    false_alarms = {setting.name: np.zeros(len(drawn), dtype=int) for setting in settings}
+    latencies = {setting.name: {} for setting in settings}
     for fault in (None,) + FAULTS:
-        onsets = np.array([run.cases[fault].onset_s for run in inputs])
+        cases = [fault_case(fault, deployment, run, run_generator(seed, class_index, index, "fault"))
+                 for run, index in zip(drawn, runs)]
         if fault == "dropout":
-            for name, config in settings:
-                latencies[name][fault] = _stale_latencies(deployment.ticks_s, measured_stamps, onsets, config)
+            onsets = np.array([run_generator(seed, class_index, index, "fault").uniform(0, 2.0) for index in runs])
+            for setting in settings:
+                latencies[setting.name][fault] = _stale_latencies(deployment.scenario.rate_hz, onsets, setting.monitor)
             continue
-        truth = np.stack([deployment.measured_truth(run.timing, run.cases[fault]) for run in inputs], -1)
-        alarms = _first_alarms(settings, deployment, expected, phases, truth + noise, lags, measured_stamps, onsets)
-        for name, (first, episodes) in alarms.items():
-            if fault is None:
-                false_alarms[name] = episodes
-            else:
-                latencies[name][fault] = np.where(first >= 0, deployment.ticks_s[first] - onsets, np.nan)
+        latency = {setting.name: np.full(len(drawn), np.nan) for setting in settings}
+        rows = range(len(deployment.release_steps)) if fault is None else sorted({case.row for case in cases})
+        for row in rows:
+            members = [i for i, case in enumerate(cases) if fault is None or case.row == row]
+            step = simulate_step(deployment, settings, [drawn[i] for i in members], [cases[i] for i in members],
+                                 row, plant_class.predictor_timing, np.random.default_rng(noise_seed + [row]))
+            judged = _judge_step(deployment, settings, step)
+            for name, (first, count) in judged.items():
+                if fault is None:
+                    false_alarms[name][members] += count
+                else:
+                    latency[name][members] = first
+        if fault is not None:
+            for name in latency:
+                latencies[name][fault] = latency[name]
     return BatchResult(false_alarms, latencies)
 
 
-def _stale_latencies(ticks: np.ndarray, measured_stamps: np.ndarray, onsets: np.ndarray,
-                     config: MonitorConfig) -> np.ndarray:
-    """Onset to the first tick at which the newest measurement before the dropout is older
-    than stale_timeout_s (the monitor's STALE); NaN if that is after the simulated stretch."""
-    newest = np.where(measured_stamps < onsets, measured_stamps, -np.inf).max(axis=0)
-    stale = ticks[:, None] - newest > config.stale_timeout_s
-    first = np.where(stale.any(axis=0), stale.argmax(axis=0), -1)
-    return np.where(first >= 0, ticks[first] - onsets, np.nan)
-
-
-def _first_alarms(settings, deployment: Deployment, expected: np.ndarray, phases: np.ndarray,
-                  measured: np.ndarray, lags: np.ndarray, measured_stamps: np.ndarray,
-                  onsets: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per setting: each run's first tick with a WARN or FATAL from a measurement stamped at or
-    after onset (-1: none), and its count of alarm episodes (OK → not OK)."""
-    n_ticks, n_channels, n_arms, n_squares, n_runs = measured.shape
-    columns = n_squares * n_runs
-    rate = deployment.scenario.rate_hz
-    weight = 1 - lags * rate  # where each measurement falls between the two bracketing ticks
-    detectors = {name: build_detectors(config) for name, config in settings}
-    phase_groups = {}  # settings sharing channel_phases share residuals
-    for name, config in settings:
-        key = tuple(sorted((channel, tuple(sorted(p))) for channel, p in config.channel_phases.items()))
-        phase_groups.setdefault(key, (config.channel_phases, []))[1].append(name)
-    first = {name: np.full(n_runs, -1) for name, _ in settings}
-    episodes = {name: np.zeros(n_runs, dtype=int) for name, _ in settings}
-    alarmed = {name: np.zeros(n_runs, dtype=bool) for name, _ in settings}
-    for k in range(1, n_ticks):
-        rates = (expected[k] - expected[k - 1]) * rate
-        aligned = expected[k - 1] + rates * (weight / rate)
-        for channel_phases, names in phase_groups.values():
-            residuals = compute_residuals(
-                measured[k].reshape(n_channels, n_arms, columns), aligned.reshape(n_channels, n_arms, columns),
-                phases[k - 1].reshape(n_arms, columns), channel_phases, rates.reshape(n_channels, n_arms, columns))
-            for name in names:
-                if (first[name] >= 0).all():
-                    continue  # every run detected: nothing more to learn (fault runs only)
-                worst = np.zeros(n_runs, dtype=np.uint8)
-                for detector in detectors[name]:
-                    for output in detector.update(residuals, deployment.ticks_s[k]).values():
-                        worst = np.maximum(worst, output.level.reshape(-1, n_squares, n_runs).max(axis=(0, 1)))
-                alarm = worst >= _WARN
-                episodes[name] += alarm & ~alarmed[name]
-                alarmed[name] = alarm
-                newly = (first[name] < 0) & alarm & (measured_stamps[k] >= onsets)
-                first[name][newly] = k
-    return {name: (first[name], episodes[name]) for name, _ in settings}
-
-
-def sweep_settings(base: MonitorConfig = MonitorConfig()) -> list[tuple[str, MonitorConfig]]:
-    """The settings charted: `base` itself ("default"), then each detector alone in series along
-    its warn limit, named "<series> warn=<warn>" (fatal at twice warn; threshold size limits at
-    0.005 per degree of angle limit)."""
-    settings = [("default", base)]
-    for warn_deg in (3.0, 4.0, 5.0, 7.0, 10.0):
-        angle = ThresholdLimits(warn_deg, 2 * warn_deg, 3)
-        size = ThresholdLimits(warn_deg * 0.005, warn_deg * 0.01, 3)
-        limits = {name: size if name.endswith("deployed_size") else angle for name in base.thresholds}
-        settings.append((f"threshold persistence=3 warn={warn_deg:g}",
-                         replace(base, detectors=("threshold",), thresholds=limits)))
-    for window, persistence, warns in ((1, 2, (5.0, 7.0, 10.0, 15.0, 20.0)), (3, 4, (3.0, 4.0, 5.0, 7.0, 10.0))):
-        for warn in warns:
-            settings.append((f"chi2 window={window} persistence={persistence} warn={warn:g}",
-                             replace(base, detectors=("chi2",), chi2=Chi2Limits(window, warn, 2 * warn, persistence))))
-    for drift, warns in ((2.0, (3.0, 4.0, 5.0, 7.0, 10.0)), (1.0, (5.0, 10.0, 20.0))):
-        for warn in warns:
-            limits = {name: CusumLimits(drift, warn, 2 * warn) for name in STRIP_CHANNELS}
-            settings.append((f"cusum drift={drift:g} warn={warn:g}", replace(base, detectors=("cusum",), cusum=limits)))
+def sweep_settings(base: Setting = Setting("default")) -> list[Setting]:
+    """The settings charted: `base` ("default"), then the envelope's width (slowest = 1/fastest),
+    the symmetry limits and the stall time, one at a time, named "<series>=<value>"."""
+    settings = [base]
+    for slowest in (1.25, 1.5, 3.0, 4.0):
+        settings.append(Setting(f"envelope slowest={slowest:g}", base.monitor,
+                                replace(base.envelope, slowest=slowest, fastest=1 / slowest)))
+    limits = base.monitor.progress
+    for lag in (0.06, 0.09, 0.18, 0.25):
+        settings.append(Setting(f"symmetry lag={lag:g}", replace(
+            base.monitor, progress=replace(limits, lag_s=lag, lag_fraction=lag)), base.envelope))
+    for stall in (0.1, 0.15, 0.35, 0.5):
+        settings.append(Setting(f"stall s={stall:g}", replace(base.monitor, progress=replace(limits, stall_s=stall)),
+                                base.envelope))
     return settings
 
 
 def _evaluate_batch_task(task) -> BatchResult:
     """evaluate_batch in a worker process, which builds its own Deployment (not picklable)."""
-    settings, runs, seed, scenario, files = task
-    return evaluate_batch(settings, runs, seed, Deployment(scenario, *files))
+    settings, class_name, runs, seed, scenario, files = task
+    return evaluate_batch(settings, class_name, runs, seed, Deployment(scenario, *files))
 
 
-def evaluate(settings: Sequence[tuple[str, MonitorConfig]], runs: int, seed: int = 0, workers: int = 2,
-             deployment: Deployment | None = None) -> dict:
-    """The evaluation as plain data: `detectors` (per setting: name, detectors, false_alarm_rate
-    (episodes per nominal run), false_alarms, faults: {fault: detected_fraction, latency_median_s,
-    latency_p95_s}) and `default` (the entry named "default", or the first)."""
+def _figures(false_alarms: np.ndarray, latencies: dict[str, np.ndarray]) -> dict:
+    faults = {}
+    for fault in FAULTS:
+        latency = latencies[fault]
+        detected = latency[np.isfinite(latency)]
+        faults[fault] = {
+            "detected_fraction": float(detected.size / latency.size),
+            "latency_median_s": float(np.median(detected)) if detected.size else None,
+            "latency_p95_s": float(np.percentile(detected, 95)) if detected.size else None,
+        }
+    return {"false_alarm_rate": float(false_alarms.mean()), "false_alarms": int(false_alarms.sum()),
+            "faults": faults}
+
+
+def evaluate(settings: Sequence[Setting], runs: int, seed: int = 0, workers: int = 2,
+             deployment: Deployment | None = None, classes: Sequence[str] = tuple(PLANT_CLASSES)) -> dict:
+    """The evaluation as plain data: `detectors` (per setting over every plant class: name,
+    detectors, false_alarm_rate (episodes per healthy run), false_alarms, faults: {fault:
+    detected_fraction, latency_median_s, latency_p95_s}), `default` (the entry named "default",
+    or the first), `plant_classes` (per class, the same figures per setting) and `runs` (per class)."""
     if runs < 1 or workers < 1:
         raise ValueError(f"runs = {runs} and workers = {workers} must be >= 1")
-    names = [name for name, _ in settings]
+    names = [setting.name for setting in settings]
     if not names or len(set(names)) != len(names):
         raise ValueError(f"settings need one or more distinct names, got {names}")
+    unknown = set(classes) - set(PLANT_CLASSES)
+    if unknown or not classes:
+        raise ValueError(f"plant classes {sorted(unknown)} unknown; classes are {list(PLANT_CLASSES)}")
     deployment = deployment or Deployment()
     batch_size = math.ceil(runs / workers)
-    if batch_size == runs:
-        batches = [evaluate_batch(settings, range(runs), seed, deployment)]
+    tasks = [(list(settings), name, range(start, min(start + batch_size, runs)), seed, deployment.scenario,
+              deployment.files) for name in classes for start in range(0, runs, batch_size)]
+    if workers == 1:
+        batches = [evaluate_batch(task[0], task[1], task[2], seed, deployment) for task in tasks]
     else:
-        tasks = [(settings, range(start, min(start + batch_size, runs)), seed, deployment.scenario, deployment.files)
-                 for start in range(0, runs, batch_size)]
-        with multiprocessing.get_context("fork").Pool(len(tasks)) as pool:
+        with multiprocessing.get_context("fork").Pool(workers) as pool:
             batches = pool.map(_evaluate_batch_task, tasks)
-    entries = []
-    for name, config in settings:
-        false_alarms = np.concatenate([batch.false_alarms[name] for batch in batches])
-        faults = {}
-        for fault in FAULTS:
-            latency = np.concatenate([batch.latencies[name][fault] for batch in batches])
-            detected = latency[np.isfinite(latency)]
-            faults[fault] = {
-                "detected_fraction": float(detected.size / latency.size),
-                "latency_median_s": float(np.median(detected)) if detected.size else None,
-                "latency_p95_s": float(np.percentile(detected, 95)) if detected.size else None,
-            }
-        entries.append({"name": name, "detectors": list(config.detectors),
-                        "false_alarm_rate": float(false_alarms.mean()), "false_alarms": int(false_alarms.sum()),
-                        "faults": faults})
+    by_class = {name: [batch for task, batch in zip(tasks, batches) if task[1] == name] for name in classes}
+
+    def gather(batches_of, setting):
+        false_alarms = np.concatenate([batch.false_alarms[setting.name] for batch in batches_of])
+        latencies = {fault: np.concatenate([batch.latencies[setting.name][fault] for batch in batches_of])
+                     for fault in FAULTS}
+        return _figures(false_alarms, latencies)
+
+    entries = [{"name": setting.name, "detectors": list(setting.monitor.detectors) + ["progress"],
+                "envelope_slowest": setting.envelope.slowest, **gather(batches, setting)} for setting in settings]
+    plant_classes = {name: {setting.name: gather(by_class[name], setting) for setting in settings} for name in classes}
     default = next((entry for entry in entries if entry["name"] == "default"), entries[0])
-    return {"runs": runs, "seed": seed, "detectors": entries, "default": default}
+    return {"runs": runs, "seed": seed, "detectors": entries, "default": default, "plant_classes": plant_classes}
