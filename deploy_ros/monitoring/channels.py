@@ -43,14 +43,16 @@ def compute_residuals(measured: np.ndarray, expected: np.ndarray, expected_phase
     residual = measured - expected
     n_arms, n_squares = expected_phases.shape
     arm_rows = np.broadcast_to(np.arange(n_arms)[:, None], (n_arms, n_squares))
+    ordered = np.sort(residual, axis=1)
+    spread = ordered[:, -1] - ordered[:, 0]
+    middle = n_arms // 2
+    median = ordered[:, middle] if n_arms % 2 else 0.5 * (ordered[:, middle - 1] + ordered[:, middle])
+    odd_arm = np.abs(residual - median[:, None]).argmax(axis=1)
     result = {}
     for index, (strip, symmetry) in enumerate(zip(STRIP_CHANNELS, SYMMETRY_CHANNELS)):
-        per_arm = residual[index]
-        result[strip] = ChannelResiduals(per_arm, arm_rows, _in_phases(expected_phases, channel_phases[strip]))
-        spread = per_arm.max(axis=0) - per_arm.min(axis=0)
-        odd_arm = np.abs(per_arm - np.median(per_arm, axis=0)).argmax(axis=0)
+        result[strip] = ChannelResiduals(residual[index], arm_rows, _in_phases(expected_phases, channel_phases[strip]))
         all_enabled = _in_phases(expected_phases, channel_phases[symmetry]).all(axis=0)
-        result[symmetry] = ChannelResiduals(spread[None, :], odd_arm[None, :], all_enabled[None, :])
+        result[symmetry] = ChannelResiduals(spread[index][None, :], odd_arm[index][None, :], all_enabled[None, :])
     return result
 
 

@@ -101,14 +101,19 @@ class ThresholdDetector:
         self._levels = PersistentLevels()
 
     def update(self, residuals: Mapping[str, ChannelResiduals], now: float) -> dict[str, DetectorOutput]:
+        groups: dict[tuple, list[str]] = {}  # channels of one shape are judged as one array
+        for channel in self._limits:
+            if channel in residuals:
+                groups.setdefault(residuals[channel].values.shape, []).append(channel)
         outputs = {}
-        for channel, limits in self._limits.items():
-            if channel not in residuals:
-                continue
-            values, enabled = residuals[channel].values, residuals[channel].enabled
-            statistic = np.abs(values)
-            outputs[channel] = self._levels.judge(channel, statistic, enabled, limits.warn, limits.fatal,
-                                                  limits.persistence)
+        for channels in groups.values():
+            warn, fatal, persistence = (np.array([getattr(self._limits[c], name) for c in channels])[:, None, None]
+                                        for name in ("warn", "fatal", "persistence"))
+            output = self._levels.judge(",".join(channels), np.abs(np.stack([residuals[c].values for c in channels])),
+                                        np.stack([residuals[c].enabled for c in channels]), warn, fatal, persistence)
+            for index, channel in enumerate(channels):
+                outputs[channel] = DetectorOutput(output.level[index], output.statistic[index],
+                                                  output.threshold[index], output.persistence[index])
         return outputs
 
 

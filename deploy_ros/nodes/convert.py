@@ -264,7 +264,7 @@ def decode_configuration(raw: bytes, n_squares: int) -> tuple[StructureSample, f
             raise ValueError(f"{where}: non-finite value in {tuple(values_rows[k].tolist())}")
         raise ValueError(f"{where}: non-finite key point")
     index = arm * n_squares + square - 1
-    if np.unique(index).size != count:
+    if np.bincount(index, minlength=count).max() > 1:
         raise ValueError("a strip appears twice")
     values = np.empty((len(CHANNELS), ARMS, n_squares))
     values.reshape(len(CHANNELS), -1)[:, index] = values_rows.T

@@ -7,13 +7,14 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 
-STALE_FAULTS = ("dropout",)
-"""Fault classes detected as STALE, the same for every setting: left out of the charts."""
+APART = ("dropout", "set_stuck")
+"""Fault classes left out of the settings chart: dropout is STALE, the same for every setting;
+a whole set that does not move only the envelope sees (tradeoff_chart)."""
 
 
 def _slowest(entry: dict, statistic: str) -> float | None:
     """The largest latency statistic over the judged fault classes (None: one undetected)."""
-    values = [figures[statistic] for fault, figures in entry["faults"].items() if fault not in STALE_FAULTS]
+    values = [figures[statistic] for fault, figures in entry["faults"].items() if fault not in APART]
     return None if any(value is None for value in values) else max(values)
 
 
@@ -55,21 +56,20 @@ def latency_chart(evaluation: dict, path: Path, detected_target: float = 0.99) -
                     ax.plot(rate, latency, "o", color=color, markerfacecolor="white", markersize=6)
                 if not is_default:
                     ax.annotate(entry["name"].rsplit("=", 1)[-1], (rate, latency), textcoords="offset points",
-                                xytext=(4, 3), fontsize=7, color=color)
+                                xytext=(4, 3 + 7 * (index % 3)), fontsize=7, color=color)
         ax.axhline(0.5, color="grey", linestyle="--", linewidth=1)
         ax.set_xscale("symlog", linthresh=1.0 / runs)
         ax.set_xlim(-0.5 / runs, None)
-        ax.set_xlabel(f"false alarms per healthy run ({runs} runs over every plant class; linear below "
-                      f"{1.0 / runs:.2g}; zeros spread by series)")
+        ax.set_xlabel(f"false alarms per healthy run ({runs} runs, every plant class; zeros spread by series)")
         ax.set_ylabel(f"{title} latency from onset, slowest fault class [s]")
         ax.set_title(f"{title} detection latency (dashed: 0.5 s, the target for the median)", fontsize=10)
         ax.grid(alpha=0.3, which="both")
     axes[0].plot([], [], "o", color="grey", markerfacecolor="white",
                  label=f"hollow: a fault class detected in < {detected_target:.0%} of runs")
     axes[0].legend(fontsize=8, loc="upper right", title="series (labels: value)", title_fontsize=8)
-    faults = ", ".join(fault for fault in evaluation["default"]["faults"] if fault not in STALE_FAULTS)
+    faults = ", ".join(fault for fault in evaluation["default"]["faults"] if fault not in APART)
     fig.suptitle(f"Monitor settings, latency against false alarms. Faults: {faults} (dropout is STALE, the same "
-                 f"for all)", fontsize=10)
+                 f"for all; set_stuck: monitor_tradeoff.png)", fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -99,7 +99,8 @@ def tradeoff_chart(evaluation: dict, path: Path) -> Path:
     rates.set_title("narrower than the slowest plant: healthy releases look late", fontsize=10)
     rates.legend(fontsize=8, title="plant class", title_fontsize=8)
     latencies.set_ylabel("median latency from onset [s]")
-    latencies.set_title("a whole set released but not moving: seen only by the envelope", fontsize=10)
+    latencies.set_title("a whole set released but not moving, seen only by the envelope (median over both\n"
+                        "releases: the second's is narrowed to x2 of the scale learned, never wider)", fontsize=10)
     latencies.axhline(0.5, color="grey", linestyle="--", linewidth=1)
     fig.suptitle("Monitor trade-off: width of the predictor's timing envelope", fontsize=11)
     fig.tight_layout()
