@@ -1,0 +1,105 @@
+"""CPU seconds each process of a whole deployment uses: `deploy-ros launch` run as a user runs it,
+every node's user + system time read from /proc/<pid>/stat while it runs.
+
+    .venv/bin/python tools/deployment_cpu.py [--runs 3] [--json] [CONFIG]
+
+The launcher prints "started NAME (EXECUTABLE) pid PID" for each node; each pid is read every
+0.2 s, and the last reading before the process ends is its CPU (a node idles at the end, so at
+most a few ms are missed). Prints per process the median and range over the runs, the flight
+nodes together (sequencer, predictor, monitor, hairpin actuators, coil mechanism) and the whole
+system with the launcher, against the wall time of the deployment. DDS stays on loopback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+DEPLOY_ROS = Path(sys.executable).with_name("deploy-ros")
+STARTED = re.compile(r"^started (\w+) \((\w+)\) pid (\d+)$")
+FLIGHT = ("sequencer", "predictor", "monitor", "hairpin_actuator", "coil_mechanism")
+"""Executables of the nodes that fly (not the mock plant, not the recorder, not the launcher)."""
+TICKS = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_s(pid: int) -> float | None:
+    """User + system CPU seconds of a live process, None once it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (FileNotFoundError, ProcessLookupError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / TICKS
+
+
+def one_run(config: list[str]) -> dict:
+    """One deployment: {process name: (executable, CPU s)}, its wall time and exit code."""
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    started = time.monotonic()
+    launcher = subprocess.Popen([str(DEPLOY_ROS), "launch", *config], stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, env=env)
+    pids = {"launcher": ("launcher", launcher.pid)}
+    last: dict[str, float] = {}
+
+    def read_output():
+        for line in launcher.stdout:
+            match = STARTED.match(line.strip())
+            if match:
+                pids[match[1]] = (match[2], int(match[3]))
+
+    reader = threading.Thread(target=read_output, daemon=True)
+    reader.start()
+    while launcher.poll() is None:
+        for name, (_, pid) in list(pids.items()):
+            value = cpu_s(pid)
+            if value is not None:
+                last[name] = value
+        time.sleep(0.2)
+    reader.join(5)
+    return {"processes": {name: (pids[name][0], last.get(name, 0.0)) for name in pids},
+            "wall_s": time.monotonic() - started, "exit_code": launcher.returncode}
+
+
+def summarize(runs: list[dict]) -> dict:
+    """Per process, the flight nodes and the whole system: median, min and max CPU s over the runs."""
+    names = sorted({name for run in runs for name in run["processes"]})
+
+    def spread(values):
+        return {"median": statistics.median(values), "min": min(values), "max": max(values)}
+
+    per_process = {name: spread([run["processes"].get(name, ("", 0.0))[1] for run in runs]) for name in names}
+    flight = spread([sum(cpu for exe, cpu in run["processes"].values() if exe in FLIGHT) for run in runs])
+    total = spread([sum(cpu for _, cpu in run["processes"].values()) for run in runs])
+    return {"runs": len(runs), "exit_codes": [run["exit_code"] for run in runs],
+            "wall_s": spread([run["wall_s"] for run in runs]), "processes": per_process,
+            "flight_nodes": flight, "total": total}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("config", nargs="?", help="launch configuration (default: deploy-ros launch's)")
+    parser.add_argument("--runs", type=int, default=3, help="deployments to measure (default 3)")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    args = parser.parse_args()
+    if args.runs < 1:
+        parser.error("--runs must be >= 1")
+    result = summarize([one_run([args.config] if args.config else []) for _ in range(args.runs)])
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"{result['runs']} deployments, exit codes {result['exit_codes']}, wall "
+          f"{result['wall_s']['median']:.1f} s ({result['wall_s']['min']:.1f}-{result['wall_s']['max']:.1f})")
+    rows = list(result["processes"].items()) + [("flight nodes", result["flight_nodes"]), ("total", result["total"])]
+    for name, figures in rows:
+        print(f"  {name:<22} {figures['median']:6.2f} s CPU  ({figures['min']:.2f}-{figures['max']:.2f})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
