@@ -53,7 +53,7 @@ class PersistentLevels:
         over_warn = self._count((key, "warn"), enabled & (statistic > warn))
         over_fatal = self._count((key, "fatal"), enabled & (statistic > fatal))
         is_fatal = over_fatal >= persistence
-        level = np.where(is_fatal, _FATAL, np.where(over_warn >= persistence, _WARN, _OK)).astype(np.uint8)
+        level = np.where(is_fatal, _FATAL, (over_warn >= persistence) * _WARN).astype(np.uint8)
         return DetectorOutput(level=level, statistic=statistic,
                               threshold=np.where(is_fatal, fatal, warn),
                               persistence=np.where(is_fatal, over_fatal, over_warn))
@@ -61,8 +61,8 @@ class PersistentLevels:
     def _count(self, key: tuple[str, str], over: np.ndarray) -> np.ndarray:
         """Consecutive-over counts after this sample: +1 where over, 0 elsewhere."""
         previous = self._over.get(key)
-        self._over[key] = over.astype(np.int64) if previous is None else np.where(over, previous + 1, 0)
-        return self._over[key]
+        self._over[key] = counts = over.astype(np.int64) if previous is None else (previous + 1) * over
+        return counts
 
 
 def _require_warn_below_fatal(kind: str, warn: float, fatal: float) -> None:

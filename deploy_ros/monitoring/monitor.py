@@ -387,7 +387,8 @@ class DivergenceMonitor:
         judgement = self._judge.judge(np.array([sample.stamp_s]), point.step_index, sample.values[None],
                                       envelope.release_stamps_s[None], envelope.latest_start_s,
                                       envelope.earliest_latch_s, envelope.latest_latch_s)
-        results = self._shape_results(judgement) + self._progress_results(judgement, point.step_index)
+        quiet = judgement.level[0] == DivergenceLevel.OK and not self.config.verbose  # nothing to report
+        results = [] if quiet else self._shape_results(judgement) + self._progress_results(judgement, point.step_index)
         results.sort(key=lambda result: (-result.level, -_relative(result)))
         self._results = tuple(results[:MAX_REPORTED_CHANNELS])
         self._level = DivergenceLevel(int(judgement.level[0]))

@@ -123,14 +123,15 @@ class ProgressJudge:
                                  elapsed - np.reshape(latest_latch_s, (-1, 1)), -np.inf)
         latch_elapsed = crossed[..., -1] - release_s
 
-        judge = self._levels.judge
-        persistence = limits.persistence
-        tests = {
-            "symmetry": judge("symmetry", symmetry_lag, symmetry_on, symmetry_allowed, 2 * symmetry_allowed,
-                              persistence),
-            "stall": judge("stall", stalled, moving, limits.stall_s, 2 * limits.stall_s, persistence),
-            "late_start": judge("late_start", start_overdue, released, 0.0, limits.overdue_fatal_s, persistence),
-            "late_latch": judge("late_latch", latch_overdue, released, 0.0, limits.overdue_fatal_s, persistence),
-        }
+        # one judgement of the four tests, stacked in PROGRESS_TESTS order
+        fatal_overdue = np.full(tau.shape, limits.overdue_fatal_s)
+        stall = np.full(tau.shape, limits.stall_s)
+        output = self._levels.judge(
+            "progress", np.stack([symmetry_lag, stalled, start_overdue, latch_overdue]),
+            np.stack([symmetry_on, moving, released, released]),
+            np.stack([symmetry_allowed, stall, np.zeros(tau.shape), np.zeros(tau.shape)]),
+            np.stack([2 * symmetry_allowed, 2 * stall, fatal_overdue, fatal_overdue]), limits.persistence)
+        tests = {test: DetectorOutput(output.level[k], output.statistic[k], output.threshold[k], output.persistence[k])
+                 for k, test in enumerate(PROGRESS_TESTS)}
         early = latch_elapsed < np.reshape(earliest_latch_s, (-1, 1))
         return ProgressOutput(tests, early, latch_elapsed)

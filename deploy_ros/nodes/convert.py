@@ -220,11 +220,14 @@ _SQUARE_DOUBLES = len(CHANNELS) + N_POINTS * 3
 """float64 fields of one serialized SquareConfiguration, after its three uint8."""
 
 
-def decode_configuration(raw: bytes, n_squares: int) -> tuple[StructureSample, float, ReleaseEnvelope]:
-    """(sample without key points, step_progress, envelope) of a serialized StructureConfiguration,
-    read from the bytes without building message objects; ValueError naming what is wrong, as
-    from_message (ids, phases, non-finite values or key points, a bad stamp), or a malformed message."""
-    reader = _CdrReader(bytes(raw))
+def decode_stream_head(raw: bytes) -> tuple[float, int, float, ReleaseEnvelope]:
+    """(stamp, step_index, step_progress, envelope) of a serialized StructureConfiguration, without
+    its squares: what the monitor uses of the predictor's stream. ValueError on a malformed message
+    or a bad stamp."""
+    return _read_head(_CdrReader(bytes(raw)))
+
+
+def _read_head(reader: _CdrReader) -> tuple[float, int, float, ReleaseEnvelope]:
     sec, nanosec = reader.take("<iI", 4)
     reader.string()  # frame_id
     (step_index,) = reader.take("<I", 4)
@@ -233,6 +236,20 @@ def decode_configuration(raw: bytes, n_squares: int) -> tuple[StructureSample, f
     releases = [reader.take("<iI", 4) for _ in range(ARMS)]
     doubles = reader.take("<" + "d" * len(ENVELOPE_DOUBLES), 8)
     (learned,) = reader.take("<I", 4)
+    stamp = sec + nanosec * 1e-9
+    if stamp <= 0:
+        raise ValueError(f"header.stamp {stamp} is not a valid time")
+    release_stamps = np.array([s + n * 1e-9 if (s, n) != (0, 0) else np.nan for s, n in releases])
+    return stamp, int(step_index), float(step_progress), ReleaseEnvelope(release_stamps, *doubles,
+                                                                          releases_learned=int(learned))
+
+
+def decode_configuration(raw: bytes, n_squares: int) -> tuple[StructureSample, float, ReleaseEnvelope]:
+    """(sample without key points, step_progress, envelope) of a serialized StructureConfiguration,
+    read from the bytes without building message objects; ValueError naming what is wrong, as
+    from_message (ids, phases, non-finite values or key points, a bad stamp), or a malformed message."""
+    reader = _CdrReader(bytes(raw))
+    stamp, step_index, step_progress, envelope = _read_head(reader)
     (count,) = reader.take("<I", 4)
     expected = ARMS * n_squares
     if count != expected:
@@ -240,16 +257,13 @@ def decode_configuration(raw: bytes, n_squares: int) -> tuple[StructureSample, f
     first = reader.at
     reader.at += 3
     reader.align(8)
-    block = np.arange(count) * (8 + 8 * _SQUARE_DOUBLES)
-    double_at = reader.at + block
-    end = double_at[-1] + 8 * _SQUARE_DOUBLES
+    stride = 8 + 8 * _SQUARE_DOUBLES  # every square after the first: 3 uint8 padded to 8, then its float64s
+    end = reader.at + (count - 1) * stride + 8 * _SQUARE_DOUBLES
     if end > len(reader.raw):
         raise ValueError(f"message ends at byte {len(reader.raw)}, inside squares (need {end})")
-    ids_at = np.concatenate([[first], double_at[1:] - 8])
-    data = np.frombuffer(reader.raw, dtype=np.uint8)
-    arm, square, phase = (data[ids_at + k].astype(int) for k in range(3))
-    doubles_all = np.frombuffer(reader.raw, dtype="<f8", count=(end - reader.at) // 8, offset=reader.at)
-    fields = doubles_all[(block // 8)[:, None] + np.arange(_SQUARE_DOUBLES)]
+    fields = np.ndarray((count, _SQUARE_DOUBLES), "<f8", reader.raw, reader.at, (stride, 8))
+    ids = np.ndarray((count - 1, 3), np.uint8, reader.raw, reader.at + stride - 8, (stride, 1))
+    arm, square, phase = np.concatenate([np.frombuffer(reader.raw, np.uint8, 3, first)[None], ids]).T.astype(int)
     values_rows = fields[:, :len(CHANNELS)]
     bad = ~((arm < ARMS) & (square >= 1) & (square <= n_squares) & (phase <= DEPLOYED)
             & np.isfinite(fields).all(axis=1))
@@ -270,10 +284,4 @@ def decode_configuration(raw: bytes, n_squares: int) -> tuple[StructureSample, f
     values.reshape(len(CHANNELS), -1)[:, index] = values_rows.T
     phases = np.empty(ARMS * n_squares, dtype=np.uint8)
     phases[index] = phase
-    stamp = sec + nanosec * 1e-9
-    if stamp <= 0:
-        raise ValueError(f"header.stamp {stamp} is not a valid time")
-    release_stamps = np.array([s + n * 1e-9 if (s, n) != (0, 0) else np.nan for s, n in releases])
-    envelope = ReleaseEnvelope(release_stamps, *doubles, releases_learned=int(learned))
-    sample = StructureSample(stamp, int(step_index), values, phases.reshape(ARMS, n_squares))
-    return sample, float(step_progress), envelope
+    return StructureSample(stamp, step_index, values, phases.reshape(ARMS, n_squares)), step_progress, envelope

@@ -14,7 +14,7 @@ from deploy_ros.monitoring.diagnostics import diagnostic_statuses
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import InputRejections, NodeClock, declare, finite_positive
-from deploy_ros.nodes.convert import decode_configuration
+from deploy_ros.nodes.convert import decode_configuration, decode_stream_head
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.structure_params import declare_structure
@@ -137,30 +137,27 @@ class MonitorNode(Node):
         self._time.create_timer(1.0 / rate, self._publish_report)
         self._time.create_timer(1.0 / diagnostics_rate, self._publish_diagnostics)
 
-    def _decoded(self, raw: bytes, topic: str):
-        try:
-            return decode_configuration(raw, self._n_squares)
-        except ValueError as error:
-            self._rejections.reject(topic, str(error))
-            return None
-
     def _on_expected(self, raw: bytes) -> None:
         topic = interfaces.EXPECTED_CONFIGURATION.name
-        decoded = self._decoded(raw, topic)
-        if decoded is not None:
-            sample, step_progress, envelope = decoded
-            point = ExpectedPoint(sample.stamp_s, sample.step_index, step_progress, envelope)
-            reason = self._core.add_expected(point, self._time.now())
-            if reason:
-                self._rejections.reject(topic, reason)
+        try:
+            point = ExpectedPoint(*decode_stream_head(raw))
+        except ValueError as error:
+            self._rejections.reject(topic, str(error))
+            return
+        reason = self._core.add_expected(point, self._time.now())
+        if reason:
+            self._rejections.reject(topic, reason)
 
     def _on_measured(self, raw: bytes) -> None:
         topic = interfaces.MEASURED_CONFIGURATION.name
-        decoded = self._decoded(raw, topic)
-        if decoded is not None:
-            reason = self._core.add_measured(decoded[0], self._time.now())
-            if reason:
-                self._rejections.reject(topic, reason)
+        try:
+            sample = decode_configuration(raw, self._n_squares)[0]
+        except ValueError as error:
+            self._rejections.reject(topic, str(error))
+            return
+        reason = self._core.add_measured(sample, self._time.now())
+        if reason:
+            self._rejections.reject(topic, reason)
 
     def _on_state(self, message: SequenceState) -> None:
         view = translate.sequence_state_view(message)

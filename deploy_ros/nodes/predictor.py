@@ -28,18 +28,19 @@ class PredictorNode(Node):
     """Expected configuration along the running sequence, from the kinematics core.
 
     Subscribes: /deploy/sequence_state (deploy_ros_msgs/SequenceState): step, stage, state;
-        /deploy/actuator_status (deploy_ros_msgs/ActuatorStatus): when each arm's hairpin released.
+        /deploy/actuator_status (deploy_ros_msgs/ActuatorStatus): when each arm's hairpin released;
         /deploy/measured_configuration (deploy_ros_msgs/StructureConfiguration, serialized):
         when each arm of a release latched, to learn from (learn = true).
     Publishes: /deploy/expected_configuration (deploy_ros_msgs/StructureConfiguration) at rate_hz;
         step_progress = 1 once the step's nominal end configuration is reached; envelope: the
         release's timing envelope (deploy_ros.prediction.envelope) and what was learned;
-        /deploy/input_rejections (deploy_ros_msgs/InputRejection): every state refused (of
-        another sequence, a step out of range, a bad stamp).
+        /deploy/input_rejections (deploy_ros_msgs/InputRejection): every state or measured
+        configuration refused (of another sequence, a step out of range, a bad stamp, malformed).
     Parameters: rate_hz (float, 50.0); release_duration_s (float, 2.0: nominal snap duration);
         timing (string, "nominal": smoothstep over release_duration_s; "dynamics": the
-        reduced-order dynamics of deploy_ros.dynamics, nominal material properties; the mock
-        plant takes the same parameter);
+        reduced-order dynamics of deploy_ros.dynamics, nominal material properties; the
+        structure simulator's parameters of the same names describe the simulated structure,
+        not this prediction);
         sequence_file (string); structure.* (see config/prototype_1p7m.yaml);
         envelope.fastest (float, 0.5), envelope.slowest (float, 2.0): a latch before (after)
         this factor of the predicted time is early (late); envelope.arm_spread (float, 0.05):
@@ -121,17 +122,20 @@ class PredictorNode(Node):
 
     def _on_measured(self, raw: bytes) -> None:
         """Learn from a release once every arm is seen latched: its time scale rescales the rest."""
+        with self._lock:
+            released, step_index = self._arm_release_times(), self._step_index
+        if released is None or not np.isfinite(released).all() or self._observer.done:
+            return  # nothing to learn from: not a release with every arm released, or learned
         try:
             sample = decode_configuration(raw, self.plan.module.n)[0]
         except ValueError as error:
             self._rejections.reject(interfaces.MEASURED_CONFIGURATION.name, str(error))
             return
         with self._lock:
-            released = self._arm_release_times()
-            release = self.plan.release_of_step.get(self._step_index)
-            if released is None or not np.isfinite(released).all() or sample.stamp_s < released.max():
+            release = self.plan.release_of_step[step_index]
+            if step_index != self._step_index or sample.stamp_s < released.max():
                 return
-            latched = self._observer.observe(self._paths.step(self._step_index), sample.stamp_s, sample.values)
+            latched = self._observer.observe(self._paths.step(step_index), sample.stamp_s, sample.values)
             if latched is None:
                 return
             try:

@@ -126,10 +126,15 @@ class ReleaseObserver:
     def reset(self) -> None:
         self._latched_s = np.full(ARMS, np.nan)
 
+    @property
+    def done(self) -> bool:
+        """Whether every arm of the current release has been seen latched."""
+        return bool(np.isfinite(self._latched_s).all())
+
     def observe(self, path: StepPath, stamp_s: float, values: np.ndarray) -> np.ndarray | None:
         """Take one measured sample (channels, arms, squares) of a release step: every arm's latch
         stamp once all have latched (then once only), else None."""
-        if np.isfinite(self._latched_s).all():
+        if self.done:
             return None
         tau, _, _ = path.project(values, self._scale)
         self._latched_s = np.where(np.isnan(self._latched_s) & (tau >= LATCHED_PROGRESS), stamp_s, self._latched_s)

@@ -8,7 +8,7 @@ what is left over: the fold progress read off the measurement itself, and the sh
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,6 +27,7 @@ class StepPath:
 
     values: np.ndarray
     phases: np.ndarray
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def moving(self) -> bool:
@@ -38,23 +39,31 @@ class StepPath:
         of measured values (..., channels, arms, squares): the nearest point of the path per arm,
         distance in units of `scale` (channels,); tau is NaN for a step that holds still."""
         entries, channels, squares = self.values.shape
-        weights = (1.0 / np.asarray(scale, dtype=float))[:, None]
-        x = np.moveaxis(measured, -3, -2) * weights  # (..., arms, channels, squares)
-        x = x.reshape(x.shape[:-2] + (channels * squares,))
+        x = np.moveaxis(measured, -3, -2)  # (..., arms, channels, squares)
         if not self.moving:
             residual = measured - self.values[0][..., None, :]
             phases = np.broadcast_to(self.phases[0], measured.shape[:-3] + measured.shape[-2:])
             return np.full(measured.shape[:-3] + measured.shape[-2:-1], np.nan), residual, phases
-        path = (self.values * weights).reshape(entries, channels * squares)
-        distance = (path * path).sum(axis=1) - 2.0 * x @ path.T  # |x - p|^2 less |x|^2: (..., arms, entries)
-        nearest = distance.argmin(axis=-1)
-        inner = np.clip(nearest, 1, entries - 2)
-        before, at, after = (np.take_along_axis(distance, (inner + k)[..., None], -1)[..., 0] for k in (-1, 0, 1))
+        path, norms = self._weighted(np.asarray(scale, dtype=float))
+        weighted = (x / np.asarray(scale, dtype=float)[:, None]).reshape(x.shape[:-2] + (channels * squares,))
+        distance = (norms - 2.0 * weighted @ path.T).reshape(-1, entries)  # |x - p|^2 less |x|^2
+        rows = np.arange(distance.shape[0])
+        inner = np.clip(distance.argmin(axis=1), 1, entries - 2)
+        before, at, after = distance[rows, inner - 1], distance[rows, inner], distance[rows, inner + 1]
         curvature = before - 2 * at + after
-        offset = np.divide(0.5 * (before - after), curvature, out=np.zeros_like(at), where=curvature > 0)
-        position = np.clip(inner + np.clip(offset, -1.0, 1.0), 0, entries - 1)  # parabola's vertex
+        offset = 0.5 * (before - after) / np.where(curvature > 0, curvature, np.inf)
+        position = np.clip(inner + np.clip(offset, -1.0, 1.0), 0, entries - 1).reshape(x.shape[:-2])  # parabola's vertex
         tau = position / (entries - 1)
         return tau, measured - self.at(tau), self.phases[np.rint(position).astype(int)]
+
+    def _weighted(self, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The path in units of `scale`, flattened per entry, and each entry's squared norm (cached)."""
+        key = scale.tobytes()
+        cached = self._cache.get(key)
+        if cached is None:
+            path = (self.values / scale[:, None]).reshape(self.values.shape[0], -1)
+            cached = self._cache[key] = (path, (path * path).sum(axis=1))
+        return cached
 
     def at(self, tau: np.ndarray) -> np.ndarray:
         """The path's values (..., channels, arms, squares) at progress tau (..., arms) in [0, 1],
