@@ -5,9 +5,10 @@ every node's user + system time read from /proc/<pid>/stat while it runs.
 
 The launcher prints "started NAME (EXECUTABLE) pid PID" for each node; each pid is read every
 0.2 s, and the last reading before the process ends is its CPU (a node idles at the end, so at
-most a few ms are missed). Prints per process the median and range over the runs, the flight
-nodes together (sequencer, predictor, monitor, hairpin actuators, coil mechanism) and the whole
-system with the launcher, against the wall time of the deployment. DDS stays on loopback.
+most a few ms are missed). The reading when the launcher says "every node is up" splits it into
+start-up (imports, DDS discovery, waiting for the others) and the deployment itself. Prints per process the median and range over the runs, the flight nodes
+together (sequencer, predictor, monitor, hairpin actuators, coil mechanism) and the whole system
+with the launcher, against the wall time of the deployment. DDS stays on loopback.
 """
 from __future__ import annotations
 
@@ -24,6 +25,8 @@ from pathlib import Path
 
 DEPLOY_ROS = Path(sys.executable).with_name("deploy-ros")
 STARTED = re.compile(r"^started (\w+) \((\w+)\) pid (\d+)$")
+READY = "every node is up"
+"""What the launcher prints once every node answers: the end of start-up."""
 FLIGHT = ("sequencer", "predictor", "monitor", "hairpin_actuator", "coil_mechanism")
 """Executables of the nodes that fly (not the mock plant, not the recorder, not the launcher)."""
 TICKS = os.sysconf("SC_CLK_TCK")
@@ -39,19 +42,23 @@ def cpu_s(pid: int) -> float | None:
 
 
 def one_run(config: list[str]) -> dict:
-    """One deployment: {process name: (executable, CPU s)}, its wall time and exit code."""
+    """One deployment: {process name: (executable, CPU s)} in all and at the first progress line
+    (start-up), its wall time and exit code."""
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     started = time.monotonic()
     launcher = subprocess.Popen([str(DEPLOY_ROS), "launch", *config], stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True, env=env)
     pids = {"launcher": ("launcher", launcher.pid)}
     last: dict[str, float] = {}
+    startup: dict[str, float] = {}
 
     def read_output():
         for line in launcher.stdout:
             match = STARTED.match(line.strip())
             if match:
                 pids[match[1]] = (match[2], int(match[3]))
+            elif READY in line and not startup:
+                startup.update({name: cpu_s(pid) or 0.0 for name, (_, pid) in list(pids.items())})
 
     reader = threading.Thread(target=read_output, daemon=True)
     reader.start()
@@ -63,6 +70,7 @@ def one_run(config: list[str]) -> dict:
         time.sleep(0.2)
     reader.join(5)
     return {"processes": {name: (pids[name][0], last.get(name, 0.0)) for name in pids},
+            "startup": {name: (pids[name][0], startup.get(name, 0.0)) for name in pids},
             "wall_s": time.monotonic() - started, "exit_code": launcher.returncode}
 
 
@@ -73,12 +81,14 @@ def summarize(runs: list[dict]) -> dict:
     def spread(values):
         return {"median": statistics.median(values), "min": min(values), "max": max(values)}
 
-    per_process = {name: spread([run["processes"].get(name, ("", 0.0))[1] for run in runs]) for name in names}
-    flight = spread([sum(cpu for exe, cpu in run["processes"].values() if exe in FLIGHT) for run in runs])
-    total = spread([sum(cpu for _, cpu in run["processes"].values()) for run in runs])
+    def figures(part):
+        per_process = {name: spread([run[part].get(name, ("", 0.0))[1] for run in runs]) for name in names}
+        flight = spread([sum(cpu for exe, cpu in run[part].values() if exe in FLIGHT) for run in runs])
+        total = spread([sum(cpu for _, cpu in run[part].values()) for run in runs])
+        return {"processes": per_process, "flight_nodes": flight, "total": total}
+
     return {"runs": len(runs), "exit_codes": [run["exit_code"] for run in runs],
-            "wall_s": spread([run["wall_s"] for run in runs]), "processes": per_process,
-            "flight_nodes": flight, "total": total}
+            "wall_s": spread([run["wall_s"] for run in runs]), **figures("processes"), "startup": figures("startup")}
 
 
 def main() -> int:
@@ -95,9 +105,14 @@ def main() -> int:
         return 0
     print(f"{result['runs']} deployments, exit codes {result['exit_codes']}, wall "
           f"{result['wall_s']['median']:.1f} s ({result['wall_s']['min']:.1f}-{result['wall_s']['max']:.1f})")
-    rows = list(result["processes"].items()) + [("flight nodes", result["flight_nodes"]), ("total", result["total"])]
-    for name, figures in rows:
-        print(f"  {name:<22} {figures['median']:6.2f} s CPU  ({figures['min']:.2f}-{figures['max']:.2f})")
+    startup = result["startup"]
+    rows = [(name, figures, startup["processes"][name]) for name, figures in result["processes"].items()]
+    rows += [("flight nodes", result["flight_nodes"], startup["flight_nodes"]),
+             ("total", result["total"], startup["total"])]
+    print(f"  {'process':<22} {'CPU s (range)':>20} {'of which start-up':>20}")
+    for name, figures, start in rows:
+        print(f"  {name:<22} {figures['median']:6.2f} ({figures['min']:5.2f}-{figures['max']:5.2f})"
+              f" {start['median']:8.2f} ({start['min']:4.2f}-{start['max']:4.2f})")
     return 0
 
 
