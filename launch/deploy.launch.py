@@ -13,9 +13,9 @@ node dies. (Jazzy's launch exits non-zero only on an error, so the handler raise
 
 start_deployment:=true also sends the goal, once the sequencer's action server is up,
     ros2 action send_goal --feedback /sequencer/run_deployment deploy_ros_msgs/action/RunDeployment "{}"
-and ends the launch when the goal is finished: exit 0 whatever the result (`send_goal` prints the
-status but does not return it), and the sequencer waits its start_timeout_s for every node to
-report. Otherwise send that goal yourself, or use `deploy-ros launch`, which waits for every node,
+and ends the launch when the goal is finished: exit 0 whatever the goal's result (`send_goal`
+prints the status but does not return it), non-zero when the goal could not be sent; the
+sequencer waits its start_timeout_s for every node to report. Otherwise send that goal yourself, or use `deploy-ros launch`, which waits for every node,
 shows progress and exits 0 only once deployed.
 """
 import tempfile
@@ -50,6 +50,13 @@ def _node_exited(event, context):
                            "ending the launch")
 
 
+def _goal_exited(event, context):
+    """The goal sender ending ends the launch; non-zero when it failed (no action server, a bad goal)."""
+    if event.returncode != 0:
+        raise RuntimeError(f"{event.action.name} exited with code {event.returncode}; ending the launch")
+    return [Shutdown(reason="the run_deployment goal is finished")]
+
+
 def _nodes(context, *args, **kwargs):
     config = load_launch_config(LaunchConfiguration("config").perform(context))
     run_dir = LaunchConfiguration("run_dir").perform(context)
@@ -69,8 +76,7 @@ def _nodes(context, *args, **kwargs):
                        for node in nodes]
     if _flag(context, "start_deployment"):
         goal = ExecuteProcess(cmd=GOAL_COMMAND, name="run_deployment", output="screen")
-        actions += [goal, RegisterEventHandler(OnProcessExit(
-            target_action=goal, on_exit=[Shutdown(reason="the run_deployment goal is finished")]))]
+        actions += [goal, RegisterEventHandler(OnProcessExit(target_action=goal, on_exit=_goal_exited))]
     return actions
 
 

@@ -343,6 +343,15 @@ def test_launch_file_start_deployment_sends_the_goal_and_ends_the_launch_with_it
     goal, handler = function(_launch_context(tmp_path, start_deployment="true"))[-2:]
     assert goal.kwargs["cmd"] == ["ros2", "action", "send_goal", "--feedback", "/sequencer/run_deployment",
                                   "deploy_ros_msgs/action/RunDeployment", "{}"]
-    assert handler.args[0].kwargs["target_action"] is goal
+    assert handler.args[0].kwargs["target_action"] is goal and handler.args[0].kwargs["on_exit"] is module._goal_exited
     with pytest.raises(ValueError, match="start_deployment:='yes' must be true or false"):
         function(_launch_context(tmp_path / "other", start_deployment="yes"))
+
+
+def test_the_goal_sender_ends_the_launch_and_its_failure_makes_it_non_zero(monkeypatch):
+    module = _launch_file(monkeypatch)
+    sender = types.SimpleNamespace(name="run_deployment-9")
+    (shutdown,) = module._goal_exited(types.SimpleNamespace(action=sender, returncode=0), None)
+    assert shutdown.kwargs == {"reason": "the run_deployment goal is finished"}
+    with pytest.raises(RuntimeError, match="run_deployment-9 exited with code 1"):  # e.g. no action server
+        module._goal_exited(types.SimpleNamespace(action=sender, returncode=1), None)
