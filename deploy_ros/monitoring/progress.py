@@ -14,13 +14,13 @@ Arrays are (batch, arms): the monitor judges one run, its evaluation many at onc
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from deploy_ros.configuration import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS
 from deploy_ros.monitoring.detectors import DetectorOutput, PersistentLevels
+from deploy_ros.validation import require_finite_fields
 
 PROGRESS_LEVELS = np.array([STARTED_PROGRESS, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95,
                             LATCHED_PROGRESS])
@@ -44,10 +44,7 @@ class ProgressLimits:
     persistence: int = 3
 
     def __post_init__(self):
-        for name in ("lag_s", "lag_fraction", "stall_s", "stall_progress", "overdue_fatal_s"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise ValueError(f"progress limit {name} = {value!r} must be finite and > 0")
+        require_finite_fields(self, ("lag_s", "lag_fraction", "stall_s", "stall_progress", "overdue_fatal_s"))
         if self.stall_progress >= LATCHED_PROGRESS - STARTED_PROGRESS:
             raise ValueError(f"stall_progress = {self.stall_progress} must be below the started-to-latched span")
         if isinstance(self.persistence, bool) or not isinstance(self.persistence, int) or self.persistence < 1:

@@ -12,12 +12,12 @@ than the declared one.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..configuration import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS, ReleaseEnvelope
+from ..validation import require_finite_fields
 from .path import StepPath
 
 
@@ -32,10 +32,7 @@ class EnvelopeSettings:
     learned_ratio: float = 2.0
 
     def __post_init__(self):
-        for name in ("fastest", "slowest", "allowance_s", "learned_ratio"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"envelope {name} = {value!r} must be finite and > 0")
+        require_finite_fields(self, ("fastest", "slowest", "allowance_s", "learned_ratio"))
         if not self.fastest <= 1 <= self.slowest:
             raise ValueError(f"envelope factors need fastest <= 1 <= slowest, got {self.fastest}, {self.slowest}")
         if not 0 <= self.arm_spread < 0.5:
