@@ -175,3 +175,32 @@ def test_a_damaged_coil_state_file_is_refused(tmp_path):
     (tmp_path / "coil.json").write_text('{"status": "UNCOILING", "angle": -1}')
     with pytest.raises(ValueError, match="malformed"):
         CoilMechanismCore(CONFIG, store=StateFile(tmp_path / "coil.json"))
+
+
+def test_a_signed_command_received_twice_is_accepted_once_and_a_different_copy_refused():
+    core = CoilMechanismCore(CONFIG, key=KEY)
+    command = CoilCommand(stamp_s=0.0, expires_s=1.0, command_id=1, step_index=0, action=CoilAction.UNCOIL,
+                          rate_rad_s=1.0, target_extension=1.0)
+    tag = compute_tag(KEY, command)
+    assert core.handle(command, 0.0, tag) is None
+    run(core, 0.0, 0.5)
+    assert core.handle(command, 0.5, tag) is None  # the same command again: accepted, not applied twice
+    faster = CoilCommand(**{**vars(command), "rate_rad_s": 2.0})
+    assert "authentication failed" in core.handle(faster, 0.5, tag)
+    state = core.step(0.5)
+    assert (state.last_command_id, state.last_rejected_command_id, state.state) == (1, 0, CoilStatus.UNCOILING)
+
+
+def test_an_unauthenticated_command_leaves_the_rejected_id_alone_so_it_cannot_abort_the_sequencer():
+    core, sender = CoilMechanismCore(CONFIG, key=KEY), Sender(key=KEY)
+    forged = CoilCommand(stamp_s=0.0, expires_s=1.0, command_id=1, step_index=0, action=CoilAction.UNCOIL,
+                         rate_rad_s=2.0, target_extension=1.0)
+    assert "authentication failed" in core.handle(forged, 0.0, bytes(32))
+    assert "unauthenticated" in core.handle(forged, 0.0, b"")
+    assert core.step(0.0).last_rejected_command_id == 0
+    assert sender.send(core, CoilAction.UNCOIL, 0.1, rate_rad_s=1.0, target_extension=1.0) is None  # the real id 1
+    state = core.step(0.1)
+    assert (state.last_command_id, state.last_rejected_command_id) == (1, 0)
+    sender.command_id = 0  # an authentic command refused (id 1 again, another action) is reported
+    assert "replayed" in sender.send(core, CoilAction.STOP, 0.2)
+    assert core.step(0.2).last_rejected_command_id == 1

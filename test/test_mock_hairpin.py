@@ -232,3 +232,35 @@ def test_a_state_file_of_another_actuator_or_damaged_is_refused(tmp_path):
     (tmp_path / "torn.json").write_text('{"actuator_id": "hp1_ar')
     with pytest.raises(ValueError, match="not valid JSON"):
         actuator(store=StateFile(tmp_path / "torn.json"))
+
+
+def signed(action, command_id, now, token=TOKEN):
+    command = ReleaseCommand(stamp_s=now, expires_s=now + 1.0, actuator_id="hp1_arm0", set_id="set1", step_index=1,
+                             action=action, command_id=command_id, arm_token=token)
+    return command, compute_tag(KEY, command)
+
+
+def test_a_signed_command_received_twice_is_answered_with_the_first_result_and_acted_on_once():
+    core = actuator(key=KEY)
+    (arm, arm_tag), (fire, fire_tag) = signed(ARM, 1, 0.0), signed(FIRE, 2, 0.1)
+    assert results(core.handle(arm, 0.0, arm_tag)) == results(core.handle(arm, 0.05, arm_tag)) == [AckResult.ACCEPTED]
+    # a replay raced ahead of the original, then the original: one release, no REJECTED
+    assert core.handle(fire, 0.1, fire_tag) == [] and core.handle(fire, 0.15, fire_tag) == []
+    assert core.state is ActuatorState.FIRING
+    [released] = core.tick(0.3)
+    [again] = core.handle(fire, 0.35, fire_tag)  # a late copy: the FIRE's result
+    assert (again.result, again.command_id) == (released.result, 2) == (AckResult.RELEASED, 2)
+    assert core.status(0.4).last_command_id == 2
+
+
+def test_a_copy_that_differs_from_the_last_command_is_still_refused():
+    core = actuator(key=KEY)
+    command, tag = signed(ARM, 1, 0.0)
+    core.handle(command, 0.0, tag)
+    forged = ReleaseCommand(**{**vars(command), "arm_token": 7})
+    for copy, copy_tag in ((forged, tag), (command, bytes(32)), (command, b"")):
+        [ack] = core.handle(copy, 0.05, copy_tag)
+        assert ack.result is AckResult.REJECTED
+    disarm, disarm_tag = signed(DISARM, 1, 0.0)
+    [older] = core.handle(disarm, 0.06, disarm_tag)  # same id, another command
+    assert older.result is AckResult.REJECTED and "replayed" in older.reason and core.state is ActuatorState.ARMED

@@ -101,15 +101,21 @@ class CoilMechanismCore:
         return self._angle / self.config.full_extension_angle_rad
 
     def handle(self, command: CoilCommand, now: Now | float, auth_tag: bytes = b"") -> str | None:
-        """Advance to `now`, then apply the command: None if accepted, else why it was rejected
-        (and nothing changed but last_rejected_command_id)."""
+        """Advance to `now`, then apply the command: None if accepted (or the last accepted one
+        again, not applied twice), else why it was rejected (and nothing changed but
+        last_rejected_command_id, which an unauthenticated command leaves alone)."""
         steady, stamp = readings(now)
         self._advance(steady)
-        reason = self._gate.check(command, auth_tag, stamp) or self._apply(command)
+        reason = self._gate.check(command, auth_tag, stamp)
+        if reason is not None and self._gate.is_repeat(command, auth_tag):
+            return None  # the command again: it was accepted, and is not applied twice
+        if reason is not None and self._gate.authentication_problem(command, auth_tag):
+            return reason  # not the sequencer's: its refusal is not reported as one of the sequencer's
+        reason = reason or self._apply(command)
         if reason is not None:
             self._last_rejected_command_id = command.command_id
         else:
-            self._gate.admit(command)
+            self._gate.admit(command, auth_tag)
         self._save(steady)
         return reason
 

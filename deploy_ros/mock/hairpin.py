@@ -108,6 +108,7 @@ class HairpinActuatorCore:
         self._arm_token = 0
         self._armed_at = 0.0
         self._fire_command_id = 0
+        self._last_result: tuple[AckResult | None, str] = (None, "")
         self._release_due: float | None = None
         self._fault = ""
         self._store = store
@@ -154,17 +155,30 @@ class HairpinActuatorCore:
         acks = self.tick(now)
         steady, stamp = readings(now)
         reason = self._gate.check(command, auth_tag, stamp)
+        if reason is not None and self._gate.is_repeat(command, auth_tag):
+            return acks + self._answer_again(command, stamp)
         if reason is None and command.set_id != self.config.set_id:
             reason = f"set_id {command.set_id!r} is not this actuator's set {self.config.set_id!r}"
         if reason is not None:
             return acks + [self._ack(command, stamp, AckResult.REJECTED, reason)]
         result, reason = self._apply(command, steady)
         if result is not AckResult.REJECTED:
-            self._gate.admit(command)
+            self._gate.admit(command, auth_tag)
+            self._last_result = (result, reason)
             self._save()
         if result is not None:
             acks.append(self._ack(command, stamp, result, reason))
         return acks
+
+    def _answer_again(self, command: ReleaseCommand, stamp: float) -> list[ActuatorAck]:
+        """The first answer to a command received again, changing nothing: its own result, or for
+        an accepted FIRE the RELEASED once the hairpin is out (none while it is coming out)."""
+        result, reason = self._last_result
+        if result is None:
+            if self._state is not ActuatorState.RELEASED:
+                return []
+            result, reason = AckResult.RELEASED, ""
+        return [self._ack(command, stamp, result, reason)]
 
     def tick(self, now: Now | float) -> list[ActuatorAck]:
         """Advance to `now`: an ARM past its window falls back to SAFE; a release whose latency

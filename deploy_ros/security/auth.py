@@ -175,20 +175,15 @@ class CommandGate:
         self._future_tolerance_s = future_tolerance_s
         self._max_lifetime_s = max_lifetime_s
         self.last_command_id = last_command_id
+        self._last_admitted: tuple[Command, bytes] | None = None
 
     def check(self, command: Command, auth_tag, now: float) -> str | None:
         """None if the command may be acted on at `now` (the ROS clock, s), else why it is rejected."""
         if not (math.isfinite(command.stamp_s) and math.isfinite(command.expires_s)):
             return f"stamp {command.stamp_s!r} or expiry {command.expires_s!r} is not finite"
-        if self._key is not None:
-            if len(auth_tag) == 0:
-                return "unauthenticated: auth_tag is empty and authentication is on"
-            try:
-                authentic = verify_tag(self._key, command, auth_tag)
-            except ValueError as error:
-                return f"malformed command: {error}"
-            if not authentic:
-                return "authentication failed: auth_tag does not match the command"
+        reason = self.authentication_problem(command, auth_tag)
+        if reason is not None:
+            return reason
         if command.command_id <= self.last_command_id:
             return (f"replayed or out of order: command_id {command.command_id} is not after "
                     f"the last accepted {self.last_command_id}")
@@ -203,6 +198,26 @@ class CommandGate:
                     f"(tolerance {self._future_tolerance_s} s)")
         return None
 
-    def admit(self, command: Command) -> None:
+    def authentication_problem(self, command: Command, auth_tag) -> str | None:
+        """Why the command is not the key holder's (None with no key, or when it is): a command that
+        fails here comes from no sender of the deployment, and answering it may not move anything."""
+        if self._key is None:
+            return None
+        if len(auth_tag) == 0:
+            return "unauthenticated: auth_tag is empty and authentication is on"
+        try:
+            authentic = verify_tag(self._key, command, auth_tag)
+        except ValueError as error:
+            return f"malformed command: {error}"
+        return None if authentic else "authentication failed: auth_tag does not match the command"
+
+    def admit(self, command: Command, auth_tag=b"") -> None:
         """Record the command as accepted: later commands must carry a larger command_id."""
         self.last_command_id = command.command_id
+        self._last_admitted = (command, bytes(auth_tag))
+
+    def is_repeat(self, command: Command, auth_tag=b"") -> bool:
+        """Whether this is the last admitted command again, field for field and with the same tag:
+        a copy of a command already acted on (a DDS duplicate, or a replay raced ahead of the
+        original), to be answered with the first one's result rather than refused."""
+        return self._last_admitted is not None and self._last_admitted == (command, bytes(auth_tag))
