@@ -7,6 +7,7 @@ import re
 import sys
 import time
 
+import pytest
 import yaml
 
 from system_harness import STRUCTURE, call, fast_sequence, set_parameters
@@ -172,3 +173,13 @@ def test_a_sequencer_whose_journal_another_holds_exits_2_with_the_reason(tmp_pat
     holder.close()  # the other sequencer has gone: this one takes the journal over
     third = _node(spawn, "sequencer", "sequencer", params, tmp_path)
     third.wait_for_output(rf"loaded from .*; journal {re.escape(str(path))}", 60)
+
+
+@pytest.mark.parametrize("executable", ["predictor", "structure_simulator", "monitor"])
+def test_a_node_given_a_bad_sequence_file_exits_2_with_the_reason_not_a_traceback(tmp_path, spawn, executable):
+    bad = tmp_path / "sequence.yaml"
+    bad.write_text("sequence:\n  id: broken\n  steps: []\nchecksum: sha256:0\n")
+    node = _node(spawn, executable, executable, {"sequence_file": str(bad)}, tmp_path)
+    assert node.wait(timeout=30) == 2
+    output = node.output()
+    assert "sequence" in output and "Traceback" not in output, output

@@ -35,7 +35,7 @@ KIND_FIELDS = {UNCOIL: ("rate_rad_s",), RELEASE: ("set", "squares"), TENSION: ("
 CHECKSUM_PATTERN = re.compile(r"^sha256:[0-9a-f]{64}$")
 
 
-class SequenceError(Exception):
+class SequenceError(ValueError):
     """A sequence file that cannot be used; `reasons` lists every problem found."""
 
     def __init__(self, reasons: list[str] | str):
