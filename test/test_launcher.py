@@ -80,6 +80,22 @@ def test_bad_launch_configs_are_refused_with_the_reason(tmp_path, launcher, mess
         load_launch_config(write_config(tmp_path, launcher))
 
 
+SET1 = [f"set1_arm{a}" for a in range(4)]
+SET2 = [f"set2_arm{a}" for a in range(4)]
+
+
+@pytest.mark.parametrize("sections, message", [
+    ({"a": None, "b": {"actuator_ids": SET2}}, "hosted by more than one node: set2_arm0 \\(a, b\\)"),
+    ({"a": {"actuator_ids": SET1}, "b": {"actuator_ids": SET2[:1]}},
+     "hosted by no node: set2_arm1, set2_arm2, set2_arm3"),
+], ids=["a section left out hosts every default id", "an actuator of the sequence hosted by none"])
+def test_a_launch_config_that_hosts_an_actuator_twice_or_not_at_all_is_refused(tmp_path, sections, message):
+    launcher = {"nodes": ["sequencer", "a=hairpin_actuator", "b=hairpin_actuator", "monitor"]}
+    path = write_config(tmp_path, launcher, {name: params for name, params in sections.items() if params})
+    with pytest.raises(LaunchConfigError, match=message):
+        load_launch_config(path)
+
+
 def test_unreadable_or_malformed_config(tmp_path):
     with pytest.raises(LaunchConfigError, match="cannot read"):
         load_launch_config(tmp_path / "nope.yaml")
@@ -355,3 +371,42 @@ def test_the_goal_sender_ends_the_launch_and_its_failure_makes_it_non_zero(monke
     assert shutdown.kwargs == {"reason": "the run_deployment goal is finished"}
     with pytest.raises(RuntimeError, match="run_deployment-9 exited with code 1"):  # e.g. no action server
         module._goal_exited(types.SimpleNamespace(action=sender, returncode=1), None)
+
+
+def test_the_live_display_shows_only_sequence_states_it_accepts(ros_node, ros_domain_id):
+    import rclpy
+    from deploy_ros_msgs.msg import SequenceState
+    from rclpy.signals import SignalHandlerOptions
+
+    from deploy_ros import interfaces
+    from deploy_ros.launcher.progress import Display
+    from deploy_ros.launcher.session import DeploymentSession
+    from deploy_ros.nodes.qos import topic_qos
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    session = DeploymentSession(context, Display(io.StringIO(), is_tty=False), sequence_checksum="sha256:real")
+    try:
+        publisher = ros_node.node.create_publisher(SequenceState, interfaces.SEQUENCE_STATE.name,
+                                                   topic_qos(interfaces.SEQUENCE_STATE))
+        stamp = ros_node.node.get_clock().now().to_msg()
+
+        def state(**fields):
+            message = SequenceState(stamp=stamp, state=SequenceState.RUNNING, step_count=4, step_index=1,
+                                    sequence_checksum="sha256:real", step_id="release_set1")
+            for name, value in fields.items():
+                setattr(message, name, value)
+            return message
+
+        for forged in (state(step_index=78), state(sequence_checksum="sha256:other", step_index=2)):
+            publisher.publish(forged)
+            before = session.states_refused
+            ros_node.spin_until(lambda: (session.spin(0.01), session.states_refused > before)[1], 10,
+                                "the forged state refused")
+        assert session.progress.step_index is None or session.progress.step_index != 78
+        publisher.publish(state())
+        ros_node.spin_until(lambda: (session.spin(0.01), session.progress.step_index == 1)[1], 10, "a valid state shown")
+        assert session.states_refused == 2
+    finally:
+        session.close()
+        rclpy.try_shutdown(context=context)

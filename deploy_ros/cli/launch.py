@@ -43,18 +43,16 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def _actuator_ids(config) -> list[str]:
-    """Every actuator of the sequencer's sequence file (empty if it cannot be read: the sequencer
-    then refuses it and the launcher reports the sequencer's reason)."""
+def _sequence(config):
+    """The sequencer's sequence file, or None if it cannot be read (the sequencer then refuses it
+    and the launcher reports the sequencer's reason)."""
     from deploy_ros.sequencing import DEFAULT_SEQUENCE, SequenceError, load_sequence
 
     sequencer = config.nodes_of("sequencer")[0].name
-    path = config.parameter(sequencer, "sequence_file") or str(DEFAULT_SEQUENCE)
     try:
-        sequence = load_sequence(path)
+        return load_sequence(config.parameter(sequencer, "sequence_file") or str(DEFAULT_SEQUENCE))
     except SequenceError:
-        return []
-    return [a for members in sequence.actuator_sets.values() for a in members]
+        return None
 
 
 def _recording_path(config, run_dir: Path) -> Path | None:
@@ -113,7 +111,8 @@ def run(args) -> int:
     parameters = write_run_parameters(config, run_dir, key_file, recording)
     os.environ.update(LOCALHOST_ENV)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    actuator_ids = _actuator_ids(config)
+    sequence = _sequence(config)
+    actuator_ids = [] if sequence is None else [a for members in sequence.actuator_sets.values() for a in members]
 
     display = Display(sys.stdout, sys.stdout.isatty())
     signals = []
@@ -151,7 +150,7 @@ def run(args) -> int:
             command = node_command(spec, [config.structure_file, parameters], sys.executable)
             child = group.start(spec.name, command, env)
             display.line(f"started {spec.name} ({spec.executable}) pid {child.pid}")
-        session = DeploymentSession(context, display)
+        session = DeploymentSession(context, display, None if sequence is None else sequence.checksum)
         if args.nodes_only:
             return _serve(session, display, supervise, signals)
         problem = session.wait_ready(actuator_ids, config.startup_timeout_s, supervise, lambda: bool(signals),
@@ -176,6 +175,9 @@ def run(args) -> int:
             signal.signal(signum, handler)
     outcome = Outcome(**{**outcome.__dict__, "run_dir": str(run_dir)})
     print(summary(outcome, session.progress, session.step_names), flush=True)
+    if session.states_refused:
+        print(f"  sequence states refused and not shown: {session.states_refused} (of another sequence, "
+              f"out of order, stamped ahead or malformed)", flush=True)
     if recording is not None:
         print(f"  recording: {recording} (deploy-ros report {recording})", flush=True)
     unclean = {name: code for name, code in codes.items() if code not in (0, None)}

@@ -29,7 +29,9 @@ from pathlib import Path
 
 import yaml
 
+from deploy_ros.mock.hairpin import DEFAULT_ACTUATORS
 from deploy_ros.model.files import config_path
+from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, SequenceError, load_sequence
 
 DEFAULT_CONFIG = config_path("deploy_ros.yaml")
 """The default launch configuration: the 1.7 m prototype with mock hardware."""
@@ -170,6 +172,7 @@ def load_launch_config(path: str | Path) -> LaunchConfig:
     if not structure.is_file():
         raise LaunchConfigError(f"launcher.structure_file: {structure} does not exist")
     parameters = {name: resolve_paths(params, base) for name, params in sections.items()}
+    _check_hosting(nodes, parameters)
     return LaunchConfig(
         path=path, structure_file=structure, nodes=nodes,
         parameters={spec.name: parameters.get(spec.name, {}) for spec in nodes},
@@ -180,6 +183,30 @@ def load_launch_config(path: str | Path) -> LaunchConfig:
         rest_timeout_s=_number(settings, "rest_timeout_s"),
         step_mode=settings["step_mode"], authenticate=settings["authenticate"],
         extra_sections={name: p for name, p in parameters.items() if name not in names})
+
+
+def _check_hosting(nodes, parameters: dict) -> None:
+    """Every actuator of the sequencer's sequence hosted by exactly one hairpin_actuator node, as
+    the nodes' actuator_ids (or their default) say: a section left out hosts every default id,
+    so two nodes would answer for one hairpin. A sequence that cannot be read is the sequencer's
+    to report."""
+    hosts: dict[str, list[str]] = {}
+    for spec in nodes:
+        if spec.executable == "hairpin_actuator":
+            for actuator in parameters.get(spec.name, {}).get("actuator_ids", DEFAULT_ACTUATORS):
+                hosts.setdefault(str(actuator), []).append(spec.name)
+    twice = {actuator: names for actuator, names in hosts.items() if len(names) > 1}
+    if twice:
+        raise LaunchConfigError("actuators hosted by more than one node: " + "; ".join(
+            f"{actuator} ({', '.join(names)})" for actuator, names in sorted(twice.items())))
+    sequencer = next(spec.name for spec in nodes if spec.executable == "sequencer")
+    try:
+        sequence = load_sequence(parameters.get(sequencer, {}).get("sequence_file", str(DEFAULT_SEQUENCE)))
+    except SequenceError:
+        return
+    missing = [a for members in sequence.actuator_sets.values() for a in members if a not in hosts]
+    if hosts and missing:  # no hairpin node at all: the actuators are flight software's
+        raise LaunchConfigError(f"actuators of the sequence hosted by no node: {', '.join(missing)}")
 
 
 def run_parameters(config: LaunchConfig, run_dir: Path, key_file: Path | None, recording: Path | None = None) -> dict:

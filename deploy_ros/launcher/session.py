@@ -21,7 +21,9 @@ from deploy_ros import interfaces
 from deploy_ros.launcher.operator import StaleHoldResumer
 from deploy_ros.launcher.progress import (
     COIL_STATES, SHOWN_EVENTS, STATES, Display, Outcome, Progress, event_line, mean_folds, name_of, worse_level)
+from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
+from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.interfaces import COIL_MOVING
 
 READY, COMPLETE = SequenceState.READY, SequenceState.COMPLETE
@@ -29,7 +31,9 @@ REFUSED_STATES = (SequenceState.IDLE, SequenceState.SAFE_HOLD, SequenceState.COM
 
 
 class DeploymentSession:
-    def __init__(self, context, display: Display, clock=time.monotonic):
+    def __init__(self, context, display: Display, sequence_checksum: str | None = None, clock=time.monotonic):
+        """`sequence_checksum`: the sequence the sequencer runs; a state of another is refused
+        (counted in `states_refused`, not shown), as is one out of order, stamped ahead or malformed."""
         self.context = context
         self.display = display
         self.clock = clock
@@ -44,6 +48,8 @@ class DeploymentSession:
         self.coil_seen = False
         self.divergence_seen = False
         self._state_msg: SequenceState | None = None
+        self._states = SequenceStateFilter(sequence_checksum)
+        self.states_refused = 0
         self._held_since: float | None = None
         node = self.node
         node.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name, self._on_state,
@@ -73,6 +79,10 @@ class DeploymentSession:
     # ------------------------------------------------------------ subscriptions
 
     def _on_state(self, message: SequenceState) -> None:
+        if self._states.admit(translate.sequence_state_view(message),
+                              self.node.get_clock().now().nanoseconds * 1e-9) is not None:
+            self.states_refused += 1
+            return
         p = self.progress
         self._state_msg = message
         self.sequence_id = message.sequence_id or self.sequence_id

@@ -33,6 +33,9 @@ from deploy_ros.sequencing.interfaces import AckResult, ActuatorAck, ReleaseActi
 from deploy_ros.validation import require_finite_fields
 from deploy_ros.timebase import Now, readings
 
+DEFAULT_ACTUATORS = [f"set{s}_arm{a}" for s in (1, 2) for a in range(4)]
+"""The actuators of config/sequence_default.yaml: what a hairpin node hosts unless told."""
+
 
 class ActuatorState(IntEnum):
     """deploy_ros_msgs/ActuatorStatus state constants."""

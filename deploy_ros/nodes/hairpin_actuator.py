@@ -6,7 +6,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from deploy_ros import interfaces
-from deploy_ros.mock.hairpin import HairpinActuatorCore, HairpinConfig, HairpinFaults
+from deploy_ros.mock.hairpin import DEFAULT_ACTUATORS, HairpinActuatorCore, HairpinConfig, HairpinFaults
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
     InputRejections, NodeClock, Parameter, declare, finite_positive, optional_key, state_file, string_list)
@@ -15,7 +15,6 @@ from deploy_ros.nodes.runner import run_node
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S
 from deploy_ros.sequencing.interfaces import AckResult
 
-DEFAULT_ACTUATORS = [f"set{s}_arm{a}" for s in (1, 2) for a in range(4)]
 NACK_RESULTS = {"FAILED": AckResult.FAILED, "REJECTED": AckResult.REJECTED}
 CORE_FAULTS = ("fault_stuck", "fault_late", "fault_late_s", "fault_nack", "fault_nack_result")
 FAULT_PARAMETERS = CORE_FAULTS + ("fault_lose_ack",)
