@@ -97,6 +97,13 @@ predictor:
     sequence_file: sequence_default.yaml
     rate_hz: 50.0
     release_duration_s: 2.0
+    envelope:                 # when each arm must have started and latched (docs/monitor.md)
+      slowest: 2.0            # latest start / latch: this factor of the predicted times ...
+      fastest: 0.5            # ... and a latch before this factor is early (reported, no fault)
+      arm_spread: 0.05        # an arm's own duration may differ from its set's by this fraction
+      allowance_s: 0.1        # added to the latest start and latch
+      learned_ratio: 2.0      # after a release was seen: its time scale / and x this
+    learn: true               # rescale later releases by the time scale the releases seen showed
     use_sim_time: false
 
 structure_simulator:
