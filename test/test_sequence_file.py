@@ -8,7 +8,7 @@ import yaml
 
 from deploy_ros.sequencing import (
     SequenceError, compute_checksum, load_sequence, load_validated, validate, write_sequence)
-from deploy_ros.sequencing.sequence import canonical_json, sequence_from_document
+from deploy_ros.sequencing.sequence import MAX_SEQUENCE_BYTES, canonical_json, sequence_from_document
 from sequencing_harness import DEFAULT_SEQUENCE_FILE, default_mapping
 
 
@@ -211,3 +211,31 @@ def test_write_sequence_refuses_non_plain_data(tmp_path):
     mapping["description"] = object()
     with pytest.raises(SequenceError, match="not plain data"):
         write_sequence(tmp_path / "s.yaml", mapping)
+
+
+def test_only_a_regular_file_of_bounded_size_is_read_and_a_fifo_does_not_block(tmp_path):
+    import os
+    import threading
+
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)
+    done = threading.Event()
+    errors = []
+
+    def load():
+        try:
+            load_sequence(fifo)
+        except SequenceError as error:
+            errors.append(str(error))
+        done.set()
+
+    threading.Thread(target=load, daemon=True).start()
+    assert done.wait(5.0), "reading a FIFO nobody writes to blocked"
+    assert "not a regular file" in errors[0]
+    for path, reason in ((tmp_path, "directory"), (tmp_path / "missing.yaml", "No such file")):
+        with pytest.raises(SequenceError, match=reason):
+            load_sequence(path)
+    big = tmp_path / "big.yaml"
+    big.write_text("#" * (MAX_SEQUENCE_BYTES + 1))
+    with pytest.raises(SequenceError, match="more than the"):
+        load_sequence(big)

@@ -10,7 +10,9 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import re
+import stat
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -111,10 +113,32 @@ class _StrictLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+MAX_SEQUENCE_BYTES = 1 << 20
+"""A sequence file is a few kB; anything over this is refused unread."""
+
+
+def read_bounded(path: str | Path, limit: int = MAX_SEQUENCE_BYTES) -> str:
+    """The text of a regular file of at most `limit` bytes, opened without blocking: a FIFO, a
+    device or a directory is refused at once instead of stalling the caller (an executor thread)
+    until someone writes to it. OSError or UnicodeDecodeError naming what is wrong."""
+    descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    with os.fdopen(descriptor, "rb") as file:
+        info = os.fstat(file.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise OSError(f"not a regular file ({stat.filemode(info.st_mode)})")
+        if info.st_size > limit:
+            raise OSError(f"{info.st_size} bytes, more than the {limit} a sequence file may have")
+        data = file.read(limit + 1)
+    if len(data) > limit:
+        raise OSError(f"more than the {limit} bytes a sequence file may have")
+    return data.decode("utf-8")
+
+
 def load_sequence(path: str | Path) -> Sequence:
-    """Read a sequence file into dataclasses; SequenceError for unreadable, malformed or mistyped files."""
+    """Read a sequence file into dataclasses; SequenceError for unreadable, malformed or mistyped
+    files, and for anything but a regular file of at most MAX_SEQUENCE_BYTES (read_bounded)."""
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = read_bounded(path)
     except (OSError, UnicodeDecodeError) as error:
         raise SequenceError(f"cannot read sequence file {path}: {error}")
     try:
