@@ -273,13 +273,17 @@ def test_actuator_wall_clock_stepped_an_hour_back_before_its_set_refuses_command
              and "status of 'set2_arm" in e.detail and "is stale" in e.detail]
     assert stale, [e.detail for e in _events_since(seen, stepped, "INPUT_REJECTED")]
     arms = [c for c in _release_commands(seen, since=stale[0], actions=(ARM,)) if c.actuator_id in SET2]
-    refused = [m for t, m in seen.rejections
-               if t > stepped and m.node == "/hairpin_set2" and "in the future" in m.reason]
-    assert len(refused) >= len(arms), (arms, refused)
+
+    def refused():
+        return [m for t, m in seen.rejections
+                if t > stepped and m.node == "/hairpin_set2" and "in the future" in m.reason]
+    deadline = time.monotonic() + 5.0  # the last refusals may still be on their way when the abort is seen
+    ros_node.spin_until(lambda: len(refused()) >= len(arms) or time.monotonic() > deadline, 10, "the refusals")
+    assert len(refused()) >= len(arms), (arms, refused())
     assert result.final_state == SequenceState.ABORTED and aborted_at - stepped <= ACTUATOR_TIMEOUT_S + MARGIN_S
     assert not _release_commands(seen, since=stepped, actions=(FIRE,)) and not [a for a in SET2 if a in released_at]
     print(f"\nactuator -1 h after set 1: ABORT after {aborted_at - stepped:.2f} s ({result.reason}); "
-          f"set 2 ARMs sent once its clock had moved: {len(arms)}, refused as in the future: {len(refused)}")
+          f"set 2 ARMs sent once its clock had moved: {len(arms)}, refused as in the future: {len(refused())}")
 
     corrected = _put_right(ros_node, launcher, seen, clock)
     handle = _goal(ros_node, launcher, client)
