@@ -24,6 +24,7 @@
   <!-- launch/deploy.launch.py start_deployment:=true runs `ros2 action send_goal` -->
   <exec_depend>ros2action</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-cryptography</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -37,7 +37,7 @@ sequencer:
     sequence_file: sequence_default.yaml
     known_actuators: [set1_arm0, set1_arm1, set1_arm2, set1_arm3, set2_arm0, set2_arm1, set2_arm2, set2_arm3]
     journal_dir: ""           # "" with deploy-ros launch: <run dir>/journal
-    key_file: ""              # deploy-ros launch sets it when launcher.authenticate is true
+    key_dir: ""               # deploy-ros launch sets it (every node) when launcher.authenticate is true
     reaction_warn: hold
     reaction_fatal: abort
     reaction_stale: hold
@@ -59,7 +59,7 @@ coil_mechanism:
     tension_rate_n_s: 2.0
     rate_hz: 20.0
     fault_jam_at_extension: -1.0
-    key_file: ""
+    key_dir: ""
     state_dir: ""             # "" with deploy-ros launch: <run dir>/state (survives a restart)
 
 hairpin_set1:
@@ -74,7 +74,7 @@ hairpin_set1:
     fault_late_s: 1.0
     fault_nack: ""
     fault_nack_result: FAILED
-    key_file: ""
+    key_dir: ""
     state_dir: ""             # "" with deploy-ros launch: <run dir>/state (survives a restart)
 
 hairpin_set2:
@@ -89,7 +89,7 @@ hairpin_set2:
     fault_late_s: 1.0
     fault_nack: ""
     fault_nack_result: FAILED
-    key_file: ""
+    key_dir: ""
     state_dir: ""             # "" with deploy-ros launch: <run dir>/state (survives a restart)
 
 predictor:

@@ -29,8 +29,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from deploy_ros import interfaces
-from deploy_ros.launcher.config import DEFAULT_CONFIG, load_launch_config, write_run_parameters
-from deploy_ros.security.auth import generate_key_file
+from deploy_ros.launcher.config import DEFAULT_CONFIG, create_run_keystore, load_launch_config, write_run_parameters
 
 GOAL_COMMAND = ["ros2", "action", "send_goal", "--feedback", interfaces.RUN_DEPLOYMENT.name,
                 interfaces.RUN_DEPLOYMENT.type, "{}"]
@@ -62,11 +61,7 @@ def _nodes(context, *args, **kwargs):
     run_dir = LaunchConfiguration("run_dir").perform(context)
     run_dir = Path(run_dir) if run_dir else Path(tempfile.mkdtemp(prefix="deploy-ros-run-"))
     run_dir.mkdir(parents=True, exist_ok=True)
-    key_file = None
-    if config.authenticate:
-        key_file = run_dir / "command.key"
-        generate_key_file(str(key_file))
-    parameters = write_run_parameters(config, run_dir, key_file)
+    parameters = write_run_parameters(config, run_dir, create_run_keystore(config, run_dir))
     sim_time = {"use_sim_time": _flag(context, "use_sim_time")}
     nodes = [Node(package="deploy_ros", executable=spec.executable, name=spec.name, output="screen",
                   parameters=[str(config.structure_file), str(parameters), sim_time],
@@ -86,7 +81,7 @@ def generate_launch_description():
         DeclareLaunchArgument("config", default_value=str(DEFAULT_CONFIG),
                               description="launch configuration (ROS parameter file with a launcher section)"),
         DeclareLaunchArgument("run_dir", default_value="",
-                              description="directory for the run's parameters, key and journal (default: new temp dir)"),
+                              description="directory for the run's parameters, keystore and journal (default: new temp dir)"),
         DeclareLaunchArgument("use_sim_time", default_value="false",
                               description="every node on the /clock of a simulator"),
         DeclareLaunchArgument("start_deployment", default_value="false",

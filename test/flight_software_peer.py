@@ -10,12 +10,17 @@ It takes the place of the launcher and of the structure's sensors:
 * injects the fault once the deployment is RUNNING in the step named --inject-at-step, and waits
   for a DivergenceReport that flags that arm and square.
 
+With --keystore (the run's keystore directory) it signs what it publishes as the ICD says: the
+measured configuration as the `sensor` principal.
+
 Prints one JSON object per line (what it saw), and "DONE" with the action result at the end.
 """
 import argparse
 import json
+import struct
 import sys
 import time
+from pathlib import Path
 
 import rclpy
 from deploy_ros_msgs.action import RunDeployment
@@ -23,6 +28,7 @@ from deploy_ros_msgs.msg import DivergenceReport, SequenceEvent, SequenceState, 
 from deploy_ros_msgs.srv import ValidateSequence
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 
 
 def qos(reliable: bool, latched: bool, depth: int) -> QoSProfile:
@@ -30,6 +36,23 @@ def qos(reliable: bool, latched: bool, depth: int) -> QoSProfile:
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def topic_signer(keystore: str, principal: str, message_type):
+    """A function that turns a message into the signed bytes to publish (docs/interfaces.md:
+    Ed25519 over label, zero byte, the serialization up to auth_tag's length word)."""
+    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+    key = Ed25519PrivateKey.from_private_bytes((Path(keystore) / f"{principal}.key").read_bytes())
+    label = f"deploy_ros/{message_type.__name__}/v1".encode() + b"\0"
+    last = [0]
+
+    def sign(message) -> bytes:
+        last[0] = max(last[0] + 1, time.time_ns())
+        message.auth_counter, message.auth_tag = last[0], []
+        raw = serialize_message(message)
+        end = len(raw) - 4 if (len(raw) - 8) % 8 == 0 else len(raw) - 8  # the tag's length word
+        return raw[:end] + struct.pack("<I", 64) + key.sign(label + raw[:end])
+    return sign
 
 
 def say(**fields) -> None:
@@ -43,12 +66,14 @@ def main() -> int:
     parser.add_argument("--square", type=int, default=1)
     parser.add_argument("--inject-deg", type=float, default=30.0)
     parser.add_argument("--timeout", type=float, default=60.0)
+    parser.add_argument("--keystore", default="", help="the run's keystore directory; empty = sign nothing")
     args = parser.parse_args()
 
     rclpy.init()
     node = rclpy.create_node("flight_software")
     seen = {"state": None, "events": [], "reports": 0, "injecting": False, "flagged": None, "feedback": 0}
     measured = node.create_publisher(StructureConfiguration, "/deploy/measured_configuration", qos(False, False, 10))
+    sign_measured = args.keystore and topic_signer(args.keystore, "sensor", StructureConfiguration)
 
     def on_expected(message: StructureConfiguration) -> None:
         if seen["injecting"]:
@@ -56,7 +81,7 @@ def main() -> int:
                 if square.arm == args.arm and square.square == args.square:
                     square.outer_fold_deg += args.inject_deg
         message.step_progress = float("nan")  # unknown, as for any measurement
-        measured.publish(message)
+        measured.publish(sign_measured(message) if sign_measured else message)
 
     def on_state(message: SequenceState) -> None:
         previous = seen["state"]

@@ -1,16 +1,19 @@
-"""HMAC command authentication, key files and the command gate."""
+"""Signed commands (the sequencer's Ed25519 signature of the canonical bytes) and the command gate."""
 import dataclasses
-import os
 import random
 
 import pytest
 
 from deploy_ros.security.auth import (
-    COMMAND_LAYOUTS, MIN_KEY_BYTES, CommandGate, KeyFileError, canonical_bytes, compute_tag,
-    generate_key_file, load_key, nanoseconds_to_seconds, seconds_to_nanoseconds, verify_tag)
+    COMMAND_LAYOUTS, CommandGate, canonical_bytes, nanoseconds_to_seconds, seconds_to_nanoseconds, sign_command,
+    verify_command)
+from deploy_ros.security.keys import SEQUENCER, derive_private_key
 from deploy_ros.sequencing.interfaces import CoilAction, CoilCommand, ReleaseAction, ReleaseCommand
 
-KEY = bytes(range(32))
+MASTER = bytes(range(32))
+KEY = derive_private_key(MASTER, SEQUENCER)
+PUBLIC = KEY.public_key()
+OTHER = derive_private_key(MASTER, "set1_arm0")
 
 
 def release(**changes):
@@ -31,17 +34,17 @@ def test_layout_covers_every_field_in_message_order(command_type):
     assert [name for name, _ in layout] == [field.name for field in dataclasses.fields(command_type)]
 
 
-def test_tag_verifies_and_any_field_change_breaks_it():
+def test_signature_verifies_and_any_field_change_breaks_it():
     command = release()
-    tag = compute_tag(KEY, command)
-    assert len(tag) == 32 and verify_tag(KEY, command, tag)
-    assert verify_tag(KEY, command, list(tag))  # rclpy gives uint8[] as a sequence of ints
+    tag = sign_command(KEY, command)
+    assert len(tag) == 64 and verify_command(PUBLIC, command, tag)
+    assert verify_command(PUBLIC, command, list(tag))  # rclpy gives uint8[] as a sequence of ints
     changes = dict(stamp_s=100.000000001, expires_s=102.0, actuator_id="hp1_arm1", set_id="set2",
                    step_index=2, action=ReleaseAction.ARM, command_id=8, arm_token=12346)
     for name, value in changes.items():
-        assert not verify_tag(KEY, release(**{name: value}), tag), name
-    assert not verify_tag(bytes(32), command, tag)
-    assert not verify_tag(KEY, command, tag[:-1])
+        assert not verify_command(PUBLIC, release(**{name: value}), tag), name
+    assert not verify_command(PUBLIC, command, sign_command(OTHER, command))  # an actuator's key signs nothing
+    assert not verify_command(PUBLIC, command, tag[:-1])
 
 
 def test_field_boundaries_are_unambiguous():
@@ -69,42 +72,13 @@ def test_time_round_trip_through_message_integers_is_exact():
         assert seconds_to_nanoseconds(received) == sec * 10**9 + nanosec
 
 
-def test_generated_key_loads_and_is_private(tmp_path):
-    path = tmp_path / "key"
-    key = generate_key_file(str(path))
-    assert len(key) == MIN_KEY_BYTES and os.stat(path).st_mode & 0o777 == 0o600
-    assert load_key(str(path)) == key
-    with pytest.raises(FileExistsError):
-        generate_key_file(str(path))
-
-
-@pytest.mark.parametrize("content, mode, message", [
-    (None, 0o600, "does not exist"),
-    (b"", 0o600, "is empty"),
-    (b"x" * 31, 0o600, "holds 31 bytes"),
-    (b"x" * 32, 0o644, "chmod 600"),
-    (b"x" * 32, 0o640, "chmod 600"),
-])
-def test_unusable_key_files_are_refused(tmp_path, content, mode, message):
-    path = tmp_path / "key"
-    if content is not None:
-        path.write_bytes(content)
-        path.chmod(mode)
-    with pytest.raises(KeyFileError, match=message):
-        load_key(str(path))
-
-
-def test_empty_key_path_is_refused():
-    with pytest.raises(KeyFileError, match="no key file"):
-        load_key("")
-
-
 def test_gate_rejects_and_changes_nothing():
-    gate = CommandGate(KEY, future_tolerance_s=0.5)
+    gate = CommandGate(PUBLIC, future_tolerance_s=0.5)
     good = release()
     cases = {
         "unauthenticated": (good, b""),
-        "authentication failed": (good, bytes(32)),
+        "authentication failed": (good, bytes(64)),
+        "not the sequencer's": (good, sign_command(OTHER, good)),
         "expired": (release(expires_s=99.0), None),
         "in the future": (release(stamp_s=100.6, expires_s=102.0), None),
         "not finite": (release(stamp_s=float("nan")), b"x" * 32),
@@ -113,28 +87,24 @@ def test_gate_rejects_and_changes_nothing():
         "valid for 3600.000 s": (release(stamp_s=99.0, expires_s=3699.0), None),
     }
     for expected_reason, (command, tag) in cases.items():
-        tag = compute_tag(KEY, command) if tag is None else tag
+        tag = sign_command(KEY, command) if tag is None else tag
         reason = gate.check(command, tag, now=100.0)
         assert reason is not None and expected_reason in reason
     assert gate.last_command_id == 0
-    assert gate.check(good, compute_tag(KEY, good), now=100.0) is None
+    assert gate.check(good, sign_command(KEY, good), now=100.0) is None
     gate.admit(good)
     for command_id in (good.command_id, good.command_id - 1):
         replay = release(command_id=command_id)
-        assert "replayed" in gate.check(replay, compute_tag(KEY, replay), now=100.0)
+        assert "replayed" in gate.check(replay, sign_command(KEY, replay), now=100.0)
 
 
 def test_gate_restored_counter_refuses_what_came_before_a_restart():
-    gate = CommandGate(KEY, last_command_id=41)
+    gate = CommandGate(PUBLIC, last_command_id=41)
     for command_id, admitted in ((41, False), (40, False), (42, True)):
         command = release(command_id=command_id)
-        assert (gate.check(command, compute_tag(KEY, command), now=100.0) is None) is admitted
+        assert (gate.check(command, sign_command(KEY, command), now=100.0) is None) is admitted
 
 
 def test_gate_without_key_ignores_tags():
     assert CommandGate(None).check(release(), b"", now=100.0) is None
 
-
-def test_gate_refuses_short_key():
-    with pytest.raises(ValueError):
-        CommandGate(b"short")

@@ -64,7 +64,7 @@ def test_envelope_is_written_in_place_and_decoded_from_the_bytes():
 
 @pytest.mark.parametrize("corrupt, reason", [
     (lambda raw: raw[:100], "message ends"),
-    (lambda raw: raw[:-8], "inside squares"),
+    (lambda raw: raw[:-20], "inside squares"),
     (lambda raw: b"\x01\x00" + raw[2:], "not a little-endian CDR"),
 ])
 def test_decoding_refuses_malformed_bytes(corrupt, reason):

@@ -21,6 +21,7 @@ from system_harness import alive
 from deploy_ros.launcher import config as launch_config
 from deploy_ros.launcher.config import LaunchConfigError, NodeSpec, load_launch_config
 from deploy_ros.launcher.operator import StaleHoldResumer
+from deploy_ros.security.keys import Keystore
 from deploy_ros.launcher.processes import ProcessGroup
 from deploy_ros.launcher.progress import (
     Display, Outcome, Progress, event_line, mean_folds, status_line, step_label, summary, worse_level)
@@ -51,7 +52,7 @@ def test_default_config_starts_every_node_of_the_prototype_with_two_actuator_pro
     assert config.structure_file == ROOT / "config" / "prototype_1p7m.yaml"
     # Relative *_file parameters are resolved against the config's directory.
     assert config.parameter("sequencer", "sequence_file") == str(ROOT / "config" / "sequence_default.yaml")
-    assert config.parameter("sequencer", "key_file") == ""  # empty stays empty
+    assert config.parameter("sequencer", "key_dir") == ""  # empty stays empty
     assert config.authenticate and not config.step_mode
 
 
@@ -107,25 +108,27 @@ def test_unreadable_or_malformed_config(tmp_path):
         load_launch_config(tmp_path / "list.yaml")
 
 
-def test_run_parameters_give_the_run_its_journal_state_and_key(tmp_path):
+def test_run_parameters_give_the_run_its_journal_state_and_keystore(tmp_path):
     path = write_config(tmp_path, {"nodes": ["sequencer", "hp=hairpin_actuator", "monitor"]},
                         {"sequencer": {"sequence_file": "seq.yaml", "reaction_warn": "hold"},
                          "hp": {"actuator_ids": ["a"]}, "other": {"x": 1}})
     config = load_launch_config(path)
     assert config.extra_sections == {"other": {"x": 1}}
-    key = tmp_path / "run" / "command.key"
-    document = launch_config.run_parameters(config, tmp_path / "run", key)
+    keys = tmp_path / "run" / "keys"
+    document = launch_config.run_parameters(config, tmp_path / "run", keys)
     assert list(document) == ["sequencer", "hp", "monitor"]
     sequencer = document["sequencer"]["ros__parameters"]
     assert sequencer["journal_dir"] == str(tmp_path / "run" / "journal")
-    assert sequencer["key_file"] == str(key) and document["hp"]["ros__parameters"]["key_file"] == str(key)
-    assert "key_file" not in document["monitor"]["ros__parameters"]
+    for name in ("sequencer", "hp", "monitor"):  # every node that signs or checks messages
+        assert document[name]["ros__parameters"]["key_dir"] == str(keys)
     assert document["hp"]["ros__parameters"]["state_dir"] == str(tmp_path / "run" / "state")
     assert "state_dir" not in document["monitor"]["ros__parameters"]
     assert sequencer["sequence_file"] == str(tmp_path / "seq.yaml")
     (tmp_path / "run").mkdir()
     written = launch_config.write_run_parameters(config, tmp_path / "run", None)
-    assert "key_file" not in yaml.safe_load(written.read_text())["hp"]["ros__parameters"]
+    assert "key_dir" not in yaml.safe_load(written.read_text())["hp"]["ros__parameters"]
+    keystore = Keystore.load(launch_config.create_run_keystore(config, tmp_path / "run"))
+    assert {"a", "sequencer", "monitor", "operator"} <= keystore.principals  # hosted ids too
 
 
 def test_node_command_runs_the_module_with_its_name_and_parameter_files():
@@ -338,7 +341,8 @@ def test_launch_file_starts_the_same_nodes_with_the_same_parameter_files(monkeyp
         assert node.kwargs["parameters"] == [str(config.structure_file), str(tmp_path / "run" / "parameters.yaml"),
                                              {"use_sim_time": True}]
         assert node.kwargs["additional_env"] == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    assert (tmp_path / "run" / "command.key").stat().st_mode & 0o077 == 0
+    assert (tmp_path / "run" / "keys").stat().st_mode & 0o077 == 0
+    assert Keystore.load(tmp_path / "run" / "keys").public_key("set2_arm3") is not None
     # Every node's exit is watched; no goal is sent unless asked.
     handlers = [action.args[0].kwargs for action in actions[len(nodes):]]
     assert [h["target_action"] for h in handlers] == nodes

@@ -5,11 +5,13 @@ import pytest
 
 from deploy_ros.mock.coil import CoilConfig, CoilMechanismCore
 from deploy_ros.mock import coil as coil_module
-from deploy_ros.security.auth import compute_tag
+from deploy_ros.security.auth import sign_command
+from deploy_ros.security.keys import SEQUENCER, derive_private_key
 from deploy_ros.sequencing.durable import StateFile
 from deploy_ros.sequencing.interfaces import CoilAction, CoilCommand, CoilStatus
 
-KEY = bytes(range(32))
+KEY = derive_private_key(bytes(range(32)), SEQUENCER)
+PUBLIC = KEY.public_key()
 CONFIG = CoilConfig(drum_radius_m=0.1, arm_length_m=1.0, max_rate_rad_s=2.0, max_accel_rad_s2=1.0,
                     max_cord_tension_n=4.0, tension_rate_n_s=2.0)
 DT = 0.01
@@ -24,7 +26,7 @@ class Sender:
         self.command_id += 1
         command = CoilCommand(**{**dict(stamp_s=now, expires_s=now + 1.0, command_id=self.command_id,
                                         step_index=0, action=action), **fields})
-        return core.handle(command, now, compute_tag(self.key, command) if self.key else b"")
+        return core.handle(command, now, sign_command(self.key, command) if self.key else b"")
 
 
 def run(core, start, stop):
@@ -133,7 +135,7 @@ def test_invalid_commands_are_rejected_and_change_nothing(fields, reason):
 
 
 def test_authentication_when_keyed():
-    core = CoilMechanismCore(CONFIG, key=KEY)
+    core = CoilMechanismCore(CONFIG, key=PUBLIC)
     assert "unauthenticated" in Sender().send(core, CoilAction.UNCOIL, 0.0, rate_rad_s=1.0, target_extension=1.0)
     assert core.step(1.0).state is CoilStatus.IDLE
     assert Sender(KEY).send(core, CoilAction.UNCOIL, 1.0, rate_rad_s=1.0, target_extension=1.0) is None
@@ -178,10 +180,10 @@ def test_a_damaged_coil_state_file_is_refused(tmp_path):
 
 
 def test_a_signed_command_received_twice_is_accepted_once_and_a_different_copy_refused():
-    core = CoilMechanismCore(CONFIG, key=KEY)
+    core = CoilMechanismCore(CONFIG, key=PUBLIC)
     command = CoilCommand(stamp_s=0.0, expires_s=1.0, command_id=1, step_index=0, action=CoilAction.UNCOIL,
                           rate_rad_s=1.0, target_extension=1.0)
-    tag = compute_tag(KEY, command)
+    tag = sign_command(KEY, command)
     assert core.handle(command, 0.0, tag) is None
     run(core, 0.0, 0.5)
     assert core.handle(command, 0.5, tag) is None  # the same command again: accepted, not applied twice
@@ -192,10 +194,10 @@ def test_a_signed_command_received_twice_is_accepted_once_and_a_different_copy_r
 
 
 def test_an_unauthenticated_command_leaves_the_rejected_id_alone_so_it_cannot_abort_the_sequencer():
-    core, sender = CoilMechanismCore(CONFIG, key=KEY), Sender(key=KEY)
+    core, sender = CoilMechanismCore(CONFIG, key=PUBLIC), Sender(key=KEY)
     forged = CoilCommand(stamp_s=0.0, expires_s=1.0, command_id=1, step_index=0, action=CoilAction.UNCOIL,
                          rate_rad_s=2.0, target_extension=1.0)
-    assert "authentication failed" in core.handle(forged, 0.0, bytes(32))
+    assert "authentication failed" in core.handle(forged, 0.0, bytes(64))
     assert "unauthenticated" in core.handle(forged, 0.0, b"")
     assert core.step(0.0).last_rejected_command_id == 0
     assert sender.send(core, CoilAction.UNCOIL, 0.1, rate_rad_s=1.0, target_extension=1.0) is None  # the real id 1

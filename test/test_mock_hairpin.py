@@ -2,11 +2,14 @@
 import pytest
 
 from deploy_ros.mock.hairpin import ActuatorState, HairpinActuatorCore, HairpinConfig, HairpinFaults
-from deploy_ros.security.auth import compute_tag
+from deploy_ros.security.auth import ForgedCommand, sign_command
+from deploy_ros.security.keys import SEQUENCER, derive_private_key
 from deploy_ros.sequencing.durable import StateFile
 from deploy_ros.sequencing.interfaces import AckResult, ReleaseAction, ReleaseCommand
 
-KEY = bytes(range(32))
+KEY = derive_private_key(bytes(range(32)), SEQUENCER)
+PUBLIC = KEY.public_key()
+WRONG_KEY = derive_private_key(bytes(32), SEQUENCER)
 TOKEN = 0xC0FFEE
 ARM, FIRE, DISARM = ReleaseAction.ARM, ReleaseAction.FIRE, ReleaseAction.DISARM
 
@@ -23,7 +26,7 @@ class Sender:
         fields = dict(stamp_s=now, expires_s=now + 1.0, actuator_id="hp1_arm0", set_id="set1",
                       step_index=1, action=action, command_id=self.command_id, arm_token=token)
         command = ReleaseCommand(**{**fields, **changes})
-        tag = compute_tag(self.key, command) if self.key else b""
+        tag = sign_command(self.key, command) if self.key else b""
         return core.handle(command, now, tag)
 
 
@@ -133,9 +136,11 @@ def test_out_of_order_command_is_rejected():
 
 
 def test_authentication_when_keyed():
-    core = actuator(key=KEY)
-    assert "unauthenticated" in Sender(key=None).send(core, ARM, 0.0)[0].reason
-    assert "authentication failed" in Sender(key=bytes(32)).send(core, ARM, 0.0)[0].reason
+    core = actuator(key=PUBLIC)
+    with pytest.raises(ForgedCommand, match="unauthenticated"):  # no ack: it would speak for the sequencer
+        Sender(key=None).send(core, ARM, 0.0)
+    with pytest.raises(ForgedCommand, match="authentication failed"):
+        Sender(key=WRONG_KEY).send(core, ARM, 0.0)
     assert core.state is ActuatorState.SAFE and core.status(0.0).last_command_id == 0
     sender = Sender(key=KEY)
     assert results(sender.send(core, ARM, 0.0)) == [AckResult.ACCEPTED]
@@ -190,11 +195,11 @@ def test_invalid_faults_are_refused(faults):
 
 def test_a_restarted_actuator_refuses_replays_and_stays_released(tmp_path):
     store = StateFile(tmp_path / "hp1_arm0.json")
-    core, sender = actuator(key=KEY, store=store), Sender(key=KEY)
+    core, sender = actuator(key=PUBLIC, store=store), Sender(key=KEY)
     sender.send(core, ARM, 0.0)
     sender.send(core, FIRE, 0.1)
     core.tick(0.2)
-    restarted = actuator(key=KEY, store=store)
+    restarted = actuator(key=PUBLIC, store=store)
     assert restarted.state is ActuatorState.RELEASED and restarted.status(0.3).last_command_id == 2
     assert "last command id 2" in restarted.restored
     sender.command_id = 0  # replay the ARM and FIRE captured before the restart
@@ -237,11 +242,11 @@ def test_a_state_file_of_another_actuator_or_damaged_is_refused(tmp_path):
 def signed(action, command_id, now, token=TOKEN):
     command = ReleaseCommand(stamp_s=now, expires_s=now + 1.0, actuator_id="hp1_arm0", set_id="set1", step_index=1,
                              action=action, command_id=command_id, arm_token=token)
-    return command, compute_tag(KEY, command)
+    return command, sign_command(KEY, command)
 
 
 def test_a_signed_command_received_twice_is_answered_with_the_first_result_and_acted_on_once():
-    core = actuator(key=KEY)
+    core = actuator(key=PUBLIC)
     (arm, arm_tag), (fire, fire_tag) = signed(ARM, 1, 0.0), signed(FIRE, 2, 0.1)
     assert results(core.handle(arm, 0.0, arm_tag)) == results(core.handle(arm, 0.05, arm_tag)) == [AckResult.ACCEPTED]
     # a replay raced ahead of the original, then the original: one release, no REJECTED
@@ -254,13 +259,13 @@ def test_a_signed_command_received_twice_is_answered_with_the_first_result_and_a
 
 
 def test_a_copy_that_differs_from_the_last_command_is_still_refused():
-    core = actuator(key=KEY)
+    core = actuator(key=PUBLIC)
     command, tag = signed(ARM, 1, 0.0)
     core.handle(command, 0.0, tag)
     forged = ReleaseCommand(**{**vars(command), "arm_token": 7})
-    for copy, copy_tag in ((forged, tag), (command, bytes(32)), (command, b"")):
-        [ack] = core.handle(copy, 0.05, copy_tag)
-        assert ack.result is AckResult.REJECTED
+    for copy, copy_tag in ((forged, tag), (command, bytes(64)), (command, b"")):
+        with pytest.raises(ForgedCommand):
+            core.handle(copy, 0.05, copy_tag)
     disarm, disarm_tag = signed(DISARM, 1, 0.0)
     [older] = core.handle(disarm, 0.06, disarm_tag)  # same id, another command
     assert older.result is AckResult.REJECTED and "replayed" in older.reason and core.state is ActuatorState.ARMED

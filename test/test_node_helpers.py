@@ -16,7 +16,8 @@ from deploy_ros.nodes.coil_mechanism import jam_extension
 from deploy_ros.nodes.common import finite_positive, string_list
 from deploy_ros.nodes.hairpin_actuator import faults_by_actuator
 from deploy_ros.nodes.monitor import config_parameters, gate_settled, nest
-from deploy_ros.security.auth import compute_tag, verify_tag
+from deploy_ros.security.auth import sign_command, verify_command
+from deploy_ros.security.keys import SEQUENCER, derive_private_key
 from deploy_ros.sequencing import interfaces as core
 from deploy_ros.sequencing.interfaces import AckResult, CoilAction, ReleaseAction
 
@@ -29,25 +30,25 @@ def test_time_round_trip_is_exact_to_the_nanosecond():
     assert translate.to_time(-3.0).sec == 0
 
 
-def test_release_command_round_trip_keeps_its_hmac_tag_valid():
-    key = bytes(range(32))
+def test_release_command_round_trip_keeps_its_signature_valid():
+    key = derive_private_key(bytes(range(32)), SEQUENCER)
     command = core.ReleaseCommand(stamp_s=1797170173.6775327, expires_s=1797170174.6775327, actuator_id="set1_arm0",
                                   set_id="set1", step_index=1, action=ReleaseAction.FIRE, command_id=42,
                                   arm_token=2**63 + 5)
-    message = translate.release_command_msg(command, compute_tag(key, command))
+    message = translate.release_command_msg(command, sign_command(key, command))
     back, tag = translate.release_command(message)
     assert back == command and isinstance(back.action, ReleaseAction)
-    assert verify_tag(key, back, tag)
+    assert verify_command(key.public_key(), back, tag)
     message.action = 9  # unknown actions reach the core as ints, to be rejected there
     assert translate.release_command(message)[0].action == 9
 
 
 def test_coil_command_ack_and_coil_state_round_trips():
-    key = bytes(range(32, 64))
+    key = derive_private_key(bytes(range(32, 64)), SEQUENCER)
     command = core.CoilCommand(stamp_s=10.25, expires_s=12.25, command_id=3, step_index=0, action=CoilAction.UNCOIL,
                                rate_rad_s=0.5, target_extension=1.0)
-    back, tag = translate.coil_command(translate.coil_command_msg(command, compute_tag(key, command)))
-    assert back == command and verify_tag(key, back, tag)
+    back, tag = translate.coil_command(translate.coil_command_msg(command, sign_command(key, command)))
+    assert back == command and verify_command(key.public_key(), back, tag)
     ack = core.ActuatorAck(stamp_s=3.5, actuator_id="a", command_id=7, action=2, result=int(AckResult.FAILED),
                            reason="jammed")
     assert translate.ack(translate.ack_msg(ack)) == ack

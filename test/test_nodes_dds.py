@@ -1,5 +1,5 @@
-"""Single nodes over real DDS, driven by the test's node: the hairpin actuator (authenticated
-ARM/FIRE, idempotent release, faults at run time), the coil mechanism (uncoil, jam), the
+"""Single nodes over real DDS, driven by the test's node: the hairpin actuator (signed ARM/FIRE,
+signed acks, no answer to a forged command, idempotent release, faults at run time), the coil mechanism (uncoil, jam), the
 sequencer's refusal of a bad sequence (IDLE with the reason, validate, a goal refused) and its
 exit when another sequencer holds its journal."""
 import os
@@ -14,7 +14,10 @@ from system_harness import STRUCTURE, call, fast_sequence, set_parameters
 from deploy_ros import interfaces
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.security.auth import compute_tag, generate_key_file
+from deploy_ros.nodes.signing import label, split_signed, stamp_of
+from deploy_ros.security.auth import sign_command
+from deploy_ros.security.keys import SEQUENCER, Keystore, create_keystore
+from deploy_ros.security.messages import Verifier
 from deploy_ros.sequencing import interfaces as core
 from deploy_ros.sequencing import Journal, load_validated, write_sequence
 
@@ -31,15 +34,24 @@ def _now(ros_node) -> float:
 
 
 def test_hairpin_actuator_releases_only_on_an_authentic_arm_then_fire(tmp_path, spawn, ros_node):
-    from deploy_ros_msgs.msg import ActuatorAck, ActuatorStatus, ReleaseCommand
+    from deploy_ros_msgs.msg import ActuatorAck, ActuatorStatus, InputRejection, ReleaseCommand
+    from rclpy.serialization import deserialize_message
 
-    key_file = tmp_path / "key"
-    key = generate_key_file(str(key_file))
+    keystore = Keystore.load(create_keystore(tmp_path / "keys", ["a0", "a1"]))
+    key = keystore.private_key(SEQUENCER)
     _node(spawn, "hairpin_actuator", "hp", {"actuator_ids": ["a0", "a1"], "set_ids": ["s", "s"],
-                                            "key_file": str(key_file), "release_latency_s": 0.05}, tmp_path)
-    acks, status = [], {}
+                                            "key_dir": str(keystore.directory), "release_latency_s": 0.05}, tmp_path)
+    acks, status, raw_acks, rejections = [], {}, [], []
     node = ros_node.node
-    node.create_subscription(ActuatorAck, interfaces.ACTUATOR_ACK.name, acks.append, topic_qos(interfaces.ACTUATOR_ACK))
+
+    def on_ack(raw):
+        raw_acks.append(raw)
+        acks.append(deserialize_message(raw, ActuatorAck))
+
+    node.create_subscription(ActuatorAck, interfaces.ACTUATOR_ACK.name, on_ack, topic_qos(interfaces.ACTUATOR_ACK),
+                             raw=True)
+    node.create_subscription(InputRejection, interfaces.INPUT_REJECTIONS.name, rejections.append,
+                             topic_qos(interfaces.INPUT_REJECTIONS))
     node.create_subscription(ActuatorStatus, interfaces.ACTUATOR_STATUS.name,
                              lambda m: status.__setitem__(m.actuator_id, m.state), topic_qos(interfaces.ACTUATOR_STATUS))
     publisher = node.create_publisher(ReleaseCommand, interfaces.RELEASE_COMMAND.name,
@@ -51,9 +63,10 @@ def test_hairpin_actuator_releases_only_on_an_authentic_arm_then_fire(tmp_path, 
     def send(actuator, action, token, sign=True):
         now = _now(ros_node)
         command = core.ReleaseCommand(now, now + 2.0, actuator, "s", 0, action, next(next_id), token)
-        publisher.publish(translate.release_command_msg(command, compute_tag(key, command) if sign else b""))
+        publisher.publish(translate.release_command_msg(command, sign_command(key, command) if sign else b""))
         ros_node.spin_until(lambda: any(a.command_id == command.command_id for a in acks)
-                            or action == core.ReleaseAction.FIRE, 10, "an ack")
+                            or any(f"command {command.command_id} not answered" in r.reason for r in rejections)
+                            or action == core.ReleaseAction.FIRE, 10, "an ack or a refusal")
         return command
 
     unsigned = send("a0", core.ReleaseAction.ARM, 77, sign=False)
@@ -63,8 +76,16 @@ def test_hairpin_actuator_releases_only_on_an_authentic_arm_then_fire(tmp_path, 
     again = send("a0", core.ReleaseAction.FIRE, 77)
     ros_node.spin_until(lambda: any(a.command_id == again.command_id for a in acks), 10, "second FIRE's ack")
     result = {a.command_id: a for a in acks}
-    assert result[unsigned.command_id].result == ActuatorAck.REJECTED
-    assert "unauthenticated" in result[unsigned.command_id].reason
+    assert unsigned.command_id not in result  # a forged command is refused, not answered for the sequencer
+    assert any("unauthenticated" in r.reason and f"command {unsigned.command_id}" in r.reason for r in rejections)
+    verifier = Verifier(keystore, label(ActuatorAck), max_age_s=60.0)
+    for raw, ack in zip(raw_acks, acks):  # every ack is signed by its own actuator, with growing counters
+        body, counter, signature = split_signed(raw)
+        assert verifier.check(ack.actuator_id, counter, stamp_of(raw), _now(ros_node), body, signature) is None
+        verifier.accept(ack.actuator_id, counter)
+        other = "a1" if ack.actuator_id == "a0" else "a0"
+        assert "not" in Verifier(keystore, label(ActuatorAck)).check(other, counter, stamp_of(raw), _now(ros_node),
+                                                                       body, signature)
     assert result[fire.command_id].result == ActuatorAck.RELEASED
     assert result[again.command_id].result == ActuatorAck.ALREADY_RELEASED  # idempotent
     assert status["a1"] == ActuatorStatus.SAFE

@@ -28,7 +28,8 @@ def _package(path):
 # the ones without a key (pip: requirements-no-rosdep.txt; PyPI name = module name).
 ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
                "matplotlib": "python3-matplotlib", "mpl_toolkits": "python3-matplotlib",
-               "mcap": "mcap-ros2-support", "mcap_ros2": "mcap-ros2-support", "mpmath": None}
+               "mcap": "mcap-ros2-support", "mcap_ros2": "mcap-ros2-support", "mpmath": None,
+               "cryptography": "python3-cryptography"}
 COMMANDS = {"ros2action"}  # launch/deploy.launch.py runs `ros2 action send_goal`
 
 

@@ -20,7 +20,7 @@ def test_flight_software_runs_the_deployment_and_sees_the_divergence_it_injects(
     system = launch(spawn, system_config(tmp_path, nodes=NODES, uncoil_rate=0.8), tmp_path / "run", "--nodes-only")
     system.wait_for_output(r"^nodes started", 30)
     peer = spawn([sys.executable, str(PEER), "--inject-at-step", "uncoil", "--arm", "2", "--square", "1",
-                  "--inject-deg", "30"], name="flight_software")
+                  "--inject-deg", "30", "--keystore", str(tmp_path / "run" / "keys")], name="flight_software")
     ros_node.spin_until(lambda: peer.poll() is not None, 90, "the flight software to finish")
     assert peer.poll() == 0, peer.output()
     lines = [json.loads(line) for line in peer.output().splitlines() if line.startswith("{")]

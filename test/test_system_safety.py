@@ -11,7 +11,8 @@ from system_harness import ALL_ACTUATORS, STRUCTURE, call, child_pid, launch, ob
 from deploy_ros import interfaces
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.security.auth import compute_tag
+from deploy_ros.security.auth import sign_command
+from deploy_ros.security.keys import SEQUENCER, Keystore
 from deploy_ros.sequencing import interfaces as core
 from deploy_ros.soak.audit import FORGED_COMMAND_ID
 from deploy_ros.soak.bad_inputs import CATALOGUE, message_type
@@ -63,7 +64,7 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
     launcher = launch(spawn, system_config(tmp_path), run_dir, "--nodes-only")
     ros_node.spin_until(lambda: set(statuses) == set(ALL_ACTUATORS) and measured and seen.coil and seen.state()
                         and all(p.get_subscription_count() for p in publishers.values()), 60, "every node up")
-    key = (run_dir / "command.key").read_bytes()
+    keystore = Keystore.load(run_dir / "keys")
     journal_before = {p.name: p.read_bytes() for p in (run_dir / "journal").glob("*.jsonl")}
 
     # Every topic a node subscribes to: the catalogue, refused by each node named, with the reason.
@@ -73,7 +74,7 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
                                                     for n in bad.nodes)]
     for _ in range(5):
         for bad in missing():
-            publishers[bad.topic.name].publish(bad.make(node.get_clock().now().nanoseconds / 1e9, key, measured[-1]))
+            publishers[bad.topic.name].publish(bad.wire(node.get_clock().now().nanoseconds / 1e9, keystore, measured[-1]))
             _pause(ros_node, 0.05)
         _pause(ros_node, 0.5)
     assert not missing(), f"not refused: {[b.name for b in missing()]}"
@@ -126,7 +127,7 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
     for command_id, action in ((1, core.ReleaseAction.ARM), (2, core.ReleaseAction.FIRE)):
         now = node.get_clock().now().nanoseconds / 1e9
         command = core.ReleaseCommand(now, now + 1.0, "set1_arm0", "set1", 1, action, command_id, 99)
-        captured.append(translate.release_command_msg(command, compute_tag(key, command)))
+        captured.append(translate.release_command_msg(command, sign_command(keystore.private_key(SEQUENCER), command)))
         release.publish(captured[-1])
         _pause(ros_node, 0.2)
     ros_node.spin_until(lambda: statuses["set1_arm0"].state == ActuatorStatus.RELEASED, 10, "set1_arm0 released")

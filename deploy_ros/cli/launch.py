@@ -33,7 +33,7 @@ def register(subparsers) -> None:
                              "'launcher' section (default: config/deploy_ros.yaml, the 1.7 m 3-square "
                              "prototype with mock hardware)")
     parser.add_argument("--run-dir", metavar="DIR",
-                        help="directory for the node logs, the run's parameter file, key and journal "
+                        help="directory for the node logs, the run's parameter file, keystore and journal "
                              "(default: a new temporary directory)")
     parser.add_argument("--step-mode", action="store_true",
                         help="confirm every step with /sequencer/confirm_step (overrides launcher.step_mode)")
@@ -83,10 +83,10 @@ def _serve(session, display, supervise, signals) -> int:
 
 def run(args) -> int:
     from deploy_ros.launcher.config import (
-        DEFAULT_CONFIG, LaunchConfigError, load_launch_config, node_command, write_run_parameters)
+        DEFAULT_CONFIG, LaunchConfigError, create_run_keystore, load_launch_config, node_command,
+        write_run_parameters)
     from deploy_ros.launcher.processes import ProcessGroup
     from deploy_ros.launcher.progress import Display, Outcome, summary
-    from deploy_ros.security.auth import generate_key_file
 
     path = args.config or str(DEFAULT_CONFIG)
     try:
@@ -103,12 +103,9 @@ def run(args) -> int:
             raise InputError("--run-dir", f"{run_dir} is not empty (a run needs a fresh journal)")
     else:
         run_dir = Path(tempfile.mkdtemp(prefix="deploy-ros-run-"))
-    key_file = None
-    if config.authenticate:
-        key_file = run_dir / "command.key"
-        generate_key_file(str(key_file))
+    keystore = create_run_keystore(config, run_dir)
     recording = _recording_path(config, run_dir)
-    parameters = write_run_parameters(config, run_dir, key_file, recording)
+    parameters = write_run_parameters(config, run_dir, keystore, recording)
     os.environ.update(LOCALHOST_ENV)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     sequence = _sequence(config)
@@ -139,6 +136,7 @@ def run(args) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from deploy_ros.launcher.session import DeploymentSession
+    from deploy_ros.security.keys import Keystore
 
     print(f"deploy-ros launch: {config.path} -> run directory {run_dir}; ROS_DOMAIN_ID "
           f"{os.environ.get('ROS_DOMAIN_ID', '0')}, discovery LOCALHOST", flush=True)
@@ -150,7 +148,8 @@ def run(args) -> int:
             command = node_command(spec, [config.structure_file, parameters], sys.executable)
             child = group.start(spec.name, command, env)
             display.line(f"started {spec.name} ({spec.executable}) pid {child.pid}")
-        session = DeploymentSession(context, display, None if sequence is None else sequence.checksum)
+        session = DeploymentSession(context, display, None if sequence is None else sequence.checksum,
+                                    keystore=None if keystore is None else Keystore.load(keystore))
         if args.nodes_only:
             return _serve(session, display, supervise, signals)
         problem = session.wait_ready(actuator_ids, config.startup_timeout_s, supervise, lambda: bool(signals),
@@ -178,6 +177,8 @@ def run(args) -> int:
     if session.states_refused:
         print(f"  sequence states refused and not shown: {session.states_refused} (of another sequence, "
               f"out of order, stamped ahead or malformed)", flush=True)
+    for topic, count in sorted(session.refused.items()):
+        print(f"  {topic}: {count} messages not shown (not signed by their sender, replayed or stale)", flush=True)
     if recording is not None:
         print(f"  recording: {recording} (deploy-ros report {recording})", flush=True)
     unclean = {name: code for name, code in codes.items() if code not in (0, None)}

@@ -15,7 +15,7 @@ plus a `launcher` section for `deploy-ros launch` and launch/deploy.launch.py:
         rest_timeout_s: 5.0                      # after a run that did not deploy, wait this long for
                                                  # the coil to come to rest before stopping the nodes
         step_mode: false
-        authenticate: true                       # a fresh HMAC key per run for every key_file
+        authenticate: true                       # a fresh keystore per run (key_dir of every node)
 
 Relative paths (`structure_file`, and every node parameter whose name ends in `_file` or `_dir`)
 are relative to the directory of the configuration file. Pure: no ROS, no processes.
@@ -31,6 +31,7 @@ import yaml
 
 from deploy_ros.mock.hairpin import DEFAULT_ACTUATORS
 from deploy_ros.model.files import config_path
+from deploy_ros.security.keys import create_keystore
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, SequenceError, load_sequence
 
 DEFAULT_CONFIG = config_path("deploy_ros.yaml")
@@ -190,30 +191,55 @@ def _check_hosting(nodes, parameters: dict) -> None:
     the nodes' actuator_ids (or their default) say: a section left out hosts every default id,
     so two nodes would answer for one hairpin. A sequence that cannot be read is the sequencer's
     to report."""
+    hosts = _hosts(nodes, parameters)
+    twice = {actuator: names for actuator, names in hosts.items() if len(names) > 1}
+    if twice:
+        raise LaunchConfigError("actuators hosted by more than one node: " + "; ".join(
+            f"{actuator} ({', '.join(names)})" for actuator, names in sorted(twice.items())))
+    missing = [a for a in _sequence_actuators(nodes, parameters) if a not in hosts]
+    if hosts and missing:  # no hairpin node at all: the actuators are flight software's
+        raise LaunchConfigError(f"actuators of the sequence hosted by no node: {', '.join(missing)}")
+
+
+def _hosts(nodes, parameters: dict) -> dict[str, list[str]]:
+    """Actuator id: the hairpin_actuator nodes hosting it (actuator_ids, or their default)."""
     hosts: dict[str, list[str]] = {}
     for spec in nodes:
         if spec.executable == "hairpin_actuator":
             for actuator in parameters.get(spec.name, {}).get("actuator_ids", DEFAULT_ACTUATORS):
                 hosts.setdefault(str(actuator), []).append(spec.name)
-    twice = {actuator: names for actuator, names in hosts.items() if len(names) > 1}
-    if twice:
-        raise LaunchConfigError("actuators hosted by more than one node: " + "; ".join(
-            f"{actuator} ({', '.join(names)})" for actuator, names in sorted(twice.items())))
+    return hosts
+
+
+def _sequence_actuators(nodes, parameters: dict) -> list[str]:
+    """The actuator ids of the sequencer's sequence; none if it cannot be read (the sequencer
+    reports that)."""
     sequencer = next(spec.name for spec in nodes if spec.executable == "sequencer")
     try:
         sequence = load_sequence(parameters.get(sequencer, {}).get("sequence_file", str(DEFAULT_SEQUENCE)))
     except SequenceError:
-        return
-    missing = [a for members in sequence.actuator_sets.values() for a in members if a not in hosts]
-    if hosts and missing:  # no hairpin node at all: the actuators are flight software's
-        raise LaunchConfigError(f"actuators of the sequence hosted by no node: {', '.join(missing)}")
+        return []
+    return [a for members in sequence.actuator_sets.values() for a in members]
 
 
-def run_parameters(config: LaunchConfig, run_dir: Path, key_file: Path | None, recording: Path | None = None) -> dict:
+KEYED_EXECUTABLES = ("sequencer", "hairpin_actuator", "coil_mechanism", "predictor", "monitor", "structure_simulator")
+"""The nodes that sign or check messages, given the run's keystore as key_dir."""
+
+
+def create_run_keystore(config: LaunchConfig, run_dir: Path) -> Path | None:
+    """The run's keystore <run dir>/keys, derived from a fresh master key that is then forgotten,
+    with a principal for every actuator hosted or sequenced; None when authenticate is off."""
+    if not config.authenticate:
+        return None
+    actuators = set(_hosts(config.nodes, config.parameters)) | set(_sequence_actuators(config.nodes, config.parameters))
+    return create_keystore(Path(run_dir) / "keys", actuators)
+
+
+def run_parameters(config: LaunchConfig, run_dir: Path, keystore: Path | None, recording: Path | None = None) -> dict:
     """The parameter file content of one run: every launched node's section, with the run's
     journal directory for sequencers, its state directory for actuators and coil mechanisms
-    (their state survives a restart of their process), the run's key for every node that
-    takes `key_file`, and
+    (their state survives a restart of their process), the run's keystore for every node of
+    KEYED_EXECUTABLES, and
     for recorders the files to embed (this configuration, its structure file, the sequencer's
     sequence file) and the MCAP path `recording` (None: the recorder names it)."""
     document = {}
@@ -230,18 +256,18 @@ def run_parameters(config: LaunchConfig, run_dir: Path, key_file: Path | None, r
                                 ("output_path", recording)):
                 if value and not params.get(name):
                     params[name] = str(value)
-        if key_file is not None and spec.executable in ("sequencer", "hairpin_actuator", "coil_mechanism"):
-            params["key_file"] = str(key_file)
+        if keystore is not None and spec.executable in KEYED_EXECUTABLES:
+            params["key_dir"] = str(keystore)
         document[spec.name] = {PARAMS: params}
     return document
 
 
-def write_run_parameters(config: LaunchConfig, run_dir: Path, key_file: Path | None,
+def write_run_parameters(config: LaunchConfig, run_dir: Path, keystore: Path | None,
                          recording: Path | None = None) -> Path:
     """Write run_parameters() to run_dir/parameters.yaml and return its path."""
     path = Path(run_dir) / "parameters.yaml"
     text = ("# Written by deploy-ros launch from " + str(config.path) + " (paths resolved).\n"
-            + yaml.safe_dump(run_parameters(config, Path(run_dir), key_file, recording), sort_keys=False))
+            + yaml.safe_dump(run_parameters(config, Path(run_dir), keystore, recording), sort_keys=False))
     path.write_text(text, encoding="utf-8")
     return path
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 
 import rclpy
 from deploy_ros_msgs.action import RunDeployment
@@ -23,6 +24,8 @@ from deploy_ros.launcher.progress import (
     COIL_STATES, SHOWN_EVENTS, STATES, Display, Outcome, Progress, event_line, mean_folds, name_of, worse_level)
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
+from deploy_ros.nodes.signing import SignedSubscription, actuator_principal
+from deploy_ros.security.keys import COIL_MECHANISM, MONITOR, PREDICTOR, SEQUENCER, Keystore
 from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.interfaces import COIL_MOVING
 
@@ -31,9 +34,12 @@ REFUSED_STATES = (SequenceState.IDLE, SequenceState.SAFE_HOLD, SequenceState.COM
 
 
 class DeploymentSession:
-    def __init__(self, context, display: Display, sequence_checksum: str | None = None, clock=time.monotonic):
+    def __init__(self, context, display: Display, sequence_checksum: str | None = None, clock=time.monotonic,
+                 keystore: Keystore | None = None):
         """`sequence_checksum`: the sequence the sequencer runs; a state of another is refused
-        (counted in `states_refused`, not shown), as is one out of order, stamped ahead or malformed."""
+        (counted in `states_refused`, not shown), as is one out of order, stamped ahead or malformed.
+        `keystore`: the run's; with it only messages signed by their senders are shown, and the
+        others counted in `refused` by topic."""
         self.context = context
         self.display = display
         self.clock = clock
@@ -51,22 +57,28 @@ class DeploymentSession:
         self._states = SequenceStateFilter(sequence_checksum)
         self.states_refused = 0
         self._held_since: float | None = None
+        self.refused: Counter = Counter()
         node = self.node
-        node.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name, self._on_state,
-                                 topic_qos(interfaces.SEQUENCE_STATE))
         node.create_subscription(SequenceEvent, interfaces.SEQUENCE_EVENTS.name, self._on_event,
                                  topic_qos(interfaces.SEQUENCE_EVENTS))
-        node.create_subscription(ActuatorStatus, interfaces.ACTUATOR_STATUS.name, self._on_actuator,
-                                 topic_qos(interfaces.ACTUATOR_STATUS))
-        node.create_subscription(CoilState, interfaces.COIL_STATE.name, self._on_coil, topic_qos(interfaces.COIL_STATE))
-        node.create_subscription(StructureConfiguration, interfaces.EXPECTED_CONFIGURATION.name, self._on_expected,
-                                 topic_qos(interfaces.EXPECTED_CONFIGURATION))
-        node.create_subscription(DivergenceReport, interfaces.DIVERGENCE.name, self._on_divergence,
-                                 topic_qos(interfaces.DIVERGENCE))
+        for message_type, topic, callback, sender in (
+                (SequenceState, interfaces.SEQUENCE_STATE, self._on_state, SEQUENCER),
+                (ActuatorStatus, interfaces.ACTUATOR_STATUS, self._on_actuator, actuator_principal),
+                (CoilState, interfaces.COIL_STATE, self._on_coil, COIL_MECHANISM),
+                (StructureConfiguration, interfaces.EXPECTED_CONFIGURATION, self._on_expected, PREDICTOR),
+                (DivergenceReport, interfaces.DIVERGENCE, self._on_divergence, MONITOR)):
+            SignedSubscription(node, message_type, topic, callback, keystore, sender, self._ros_now, self)
         self.action = ActionClient(node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
         self.abort_client = node.create_client(OperatorCommand, interfaces.ABORT.name)
         self.resume_client = node.create_client(OperatorCommand, interfaces.RESUME.name)
         self._report_at: float | None = None
+
+    def _ros_now(self) -> float:
+        return self.node.get_clock().now().nanoseconds * 1e-9
+
+    def reject(self, topic: str, reason: str) -> None:
+        """A message not shown: not its sender's, replayed, stale or malformed."""
+        self.refused[topic] += 1
 
     def elapsed(self) -> float:
         return self.clock() - self.started

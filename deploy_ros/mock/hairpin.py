@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
-from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate
+from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate, ForgedCommand
 from deploy_ros.sequencing.durable import StateFile
 from deploy_ros.sequencing.interfaces import AckResult, ActuatorAck, ReleaseAction, ReleaseCommand
 from deploy_ros.validation import require_finite_fields
@@ -152,9 +152,13 @@ class HairpinActuatorCore:
 
     def handle(self, command: ReleaseCommand, now: Now | float, auth_tag: bytes = b"") -> list[ActuatorAck]:
         """Acknowledgements due at `now`: releases that matured, then this command's own ack
-        (none for an accepted FIRE, which is acknowledged RELEASED when the hairpin is out)."""
+        (none for an accepted FIRE, which is acknowledged RELEASED when the hairpin is out).
+        ForgedCommand, and nothing changed, for a command the sequencer did not sign."""
         if command.actuator_id != self.config.actuator_id:
             return []
+        forged = self._gate.authentication_problem(command, auth_tag)
+        if forged is not None:
+            raise ForgedCommand(forged)
         acks = self.tick(now)
         steady, stamp = readings(now)
         reason = self._gate.check(command, auth_tag, stamp)

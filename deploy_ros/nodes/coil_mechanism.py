@@ -11,9 +11,11 @@ from deploy_ros import interfaces
 from deploy_ros.mock.coil import CoilConfig, CoilMechanismCore
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
-    InputRejections, NodeClock, declare, finite_positive, optional_key, state_file)
+    InputRejections, NodeClock, declare, declare_keystore, finite_positive, state_file)
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
+from deploy_ros.nodes.signing import SignedPublisher
+from deploy_ros.security.keys import COIL_MECHANISM, SEQUENCER
 
 CONFIG_DESCRIPTIONS = {
     "drum_radius_m": "drum (hub) radius the arms wrap, m",
@@ -40,9 +42,9 @@ class CoilMechanismNode(Node):
 
     Subscribes:
         /deploy/coil_command (deploy_ros_msgs/CoilCommand): UNCOIL, STOP, TENSION_CORDS,
-            RELEASE_BRAKE (authenticated when a key is set).
+            RELEASE_BRAKE (signed by the sequencer when key_dir is set).
     Publishes:
-        /deploy/coil_state (deploy_ros_msgs/CoilState) at rate_hz: state, drum angle, extension,
+        /deploy/coil_state (deploy_ros_msgs/CoilState, signed) at rate_hz: state, drum angle, extension,
             rate, brake, cord tension, last accepted and rejected command ids, fault.
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every command rejected.
     Parameters:
@@ -52,7 +54,8 @@ class CoilMechanismNode(Node):
         max_cord_tension_n (double, 4.0); tension_rate_n_s (double, 2.0);
         future_tolerance_s (double, 0.5); max_command_lifetime_s (double, 30.0): longest
             expires - stamp a command may claim.
-        key_file (string, ""): HMAC-SHA256 key file; "" = authentication off.
+        key_dir (string, ""): keystore: commands must carry the sequencer's signature, states
+            are signed as coil_mechanism; "" = authentication off.
         state_dir (string, ""): directory of the state file <node name>.json that carries the
             command counter, drum angle and state over a restart; "" = not kept.
         rate_hz (double, 20.0): state publication (and integration) rate. Time (NodeClock):
@@ -67,21 +70,20 @@ class CoilMechanismNode(Node):
         defaults = CoilConfig()
         config = CoilConfig(**{name: finite_positive(name, declare(self, name, getattr(defaults, name), text))
                                for name, text in CONFIG_DESCRIPTIONS.items()})
-        key = optional_key(declare(self, "key_file", "", "HMAC key file; empty = authentication off",
-                                   read_only=True))
+        keystore = declare_keystore(self, (COIL_MECHANISM,))
         state_dir = declare(self, "state_dir", "", "directory of the state file; empty = not kept", read_only=True)
         rate = finite_positive("rate_hz", declare(self, "rate_hz", 20.0, "state rate, Hz"))
         jam = jam_extension(declare(self, "fault_jam_at_extension", -1.0,
                                     "jam when uncoiling reaches this extension; < 0 = none"))
-        self._core = CoilMechanismCore(config, key, jam, state_file(state_dir, self.get_name()))
+        self._core = CoilMechanismCore(config, keystore and keystore.public_key(SEQUENCER), jam, state_file(state_dir, self.get_name()))
         self._rejections = InputRejections(self)
         self.add_on_set_parameters_callback(self._on_parameters)
-        self._pub = self.create_publisher(CoilState, interfaces.COIL_STATE.name, topic_qos(interfaces.COIL_STATE))
+        self._pub = SignedPublisher(self, CoilState, interfaces.COIL_STATE, keystore, COIL_MECHANISM)
         self.create_subscription(CoilCommand, interfaces.COIL_COMMAND.name, self._on_command,
                                  topic_qos(interfaces.COIL_COMMAND))
         self._time.create_timer(1.0 / rate, self._publish)
         self.get_logger().info(f"full extension at {config.full_extension_angle_rad:.3g} rad of drum; "
-                               f"authentication {'on' if key else 'off'}")
+                               f"authentication {'on' if keystore else 'off'}")
         if self._core.restored:
             self.get_logger().warn(f"{self._core.restored} (state file)")
         elif not state_dir:

@@ -1,5 +1,5 @@
 """Helpers shared by the node shells: declared parameters, the two clock readings, id lists,
-the optional command key, durable state files and the report of refused inputs.
+the keystore, durable state files and the report of refused inputs.
 
 Process start and shutdown are deploy_ros.nodes.runner's `run_node`; message translation of
 the sequencing and mock-hardware dataclasses is deploy_ros.nodes.translate.
@@ -19,7 +19,8 @@ from rclpy.parameter import Parameter
 
 from deploy_ros import interfaces
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.security.auth import KeyFileError, load_key, nanoseconds_to_seconds
+from deploy_ros.security.auth import nanoseconds_to_seconds
+from deploy_ros.security.keys import KeyFileError, Keystore
 from deploy_ros.sequencing.durable import StateFile
 from deploy_ros.timebase import Now
 
@@ -49,14 +50,20 @@ def finite_positive(name: str, value: float, allow_zero: bool = False) -> float:
     return float(value)
 
 
-def optional_key(path: str) -> bytes | None:
-    """The HMAC key of `key_file` ("" = authentication off); ValueError with the reason."""
+def declare_keystore(node, principals: tuple[str, ...] = ()) -> Keystore | None:
+    """The keystore of the read-only `key_dir` parameter ("" = authentication off), with the
+    private keys of `principals` checked loadable now; ValueError with the reason."""
+    path = declare(node, "key_dir", "", "keystore directory (public keys, this node's private keys); "
+                   "empty = authentication off", read_only=True)
     if not path:
         return None
     try:
-        return load_key(path)
+        keystore = Keystore.load(path)
+        for principal in principals:
+            keystore.private_key(principal)
     except KeyFileError as error:
-        raise ValueError(f"parameter key_file: {error}") from None
+        raise ValueError(f"parameter key_dir: {error}") from None
+    return keystore
 
 
 def state_file(directory: str, name: str) -> StateFile | None:
@@ -65,27 +72,35 @@ def state_file(directory: str, name: str) -> StateFile | None:
 
 
 class InputRejections:
-    """Reports every refused input: an InputRejection on /deploy/input_rejections each time, and
-    a warning in the log at most once per interface every log_period_s (with the count of the
-    ones in between), so that a flood of bad input cannot flood the log."""
+    """Reports refused inputs without letting a flood of bad input become a flood of reports: an
+    InputRejection on /deploy/input_rejections for each, up to `burst` at once and `rate_hz` on
+    average per interface (a token bucket; the ones over it are counted in the next report's
+    rejected_count), and a warning in the log at most once per interface every log_period_s."""
 
-    def __init__(self, node, log_period_s: float = 2.0):
+    def __init__(self, node, log_period_s: float = 2.0, rate_hz: float = 20.0, burst: int = 20):
         self._node = node
         self._publisher = node.create_publisher(InputRejection, interfaces.INPUT_REJECTIONS.name,
                                                 topic_qos(interfaces.INPUT_REJECTIONS))
-        self._log_period_s = log_period_s
+        self._log_period_s, self._rate_hz, self._burst = log_period_s, rate_hz, burst
         self._count = 0
         self._logged_at: dict[str, float] = {}
         self._unlogged: Counter = Counter()
+        self._tokens: dict[str, tuple[float, float]] = {}  # interface: (tokens, when counted)
 
     def reject(self, interface: str, reason: str) -> None:
         """Report one input refused on `interface` (topic, service or action name) and why."""
         self._count += 1
-        message = InputRejection(node=self._node.get_fully_qualified_name(), interface=interface, reason=reason,
-                                 rejected_count=self._count)
-        message.stamp = self._node.get_clock().now().to_msg()
-        self._publisher.publish(message)
         now = time.monotonic()
+        tokens, counted_at = self._tokens.get(interface, (self._burst, now))
+        tokens = min(self._burst, tokens + (now - counted_at) * self._rate_hz)
+        if tokens >= 1.0:
+            self._tokens[interface] = (tokens - 1.0, now)
+            message = InputRejection(node=self._node.get_fully_qualified_name(), interface=interface, reason=reason,
+                                     rejected_count=self._count)
+            message.stamp = self._node.get_clock().now().to_msg()
+            self._publisher.publish(message)
+        else:
+            self._tokens[interface] = (tokens, now)
         if now - self._logged_at.get(interface, -math.inf) < self._log_period_s:
             self._unlogged[interface] += 1
             return
@@ -139,5 +154,5 @@ class NodeClock:
         return self._node.create_timer(period_s, callback, clock=None if self.sim_time else self._steady)
 
 
-__all__ = ["InputRejections", "NodeClock", "Parameter", "declare", "finite_positive", "optional_key",
+__all__ = ["InputRejections", "NodeClock", "Parameter", "declare", "declare_keystore", "finite_positive",
            "state_file", "string_list"]

@@ -9,10 +9,12 @@ from deploy_ros import interfaces
 from deploy_ros.mock.hairpin import DEFAULT_ACTUATORS, HairpinActuatorCore, HairpinConfig, HairpinFaults
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
-    InputRejections, NodeClock, Parameter, declare, finite_positive, optional_key, state_file, string_list)
+    InputRejections, NodeClock, Parameter, declare, declare_keystore, finite_positive, state_file, string_list)
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
-from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S
+from deploy_ros.nodes.signing import SignedPublisher
+from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, ForgedCommand
+from deploy_ros.security.keys import SEQUENCER
 from deploy_ros.sequencing.interfaces import AckResult
 
 NACK_RESULTS = {"FAILED": AckResult.FAILED, "REJECTED": AckResult.REJECTED}
@@ -54,11 +56,12 @@ class HairpinActuatorNode(Node):
         /deploy/release_command (deploy_ros_msgs/ReleaseCommand): commands for the hosted ids
             (others ignored: the topic is shared by every actuator node).
     Publishes:
-        /deploy/actuator_ack (deploy_ros_msgs/ActuatorAck): one per command for a hosted id, and
-            RELEASED when a fired hairpin is out.
-        /deploy/actuator_status (deploy_ros_msgs/ActuatorStatus): per actuator, status_rate_hz
+        /deploy/actuator_ack (deploy_ros_msgs/ActuatorAck, signed): one per command for a hosted id
+            that the sequencer signed, and RELEASED when a fired hairpin is out; a forged command
+            gets no ack (it would speak for the sequencer's command of that id).
+        /deploy/actuator_status (deploy_ros_msgs/ActuatorStatus, signed): per actuator, status_rate_hz
             and on every change.
-        /deploy/input_rejections (deploy_ros_msgs/InputRejection): every command answered REJECTED.
+        /deploy/input_rejections (deploy_ros_msgs/InputRejection): every command refused.
     Parameters:
         actuator_ids (string[], the 8 ids of config/sequence_default.yaml): actuators hosted.
         set_ids (string[], set<k> of each id "set<k>_arm<a>"): hairpin set of each actuator,
@@ -67,7 +70,8 @@ class HairpinActuatorNode(Node):
         release_latency_s (double, 0.1): FIRE to hairpin out (mock driver latency).
         future_tolerance_s (double, 0.5): how far ahead of this clock a command stamp may be.
         max_command_lifetime_s (double, 30.0): longest expires - stamp a command may claim.
-        key_file (string, ""): HMAC-SHA256 key file; "" = authentication off.
+        key_dir (string, ""): keystore: commands must carry the sequencer's signature, acks and
+            statuses are signed by each hosted actuator id; "" = authentication off.
         state_dir (string, ""): directory of the state files <actuator id>.json that carry the
             released state and the command counter over a restart; "" = not kept (a restarted
             actuator forgets both: a warning says so).
@@ -104,8 +108,8 @@ class HairpinActuatorNode(Node):
             self, "future_tolerance_s", 0.5, "command stamp ahead of this clock allowed, s"), allow_zero=True)
         lifetime = finite_positive("max_command_lifetime_s", declare(
             self, "max_command_lifetime_s", MAX_COMMAND_LIFETIME_S, "longest expires - stamp of a command, s"))
-        key = optional_key(declare(self, "key_file", "", "HMAC key file; empty = authentication off",
-                                   read_only=True))
+        keystore = declare_keystore(self, tuple(ids))
+        key = keystore and keystore.public_key(SEQUENCER)
         state_dir = declare(self, "state_dir", "", "directory of the actuators' state files; empty = not kept",
                             read_only=True)
         status_rate = finite_positive("status_rate_hz", declare(self, "status_rate_hz", 2.0, "status rate, Hz"))
@@ -127,10 +131,8 @@ class HairpinActuatorNode(Node):
         self._last_state = {}
         self._rejections = InputRejections(self)
         self.add_on_set_parameters_callback(self._on_parameters)
-        self._ack_pub = self.create_publisher(ActuatorAck, interfaces.ACTUATOR_ACK.name,
-                                              topic_qos(interfaces.ACTUATOR_ACK))
-        self._status_pub = self.create_publisher(ActuatorStatus, interfaces.ACTUATOR_STATUS.name,
-                                                 topic_qos(interfaces.ACTUATOR_STATUS))
+        self._ack_pub = SignedPublisher(self, ActuatorAck, interfaces.ACTUATOR_ACK, keystore, *ids)
+        self._status_pub = SignedPublisher(self, ActuatorStatus, interfaces.ACTUATOR_STATUS, keystore, *ids)
         self.create_subscription(ReleaseCommand, interfaces.RELEASE_COMMAND.name, self._on_command,
                                  topic_qos(interfaces.RELEASE_COMMAND))
         self._time.create_timer(1.0 / tick_rate, self._tick)
@@ -169,7 +171,13 @@ class HairpinActuatorNode(Node):
             return
         command, tag = translate.release_command(message)
         now = self._time.now()
-        for ack in core.handle(command, now, tag):
+        try:
+            acks = core.handle(command, now, tag)
+        except ForgedCommand as forged:
+            self._rejections.reject(interfaces.RELEASE_COMMAND.name, f"{command.actuator_id}: command "
+                                    f"{command.command_id} not answered: {forged}")
+            return
+        for ack in acks:
             text = (f"{ack.actuator_id}: {getattr(command.action, 'name', command.action)} command "
                     f"{command.command_id} {AckResult(ack.result).name}: {ack.reason}")
             if ack.result == AckResult.REJECTED and ack.command_id == command.command_id:
@@ -181,7 +189,7 @@ class HairpinActuatorNode(Node):
 
     def _publish_ack(self, ack) -> None:
         if ack.actuator_id not in self._acks_lost:
-            self._ack_pub.publish(translate.ack_msg(ack))
+            self._ack_pub.publish(translate.ack_msg(ack), ack.actuator_id)
 
     def _tick(self) -> None:
         now = self._time.now()
@@ -203,7 +211,7 @@ class HairpinActuatorNode(Node):
     def _publish_status(self, core: HairpinActuatorCore, now) -> None:
         status = core.status(now)
         self._last_state[status.actuator_id] = status.state
-        self._status_pub.publish(translate.actuator_status_msg(status))
+        self._status_pub.publish(translate.actuator_status_msg(status), status.actuator_id)
 
 
 def main(args=None):

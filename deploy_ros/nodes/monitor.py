@@ -13,13 +13,15 @@ from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.diagnostics import diagnostic_statuses
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
 from deploy_ros.nodes import translate
-from deploy_ros.nodes.common import InputRejections, NodeClock, declare, finite_positive
+from deploy_ros.nodes.common import InputRejections, NodeClock, declare, declare_keystore, finite_positive
 from deploy_ros.nodes.convert import decode_configuration, decode_stream_head
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
+from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription
 from deploy_ros.nodes.structure_params import declare_structure
 from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.plan import DeploymentPlan
+from deploy_ros.security.keys import MONITOR, PREDICTOR, SENSOR, SEQUENCER
 from deploy_ros.sequencing.follower import SequenceStateFilter
 
 def config_parameters(defaults: MonitorConfig) -> dict[str, object]:
@@ -81,18 +83,21 @@ class MonitorNode(Node):
     stops; step settling when every arm is seen latched.
 
     Subscribes (serialized, decoded without building message objects: decode_configuration):
-        /deploy/expected_configuration (deploy_ros_msgs/StructureConfiguration): the predictor's
-            step, step progress and release envelope.
-        /deploy/measured_configuration (deploy_ros_msgs/StructureConfiguration): sensors,
-            structure_simulator or flight software (best effort; reliable publishers match too).
-        /deploy/sequence_state (deploy_ros_msgs/SequenceState): the sequencer's step; step_settled
-            is reported only for that step.
+        /deploy/expected_configuration (deploy_ros_msgs/StructureConfiguration, signed by the
+            predictor): the predictor's step, step progress and release envelope.
+        /deploy/measured_configuration (deploy_ros_msgs/StructureConfiguration, signed by the
+            sensor): sensors, structure_simulator or flight software (best effort; reliable
+            publishers match too).
+        /deploy/sequence_state (deploy_ros_msgs/SequenceState, signed by the sequencer): the
+            sequencer's step; step_settled is reported only for that step.
     Publishes:
-        /deploy/divergence (deploy_ros_msgs/DivergenceReport) at rate_hz: the verdict and heartbeat.
+        /deploy/divergence (deploy_ros_msgs/DivergenceReport, signed) at rate_hz: the verdict and heartbeat.
         /diagnostics (diagnostic_msgs/DiagnosticArray) at diagnostics_rate_hz: overall and per arm.
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every configuration or state refused.
     Parameters:
         rate_hz (double, 10.0); diagnostics_rate_hz (double, 1.0); hardware_id (string, "").
+        key_dir (string, ""): keystore; with it only signed input is judged and verdicts are
+            signed as the monitor; "" = authentication off.
         structure.<name> (config/prototype_1p7m.yaml) and sequence_file (string): the paths judged.
         Every field of deploy_ros.monitoring.monitor.MonitorConfig, with its defaults, nested
         fields as dotted names (config_parameters() derives them from the dataclass):
@@ -124,16 +129,17 @@ class MonitorNode(Node):
         self._states = SequenceStateFilter(future_tolerance_s=self._core.config.future_tolerance_s)
         self._rejections = InputRejections(self)
         self._verdict = None
-        self._report_pub = self.create_publisher(DivergenceReport, interfaces.DIVERGENCE.name,
-                                                 topic_qos(interfaces.DIVERGENCE))
+        keystore = declare_keystore(self, (MONITOR,))
+        self._report_pub = SignedPublisher(self, DivergenceReport, interfaces.DIVERGENCE, keystore, MONITOR)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, interfaces.DIAGNOSTICS.name,
                                                       topic_qos(interfaces.DIAGNOSTICS))
-        self.create_subscription(StructureConfiguration, interfaces.EXPECTED_CONFIGURATION.name, self._on_expected,
-                                 topic_qos(interfaces.EXPECTED_CONFIGURATION), raw=True)
-        self.create_subscription(StructureConfiguration, interfaces.MEASURED_CONFIGURATION.name, self._on_measured,
-                                 topic_qos(interfaces.MEASURED_CONFIGURATION), raw=True)
-        self.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name, self._on_state,
-                                 topic_qos(interfaces.SEQUENCE_STATE))
+        future = self._core.config.future_tolerance_s
+        for message_type, topic, callback, sender, raw in (
+                (StructureConfiguration, interfaces.EXPECTED_CONFIGURATION, self._on_expected, PREDICTOR, True),
+                (StructureConfiguration, interfaces.MEASURED_CONFIGURATION, self._on_measured, SENSOR, True),
+                (SequenceState, interfaces.SEQUENCE_STATE, self._on_state, SEQUENCER, False)):
+            SignedSubscription(self, message_type, topic, callback, keystore, sender, self._time.stamp, self._rejections,
+                               future, deliver_raw=raw)
         self._time.create_timer(1.0 / rate, self._publish_report)
         self._time.create_timer(1.0 / diagnostics_rate, self._publish_diagnostics)
 

@@ -11,15 +11,16 @@ from rclpy.node import Node
 from deploy_ros import interfaces
 from deploy_ros.configuration import ARMS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC
 from deploy_ros.nodes import translate
-from deploy_ros.nodes.common import InputRejections, NodeClock, declare
+from deploy_ros.nodes.common import InputRejections, NodeClock, declare, declare_keystore
 from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration
 from deploy_ros.nodes.pacing import PacedLoop
-from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
+from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
 from deploy_ros.nodes.structure_params import declare_plan
 from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings, ReleaseObserver, ScaledTiming
 from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.stream import PredictionStream
+from deploy_ros.security.keys import PREDICTOR, SENSOR, SEQUENCER
 from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.liveness import ReleaseInstants
 
@@ -31,7 +32,7 @@ class PredictorNode(Node):
         /deploy/actuator_status (deploy_ros_msgs/ActuatorStatus): when each arm's hairpin released;
         /deploy/measured_configuration (deploy_ros_msgs/StructureConfiguration, serialized):
         when each arm of a release latched, to learn from (learn = true).
-    Publishes: /deploy/expected_configuration (deploy_ros_msgs/StructureConfiguration) at rate_hz;
+    Publishes: /deploy/expected_configuration (deploy_ros_msgs/StructureConfiguration, signed) at rate_hz;
         step_progress = 1 once the step's nominal end configuration is reached; envelope: the
         release's timing envelope (deploy_ros.prediction.envelope) and what was learned;
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every state or measured
@@ -47,7 +48,9 @@ class PredictorNode(Node):
         an arm's own duration may differ from its set's by this fraction; envelope.allowance_s
         (float, 0.1): added to the latest start and latch; envelope.learned_ratio (float, 2.0):
         once a release was seen, the envelope is its time scale / and x this; learn (bool, true):
-        rescale the next releases' prediction and envelope by the releases seen.
+        rescale the next releases' prediction and envelope by the releases seen. key_dir (string,
+        ""): keystore; with it the stream is signed as the predictor and only signed states,
+        statuses and measurements are used; "" = authentication off.
     Each arm's clock in a release step starts at the stamp of its hairpin's RELEASED status (the
     instant the structure starts to move), or, for an arm whose status has not arrived, when the
     step's stage becomes SETTLING (every hairpin acknowledged released); the fold progress then
@@ -86,15 +89,16 @@ class PredictorNode(Node):
         self._stream = PredictionStream(self.plan)
         self._encoders = {step_id: ConfigurationEncoder(ARMS, self.plan.module.n, step_id)
                           for step_id in {"", *(step.id for step in self.plan.steps)}}
-        self._pub = self.create_publisher(StructureConfiguration, interfaces.EXPECTED_CONFIGURATION.name,
-                                          topic_qos(interfaces.EXPECTED_CONFIGURATION))
-        self.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name, self._on_state,
-                                 topic_qos(interfaces.SEQUENCE_STATE))
-        self.create_subscription(ActuatorStatus, interfaces.ACTUATOR_STATUS.name, self._on_status,
-                                 topic_qos(interfaces.ACTUATOR_STATUS))
+        keystore = declare_keystore(self, (PREDICTOR,))
+        self._pub = SignedPublisher(self, StructureConfiguration, interfaces.EXPECTED_CONFIGURATION, keystore,
+                                    PREDICTOR)
+        SignedSubscription(self, SequenceState, interfaces.SEQUENCE_STATE, self._on_state, keystore, SEQUENCER,
+                           self._time.stamp, self._rejections)
+        SignedSubscription(self, ActuatorStatus, interfaces.ACTUATOR_STATUS, self._on_status, keystore,
+                           actuator_principal, self._time.stamp, self._rejections)
         if self._learn:
-            self.create_subscription(StructureConfiguration, interfaces.MEASURED_CONFIGURATION.name,
-                                     self._on_measured, topic_qos(interfaces.MEASURED_CONFIGURATION), raw=True)
+            SignedSubscription(self, StructureConfiguration, interfaces.MEASURED_CONFIGURATION, self._on_measured,
+                               keystore, SENSOR, self._time.stamp, self._rejections, deliver_raw=True)
         if self._time.sim_time:
             self._time.create_timer(1.0 / rate, self._publish)
         else:
@@ -184,7 +188,7 @@ class PredictorNode(Node):
                 self._filled = filled
             if progress.tau is None or np.all(progress.tau >= 1.0):
                 self._latched = depends_on
-        self._pub.publish(encoder.stamped(now))
+        self._pub.publish_serialized(encoder.stamped(now))
 
 
 def main(args=None):

@@ -17,10 +17,12 @@ from rclpy.task import Future
 from deploy_ros import interfaces
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
-    InputRejections, NodeClock, Parameter, declare, finite_positive, optional_key, string_list)
+    InputRejections, NodeClock, Parameter, declare, declare_keystore, finite_positive, string_list)
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
-from deploy_ros.security.auth import compute_tag
+from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
+from deploy_ros.security.auth import sign_command
+from deploy_ros.security.keys import COIL_MECHANISM, MONITOR, SEQUENCER
 from deploy_ros.sequencing import (
     Journal, JournalError, JournalInUse, ReactionPolicy, Sequence, SequenceError, SequencerCore, load_validated)
 from deploy_ros.sequencing import interfaces as core_types
@@ -58,8 +60,8 @@ class SequencerNode(Node):
         /deploy/coil_state (deploy_ros_msgs/CoilState): coil step progress.
         /deploy/divergence (deploy_ros_msgs/DivergenceReport): the monitor's verdict and heartbeat.
     Publishes:
-        /deploy/release_command (deploy_ros_msgs/ReleaseCommand): ARM, FIRE, DISARM (HMAC-signed
-            when key_file is set).
+        /deploy/release_command (deploy_ros_msgs/ReleaseCommand): ARM, FIRE, DISARM (signed
+            when key_dir is set).
         /deploy/coil_command (deploy_ros_msgs/CoilCommand): UNCOIL, TENSION_CORDS, STOP (signed).
         /deploy/sequence_state (deploy_ros_msgs/SequenceState): latched, on change and state_rate_hz.
         /deploy/sequence_events (deploy_ros_msgs/SequenceEvent): every event of the core.
@@ -80,7 +82,9 @@ class SequencerNode(Node):
         journal_dir (string, "" = a new temporary directory): durable journal
             <sequence id>-<checksum prefix>.jsonl, reopened (resumed) for the same sequence; locked
             while open: one held by another sequencer at start is a bad configuration (exit 2).
-        key_file (string, ""): HMAC-SHA256 key file signing commands; "" = unsigned.
+        key_dir (string, ""): keystore: commands and states signed as the sequencer; acks,
+            statuses, coil states and verdicts acted on only when signed by their sender (each
+            actuator id, coil_mechanism, monitor), new and fresh; "" = authentication off.
         reaction_warn (string, "hold"), reaction_fatal ("abort"), reaction_stale ("hold"),
             reaction_settle_timeout ("abort"): hold or abort (warn and stale also "continue").
         monitor_timeout_s (double, 1.0): a monitor silent, or measurements older, than this is
@@ -113,7 +117,8 @@ class SequencerNode(Node):
         journal_dir = declare(self, "journal_dir", "", "journal directory; empty = new temporary directory",
                               read_only=True)
         self._journal_dir = Path(journal_dir) if journal_dir else Path(tempfile.mkdtemp(prefix="deploy_ros_journal_"))
-        self._key = optional_key(declare(self, "key_file", "", "HMAC key file; empty = unsigned", read_only=True))
+        self._keystore = declare_keystore(self, (SEQUENCER,))
+        self._key = self._keystore and self._keystore.private_key(SEQUENCER)
         reactions = {name: declare(self, f"reaction_{name}", default, f"hold or abort{extra}")
                      for name, default, extra in (("warn", "hold", " or continue"), ("fatal", "abort", ""),
                                                   ("stale", "hold", " or continue"),
@@ -155,16 +160,16 @@ class SequencerNode(Node):
         self._release_pub = self.create_publisher(ReleaseCommand, interfaces.RELEASE_COMMAND.name,
                                                   qos(interfaces.RELEASE_COMMAND))
         self._coil_pub = self.create_publisher(CoilCommand, interfaces.COIL_COMMAND.name, qos(interfaces.COIL_COMMAND))
-        self._state_pub = self.create_publisher(SequenceState, interfaces.SEQUENCE_STATE.name,
-                                                qos(interfaces.SEQUENCE_STATE))
+        self._state_pub = SignedPublisher(self, SequenceState, interfaces.SEQUENCE_STATE, self._keystore, SEQUENCER)
         self._event_pub = self.create_publisher(SequenceEvent, interfaces.SEQUENCE_EVENTS.name,
                                                 qos(interfaces.SEQUENCE_EVENTS))
-        self.create_subscription(ActuatorAck, interfaces.ACTUATOR_ACK.name, self._on_ack, qos(interfaces.ACTUATOR_ACK))
-        self.create_subscription(ActuatorStatus, interfaces.ACTUATOR_STATUS.name, self._on_status,
-                                 qos(interfaces.ACTUATOR_STATUS))
-        self.create_subscription(CoilState, interfaces.COIL_STATE.name, self._on_coil, qos(interfaces.COIL_STATE))
-        self.create_subscription(DivergenceReport, interfaces.DIVERGENCE.name, self._on_divergence,
-                                 qos(interfaces.DIVERGENCE))
+        for message_type, topic, callback, sender in (
+                (ActuatorAck, interfaces.ACTUATOR_ACK, self._on_ack, actuator_principal),
+                (ActuatorStatus, interfaces.ACTUATOR_STATUS, self._on_status, actuator_principal),
+                (CoilState, interfaces.COIL_STATE, self._on_coil, COIL_MECHANISM),
+                (DivergenceReport, interfaces.DIVERGENCE, self._on_divergence, MONITOR)):
+            SignedSubscription(self, message_type, topic, callback, self._keystore, sender, self._time.stamp,
+                               self._rejections, self._future_tolerance_s)
         self.create_service(ValidateSequence, interfaces.VALIDATE.name, self._on_validate)
         self.create_service(OperatorCommand, interfaces.HOLD.name, self._on_hold)
         self.create_service(OperatorCommand, interfaces.RESUME.name, self._on_resume)
@@ -239,7 +244,7 @@ class SequencerNode(Node):
         an INPUT_REJECTED event is also reported as a rejection of the input on `interface`."""
         if outputs is not None:
             for command in outputs.commands:
-                tag = compute_tag(self._key, command) if self._key is not None else b""
+                tag = sign_command(self._key, command) if self._key is not None else b""
                 if isinstance(command, core_types.ReleaseCommand):
                     self._release_pub.publish(translate.release_command_msg(command, tag))
                 else:
@@ -505,13 +510,13 @@ class SequencerNode(Node):
         return result
 
     def _prepare_run(self, goal) -> str | None:
-        """Load the goal's sequence (if any) and get a core that can start; None, or why not."""
-        if goal.sequence_file and goal.sequence_file != self._sequence_path:
-            errors = self._load(goal.sequence_file, interfaces.RUN_DEPLOYMENT.name)
-            if errors:
-                return f"sequence {goal.sequence_file} refused: " + "; ".join(errors)
+        """Get a core that can start the loaded sequence (the one the goal names, if it names
+        one); None, or why not."""
         if self._core is None:
             return self._refusal
+        if goal.sequence_checksum and goal.sequence_checksum != self._sequence.checksum:
+            return (f"the goal names sequence {goal.sequence_checksum}; the loaded one is "
+                    f"{self._sequence.id!r} ({self._sequence.checksum})")
         snapshot = self._core.snapshot(self._time.now())
         if snapshot.state is SequencerState.ABORTED:
             # A core is final after an abort; a new one over the same journal goes on from it.

@@ -12,12 +12,13 @@ from rclpy.node import Node
 from deploy_ros import interfaces
 from deploy_ros.mock.structure import PlantSpec, StructureFaults, StructureSimulator
 from deploy_ros.nodes import translate
-from deploy_ros.nodes.common import InputRejections, NodeClock
+from deploy_ros.nodes.common import InputRejections, NodeClock, declare_keystore
 from deploy_ros.nodes.convert import to_message
-from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
+from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
 from deploy_ros.nodes.structure_params import declare_structure
 from deploy_ros.prediction.plan import DeploymentPlan
+from deploy_ros.security.keys import SENSOR, SEQUENCER
 from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.liveness import ReleaseInstants
 
@@ -55,7 +56,9 @@ class StructureSimulatorNode(Node):
         fault_lagging_arm (int, -1 = none), fault_lag_s (float), fault_stuck_hairpin (string
         actuator id, "" = none), fault_snag_arm (int, -1 = none) and fault_snag_at_s (float,
         time on this node's clock from which that arm stops), fault_dropout (bool: publish
-        nothing while true).
+        nothing while true). key_dir (string, ""): keystore; with it measurements are signed as
+        the sensor and only signed statuses move the structure (a real one does not move on a
+        message); "" = authentication off.
     The plant's time is its stamp clock (ROS clock: release instants are stamps, and so are the
     measurements it makes); only the timer runs on the steady clock (NodeClock).
     """
@@ -86,12 +89,12 @@ class StructureSimulatorNode(Node):
         self._states = SequenceStateFilter(sequence.checksum)
         self._rejections = InputRejections(self)
         self.add_on_set_parameters_callback(self._on_parameters)
-        self._pub = self.create_publisher(StructureConfiguration, interfaces.MEASURED_CONFIGURATION.name,
-                                          topic_qos(interfaces.MEASURED_CONFIGURATION))
-        self.create_subscription(ActuatorStatus, interfaces.ACTUATOR_STATUS.name, self._on_status,
-                                 topic_qos(interfaces.ACTUATOR_STATUS))
-        self.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name, self._on_state,
-                                 topic_qos(interfaces.SEQUENCE_STATE))
+        keystore = declare_keystore(self, (SENSOR,))
+        self._pub = SignedPublisher(self, StructureConfiguration, interfaces.MEASURED_CONFIGURATION, keystore, SENSOR)
+        SignedSubscription(self, ActuatorStatus, interfaces.ACTUATOR_STATUS, self._on_status, keystore,
+                           actuator_principal, self._time.stamp, self._rejections)
+        SignedSubscription(self, SequenceState, interfaces.SEQUENCE_STATE, self._on_state, keystore, SEQUENCER,
+                           self._time.stamp, self._rejections)
         self._time.create_timer(1.0 / rate, self._publish)
 
     def _on_parameters(self, params) -> SetParametersResult:

@@ -1,7 +1,7 @@
-"""HMAC-SHA256 authentication of ReleaseCommand and CoilCommand, the key file, and the gate
-every actuator applies before acting on a command (issue 8: only the sequencer may fire).
+"""Signed ReleaseCommand and CoilCommand, and the gate every actuator applies before acting on
+a command: only the sequencer may fire.
 
-Canonical bytes (what the tag covers), version 1: the ASCII domain label of the command type,
+Canonical bytes (what the tag covers), version 2: the ASCII domain label of the command type,
 one zero byte, then every field except auth_tag in message order (COMMAND_LAYOUTS), each
 big-endian: time fields as int64 nanoseconds (`seconds_to_nanoseconds`), string fields as a
 uint32 byte length then UTF-8, uint8/uint32/uint64 as themselves, float64 as IEEE-754 (finite
@@ -14,39 +14,33 @@ sec, nanosec = divmod(seconds_to_nanoseconds(s), 10**9) and
 s = nanoseconds_to_seconds(sec * 10**9 + nanosec); for any float s this round trip returns
 the same nanoseconds (test_auth checks it), whereas rclpy's float helpers may be off by one.
 
-Key file: raw bytes, the whole file is the key, at least MIN_KEY_BYTES. `load_key` refuses
-(never just warns) a file that is missing, not a regular file, empty, too short, or has any
-group/other permission bit set, as OpenSSH refuses a loose private key: failing closed is the
-only safe answer for a key that authorises irreversible releases.
+The signature is the sequencer's Ed25519 signature (deploy_ros.security.keys) over these
+bytes, so an actuator holds only the sequencer's public key and cannot sign a command for any
+other actuator.
 """
 from __future__ import annotations
 
-import hashlib
-import hmac
 import math
-import os
-import secrets
-import stat
 import struct
 from fractions import Fraction
 from typing import Union
 
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
+
+from deploy_ros.security.keys import sign, verify
 from deploy_ros.sequencing.interfaces import CoilCommand, ReleaseCommand
 from deploy_ros.validation import require_finite
 
 Command = Union[ReleaseCommand, CoilCommand]
 
-MIN_KEY_BYTES = 32
-"""Shortest key accepted: as long as the SHA-256 output, per RFC 2104's recommendation."""
-
 _NS_PER_S = 1_000_000_000
 
 COMMAND_LAYOUTS = {
-    ReleaseCommand: (b"deploy_ros/ReleaseCommand/v1", (
+    ReleaseCommand: (b"deploy_ros/ReleaseCommand/v2", (
         ("stamp_s", "time"), ("expires_s", "time"), ("actuator_id", "string"),
         ("set_id", "string"), ("step_index", "uint32"), ("action", "uint8"),
         ("command_id", "uint64"), ("arm_token", "uint64"))),
-    CoilCommand: (b"deploy_ros/CoilCommand/v1", (
+    CoilCommand: (b"deploy_ros/CoilCommand/v2", (
         ("stamp_s", "time"), ("expires_s", "time"), ("command_id", "uint64"),
         ("step_index", "uint32"), ("action", "uint8"), ("rate_rad_s", "float64"),
         ("target_extension", "float64"), ("tension_n", "float64"))),
@@ -54,10 +48,6 @@ COMMAND_LAYOUTS = {
 """Per command type: domain label and (field, wire type) in message order, auth_tag excluded."""
 
 _INTEGER_FORMATS = {"uint8": ">B", "uint32": ">I", "uint64": ">Q"}
-
-
-class KeyFileError(ValueError):
-    """The key file cannot be used; the message says why and what to do."""
 
 
 def seconds_to_nanoseconds(seconds: float) -> int:
@@ -88,64 +78,36 @@ def _encode_field(name: str, wire_type: str, value) -> bytes:
         raise ValueError(f"{name} = {value!r} does not fit {wire_type}") from error
 
 
-def canonical_bytes(command: Command) -> bytes:
-    """The bytes the tag covers (see the module docstring); ValueError for an unencodable field."""
+def canonical_parts(command: Command) -> tuple[bytes, bytes]:
+    """The domain label and the encoded fields (see the module docstring); ValueError for an
+    unencodable field."""
     try:
         label, layout = COMMAND_LAYOUTS[type(command)]
     except KeyError:
         raise TypeError(f"no canonical layout for {type(command).__name__}") from None
-    return label + b"\0" + b"".join(
-        _encode_field(name, wire_type, getattr(command, name)) for name, wire_type in layout)
+    return label, b"".join(_encode_field(name, wire_type, getattr(command, name)) for name, wire_type in layout)
 
 
-def compute_tag(key: bytes, command: Command) -> bytes:
-    """HMAC-SHA256 of the command's canonical bytes: what the sender puts in auth_tag."""
-    return hmac.new(key, canonical_bytes(command), hashlib.sha256).digest()
+def canonical_bytes(command: Command) -> bytes:
+    """The bytes the signature covers: label, a zero byte, the encoded fields."""
+    label, body = canonical_parts(command)
+    return label + b"\0" + body
 
 
-def verify_tag(key: bytes, command: Command, tag) -> bool:
-    """Whether `tag` (bytes or a sequence of ints, as rclpy gives uint8[]) authenticates the
-    command; constant-time comparison."""
-    return hmac.compare_digest(compute_tag(key, command), bytes(tag))
+def sign_command(key: Ed25519PrivateKey, command: Command) -> bytes:
+    """The sequencer's Ed25519 signature of the command's canonical bytes: what goes in auth_tag."""
+    return sign(key, *canonical_parts(command))
 
 
-def load_key(path: str) -> bytes:
-    """The key in the file at `path`; KeyFileError (see the module docstring for the rules)."""
-    if not path:
-        raise KeyFileError("no key file configured (empty path)")
-    try:
-        descriptor = os.open(path, os.O_RDONLY)
-    except FileNotFoundError:
-        raise KeyFileError(f"key file {path} does not exist") from None
-    except OSError as error:
-        raise KeyFileError(f"key file {path} cannot be opened: {error.strerror}") from None
-    with os.fdopen(descriptor, "rb") as key_file:
-        info = os.fstat(key_file.fileno())
-        if not stat.S_ISREG(info.st_mode):
-            raise KeyFileError(f"key file {path} is not a regular file")
-        loose = stat.S_IMODE(info.st_mode) & 0o077
-        if loose:
-            raise KeyFileError(
-                f"key file {path} has mode {stat.S_IMODE(info.st_mode):04o}: group/other "
-                f"permissions are not allowed; run chmod 600 {path}")
-        key = key_file.read()
-    if not key:
-        raise KeyFileError(f"key file {path} is empty")
-    if len(key) < MIN_KEY_BYTES:
-        raise KeyFileError(f"key file {path} holds {len(key)} bytes; at least {MIN_KEY_BYTES} needed")
-    return key
+def verify_command(key: Ed25519PublicKey, command: Command, tag) -> bool:
+    """Whether `tag` (bytes or a sequence of ints, as rclpy gives uint8[]) is the signature of
+    the command by the holder of `key`'s private key."""
+    return verify(key, *canonical_parts(command), bytes(tag))
 
 
-def generate_key_file(path: str, length: int = MIN_KEY_BYTES) -> bytes:
-    """Write a new random key readable only by its owner and return it (for tests and bench
-    setup; keys are never committed). Refuses to overwrite an existing file."""
-    if length < MIN_KEY_BYTES:
-        raise ValueError(f"length {length} is below MIN_KEY_BYTES = {MIN_KEY_BYTES}")
-    key = secrets.token_bytes(length)
-    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    with os.fdopen(descriptor, "wb") as key_file:
-        key_file.write(key)
-    return key
+class ForgedCommand(ValueError):
+    """A command not signed by the sequencer: refused with no acknowledgement, because an answer
+    naming its command_id would speak for the sequencer's own command of that id."""
 
 
 MAX_COMMAND_LIFETIME_S = 30.0
@@ -154,7 +116,8 @@ command its step's ack_timeout_s, so a longer one is stale or forged, not a slow
 
 
 class CommandGate:
-    """Admits a command only if it is authentic (when a key is set), not expired, not stamped
+    """Admits a command only if it is signed by the holder of `key` (the sequencer's public key;
+    None = authentication off), not expired, not stamped
     in the future, valid for no longer than max_lifetime_s and newer than the last admitted one:
     the checks shared by every actuator core before it looks at the action. Checking changes
     nothing; `admit` records the id. `last_command_id` may be restored (after a restart).
@@ -166,10 +129,8 @@ class CommandGate:
     sequencer then sees REJECTED acks, or none it accepts, and aborts or holds; nothing fires.
     Replay protection does not depend on time (command_id only grows)."""
 
-    def __init__(self, key: bytes | None = None, future_tolerance_s: float = 0.5,
+    def __init__(self, key: Ed25519PublicKey | None = None, future_tolerance_s: float = 0.5,
                  max_lifetime_s: float = MAX_COMMAND_LIFETIME_S, last_command_id: int = 0):
-        if key is not None and len(key) < MIN_KEY_BYTES:
-            raise ValueError(f"key of {len(key)} bytes is shorter than {MIN_KEY_BYTES}")
         require_finite({"future_tolerance_s": future_tolerance_s, "max_lifetime_s": max_lifetime_s}, allow_zero=True)
         self._key = key
         self._future_tolerance_s = future_tolerance_s
@@ -206,10 +167,10 @@ class CommandGate:
         if len(auth_tag) == 0:
             return "unauthenticated: auth_tag is empty and authentication is on"
         try:
-            authentic = verify_tag(self._key, command, auth_tag)
+            authentic = verify_command(self._key, command, auth_tag)
         except ValueError as error:
             return f"malformed command: {error}"
-        return None if authentic else "authentication failed: auth_tag does not match the command"
+        return None if authentic else "authentication failed: auth_tag is not the sequencer's signature of the command"
 
     def admit(self, command: Command, auth_tag=b"") -> None:
         """Record the command as accepted: later commands must carry a larger command_id."""

@@ -27,6 +27,7 @@ from deploy_ros.kinematics.config import DEFAULT_STRUCTURE
 from deploy_ros.launcher.config import DEFAULT_CONFIG
 from deploy_ros.launcher.processes import die_with_parent
 from deploy_ros.launcher.progress import STATES, name_of
+from deploy_ros.security.keys import Keystore
 from deploy_ros.sequencing import DEFAULT_SEQUENCE
 from deploy_ros.soak.audit import FORGED_COMMAND_ID, Injection, Observation, refused
 from deploy_ros.mock.hairpin import ActuatorState
@@ -299,10 +300,10 @@ class _Operator:
                      for info in self.node.get_subscriptions_info_by_topic(bad.topic.name)}
         return set(bad.nodes) <= listening
 
-    def inject(self, bad, key: bytes) -> None:
+    def inject(self, bad, keystore) -> None:
         """Publish one bad input of the catalogue and note what must refuse it."""
         self.seen.injections.append(Injection(time.monotonic(), bad.name, bad.topic.name, bad.nodes, bad.reason))
-        self.publishers[bad.topic.name].publish(bad.make(self.now(), key, self.template))
+        self.publishers[bad.topic.name].publish(bad.wire(self.now(), keystore, self.template))
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -392,7 +393,7 @@ def _operate(operator: _Operator, processes: _Processes, plan: FaultPlan, run_di
     from deploy_ros.sequencing import JournalError, replay
     from deploy_ros_msgs.msg import SequenceState
 
-    key = (run_dir / "command.key").read_bytes()
+    keystore = Keystore.load(run_dir / "keys")
     start = time.monotonic()
     pending_kills = list(plan.kills)
     restarts: list[tuple[float, str]] = []
@@ -405,7 +406,7 @@ def _operate(operator: _Operator, processes: _Processes, plan: FaultPlan, run_di
         operator.spin()
         elapsed = time.monotonic() - start
         if bad_inputs and elapsed >= next_injection_s and operator.heard_by_all(bad_inputs[0]):
-            operator.inject(bad_inputs.pop(0), key)
+            operator.inject(bad_inputs.pop(0), keystore)
             next_injection_s = elapsed + INJECTION_SPACING_S
             if not bad_inputs and rounds < INJECTION_ROUNDS:
                 rounds += 1
