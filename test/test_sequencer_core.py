@@ -176,6 +176,27 @@ def test_coil_jam_aborts_and_stops_the_coil(scratch):
     assert_fires_nothing_more(core, 1.1)
 
 
+def test_a_coil_state_the_drum_cannot_be_in_is_refused_and_ends_no_uncoil(scratch):
+    core = make_core(scratch)
+    core.on_monitor(ok_report(0.0), 0.0)
+    uncoil = commands_of(core.start(0.0), kind=CoilCommand)[0]  # 0.5 rad/s
+    genuine = [CoilState(stamp_s=t, state=int(CoilStatus.UNCOILING), drum_angle_rad=0.5 * t, extension=0.05 * t,
+                         rate_rad_s=0.5, last_command_id=uncoil.command_id) for t in (0.5, 1.0, 2.0, 3.0)]
+    for coil in genuine:
+        core.on_monitor(ok_report(coil.stamp_s), coil.stamp_s)
+        assert core.on_coil_state(coil, coil.stamp_s).accepted
+    forged = {  # an EXTENDED with the genuine command id, 0.1 s after the drum was at extension 0.15
+        "drum turned": CoilState(3.1, int(CoilStatus.EXTENDED), drum_angle_rad=10.0, extension=1.0, rate_rad_s=0.0,
+                                 last_command_id=uncoil.command_id),
+        "where the drum has shown": CoilState(3.1, int(CoilStatus.EXTENDED), drum_angle_rad=1.55, extension=1.0,
+                                              rate_rad_s=0.0, last_command_id=uncoil.command_id),
+    }
+    for reason, coil in forged.items():
+        out = core.on_coil_state(coil, 3.1)
+        assert not out.accepted and reason in out.message and "implausible" in out.message
+    assert state(core) == SequencerState.RUNNING and core.snapshot(3.1).step_index == 0
+
+
 def test_coil_rejection_and_coil_ack_timeout_abort(scratch):
     core = make_core(scratch, journal_name="a.jsonl")
     uncoil = commands_of(core.start(0.0), kind=CoilCommand)[0]

@@ -50,6 +50,14 @@ FULL_EXTENSION = 1.0
 COIL_TARGET = {UNCOIL: CoilStatus.EXTENDED, TENSION: CoilStatus.TENSIONED}
 """The coil state that completes a coil step."""
 
+DRUM_RATE_MARGIN = 1.5
+"""A drum seen turning faster than this factor of the fastest uncoil rate of the sequence is
+refused: no drum commanded at that rate can, so the state is not the drum's."""
+DRUM_ANGLE_SLACK_RAD = 0.05
+"""Drum angle change allowed on top of the rate limit (stamps are the sender's, not the drum's)."""
+EXTENSION_SLACK = 0.02
+"""How far a coil state's extension may stray from its drum angle times the ratio seen so far."""
+
 ACTIVE = (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM, SequencerState.HOLD)
 VALID_RESULTS = {
     ReleaseAction.ARM: (AckResult.ACCEPTED, AckResult.ALREADY_RELEASED, AckResult.REJECTED, AckResult.FAILED),
@@ -197,6 +205,8 @@ class SequencerCore:
         self._armed: set[str] = set()
         self._coil_command_id: int | None = None
         self._coil: CoilState | None = None
+        self._extension_per_rad: float | None = None
+        self._max_drum_rate = max((step.rate_rad_s for step in sequence.steps if step.kind == UNCOIL), default=0.0)
         self._report: DivergenceReport | None = None
         self._report_received_at: float | None = None
         self._reported_condition = DivergenceLevel.OK
@@ -605,9 +615,26 @@ class SequencerCore:
         _require(isinstance(coil.brake_engaged, bool) and isinstance(coil.fault, str), "coil brake/fault mistyped")
         self._check_stamp("coil state", coil.stamp_s, oldest=self._stamp - self._monitor_timeout_s,
                           previous=None if self._coil is None else self._coil.stamp_s)
+        self._check_drum_motion(coil)
+
+    def _check_drum_motion(self, coil: CoilState) -> None:
+        """Refuse a coil state the drum cannot be in: turned faster than any uncoil rate allows
+        since the last state, or an extension that does not go with its drum angle."""
+        if self._coil is not None:
+            elapsed, turned = coil.stamp_s - self._coil.stamp_s, abs(coil.drum_angle_rad - self._coil.drum_angle_rad)
+            limit = DRUM_RATE_MARGIN * self._max_drum_rate * elapsed + DRUM_ANGLE_SLACK_RAD
+            _require(turned <= limit, f"implausible coil state: drum turned {turned:.3f} rad in {elapsed:.3f} s "
+                                      f"(at most {limit:.3f} rad at {DRUM_RATE_MARGIN:g} x {self._max_drum_rate:g} rad/s)")
+        if self._extension_per_rad is not None:
+            expected = self._extension_per_rad * coil.drum_angle_rad
+            _require(abs(coil.extension - expected) <= EXTENSION_SLACK,
+                     f"implausible coil state: extension {coil.extension:.3f} at drum angle "
+                     f"{coil.drum_angle_rad:.3f} rad, where the drum has shown {expected:.3f}")
 
     def _apply_coil_state(self, coil: CoilState) -> None:
         self._coil = coil
+        if self._extension_per_rad is None and coil.drum_angle_rad >= 1.0:
+            self._extension_per_rad = coil.extension / coil.drum_angle_rad
         if self._state not in ACTIVE:
             return
         if coil.state == CoilStatus.JAMMED:
