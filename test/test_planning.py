@@ -7,7 +7,7 @@ import pytest
 from deploy_ros.cli.main import main
 from deploy_ros.kinematics.config import module_from_parameters, structure_section
 from deploy_ros.planning.limits import PlanningLimits
-from deploy_ros.planning.placement import flange_clearance, tip_placement
+from deploy_ros.planning.placement import flange_clearance, gap_of, search_placement, tip_placement, with_gap
 from deploy_ros.planning.schemes import classify_schemes, evaluate_scheme, ordered_partitions
 from deploy_ros.sequencing.sequence import load_sequence, load_validated
 
@@ -46,11 +46,39 @@ def test_a_low_attachment_point_overstretches_the_centre_cord():
 
 
 def test_flange_clearance_reproduces_the_stalled_inner_square_and_finds_no_admissible_fix():
+    # Contiguous squares: flat, square 1's edge lies on square 2's folded wall (step 1) and every
+    # pair of flat neighbours shares an edge (step 2); the flange width is all they lack.
     findings = flange_clearance(MODULE, [[1], [2, 3]], LIMITS.flange_width_m)
-    assert [(f.step, f.square, f.neighbour) for f in findings] == [(1, 1, 2)]
-    assert findings[0].shortfall_m == pytest.approx(2 ** 0.5 * LIMITS.flange_width_m)
-    assert "no admissible placement exists" in findings[0].fix and "bending the diagonal batten" in findings[0].fix
+    assert [(f.step, f.square, f.neighbour) for f in findings] == [(1, 1, 2), (2, 1, 2), (2, 2, 3)]
+    assert all(f.shortfall_m == pytest.approx(LIMITS.flange_width_m) for f in findings)
+    assert "no fold location of hairpin set 2 in the admissible region" in findings[0].fix
+    assert "a gap between the squares of 10.0 mm" in findings[0].fix
     assert flange_clearance(MODULE, [[1], [2, 3]], 0.0) == []  # the paper's thin-shell model: no stall
+
+
+def test_a_gap_of_two_flange_widths_clears_the_sequence_and_the_search_finds_the_region():
+    wide = with_gap(MODULE, 2 * LIMITS.flange_width_m)
+    assert gap_of(wide) == pytest.approx([0.02, 0.02])
+    assert flange_clearance(wide, [[1], [2, 3]], LIMITS.flange_width_m) == []
+    search = search_placement(MODULE, [[1], [2, 3]], LIMITS, fractions=[0.9, 0.97, 1.0], gaps_m=[0.0, 0.02],
+                              samples_per_step=9)
+    assert not search.admissible[0].any()  # contiguous: no placement of set 2 clears square 1
+    assert search.admissible[1].tolist() == [False, False, True]  # 20 mm: only near the tip
+    assert search.margin_m[1, 2] == pytest.approx(0.01)  # gap less flange width
+    assert search.margin_m[1, 1] == pytest.approx(0.02 - 0.03 * 0.43 - 0.01)  # the wall 12.9 mm further in
+    assert search.cord_spare_m[1, 2] > 0 and search.smallest_fix() == pytest.approx((0.02, 1.0, 0.01))
+
+
+def test_reasons_name_the_physics_and_the_policy_apart():
+    one_at_a_time = evaluate_scheme(MODULE, [[1], [2], [3]], LIMITS)
+    assert one_at_a_time.od_margin_m >= 0  # at h/b = 1 the cord is never overstretched ...
+    assert 0.4 < one_at_a_time.overstretch_below_hb < 0.5  # ... only with O below mid-height
+    all_at_once = evaluate_scheme(MODULE, [[1, 2, 3]], LIMITS)
+    assert all_at_once.violations == () and not all_at_once.admissible
+    assert all_at_once.policy and "design policy" in all_at_once.policy[0]
+    two_step = evaluate_scheme(MODULE, [[1], [2, 3]], LIMITS)
+    assert two_step.jd_margin_m == pytest.approx(-0.006, abs=5e-4)  # a cord stretched 6 mm ...
+    assert two_step.cord_spare_m == pytest.approx(LIMITS.cord_tolerance_m + two_step.jd_margin_m)  # ... 4 mm spare
 
 
 def test_plan_cli_writes_the_default_sequence(tmp_path, capsys):

@@ -8,7 +8,7 @@ from deploy_ros.cli import InputError
 from deploy_ros.kinematics.config import module_from_parameters, parse_scheme, structure_section
 from deploy_ros.kinematics.strip import GeometryError
 from deploy_ros.planning.limits import PlanningLimits
-from deploy_ros.planning.placement import flange_clearance, tip_placement
+from deploy_ros.planning.placement import flange_clearance, search_placement, tip_placement
 from deploy_ros.planning.schemes import classify_schemes, evaluate_scheme
 from deploy_ros.sequencing.sequence import SequenceError, write_sequence
 
@@ -25,6 +25,11 @@ def register(subparsers) -> None:
     parser.add_argument("--out", type=Path, default=Path("deploy_sequence.yaml"),
                         help="sequence file to write (default ./deploy_sequence.yaml)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
+    parser.add_argument("--search", action="store_true",
+                        help="search the second hairpin set's fold location and the gap between squares for "
+                             "flange clearance along the chosen scheme (a few seconds)")
+    parser.add_argument("--charts", type=Path, metavar="DIR",
+                        help="with --search: write placement_search.png and clearance_along_sequence.png into DIR")
     parser.set_defaults(func=run)
 
 
@@ -87,6 +92,8 @@ def run(args) -> int:
     result = {"schemes": [r.as_json() for r in reports], "chosen": chosen.text if chosen else None,
               "placement_m": placement,
               "clearance": _clearance_json(module, chosen.groups, limits) if chosen else []}
+    if args.search and chosen and len(chosen.groups) > 1:
+        result["search"] = _search(module, chosen.groups, limits, args.charts)
     if chosen:
         try:
             write_sequence(args.out, _sequence_mapping(chosen.groups, planning))
@@ -101,13 +108,53 @@ def run(args) -> int:
         print(f"chosen: {result['chosen'] or 'none admissible'}"
               + (f" -> {args.out}" if chosen else ""))
         for finding in result["clearance"]:
-            print(f"flange clearance: square {finding['square']} stalls {finding['shortfall_m'] * 1000:.1f} mm short "
-                  f"of flat in step {finding['step']} (square {finding['neighbour']} still folded); {finding['fix']}")
+            print(f"flange clearance: squares {finding['square']} and {finding['neighbour']} come "
+                  f"{finding['shortfall_m'] * 1000:.1f} mm closer than the flange width in step {finding['step']}; "
+                  f"{finding['fix']}")
+        if "search" in result:
+            _print_search(result["search"])
     return 0 if chosen else EXIT_INADMISSIBLE
 
 
+def _search(module, groups, limits, charts) -> dict:
+    search = search_placement(module, groups, limits)
+    fix = search.smallest_fix()
+    result = {"release_set": search.release_set, "gaps_m": search.gaps_m.tolist(),
+              "fractions": search.fractions.tolist(), "margin_m": search.margin_m.tolist(),
+              "cords_ok": search.cords_ok.tolist(), "cord_spare_m": search.cord_spare_m.tolist(),
+              "least_fraction": [search.least_fraction(g) for g in range(search.gaps_m.size)],
+              "smallest_fix": None if fix is None else dict(zip(("gap_m", "fraction", "margin_m"), fix))}
+    if charts is not None:
+        from deploy_ros.plotting.planning_charts import write_search_charts  # matplotlib on demand
+
+        try:
+            result["charts"] = [str(p) for p in write_search_charts(module, search, limits, charts)]
+        except OSError as error:
+            raise InputError("--charts", str(error)) from None
+    return result
+
+
+def _print_search(search: dict) -> None:
+    print(f"search of hairpin set {search['release_set']}'s fold location (of L2/2) and the gap between squares:")
+    for gap, least in zip(search["gaps_m"], search["least_fraction"]):
+        region = f"fold location >= {least:.2f}" if least is not None else "no admissible placement"
+        print(f"  gap {gap * 1000:5.1f} mm: {region}")
+    fix = search["smallest_fix"]
+    print("  no searched placement is admissible" if fix is None else
+          f"  smallest fix: gap {fix['gap_m'] * 1000:.1f} mm with the set at {fix['fraction']:.2f}: "
+          f"least flange margin {fix['margin_m'] * 1000:.1f} mm")
+    for path in search.get("charts", []):
+        print(f"  chart: {path}")
+
+
 def _print_table(reports) -> None:
-    print(f"{'scheme':<10} {'ok':<3} {'OD margin mm':>12} {'j_d margin mm':>13} {'max h mm':>9}  violations")
+    print(f"{'scheme':<10} {'ok':<3} {'OD margin mm':>12} {'j_d margin mm':>13} {'spare mm':>8} {'max h mm':>9}  "
+          "reasons (physical: model numbers; policy: design choice)")
     for r in reports:
+        reasons = [f"physical: {v}" for v in r.violations] + [f"policy: {v}" for v in r.policy]
+        if r.overstretch_below_hb > 0 and any("centre cord" in v for v in r.violations):
+            reasons.append(f"note: OD would overstretch its cord beyond tolerance only with O below "
+                           f"h/b = {r.overstretch_below_hb:.2f}")
         print(f"{r.text:<10} {'yes' if r.admissible else 'no':<3} {r.od_margin_m * 1000:12.1f} "
-              f"{r.jd_margin_m * 1000:13.1f} {r.max_height_m * 1000:9.1f}  {'; '.join(r.violations)}")
+              f"{r.jd_margin_m * 1000:13.1f} {r.cord_spare_m * 1000:8.1f} {r.max_height_m * 1000:9.1f}  "
+              f"{'; '.join(reasons)}")

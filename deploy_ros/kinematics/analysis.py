@@ -5,8 +5,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .module import (Module, attachment_distance, cord_lengths, joint_distances, module_height,
-                     module_state, scheme_envelope)
+from .module import (Module, cord_attachment, cord_lengths, joint_distances, module_height, module_state,
+                     scheme_envelope)
+from .strip import POINT_NAMES
+
+_D = POINT_NAMES.index("D")
 
 
 def with_fold_location(module: Module, fraction: float, joint_spacing: float | None = None) -> Module:
@@ -53,16 +56,32 @@ class AttachmentTrace:
         return float(np.max(abs(self.od[taut[0]:] - self.cord)))
 
 
+def innermost_trace(module: Module, scheme, samples_per_step: int = 101) -> tuple[np.ndarray, np.ndarray]:
+    """(progress 0..len(scheme), innermost point D of square 1 (samples, 3)) from the star to flat."""
+    tau = np.linspace(0.0, 1.0, samples_per_step)
+    progress, points = [], []
+    for step in range(len(scheme)):
+        progress.append(step + tau)
+        points.append(module_state(module, scheme, step, tau).points[..., 0, _D, :])
+    return np.concatenate(progress), np.concatenate(points)
+
+
 def attachment_trace(module: Module, scheme, samples_per_step: int = 101) -> AttachmentTrace:
     """OD from the folded star to the flat module for a release scheme."""
     cord, _ = cord_lengths(module)
-    tau = np.linspace(0.0, 1.0, samples_per_step)
-    progress, od = [], []
-    for step in range(len(scheme)):
-        points = module_state(module, scheme, step, tau).points
-        progress.append(step + tau)
-        od.append(attachment_distance(module, points))
-    return AttachmentTrace(np.concatenate(progress), np.concatenate(od), cord)
+    progress, innermost = innermost_trace(module, scheme, samples_per_step)
+    return AttachmentTrace(progress, np.linalg.norm(innermost - cord_attachment(module), axis=-1), cord)
+
+
+def overstretch_by_height(module: Module, scheme, heights, samples_per_step: int = 101) -> np.ndarray:
+    """Largest OD - cord over the scheme for each attachment height z of O (m): the D path does
+    not depend on where O is, only the cord length and the distances do."""
+    _, innermost = innermost_trace(module, scheme, samples_per_step)
+    flat_d = innermost[-1]
+    heights = np.asarray(heights, dtype=float)
+    attach = np.stack([np.zeros_like(heights), np.zeros_like(heights), heights], axis=-1)
+    od = np.linalg.norm(innermost[None, :, :] - attach[:, None, :], axis=-1)
+    return od.max(axis=1) - np.linalg.norm(flat_d - attach, axis=-1)
 
 
 def scheme_points(module: Module, scheme, samples_per_step: int = 51):
@@ -71,5 +90,5 @@ def scheme_points(module: Module, scheme, samples_per_step: int = 51):
     return [(step + tau, module_state(module, scheme, step, tau).points) for step in range(len(scheme))]
 
 
-__all__ = ["AttachmentTrace", "attachment_trace", "joint_distances", "joint_excess", "max_height_ratio",
+__all__ = ["AttachmentTrace", "attachment_trace", "innermost_trace", "overstretch_by_height", "joint_distances", "joint_excess", "max_height_ratio",
            "module_height", "scheme_points", "with_fold_location"]

@@ -2,9 +2,10 @@
 
 A scheme is admissible when, over every step's nominal path: OD never exceeds its cord, the
 centre cord stays taut from the end of the first release on (a fixed attachment point), no
-connector distance j_d exceeds its cord, the envelope stays within the mechanism's clearance,
-and no release frees more squares than allowed. Nothing here knows the paper's rule; it comes
-out of these numbers.
+connector distance j_d exceeds its cord, the envelope stays within the mechanism's clearance
+(physical reasons, from the model's numbers), and no release frees more squares than the design
+policy allows (a choice, kept apart). Nothing here knows the paper's rule; it comes out of these
+numbers.
 """
 from __future__ import annotations
 
@@ -12,17 +13,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kinematics.analysis import attachment_trace
+from ..kinematics.analysis import attachment_trace, overstretch_by_height
 from ..kinematics.module import Module, cord_lengths, joint_distances, module_height, module_state, scheme_from_groups
 from .limits import PlanningLimits
 
 SAMPLES_PER_STEP = 101
 MAX_ENUMERATED_SQUARES = 6
+ATTACHMENT_HEIGHTS_HB = np.linspace(0.0, 2.0, 81)
+"""Heights of O (over the folded height) swept to say where OD would overstretch its cord."""
 
 
 @dataclass(frozen=True)
 class SchemeReport:
-    """Classification of one scheme; margins are cord/envelope minus the worst value (m)."""
+    """Classification of one scheme; margins are cord/envelope minus the worst value (m).
+
+    violations: physical reasons from the model; policy: design limits exceeded (choices).
+    cord_spare_m: the cord tolerance less the worst stretch of any cord (< 0: rejected).
+    overstretch_below_hb: O heights (over the folded height) below which OD would overstretch
+    its cord beyond the tolerance (0: at no swept height; the sweep covers 0..2).
+    """
 
     groups: tuple[tuple[int, ...], ...]
     admissible: bool
@@ -30,6 +39,9 @@ class SchemeReport:
     od_margin_m: float
     jd_margin_m: float
     max_height_m: float
+    policy: tuple[str, ...] = ()
+    cord_spare_m: float = float("inf")
+    overstretch_below_hb: float = 0.0
 
     @property
     def text(self) -> str:
@@ -37,8 +49,10 @@ class SchemeReport:
 
     def as_json(self) -> dict:
         return {"groups": [list(g) for g in self.groups], "admissible": self.admissible,
-                "violations": list(self.violations), "od_margin_m": self.od_margin_m,
-                "jd_margin_m": self.jd_margin_m, "max_height_m": self.max_height_m}
+                "violations": list(self.violations), "policy": list(self.policy),
+                "od_margin_m": self.od_margin_m, "jd_margin_m": self.jd_margin_m,
+                "max_height_m": self.max_height_m, "cord_spare_m": self.cord_spare_m,
+                "overstretch_below_hb": self.overstretch_below_hb}
 
 
 def ordered_partitions(items: tuple[int, ...]):
@@ -61,7 +75,7 @@ def evaluate_scheme(module: Module, groups, limits: PlanningLimits) -> SchemeRep
     module.check_scheme(scheme)
     od_cord, jd_cords = cord_lengths(module)
     tol = limits.cord_tolerance_m
-    violations = []
+    violations, policy = [], []
     trace = attachment_trace(module, scheme, SAMPLES_PER_STEP)
     step_of = np.repeat(np.arange(len(groups)), SAMPLES_PER_STEP)
     excess = trace.od - od_cord
@@ -76,6 +90,10 @@ def evaluate_scheme(module: Module, groups, limits: PlanningLimits) -> SchemeRep
             violations.append(f"centre cord goes slack by {slack[i] * 1000:.1f} mm after the first release "
                               f"(innermost point moves against the fixed attachment in step "
                               f"{step_of[after_first][i] + 1})")
+    overstretch = overstretch_by_height(module, scheme, ATTACHMENT_HEIGHTS_HB * module.folded_height, SAMPLES_PER_STEP)
+    beyond = ATTACHMENT_HEIGHTS_HB[overstretch > tol]
+    # The sweep's first height where OD stays within tolerance, if it ever overstretches at the bottom.
+    below_hb = float(ATTACHMENT_HEIGHTS_HB[np.argmax(overstretch <= tol)]) if beyond.size and beyond[0] == 0 else 0.0
     tau = np.linspace(0.0, 1.0, SAMPLES_PER_STEP)
     jd_worst, height = -np.inf, 0.0
     for step, group in enumerate(groups):
@@ -90,13 +108,15 @@ def evaluate_scheme(module: Module, groups, limits: PlanningLimits) -> SchemeRep
                 violations.append(f"j_d between squares {pair + 1} and {pair + 2} exceeds its cord by "
                                   f"{worst_step * 1000:.1f} mm in step {step + 1}")
         if len(group) > limits.max_squares_per_release:
-            violations.append(f"step {step + 1} frees {len(group)} squares at once "
-                              f"(limit {limits.max_squares_per_release}: uncontrolled deployment)")
+            policy.append(f"step {step + 1} frees {len(group)} squares at once (design policy "
+                          f"max_squares_per_release = {limits.max_squares_per_release}, not a model result)")
     if height > limits.envelope_height_m:
         violations.append(f"envelope height {height * 1000:.1f} mm exceeds the mechanism clearance by "
                           f"{(height - limits.envelope_height_m) * 1000:.1f} mm")
     jd_margin = float(-jd_worst) if np.isfinite(jd_worst) else float("inf")
-    return SchemeReport(groups, not violations, tuple(violations), float(-excess[worst]) + 0.0, jd_margin, height)
+    spare = tol - max(float(excess[worst]), float(jd_worst))
+    return SchemeReport(groups, not violations and not policy, tuple(violations), float(-excess[worst]) + 0.0,
+                        jd_margin, height, tuple(policy), spare, below_hb)
 
 
 def rank_key(report: SchemeReport, limits: PlanningLimits):
