@@ -28,8 +28,26 @@ LONGERON_SEGMENTS = (("A", "B'"), ("B'", "B"), ("B", "C"), ("F", "E'"), ("E'", "
 BATTENS = ((("C", "D"), 1.0), (("A", "F"), 0.5))
 """Battens of a half-strip and the share of each it owns: the diagonal batten CD, half the
 transverse batten AF on the strip's mid-plane (the other half belongs to the mirror half-strip)."""
-FOLDS_PER_HALF_STRIP = 2
-"""A fold line crosses both longerons: each released fold is two longeron folds."""
+STAR_FOLD_ROTATION = math.pi / 4
+"""Rotation of a released fold in the star, full and partial phase alike (psi = 45 deg at phi = 90 deg)."""
+
+
+def longeron_folds(beyond_l1_m: float, beyond_l2_m: float, properties: PrototypeProperties) -> float:
+    """Longeron folds a fold line drives: one per longeron that extends at least one fold arc
+    (the flange's transverse radius times the star rotation, ref. 4) beyond the line, in
+    proportion where shorter; a fold at the tip of a longeron has nothing to fold."""
+    arc = properties.flange_radius_m * STAR_FOLD_ROTATION
+    return sum(min(1.0, max(length, 0.0) / arc) for length in (beyond_l1_m, beyond_l2_m))
+
+
+def square_folds(square, kind: str, properties: PrototypeProperties) -> float:
+    """Longeron folds of one half-strip of `square` (a SquareLoop) released in phase `kind`
+    ("full": the constrained fold BE; "partial": the inner fold B'E', with B'B = E'E beyond it)."""
+    geometry = square.geometry
+    if kind == "full":
+        return longeron_folds(geometry.lc, geometry.le, properties)
+    spacing = geometry.d2 - geometry.d1
+    return longeron_folds(spacing, spacing, properties)
 
 GRID_NODES = 129
 """Progress values m(p) and V(p) are sampled at; the spline through them is within ~1e-8 of m(p)."""
@@ -66,8 +84,8 @@ class ReleaseStepModel:
 
     step: int
     squares: tuple[int, ...]
-    full_folds: int
-    partial_folds: int
+    full_folds: float  # longeron folds opening in the full phase, summed over the released squares
+    partial_folds: float
     inertia: CubicSpline  # columns m(p) (kg m^2) and gravity potential V(p) (J), p in [0, 1]
     law: FoldMomentLaw
     damping: float
@@ -161,6 +179,7 @@ def build_step_model(module: Module, scheme, step: int, properties: PrototypePro
         height_moment += properties.connector_mass_kg * np.sum(d_pos[..., 2] + fraction * (c_pos - d_pos)[..., 2], axis=-1)
     release = scheme[step]
     inertia = CubicSpline(grid, np.stack([mass, properties.gravity_m_s2 * height_moment], axis=-1), axis=0)
-    return ReleaseStepModel(step, tuple(sorted(release.squares)), FOLDS_PER_HALF_STRIP * len(release.full),
-                            FOLDS_PER_HALF_STRIP * len(release.partial), inertia, properties.fold_law,
-                            properties.hinge_damping_nms_per_rad)
+    folds = {kind: sum(square_folds(module.squares[sq - 1], kind, properties) for sq in squares)
+             for kind, squares in (("full", release.full), ("partial", release.partial))}
+    return ReleaseStepModel(step, tuple(sorted(release.squares)), folds["full"], folds["partial"], inertia,
+                            properties.fold_law, properties.hinge_damping_nms_per_rad)

@@ -20,6 +20,10 @@ def _spec(unit: str, source: str, note: str) -> dict:
     return {"unit": unit, "source": source, "note": note}
 
 
+CAN_BE_ZERO = ("hinge_damping_nms_per_rad", "gravity_m_s2", "retractor_tension_star_n", "retractor_tension_flat_n")
+"""Fields that may be 0: no damping, orbit, no retractor."""
+
+
 @dataclass(frozen=True)
 class PrototypeProperties:
     """Properties of one strip's longerons, battens, connectors and folds (SI units)."""
@@ -49,13 +53,19 @@ class PrototypeProperties:
         "N m s/rad", "nominal", "viscous damping of each longeron fold"))
     gravity_m_s2: float = field(default=0.0, metadata=_spec(
         "m/s^2", "nominal", "0 in orbit; 9.81 for ground tests, along -z (central axis vertical)"))
+    cord_axial_stiffness_n: float = field(default=1e4, metadata=_spec(
+        "N", "nominal", "EA of a diagonal cord with its connectors' compliance: stiffness EA/L once taut"))
+    retractor_tension_star_n: float = field(default=3.0, metadata=_spec(
+        "N", "paper", "cord retractor tension with the structure folded: 'less than 4 N' (Sec. V)"))
+    retractor_tension_flat_n: float = field(default=1.0, metadata=_spec(
+        "N", "nominal", "retractor tension at flat: a spring retractor relaxes as it reels the cord in"))
 
     def __post_init__(self):
         for spec in fields(self):
             value = getattr(self, spec.name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
                 raise ValueError(f"{spec.name} must be a finite number, got {value!r}")
-            if value < 0 or (value == 0 and spec.name not in ("hinge_damping_nms_per_rad", "gravity_m_s2")):
+            if value < 0 or (value == 0 and spec.name not in CAN_BE_ZERO):
                 raise ValueError(f"{spec.name} must be > 0, got {value!r}")
         if not self.laminate_poisson_ratio < 1:
             raise ValueError(f"laminate_poisson_ratio must be < 1, got {self.laminate_poisson_ratio}")
@@ -71,6 +81,12 @@ class PrototypeProperties:
     def batten_mass_per_length(self) -> float:
         """kg/m of a batten."""
         return self.batten_thickness_m * self.batten_width_m * self.batten_density_kg_m3
+
+    @property
+    def flange_radius_m(self) -> float:
+        """Transverse radius of a flange's cross-section, which a localized fold takes as its
+        longitudinal radius (ref. 4)."""
+        return self.flange_arc_length_m / self.flange_subtended_angle_rad
 
     @property
     def fold_law(self) -> "FoldMomentLaw":
