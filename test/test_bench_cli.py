@@ -42,7 +42,9 @@ def test_json_has_the_stable_keys_and_the_default_is_exact(bench):
     assert rows["newton-rigid"]["failures"] > 0  # the prototype's folds sit at the L2 tips: ED has no length
     assert rows["explicit-rk45-events"]["failures"] == 0 and rows["explicit-rk4-fixed-10ms"]["failures"] >= 1
     assert all(row["outside_zone"] == 0 for row in document["stability"]["kinematics"])
-    assert document["scenes"][0]["selected"] == "kinematics-eighth"
+    # Squares 2 and 3 lead and lag by millimetres when each has its own degree of freedom, so a
+    # micrometre on the path takes the most faithful level.
+    assert document["scenes"][0]["selected"] == "per-arm"
     assert json.loads((out / "bench.json").read_text()) == document
 
 

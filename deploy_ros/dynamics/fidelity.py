@@ -1,35 +1,41 @@
 """Model no more than a scene needs: pick the cheapest fidelity level that meets its accuracy.
 
-Levels differ in two ways. Symmetry: "eighth" computes one half-strip per square loop and maps
-it onto all eight by the structure's 4-fold and mirror symmetry (as the paper's 1/8 FE model
-does); "full" computes all eight half-strips of every square, and one dynamics solve for each.
-Timing: "nominal" is the kinematic path at the plan's smoothstep profile (enough where only the
-sequence of configurations matters), "dynamics" integrates each release step. The full model is
-full symmetry with the reference dynamics. Each level is measured against it on the scene's
-workload: every release step sampled at the scene's rate, cost = wall time of timing plus
-configurations; error = worst key-point error (at equal time if the scene needs timing, at equal
-progress otherwise) and worst latch-time error.
+The levels differ in physics, each adding one effect to the one before: "nominal-path" (the
+kinematic path at the plan's smoothstep timing), "one-dof" (the released squares share one
+fold progress, dynamics of .model), "dof-per-square" (each released square its own progress,
+coupled by the z-stacking and the tension-only cords, .coupled), "cord-tension" (plus the cord
+retractor's pull) and "per-arm" (plus each of the four arms with its own properties, drawn
+around the nominal with ARM_SCATTER: the most faithful level, the yardstick). Each level is
+measured against it on the scene's workload: cost = CPU time (time.process_time) of the
+integrations plus the configurations at the scene's rate; error = worst key-point coordinate
+error (at equal time if the scene needs timing, at equal mean progress of the released squares
+otherwise) and worst latch-time error over the arms.
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 import yaml
 
+from ..configuration import ARMS
 from ..kinematics.module import Module, module_from_progress, scheme_progress
 from ..model.files import config_path
 from ..prediction.plan import smoothstep
-from .integrate import REFERENCE_DYNAMICS, DynamicsMethod, event_located, latch_time_error
+from .coupled import build_coupled_model, integrate_coupled
+from .integrate import DEFAULT_DYNAMICS_METHOD, dynamics_method, latch_time_error
 from .model import build_step_model
 from .properties import PROTOTYPE, PrototypeProperties
 
 DEFAULT_SCENES = config_path("scenes.yaml")
 NOMINAL_RELEASE_S = 2.0
 """The plan's nominal release duration (the predictor's release_duration_s default)."""
+PATH_SAMPLES = 101
+"""Mean-progress values a path-only scene compares configurations at, per release step."""
 
 
 @dataclass(frozen=True)
@@ -70,24 +76,49 @@ def load_scenes(path: str | Path = DEFAULT_SCENES) -> list[Scene]:
 
 @dataclass(frozen=True)
 class FidelityLevel:
-    """One way to predict the deployment: symmetry "eighth" or "full"; timing from a dynamics
-    method, or the nominal profile when `dynamics` is None."""
+    """One way to predict the deployment: `physics` is what it models ("path", "one-dof",
+    "per-square"); `retractor` adds the cord retractor, `per_arm` the arms' own properties."""
 
     name: str
-    symmetry: str
-    dynamics: DynamicsMethod | None
+    physics: str
+    retractor: bool = False
+    per_arm: bool = False
 
 
-FULL_MODEL = FidelityLevel("full-model", "full", REFERENCE_DYNAMICS)
-LEVELS = (  # lowest fidelity first
-    FidelityLevel("kinematics-eighth", "eighth", None),
-    FidelityLevel("kinematics-full", "full", None),
-    FidelityLevel("dynamics-eighth-rtol1e-3", "eighth", DynamicsMethod("rk45-1e-3", "RK45 rtol 1e-3", event_located("RK45", 1e-3))),
-    FidelityLevel("dynamics-eighth-rtol1e-8", "eighth", DynamicsMethod("rk45-1e-8", "RK45 rtol 1e-8", event_located("RK45", 1e-8))),
-    FULL_MODEL,
+LEVELS = (  # least faithful first, each adding one effect
+    FidelityLevel("nominal-path", "path"),
+    FidelityLevel("one-dof", "one-dof"),
+    FidelityLevel("dof-per-square", "per-square"),
+    FidelityLevel("cord-tension", "per-square", retractor=True),
+    FidelityLevel("per-arm", "per-square", retractor=True, per_arm=True),
 )
-HALF_STRIPS = 8
-"""Half-strips per square loop: 4 strips, each mirror-symmetric about its mid-plane."""
+FULL_MODEL = LEVELS[-1]
+ARM_SCATTER: Mapping[str, float] = {
+    # Arm to arm, within one build: strips cut from one laminate batch, connectors from one
+    # print run. Nominal guesses, a few percent, wider for the damping nobody measured.
+    "laminate_thickness_m": 0.05,
+    "laminate_bending_modulus_pa": 0.05,
+    "flange_subtended_angle_rad": 0.03,
+    "connector_mass_kg": 0.10,
+    "hinge_damping_nms_per_rad": 0.30,
+}
+"""Half-width of each property's arm-to-arm scatter, relative to its value (uniform)."""
+ARM_SEED = 0
+"""Seed of the arms' draws, so that every run measures against the same yardstick."""
+
+
+def arm_properties(base: PrototypeProperties = PROTOTYPE, seed: int = ARM_SEED,
+                   scatter: Mapping[str, float] = ARM_SCATTER) -> tuple[PrototypeProperties, ...]:
+    """The four arms' properties: each of `scatter` drawn within (1 +/- scatter) of `base`."""
+    rng = np.random.default_rng(seed)
+    return tuple(replace(base, **{name: getattr(base, name) * (1 + rng.uniform(-width, width))
+                                  for name, width in scatter.items()}) for _ in range(ARMS))
+
+
+def arm_of_half_strip() -> np.ndarray:
+    """The arm (the diagonal at 45 + 90 a deg) each of the eight half-strips of symmetry_copies
+    belongs to: a half-strip and its mirror across that diagonal are one arm."""
+    return np.array([(quarter - mirror) % ARMS for quarter in range(4) for mirror in (0, 1)])
 
 
 def symmetry_copies() -> np.ndarray:
@@ -101,18 +132,71 @@ def symmetry_copies() -> np.ndarray:
     return np.array(copies)
 
 
-def structure_points(module: Module, scheme, step: int, progress: np.ndarray, symmetry: str) -> np.ndarray:
-    """Key points of all eight half-strips of every square, (samples, 8, N, 8, 3), at progress
-    values of release step `step`: computed once and mapped ("eighth") or computed for each ("full")."""
-    copies = symmetry_copies()
-    if symmetry == "eighth":
-        points = module_from_progress(module, *scheme_progress(module, scheme, step, progress)).points
-        return np.einsum("hij,snkj->shnki", copies, points)
-    if symmetry != "full":
-        raise ValueError(f"symmetry must be 'eighth' or 'full', got {symmetry!r}")
-    each = np.repeat(np.asarray(progress, dtype=float)[:, None], HALF_STRIPS, axis=1)
-    points = module_from_progress(module, *scheme_progress(module, scheme, step, each)).points
-    return np.einsum("hij,shnkj->shnki", copies, points)
+def structure_points(module: Module, partial: np.ndarray, full: np.ndarray) -> np.ndarray:
+    """Key points of all eight half-strips of every square, (samples, 8, N, 8, 3), from each
+    arm's per-square fold progress (samples, arms, N): each arm computed once and mapped onto
+    its two half-strips."""
+    points = module_from_progress(module, partial, full).points  # (samples, arms, N, 8, 3)
+    return np.einsum("hij,shnkj->shnki", symmetry_copies(), points[:, arm_of_half_strip()])
+
+
+@dataclass(frozen=True)
+class StepPrediction:
+    """A level's prediction of one release step for every arm."""
+
+    progress: object  # elapsed s (samples,) -> released squares' progress (samples, arms, dof)
+    latch_s: np.ndarray  # (arms,)
+    duration_s: float  # when the last arm's history ends
+
+
+def _predict_step(level: FidelityLevel, module: Module, scheme, step: int,
+                  arms: tuple[PrototypeProperties, ...]) -> StepPrediction:
+    dof = len(scheme[step].squares)
+    if level.physics == "path":
+        def progress(t):
+            return np.repeat(smoothstep(np.asarray(t) / NOMINAL_RELEASE_S)[:, None, None], ARMS, 1).repeat(dof, 2)
+        return StepPrediction(progress, np.full(ARMS, NOMINAL_RELEASE_S), NOMINAL_RELEASE_S)
+    if level.physics == "one-dof":
+        history = dynamics_method(DEFAULT_DYNAMICS_METHOD).integrate(build_step_model(module, scheme, step, arms[0]))
+
+        def progress(t):
+            return np.repeat(history.progress(t)[:, None, None], ARMS, 1).repeat(dof, 2)
+        return StepPrediction(progress, np.full(ARMS, history.time_to_latch_s), float(history.t[-1]))
+    distinct = arms if level.per_arm else arms[:1]
+    histories = [integrate_coupled(build_coupled_model(module, scheme, step, properties, retractor=level.retractor))
+                 for properties in distinct]
+    histories = histories * (ARMS // len(histories))
+
+    def progress(t):
+        return np.stack([h.progress(t) for h in histories], axis=1)
+    return StepPrediction(progress, np.array([h.time_to_latch_s for h in histories]),
+                          max(float(h.t[-1]) for h in histories))
+
+
+def predict(level: FidelityLevel, module: Module, scheme, properties: PrototypeProperties = PROTOTYPE
+            ) -> list[StepPrediction]:
+    """Every release step as the level predicts it."""
+    arms = arm_properties(properties) if level.per_arm else (properties,) * ARMS
+    return [_predict_step(level, module, scheme, step, arms) for step in range(len(scheme))]
+
+
+def _per_square(module: Module, scheme, step: int, released: np.ndarray):
+    """Per-square (partial, full) progress (samples, arms, N) from the released squares' (samples, arms, dof)."""
+    partial, full = (np.broadcast_to(v, released.shape[:2] + v.shape).copy()
+                     for v in scheme_progress(module, scheme, step, 0.0))
+    for column, square in enumerate(sorted(scheme[step].squares)):
+        (full if square in scheme[step].full else partial)[..., square - 1] = released[..., column]
+    return partial, full
+
+
+def _at_mean_progress(prediction: StepPrediction, samples: int) -> np.ndarray:
+    """Released progress (samples, arms, dof) at evenly spaced mean progress of the released squares."""
+    t = np.linspace(0.0, prediction.duration_s, 2001)
+    released = prediction.progress(t)  # (t, arms, dof)
+    mean = np.maximum.accumulate(released.mean(axis=-1), axis=0)
+    target = np.linspace(0.0, 1.0, samples)
+    index = np.array([[min(np.searchsorted(mean[:, arm], tau), t.size - 1) for arm in range(ARMS)] for tau in target])
+    return released[index, np.arange(ARMS)[None, :]]
 
 
 @dataclass(frozen=True)
@@ -134,47 +218,50 @@ HORIZON_MARGIN = 1.2
 """Each step is sampled to this multiple of the later of its latch and the nominal duration."""
 
 
-def _predict(level: FidelityLevel, module: Module, scheme, models, scene: Scene, horizons):
-    """(key points per step, latch time per step) of a level on the scene's workload."""
-    points, latch = [], []
-    for step, (model, horizon) in enumerate(zip(models, horizons)):
-        times = np.arange(0.0, horizon, 1.0 / scene.rate_hz)
-        if level.dynamics is None:
-            progress = smoothstep(times / NOMINAL_RELEASE_S)
-            latch.append(NOMINAL_RELEASE_S)
-        else:
-            # The full model gives every half-strip its own degree of freedom: eight solves.
-            for _ in range(1 if level.symmetry == "eighth" else HALF_STRIPS):
-                history = level.dynamics.integrate(model)
-            progress = history.progress(times)
-            latch.append(history.time_to_latch_s)
+def _workload(module: Module, scheme, predictions: list[StepPrediction], scene: Scene, horizons) -> list[np.ndarray]:
+    """The scene's configurations of every step: at its rate (timed scenes) or at even mean progress."""
+    points = []
+    for step, (prediction, horizon) in enumerate(zip(predictions, horizons)):
         if scene.timing_tolerance_s is None:
-            progress = np.linspace(0.0, 1.0, times.size)  # only the path matters: compare at equal progress
-        points.append(structure_points(module, scheme, step, progress, level.symmetry))
-    return points, latch
+            released = _at_mean_progress(prediction, PATH_SAMPLES)
+        else:
+            released = prediction.progress(np.arange(0.0, horizon, 1.0 / scene.rate_hz))
+        points.append(structure_points(module, *_per_square(module, scheme, step, released)))
+    return points
 
 
-def measure_levels(module: Module, scheme, scene: Scene, properties: PrototypeProperties = PROTOTYPE,
-                   repeats: int = 3) -> list[LevelMeasurement]:
-    """Every level's cost (best of `repeats` runs) and errors against the full model on the
-    scene's workload, in LEVELS order."""
-    models = [build_step_model(module, scheme, step, properties) for step in range(len(scheme))]
-    horizons = [HORIZON_MARGIN * max(NOMINAL_RELEASE_S, REFERENCE_DYNAMICS.integrate(model).t[-1]) for model in models]
-    results = {}
+def measure_levels(module: Module, scheme, scenes: list[Scene], properties: PrototypeProperties = PROTOTYPE,
+                   repeats: int = 3) -> dict[str, list[LevelMeasurement]]:
+    """Per scene, every level's cost (CPU time, best of `repeats`) and errors against the full
+    model, in LEVELS order. A level's integrations are timed once and shared by the scenes."""
+    predicted, integration_cost = {}, {}
     for level in LEVELS:
         cost = math.inf
         for _ in range(repeats):
-            start = time.perf_counter()
-            points, latch = _predict(level, module, scheme, models, scene, horizons)
-            cost = min(cost, time.perf_counter() - start)
-        results[level.name] = (points, latch, cost)
-    full_points, full_latch, _ = results[FULL_MODEL.name]
-    measurements = []
-    for name, (points, latch, cost) in results.items():
-        position = max(float(np.max(abs(p - q))) for p, q in zip(points, full_points))
-        timing = max(latch_time_error(t, reference) for t, reference in zip(latch, full_latch))
-        measurements.append(LevelMeasurement(name, cost, position, timing))
-    return measurements
+            start = time.process_time()
+            predicted[level.name] = predict(level, module, scheme, properties)
+            cost = min(cost, time.process_time() - start)
+        integration_cost[level.name] = cost
+    reference = predicted[FULL_MODEL.name]
+    horizons = [HORIZON_MARGIN * max(NOMINAL_RELEASE_S, step.duration_s) for step in reference]
+    result = {}
+    for scene in scenes:
+        workloads, rows = {}, []
+        for level in LEVELS:
+            cost = math.inf
+            for _ in range(repeats):
+                start = time.process_time()
+                workloads[level.name] = _workload(module, scheme, predicted[level.name], scene, horizons)
+                cost = min(cost, time.process_time() - start)
+            rows.append((level.name, integration_cost[level.name] + cost))
+        measurements = []
+        for name, cost in rows:
+            position = max(float(np.max(abs(p - q))) for p, q in zip(workloads[name], workloads[FULL_MODEL.name]))
+            timing = max(latch_time_error(float(t), float(r)) for step, ref in zip(predicted[name], reference)
+                         for t, r in zip(step.latch_s, ref.latch_s))
+            measurements.append(LevelMeasurement(name, cost, position, timing))
+        result[scene.name] = measurements
+    return result
 
 
 def select_fidelity(scene: Scene, measurements: list[LevelMeasurement]) -> LevelMeasurement:
@@ -186,9 +273,10 @@ def select_fidelity(scene: Scene, measurements: list[LevelMeasurement]) -> Level
 def scene_report(module: Module, scheme, scenes: list[Scene], properties: PrototypeProperties = PROTOTYPE,
                  repeats: int = 3) -> list[dict]:
     """Per scene: every level measured, the one selected, and the cost saved against the full model."""
+    measured = measure_levels(module, scheme, scenes, properties, repeats)
     report = []
     for scene in scenes:
-        measurements = measure_levels(module, scheme, scene, properties, repeats)
+        measurements = measured[scene.name]
         chosen = select_fidelity(scene, measurements)
         full = next(m for m in measurements if m.level == FULL_MODEL.name)
         report.append({"scene": scene.name, "description": scene.description,
@@ -196,5 +284,6 @@ def scene_report(module: Module, scheme, scenes: list[Scene], properties: Protot
                        "timing_tolerance_s": scene.timing_tolerance_s, "rate_hz": scene.rate_hz,
                        "selected": chosen.level, "cost_s": chosen.cost_s, "full_model_cost_s": full.cost_s,
                        "cost_saved_factor": full.cost_s / chosen.cost_s,
-                       "levels": [vars(m) | {"meets": m.meets(scene)} for m in measurements]})
+                       "levels": [vars(m) | {"meets": m.meets(scene), "cost_ratio": m.cost_s / full.cost_s}
+                                  for m in measurements]})
     return report
