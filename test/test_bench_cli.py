@@ -52,7 +52,7 @@ def test_table_and_charts_are_written(bench):
     _, out = bench
     table = (out / "bench.txt").read_text()
     assert "x fsolve" in table and km.DEFAULT_METHOD in table and "fidelity per scene" in table
-    for name in ("speed_accuracy.png", "stability_map.png", "release_dynamics.png"):
+    for name in ("speed_accuracy.png", "stability_map.png", "release_dynamics.png", "fidelity.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
 
 

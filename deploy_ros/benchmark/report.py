@@ -15,6 +15,7 @@ from ..dynamics.properties import PROTOTYPE, property_table
 from ..kinematics import methods as km
 from ..kinematics.module import Module
 from .charts import release_chart, speed_accuracy_chart, stability_chart
+from .sensitivity_charts import fidelity_chart
 from .speed_accuracy import TIMED_CALL_S, MethodRecord, bench_dynamics, bench_kinematics
 from .stability import DynamicsSweep, KinematicMap, dynamics_stability_map, kinematic_stability_map
 
@@ -150,7 +151,7 @@ def format_report(document: dict) -> str:
 
 
 def write_outputs(run: BenchRun, document: dict, directory: Path) -> list[Path]:
-    """bench.json, bench.txt and the three charts in `directory` (created)."""
+    """bench.json, bench.txt and the four charts in `directory` (created)."""
     directory.mkdir(parents=True, exist_ok=True)
     paths = [directory / "bench.json", directory / "bench.txt"]
     paths[0].write_text(json.dumps(document, indent=2) + "\n")
@@ -158,4 +159,5 @@ def write_outputs(run: BenchRun, document: dict, directory: Path) -> list[Path]:
     paths.append(speed_accuracy_chart(run.records, run.baseline, directory / "speed_accuracy.png"))
     paths.append(stability_chart(run.kinematic_map, run.dynamics_map, directory / "stability_map.png"))
     paths.append(release_chart(run.releases, directory / "release_dynamics.png"))
+    paths.append(fidelity_chart(run.scenes, directory / "fidelity.png"))
     return paths

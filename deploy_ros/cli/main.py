@@ -22,6 +22,7 @@ SUBCOMMANDS = (
     "evaluate_monitor",
     "bench",
     "soak",
+    "sensitivity",
 )
 
 EXIT_USAGE = 2

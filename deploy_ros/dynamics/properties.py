@@ -157,25 +157,34 @@ def property_table(properties: PrototypeProperties = PROTOTYPE) -> list[dict]:
     return rows
 
 
-PROPERTY_RANGES: Mapping[str, tuple[float, float]] = {
-    # TRAC flange laminates of two to four thin plies (17-30 um each, ref. 15); 70 um nominal.
-    "laminate_thickness_m": (50e-6, 100e-6),
-    # bending modulus of [+-45GF/0CF/+-45GF]: +-45 glass outside (~12 GPa) up to a stiffer
-    # carbon share (~30 GPa); no measured figure for the prototype's laminate.
-    "laminate_bending_modulus_pa": (12e9, 30e9),
-    # 2 g nominal: a printed or machined strip-cord clip with its share of cord, half to twice.
-    "connector_mass_kg": (1e-3, 4e-3),
-    # ref. 4: the peak moment of a tape spring fold is several times its propagation moment.
-    "peak_to_propagation_moment": (2.0, 8.0),
-    # where the straight branch reaches the peak: a few degrees of rotation (0.05 rad nominal).
-    "snap_rotation_rad": (0.02, 0.1),
-    # viscous fold damping: no measured figure; a decade around 2e-5 N m s/rad.
-    "hinge_damping_nms_per_rad": (5e-6, 5e-5),
-    # flange cross-section of TRAC longerons, 75-110 deg (1.6 rad nominal).
-    "flange_subtended_angle_rad": (1.3, 1.9),
+PROPERTY_GUESSES: Mapping[str, tuple[float, float, str]] = {
+    "laminate_thickness_m": (50e-6, 100e-6, "TRAC flange laminates of two to four thin plies, 17-30 um each (ref. 15)"),
+    "laminate_density_kg_m3": (1500.0, 2000.0, "glass/carbon fibre laminates, resin-rich to fibre-rich"),
+    "flange_arc_length_m": (0.012, 0.020, "TRAC flanges of 10 mm width and the web share, +-25%"),
+    "flange_subtended_angle_rad": (1.3, 1.9, "flange cross-section of TRAC longerons, 75-110 deg"),
+    "laminate_bending_modulus_pa": (12e9, 30e9, "+-45 glass outside (~12 GPa) up to a stiffer carbon share "
+                                                "(~30 GPa); no measured figure for this laminate"),
+    "laminate_poisson_ratio": (0.25, 0.45, "a +-45-dominated laminate: 0.3-0.5 in-plane, lower in bending"),
+    "batten_thickness_m": (570e-6, 630e-6, "the paper's 600 um, +-5% laminate tolerance"),
+    "batten_width_m": (4e-3, 8e-3, "rectangular batten section: nominal, no figure in the paper"),
+    "batten_density_kg_m3": (1450.0, 1650.0, "CFRP"),
+    "connector_mass_kg": (1e-3, 4e-3, "a printed or machined strip-cord clip with its share of cord, half to twice 2 g"),
+    "peak_to_propagation_moment": (2.0, 8.0, "ref. 4: the peak moment of a tape-spring fold is several times its "
+                                             "propagation moment"),
+    "snap_rotation_rad": (0.02, 0.1, "where the straight branch reaches the peak: a few degrees"),
+    "hinge_damping_nms_per_rad": (5e-6, 5e-5, "viscous fold damping: no measured figure, a decade around 2e-5"),
+    "cord_axial_stiffness_n": (2e3, 5e4, "EA of a 0.5-1 mm aramid or UHMWPE cord, softened by its connectors"),
+    "retractor_tension_star_n": (1.0, 4.0, "'less than 4 N' during unfolding (paper Sec. V); 1 N a guess"),
+    "retractor_tension_flat_n": (0.2, 2.0, "the retractor's tension once reeled in: no figure"),
 }
-"""Plausible range (low, high) of each uncertain property, where a simulated structure draws
-its own values (draw_properties); every other field keeps its PROTOTYPE value."""
+"""Plausible range (low, high) of every property but gravity (a test condition, not a guess)
+and where the range comes from."""
+
+PROPERTY_RANGES: Mapping[str, tuple[float, float]] = {name: PROPERTY_GUESSES[name][:2] for name in (
+    "laminate_thickness_m", "laminate_bending_modulus_pa", "connector_mass_kg", "peak_to_propagation_moment",
+    "snap_rotation_rad", "hinge_damping_nms_per_rad", "flange_subtended_angle_rad")}
+"""The properties a simulated structure draws its own values of (draw_properties), each within
+its PROPERTY_GUESSES range; every other field keeps its PROTOTYPE value."""
 
 LOG_UNIFORM_RATIO = 3.0
 """A range whose high/low is at least this is drawn log-uniform (every decade alike)."""

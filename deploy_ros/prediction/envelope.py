@@ -23,13 +23,16 @@ from .path import StepPath
 
 @dataclass(frozen=True)
 class EnvelopeSettings:
-    """How wide the envelope is around the prediction (factors of its times, s)."""
+    """How wide the envelope is around the prediction (factors of its times, s). latch_factors,
+    when given, replaces fastest and slowest per release with (fastest, slowest) of its own, e.g.
+    the latch-time spread of the sensitivity study (deploy_ros.benchmark.sensitivity)."""
 
     fastest: float = 0.5
     slowest: float = 2.0
     arm_spread: float = 0.05
     allowance_s: float = 0.1
     learned_ratio: float = 2.0
+    latch_factors: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self):
         require_finite_fields(self, ("fastest", "slowest", "allowance_s", "learned_ratio"))
@@ -39,6 +42,16 @@ class EnvelopeSettings:
             raise ValueError(f"envelope arm_spread = {self.arm_spread!r} must be within [0, 0.5)")
         if self.learned_ratio < 1:
             raise ValueError(f"envelope learned_ratio = {self.learned_ratio!r} must be >= 1")
+        for release, (fastest, slowest) in enumerate(self.latch_factors, start=1):
+            if not (np.isfinite(fastest) and np.isfinite(slowest) and 0 < fastest <= slowest):
+                raise ValueError(f"envelope latch_factors of release {release} = {(fastest, slowest)!r} "
+                                 "need 0 < fastest <= slowest, both finite")
+
+    def factors(self, release_index: int) -> tuple[float, float]:
+        """(fastest, slowest) of release `release_index` before anything is learned."""
+        if release_index < len(self.latch_factors):
+            return self.latch_factors[release_index]
+        return self.fastest, self.slowest
 
 
 def crossing_time_s(timing, release_index: int, level: float, resolution_s: float = 1e-3) -> float:
@@ -77,11 +90,12 @@ class EnvelopeModel:
         if release_index is None:
             return ReleaseEnvelope(np.full(ARMS, np.nan), time_scale=learned.time_scale,
                                    arm_spread=learned.arm_spread, releases_learned=learned.releases)
+        declared_fastest, declared_slowest = s.factors(release_index)
         if learned.releases:
             fastest = learned.time_scale / s.learned_ratio
-            slowest = min(s.slowest, learned.time_scale * s.learned_ratio)
+            slowest = min(declared_slowest, learned.time_scale * s.learned_ratio)
         else:
-            fastest, slowest = s.fastest, s.slowest
+            fastest, slowest = declared_fastest, declared_slowest
         start, latch = self._start_s[release_index], self._latch_s[release_index]
         late = slowest * (1 + s.arm_spread)
         return ReleaseEnvelope(

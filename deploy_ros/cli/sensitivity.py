@@ -1,0 +1,53 @@
+"""`deploy-ros sensitivity`: how far h/b, the flange stall, the planner's choice and each latch
+time move over the plausible range of every nominal input (tornado and Monte-Carlo)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from deploy_ros.cli import InputError
+from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, structure_section
+from deploy_ros.kinematics.strip import GeometryError
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "sensitivity", help="tornado and Monte-Carlo spread of the headline figures over every input's range",
+        description="Vary every nominal input of the structure file and of the material properties within its "
+                    "documented range: one at a time (tornado) and all at once (Monte-Carlo); print the spread "
+                    "and the latch-time factors the monitor's envelope could take.")
+    parser.add_argument("--structure", type=Path, default=DEFAULT_STRUCTURE,
+                        help=f"structure parameter file with structure and planning sections (default {DEFAULT_STRUCTURE.name})")
+    parser.add_argument("--level", default="cord-tension",
+                        help="fidelity level of the latch times (default cord-tension; see deploy-ros bench)")
+    parser.add_argument("--samples", type=int, default=200, help="Monte-Carlo draws (default 200)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    parser.add_argument("--inputs", help="comma-separated inputs to vary (default: every input)")
+    parser.add_argument("--out", type=Path, help="directory for sensitivity.json, tornado.png and spread.png (created)")
+    parser.add_argument("--json", action="store_true", help="print the JSON document instead of the summary")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from deploy_ros.benchmark.sensitivity import Design, run_study, summary
+    from deploy_ros.benchmark.sensitivity_charts import write_study
+
+    try:
+        section = structure_section(args.structure)
+    except GeometryError as error:
+        raise InputError("--structure", str(error)) from None
+    if "planning" not in section:
+        raise InputError("--structure", f"{args.structure} has no planning section")
+    varied = tuple(name.strip() for name in args.inputs.split(",") if name.strip()) if args.inputs else None
+    try:
+        study = run_study(Design(section["structure"], section["planning"]), args.level, args.samples, args.seed, varied)
+    except ValueError as error:
+        option = next((o for o, word in (("--inputs", "inputs"), ("--level", "level"), ("--samples", "samples"))
+                       if word in str(error)), "--structure")
+        raise InputError(option, str(error)) from None
+    print(json.dumps(study, indent=2) if args.json else summary(study))
+    if args.out is not None:
+        for path in write_study(study, args.out):
+            if not args.json:
+                print(path)
+    return 0
