@@ -106,7 +106,8 @@ def fidelity_chart(scenes: list[dict], path: Path) -> Path:
         ax.set_xlabel(xlabel)
         ax.set_ylabel("CPU time / per-arm model's")
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     fig.suptitle("Fidelity levels: cost saved against accuracy lost per scene (filled: the level the scene selects; "
                  "dashed: its tolerance)", fontsize=9)
     fig.tight_layout()

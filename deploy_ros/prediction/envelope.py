@@ -1,7 +1,8 @@
 """The timing envelope of each release, and what the releases seen so far teach about the next.
 
-The model knows least when along its path a release gets: the dynamics moves the latch from
-0.24 s to 0.57 s over plausible properties, and the nominal 2 s snap is far from either. So the
+The model knows least when along its path a release gets: over the inputs' ranges the latch
+moves by x0.4..x1.25 of the one-DOF prediction (docs/fidelity.md), and the nominal 2 s snap is
+far from it. So the
 predictor streams, with the expected configuration, an envelope around its prediction: an arm
 must have started (STARTED_PROGRESS) within `slowest` times the predicted time to start, and
 latched (LATCHED_PROGRESS) within `slowest` times the predicted latch, each widened by the per-arm
