@@ -32,7 +32,7 @@ from .model import BATTENS, LONGERON_SEGMENTS, full_fold_rotation, partial_fold_
 from .properties import PrototypeProperties
 
 _I = {name: i for i, name in enumerate(POINT_NAMES)}
-_A, _C, _D, _F = _I["A"], _I["C"], _I["D"], _I["F"]
+_C, _D, _F = _I["C"], _I["D"], _I["F"]
 INNER, OUTER = len(POINT_NAMES), len(POINT_NAMES) + 1
 """Indices of the two strip-cord connectors, appended to each square's key points."""
 GRID_NODES = 257
