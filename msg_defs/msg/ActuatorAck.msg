@@ -11,3 +11,5 @@ uint64 command_id          # the command acknowledged
 uint8 action               # ReleaseCommand action acknowledged
 uint8 result
 string reason              # empty when result is ACCEPTED or RELEASED
+uint64 auth_counter        # per sender and topic, strictly increasing (replays refused); 0 when authentication is off
+uint8[<=64] auth_tag       # sender's Ed25519 signature of the serialized message up to this field (docs/security.md); empty when off

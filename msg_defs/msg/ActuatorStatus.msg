@@ -11,3 +11,5 @@ string set_id
 uint8 state
 uint64 last_command_id     # last command id accepted
 string fault               # empty unless state is FAULT
+uint64 auth_counter        # per sender and topic, strictly increasing (replays refused); 0 when authentication is off
+uint8[<=64] auth_tag       # sender's Ed25519 signature of the serialized message up to this field (docs/security.md); empty when off

@@ -12,4 +12,4 @@ uint8 action
 float64 rate_rad_s         # UNCOIL: drum rate, > 0
 float64 target_extension   # UNCOIL: 0..1 of full extension
 float64 tension_n          # TENSION_CORDS: cord tension set point, N
-uint8[<=32] auth_tag       # HMAC-SHA256 of the fields above; empty when auth is off
+uint8[<=64] auth_tag              # sequencer's Ed25519 signature of the fields above (docs/security.md); empty when auth is off

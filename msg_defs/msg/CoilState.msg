@@ -17,3 +17,5 @@ float64 cord_tension_n
 uint64 last_command_id
 uint64 last_rejected_command_id
 string fault               # empty unless JAMMED
+uint64 auth_counter        # per sender and topic, strictly increasing (replays refused); 0 when authentication is off
+uint8[<=64] auth_tag       # sender's Ed25519 signature of the serialized message up to this field (docs/security.md); empty when off

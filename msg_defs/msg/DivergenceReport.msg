@@ -14,3 +14,5 @@ float64[4] fold_progress   # per arm: progress of the current release read off t
 float64 time_scale         # learned time scale of the envelope in effect (1: nothing learned yet)
 string summary
 string notes               # reported, not a fault: a latch earlier than the envelope's earliest
+uint64 auth_counter        # per sender and topic, strictly increasing (replays refused); 0 when authentication is off
+uint8[<=64] auth_tag       # sender's Ed25519 signature of the serialized message up to this field (docs/security.md); empty when off

@@ -12,4 +12,4 @@ uint32 step_index                 # sequence step that issued it (0-based)
 uint8 action                      # ARM, FIRE or DISARM
 uint64 command_id                 # strictly increasing per sender; replayed ids are rejected
 uint64 arm_token                  # random per ARM; FIRE must repeat the ARM's token
-uint8[<=32] auth_tag              # HMAC-SHA256 of the fields above; empty when auth is off
+uint8[<=64] auth_tag              # sequencer's Ed25519 signature of the fields above (docs/security.md); empty when auth is off

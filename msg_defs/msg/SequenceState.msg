@@ -26,3 +26,5 @@ bool step_mode
 string[] released_sets     # sets fired and acknowledged, in order
 float64 step_elapsed_s
 string reason              # why HOLD, ABORTED or SAFE_HOLD
+uint64 auth_counter        # per sender and topic, strictly increasing (replays refused); 0 when authentication is off
+uint8[<=64] auth_tag       # sender's Ed25519 signature of the serialized message up to this field (docs/security.md); empty when off

@@ -1,0 +1,73 @@
+"""Signing and checking the messages nodes act on, apart from commands: who sent it (a
+signature by the principal's key), that it is not a replay (a per-sender counter that only
+grows) and that it is fresh (its stamp near the receiver's clock).
+
+What is signed is opaque bytes here (the node shells pass the serialized message, see
+deploy_ros.nodes.signing); `label` names the message type, so a signature over one type never
+verifies as another. Checking changes nothing; `accept` records the counter.
+"""
+from __future__ import annotations
+
+import math
+
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+
+from deploy_ros.security.keys import Keystore, sign, verify
+
+MAX_MESSAGE_AGE_S = 30.0
+"""Default oldest stamp a signed message may carry: replay protection after the receiver
+restarts (its counters start empty), not a liveness timeout; the cores judge staleness."""
+
+
+class Signer:
+    """Signs the messages one principal sends on one topic, each with the next counter.
+
+    The first counter is `start` (the node passes the wall clock in ns), so counters keep growing
+    across a restart of the sender, and a receiver that saw the old run still accepts the new."""
+
+    def __init__(self, key: Ed25519PrivateKey, label: bytes, start: int):
+        self._key = key
+        self.label = label
+        self._counter = start - 1
+
+    def next_counter(self) -> int:
+        self._counter += 1
+        return self._counter
+
+    def sign(self, body: bytes) -> bytes:
+        return sign(self._key, self.label, body)
+
+
+class Verifier:
+    """Checks one topic's signed messages against the keystore's public keys and remembers, per
+    principal, the last counter accepted."""
+
+    def __init__(self, keystore: Keystore, label: bytes, future_tolerance_s: float = 0.5,
+                 max_age_s: float = MAX_MESSAGE_AGE_S):
+        self._keystore = keystore
+        self.label = label
+        self._future_tolerance_s = future_tolerance_s
+        self._max_age_s = max_age_s
+        self._last: dict[str, int] = {}
+
+    def check(self, principal: str, counter: int, stamp_s: float, now_s: float, body: bytes,
+              signature: bytes) -> str | None:
+        """None if the message is `principal`'s, new and fresh at `now_s` (ROS clock), else why not."""
+        key = self._keystore.public_key(principal)
+        if key is None:
+            return f"unknown sender {principal!r}: not a principal of this run"
+        if len(signature) == 0:
+            return f"unauthenticated: {principal} message carries no signature"
+        if not verify(key, self.label, body, signature):
+            return f"authentication failed: signature is not {principal}'s"
+        last = self._last.get(principal, 0)
+        if counter <= last:
+            return f"replayed or out of order: {principal} counter {counter} is not after {last}"
+        if not math.isfinite(stamp_s) or stamp_s < now_s - self._max_age_s:
+            return f"stale: stamped {now_s - stamp_s:.3f} s ago (at most {self._max_age_s:g} s)"
+        if stamp_s > now_s + self._future_tolerance_s:
+            return f"stamped {stamp_s - now_s:.3f} s in the future (tolerance {self._future_tolerance_s:g} s)"
+        return None
+
+    def accept(self, principal: str, counter: int) -> None:
+        self._last[principal] = counter
