@@ -7,12 +7,12 @@ from deploy_ros.sequencing.journal import (
     Journal, JournalError, JournalInUse, JournalState, UnconfirmedFire, replay)
 from deploy_ros.sequencing.machine import Outputs, Reaction, ReactionPolicy, SequencerCore
 from deploy_ros.sequencing.sequence import (
-    DEFAULT_SEQUENCE, Sequence, SequenceError, Step, compute_checksum, load_sequence, load_validated, validate,
-    write_sequence)
+    DEFAULT_SEQUENCE, Sequence, SequenceError, Step, compute_checksum, load_sequence, load_validated, parse_sequence,
+    validate, validated, write_sequence)
 
 __all__ = [
     "Journal", "JournalError", "JournalInUse", "JournalState", "UnconfirmedFire", "replay",
     "Outputs", "Reaction", "ReactionPolicy", "SequencerCore",
     "DEFAULT_SEQUENCE", "Sequence", "SequenceError", "Step", "compute_checksum", "load_sequence", "load_validated",
-    "validate", "write_sequence",
+    "parse_sequence", "validate", "validated", "write_sequence",
 ]

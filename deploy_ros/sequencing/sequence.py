@@ -141,16 +141,30 @@ def load_sequence(path: str | Path) -> Sequence:
         text = read_bounded(path)
     except (OSError, UnicodeDecodeError) as error:
         raise SequenceError(f"cannot read sequence file {path}: {error}")
+    return parse_sequence(text, f"sequence file {path}")
+
+
+def parse_sequence(text: str, source: str = "the sequence") -> Sequence:
+    """A sequence file's contents (as sent in a request, or read by load_sequence) into dataclasses;
+    SequenceError for more than MAX_SEQUENCE_BYTES, malformed or mistyped contents. `source` names
+    the contents in the reasons."""
+    size = len(text.encode("utf-8", "replace"))
+    if size > MAX_SEQUENCE_BYTES:
+        raise SequenceError(f"{source} has {size} bytes, more than the {MAX_SEQUENCE_BYTES} a sequence file may have")
     try:
         document = yaml.load(text, Loader=_StrictLoader)
     except yaml.YAMLError as error:
-        raise SequenceError(f"sequence file {path} is not valid YAML: {error}")
+        raise SequenceError(f"{source} is not valid YAML: {error}")
     return sequence_from_document(document)
 
 
 def load_validated(path: str | Path, known_actuators: Collection[str] | None = None) -> Sequence:
     """Load and validate a sequence file; SequenceError listing every reason when it is refused."""
-    sequence = load_sequence(path)
+    return validated(load_sequence(path), known_actuators)
+
+
+def validated(sequence: Sequence, known_actuators: Collection[str] | None = None) -> Sequence:
+    """The sequence if `validate` finds nothing; SequenceError listing every reason otherwise."""
     errors = validate(sequence, known_actuators)
     if errors:
         raise SequenceError(errors)
