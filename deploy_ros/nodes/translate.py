@@ -3,12 +3,13 @@
 Field for field, no logic: values are copied as they are, so the cores see (and reject, with a
 reason) whatever arrived. Times are exact: builtin_interfaces/Time <-> float seconds through
 deploy_ros.security.auth's nanosecond conversions, so an HMAC tag computed on one side of DDS
-verifies on the other. Structure configurations are deploy_ros.nodes.convert.
+verifies on the other (and an operator's signature of a request). Structure configurations are
+deploy_ros.nodes.convert.
 """
 from __future__ import annotations
 
 from builtin_interfaces.msg import Time
-from deploy_ros_msgs import msg
+from deploy_ros_msgs import action, msg, srv
 
 from deploy_ros.mock.hairpin import ActuatorState, ActuatorStatus
 from deploy_ros.security.auth import nanoseconds_to_seconds, seconds_to_nanoseconds
@@ -193,3 +194,50 @@ def sequence_state_msg(snapshot: core.SequencerSnapshot) -> msg.SequenceState:
     out.released_sets = list(snapshot.released_sets)
     out.step_elapsed_s, out.reason = float(snapshot.step_elapsed_s), snapshot.reason
     return out
+
+
+# ------------------------------------------------------------------ operator requests
+
+def operator_command_request_msg(request: core.OperatorCommandRequest, auth_tag: bytes = b"") -> srv.OperatorCommand.Request:
+    """The message of a hold, resume or abort request (`command` is the service it goes to, not a field)."""
+    return srv.OperatorCommand.Request(reason=request.reason, stamp=to_time(request.stamp_s),
+                                       auth_counter=int(request.auth_counter), auth_tag=list(auth_tag))
+
+
+def operator_command_request(message: srv.OperatorCommand.Request, command: str) -> tuple[core.OperatorCommandRequest, bytes]:
+    """The request received by the `command` service, and its auth_tag."""
+    return core.OperatorCommandRequest(command, message.reason, from_time(message.stamp),
+                                       int(message.auth_counter)), bytes(message.auth_tag)
+
+
+def confirm_step_request_msg(request: core.ConfirmStepRequest, auth_tag: bytes = b"") -> srv.ConfirmStep.Request:
+    return srv.ConfirmStep.Request(step_index=int(request.step_index), stamp=to_time(request.stamp_s),
+                                   auth_counter=int(request.auth_counter), auth_tag=list(auth_tag))
+
+
+def confirm_step_request(message: srv.ConfirmStep.Request) -> tuple[core.ConfirmStepRequest, bytes]:
+    return core.ConfirmStepRequest(int(message.step_index), from_time(message.stamp),
+                                   int(message.auth_counter)), bytes(message.auth_tag)
+
+
+def validate_sequence_request_msg(request: core.ValidateSequenceRequest,
+                                  auth_tag: bytes = b"") -> srv.ValidateSequence.Request:
+    return srv.ValidateSequence.Request(sequence_yaml=request.sequence_yaml, load=bool(request.load),
+                                        stamp=to_time(request.stamp_s), auth_counter=int(request.auth_counter),
+                                        auth_tag=list(auth_tag))
+
+
+def validate_sequence_request(message: srv.ValidateSequence.Request) -> tuple[core.ValidateSequenceRequest, bytes]:
+    return core.ValidateSequenceRequest(message.sequence_yaml, bool(message.load), from_time(message.stamp),
+                                        int(message.auth_counter)), bytes(message.auth_tag)
+
+
+def run_deployment_goal_msg(goal: core.RunDeploymentGoal, auth_tag: bytes = b"") -> action.RunDeployment.Goal:
+    return action.RunDeployment.Goal(sequence_checksum=goal.sequence_checksum, step_mode=bool(goal.step_mode),
+                                     stamp=to_time(goal.stamp_s), auth_counter=int(goal.auth_counter),
+                                     auth_tag=list(auth_tag))
+
+
+def run_deployment_goal(message: action.RunDeployment.Goal) -> tuple[core.RunDeploymentGoal, bytes]:
+    return core.RunDeploymentGoal(message.sequence_checksum, bool(message.step_mode), from_time(message.stamp),
+                                  int(message.auth_counter)), bytes(message.auth_tag)

@@ -4,8 +4,8 @@ every actuator applies before acting on a command (issue 8: only the sequencer m
 Canonical bytes (what the tag covers), version 1: the ASCII domain label of the command type,
 one zero byte, then every field except auth_tag in message order (COMMAND_LAYOUTS), each
 big-endian: time fields as int64 nanoseconds (`seconds_to_nanoseconds`), string fields as a
-uint32 byte length then UTF-8, uint8/uint32/uint64 as themselves, float64 as IEEE-754 (finite
-only). The label makes a ReleaseCommand's bytes differ from any CoilCommand's; the length
+uint32 byte length then UTF-8, bool as one byte 0/1, uint8/uint32/uint64 as themselves,
+float64 as IEEE-754 (finite only). The label makes a ReleaseCommand's bytes differ from any CoilCommand's; the length
 prefixes make field boundaries unambiguous.
 
 Times are float seconds in the cores. The tag is exact only if both ends turn a message
@@ -53,7 +53,7 @@ COMMAND_LAYOUTS = {
 }
 """Per command type: domain label and (field, wire type) in message order, auth_tag excluded."""
 
-_INTEGER_FORMATS = {"uint8": ">B", "uint32": ">I", "uint64": ">Q"}
+_INTEGER_FORMATS = {"bool": ">?", "uint8": ">B", "uint32": ">I", "uint64": ">Q"}
 
 
 class KeyFileError(ValueError):
@@ -94,8 +94,13 @@ def canonical_bytes(command: Command) -> bytes:
         label, layout = COMMAND_LAYOUTS[type(command)]
     except KeyError:
         raise TypeError(f"no canonical layout for {type(command).__name__}") from None
-    return label + b"\0" + b"".join(
-        _encode_field(name, wire_type, getattr(command, name)) for name, wire_type in layout)
+    return label + b"\0" + encode_fields(command, layout)
+
+
+def encode_fields(value, layout) -> bytes:
+    """The fields of `value` named in `layout` ((field, wire type) pairs), encoded in that order
+    as the module docstring says; ValueError for an unencodable field."""
+    return b"".join(_encode_field(name, wire_type, getattr(value, name)) for name, wire_type in layout)
 
 
 def compute_tag(key: bytes, command: Command) -> bytes:

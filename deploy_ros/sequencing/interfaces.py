@@ -4,7 +4,8 @@ Field for field the same as msg_defs/ (same names, same constants) so that the R
 translates with no logic. Times (stamp_s, expires_s) are float seconds of the sender's ROS
 clock, the stamp reading of deploy_ros.timebase (builtin_interfaces/Time and std_msgs/Header
 stamps in the messages). Left to the node shell:
-`auth_tag` (signed by the security layer after the core decides the command) and the
+`auth_tag` (signed by the security layer after the core decides the command, or by the
+operator's client for the requests) and the
 DivergenceReport `channels` (the sequencer reacts only to the verdict).
 """
 from __future__ import annotations
@@ -209,6 +210,46 @@ class SequenceEvent:
     step_id: str
     actuator_id: str = ""
     detail: str = ""
+
+
+@dataclass(frozen=True)
+class OperatorCommandRequest:
+    """deploy_ros_msgs/OperatorCommand request without auth_tag, plus `command`: the service it
+    was sent to ("hold", "resume" or "abort"), so a signature binds what it asks for."""
+
+    command: str
+    reason: str
+    stamp_s: float
+    auth_counter: int
+
+
+@dataclass(frozen=True)
+class ConfirmStepRequest:
+    """deploy_ros_msgs/ConfirmStep request without auth_tag."""
+
+    step_index: int
+    stamp_s: float
+    auth_counter: int
+
+
+@dataclass(frozen=True)
+class ValidateSequenceRequest:
+    """deploy_ros_msgs/ValidateSequence request without auth_tag."""
+
+    sequence_yaml: str
+    load: bool
+    stamp_s: float
+    auth_counter: int
+
+
+@dataclass(frozen=True)
+class RunDeploymentGoal:
+    """deploy_ros_msgs/RunDeployment goal without auth_tag."""
+
+    sequence_checksum: str
+    step_mode: bool
+    stamp_s: float
+    auth_counter: int
 
 
 @dataclass(frozen=True)
