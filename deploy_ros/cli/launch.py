@@ -84,6 +84,7 @@ def _serve(session, display, supervise, signals) -> int:
 def run(args) -> int:
     from deploy_ros.launcher.config import (
         DEFAULT_CONFIG, LaunchConfigError, load_launch_config, node_command, write_run_parameters)
+    from deploy_ros.launcher.operator import run_operator_key
     from deploy_ros.launcher.processes import ProcessGroup
     from deploy_ros.launcher.progress import Display, Outcome, summary
     from deploy_ros.security.auth import generate_key_file
@@ -150,7 +151,8 @@ def run(args) -> int:
             command = node_command(spec, [config.structure_file, parameters], sys.executable)
             child = group.start(spec.name, command, env)
             display.line(f"started {spec.name} ({spec.executable}) pid {child.pid}")
-        session = DeploymentSession(context, display, None if sequence is None else sequence.checksum)
+        session = DeploymentSession(context, display, None if sequence is None else sequence.checksum,
+                                    operator_key=run_operator_key(run_dir))
         if args.nodes_only:
             return _serve(session, display, supervise, signals)
         problem = session.wait_ready(actuator_ids, config.startup_timeout_s, supervise, lambda: bool(signals),

@@ -4,8 +4,16 @@ A HOLD that the monitor's missing verdict caused (STALE or a silent monitor: a s
 loaded machine) is resumed once the verdict has been OK again for `after_s`. Holds of an operator
 (reason "operator: ...") and holds for a divergence (WARN/FATAL) are left to a person, or to
 launcher.hold_timeout_s. The sequencer still decides: it refuses a resume the monitor does not allow.
+
+The launcher signs as the operator with the run's operator key (`run_operator_key`).
 """
 from __future__ import annotations
+
+from pathlib import Path
+
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+
+from deploy_ros.security.keys import OPERATOR, Keystore
 
 OK, STALE = 0, 3
 SILENT_AFTER_S = 1.0
@@ -43,3 +51,14 @@ class StaleHoldResumer:
             return False
         self._last_try = now
         return True
+
+
+RUN_KEYSTORE = "keys"
+"""The run directory's keystore (deploy_ros.security.keys), when the run authenticates."""
+
+
+def run_operator_key(run_dir: Path) -> Ed25519PrivateKey | None:
+    """The operator's private key of the run's keystore, None for a run without one (requests go
+    unsigned); KeyFileError when the keystore is there but unusable."""
+    directory = Path(run_dir) / RUN_KEYSTORE
+    return Keystore.load(directory).private_key(OPERATOR) if directory.exists() else None

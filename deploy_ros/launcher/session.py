@@ -19,6 +19,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 from deploy_ros import interfaces
 from deploy_ros.launcher.operator import StaleHoldResumer
+from deploy_ros.launcher.requests import OperatorRequests
 from deploy_ros.launcher.progress import (
     COIL_STATES, SHOWN_EVENTS, STATES, Display, Outcome, Progress, event_line, mean_folds, name_of, worse_level)
 from deploy_ros.nodes import translate
@@ -31,9 +32,11 @@ REFUSED_STATES = (SequenceState.IDLE, SequenceState.SAFE_HOLD, SequenceState.COM
 
 
 class DeploymentSession:
-    def __init__(self, context, display: Display, sequence_checksum: str | None = None, clock=time.monotonic):
+    def __init__(self, context, display: Display, sequence_checksum: str | None = None, clock=time.monotonic,
+                 operator_key=None):
         """`sequence_checksum`: the sequence the sequencer runs; a state of another is refused
-        (counted in `states_refused`, not shown), as is one out of order, stamped ahead or malformed."""
+        (counted in `states_refused`, not shown), as is one out of order, stamped ahead or malformed,
+        and the goal names it. `operator_key`: signs the goal, resume and abort (None: unsigned)."""
         self.context = context
         self.display = display
         self.clock = clock
@@ -49,6 +52,7 @@ class DeploymentSession:
         self.divergence_seen = False
         self._state_msg: SequenceState | None = None
         self._states = SequenceStateFilter(sequence_checksum)
+        self._sequence_checksum = sequence_checksum or ""
         self.states_refused = 0
         self._held_since: float | None = None
         node = self.node
@@ -66,6 +70,7 @@ class DeploymentSession:
         self.action = ActionClient(node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
         self.abort_client = node.create_client(OperatorCommand, interfaces.ABORT.name)
         self.resume_client = node.create_client(OperatorCommand, interfaces.RESUME.name)
+        self.requests = OperatorRequests(node, operator_key)
         self._report_at: float | None = None
 
     def elapsed(self) -> float:
@@ -178,7 +183,7 @@ class DeploymentSession:
     def run(self, step_mode: bool, run_timeout_s: float, hold_timeout_s: float, resume_stale_after_s: float,
             supervise, stop_requested) -> Outcome:
         """Send the goal and follow it to its result (or give up); the Outcome."""
-        send = self.action.send_goal_async(RunDeployment.Goal(step_mode=step_mode))
+        send = self.action.send_goal_async(self.requests.goal(step_mode, self._sequence_checksum))
         deadline = self.clock() + 10.0
         while not send.done():
             self.spin()
@@ -214,13 +219,13 @@ class DeploymentSession:
                                   self.progress.divergence_level, age) and not give_up and not aborted_hold:
                     self.display.line(f"[{self.elapsed():6.1f} s] launcher: the monitor is OK again for "
                                       f"{resume_stale_after_s:g} s after a STALE hold: resuming")
-                    self.resume_client.call_async(OperatorCommand.Request(reason="launcher: monitor OK again"))
+                    self.resume_client.call_async(self.requests.command("resume", "launcher: monitor OK again"))
                 if (not give_up and not aborted_hold and hold_timeout_s > 0 and held is not None
                         and self.clock() - held > hold_timeout_s):
                     reason = (f"launcher: held for more than launcher.hold_timeout_s = {hold_timeout_s:g} s"
                               f" ({self.progress.reason})")
                     self.display.line(f"[{self.elapsed():6.1f} s] {reason}: aborting")
-                    self.abort_client.call_async(OperatorCommand.Request(reason=reason))
+                    self.abort_client.call_async(self.requests.command("abort", reason))
                     aborted_hold = True
             elif self.clock() - cancel_sent_at > 5.0:
                 return self._outcome(False, give_up + " (no result from the sequencer after the cancel)")

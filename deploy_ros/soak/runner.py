@@ -166,6 +166,7 @@ class _Operator:
         from rclpy.action import ActionClient
         from rclpy.executors import SingleThreadedExecutor
 
+        from deploy_ros.launcher.requests import OperatorRequests
         from deploy_ros.nodes.qos import topic_qos
 
         self.node = rclpy.create_node("soak_operator", context=context)
@@ -175,7 +176,6 @@ class _Operator:
         self.state: SequenceState | None = None
         self.status: dict[str, int] = {}
         self.template: StructureConfiguration | None = None
-        self._types = dict(RunDeployment=RunDeployment, OperatorCommand=OperatorCommand)
         node = self.node
         handlers = ((ReleaseCommand, interfaces.RELEASE_COMMAND, self._on_release),
                     (CoilCommand, interfaces.COIL_COMMAND, self._on_coil_command),
@@ -195,6 +195,7 @@ class _Operator:
                     message_type(bad.topic), bad.topic.name, topic_qos(bad.topic))
         self.action = ActionClient(node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
         self.resume_client = node.create_client(OperatorCommand, interfaces.RESUME.name)
+        self.requests = OperatorRequests(node, None)
         self.parameter_clients = {}
         self.goal_response = self.goal_result = None
         self.goal_sent_at = 0.0
@@ -249,8 +250,14 @@ class _Operator:
 
     # ---------------------------------------------------------------- acting
 
+    def authorise(self, operator_key) -> None:
+        """Sign goals and resumes from now on with the run's operator key (the launcher makes it)."""
+        from deploy_ros.launcher.requests import OperatorRequests
+
+        self.requests = OperatorRequests(self.node, operator_key)
+
     def send_goal(self) -> None:
-        self.goal_response = self.action.send_goal_async(self._types["RunDeployment"].Goal())
+        self.goal_response = self.action.send_goal_async(self.requests.goal())
         self.goal_result = None
         self.goal_sent_at = time.monotonic()
 
@@ -276,7 +283,7 @@ class _Operator:
 
     def resume(self) -> None:
         if self.resume_client.service_is_ready():
-            self.resume_client.call_async(self._types["OperatorCommand"].Request(reason="soak operator"))
+            self.resume_client.call_async(self.requests.command("resume", "soak operator"))
 
     def set_parameter(self, node_name: str, name: str, value) -> None:
         """Set one parameter of a running node (asynchronously)."""
@@ -392,7 +399,10 @@ def _operate(operator: _Operator, processes: _Processes, plan: FaultPlan, run_di
     from deploy_ros.sequencing import JournalError, replay
     from deploy_ros_msgs.msg import SequenceState
 
+    from deploy_ros.launcher.operator import run_operator_key
+
     key = (run_dir / "command.key").read_bytes()
+    operator.authorise(run_operator_key(run_dir))
     start = time.monotonic()
     pending_kills = list(plan.kills)
     restarts: list[tuple[float, str]] = []
