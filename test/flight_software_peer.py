@@ -97,7 +97,7 @@ def main() -> int:
     spin_until(lambda: seen["state"] is not None and seen["state"].state == SequenceState.READY, "READY")
     spin_until(lambda: validate.service_is_ready() and action.server_is_ready() and seen["reports"] > 3,
                "the services, the action and the monitor")
-    future = validate.call_async(ValidateSequence.Request(sequence_file=""))
+    future = validate.call_async(ValidateSequence.Request())  # empty contents: check the loaded sequence
     spin_until(future.done, "the validation")
     checked = future.result()
     say(kind="validated", valid=checked.valid, sequence_id=checked.sequence_id, step_count=checked.step_count,

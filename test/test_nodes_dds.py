@@ -126,22 +126,33 @@ def test_sequencer_refuses_a_bad_sequence_and_loads_a_valid_one(tmp_path, spawn,
     assert states[-1].state == SequenceState.IDLE and "refused" in states[-1].reason and "checksum" in states[-1].reason
 
     # The good file names set2 actuators the inventory does not know: refused with that reason.
-    response = call(ros_node, ValidateSequence, "/sequencer/validate", ValidateSequence.Request(sequence_file=str(good)))
-    assert not response.valid and any("unknown actuator 'set2_arm0'" in e for e in response.errors)
+    response = call(ros_node, ValidateSequence, "/sequencer/validate",
+                    ValidateSequence.Request(sequence_yaml=good.read_text(), load=True))
+    assert not response.valid and not response.loaded
+    assert any("unknown actuator 'set2_arm0'" in e for e in response.errors)
     assert states[-1].state == SequenceState.IDLE
 
-    # A file within the inventory is valid and becomes the loaded sequence.
+    # A sequence within the inventory (two sets of set1's actuators, released 1 then 2,3) is
+    # valid; checked only, it is not loaded; with load it becomes the loaded sequence.
     mapping = yaml.safe_load(good.read_text())["sequence"]
     mapping["id"] = "set1-only"
-    del mapping["actuators"]["set2"]
-    mapping["steps"] = [s for s in mapping["steps"] if s.get("set") != "set2"]
-    mapping["steps"][1]["squares"] = [1, 2, 3]
+    mapping["actuators"] = {"set1a": ["set1_arm0", "set1_arm1"], "set1b": ["set1_arm2", "set1_arm3"]}
+    mapping["steps"][1]["set"], mapping["steps"][2]["set"] = "set1a", "set1b"
     one_set = tmp_path / "one_set.yaml"
     write_sequence(one_set, mapping)
-    response = call(ros_node, ValidateSequence, "/sequencer/validate", ValidateSequence.Request(sequence_file=str(one_set)))
-    assert response.valid and response.errors == [] and response.sequence_id == "set1-only" and response.step_count == 3
+    checked = call(ros_node, ValidateSequence, "/sequencer/validate",
+                   ValidateSequence.Request(sequence_yaml=one_set.read_text()))
+    assert checked.valid and not checked.loaded and checked.sequence_id == "set1-only"
+    assert states[-1].state == SequenceState.IDLE
+    response = call(ros_node, ValidateSequence, "/sequencer/validate",
+                    ValidateSequence.Request(sequence_yaml=one_set.read_text(), load=True))
+    assert response.valid and response.loaded and response.errors == [] and response.sequence_id == "set1-only"
+    assert response.step_count == 4
     ros_node.spin_until(lambda: states[-1].state == SequenceState.READY, 10, "READY")
-    assert states[-1].sequence_id == "set1-only" and states[-1].step_count == 3
+    assert states[-1].sequence_id == "set1-only" and states[-1].step_count == 4
+    # Empty contents check the loaded sequence.
+    loaded = call(ros_node, ValidateSequence, "/sequencer/validate", ValidateSequence.Request())
+    assert loaded.valid and loaded.sequence_id == "set1-only" and loaded.checksum == response.checksum
 
     # A goal with nothing else running waits start_timeout_s, then is refused naming what is missing.
     client = ActionClient(ros_node.node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
@@ -151,10 +162,16 @@ def test_sequencer_refuses_a_bad_sequence_and_loads_a_valid_one(tmp_path, spawn,
     assert not result.success and result.final_state == SequenceState.READY
     for missing in ("set1_arm0 (never reported)", "no coil mechanism state", "no monitor report"):
         assert missing in result.reason, result.reason
+    # A goal naming another sequence than the loaded one is refused at once.
+    other = ros_node.wait_future(client.send_goal_async(RunDeployment.Goal(sequence_checksum=load_validated(
+        good).checksum)), 10, "goal response")
+    result = ros_node.wait_future(other.get_result_async(), 10, "result").result
+    assert not result.success and result.reason.startswith(f"the goal names sequence {load_validated(good).checksum}")
 
     # Back to the bad file: refused again, and the loaded sequence stays.
-    response = call(ros_node, ValidateSequence, "/sequencer/validate", ValidateSequence.Request(sequence_file=str(bad)))
-    assert not response.valid and any("checksum" in e for e in response.errors)
+    response = call(ros_node, ValidateSequence, "/sequencer/validate",
+                    ValidateSequence.Request(sequence_yaml=bad.read_text(), load=True))
+    assert not response.valid and not response.loaded and any("checksum" in e for e in response.errors)
     assert states[-1].sequence_id == "set1-only"
 
 

@@ -168,6 +168,8 @@ def test_sigint_aborts_the_deployment_and_stops_every_child(tmp_path, spawn, ros
     launcher.process.send_signal(signal.SIGINT)
     assert run_to_exit(ros_node, launcher, timeout=30) == 130, launcher.output()
     assert seen.state().state == SequenceState.ABORTED and "cancelled" in seen.state().reason
+    aborted = next(e for _, e in seen.events if e.code == "ABORTED")  # the cancel is an abort, reported
+    assert "requested by a cancel of the goal (anyone's, not authenticated)" in aborted.detail, aborted
     assert not seen.fires()
     assert set(pids) == {spec.name for spec in load_launch_config(config).nodes}
     assert not any(alive(pid) for pid in pids.values())

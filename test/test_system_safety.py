@@ -9,6 +9,8 @@ import time
 from system_harness import ALL_ACTUATORS, STRUCTURE, call, child_pid, launch, observe, system_config
 
 from deploy_ros import interfaces
+from deploy_ros.launcher.operator import run_operator_key
+from deploy_ros.launcher.requests import OperatorRequests
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.security.auth import compute_tag
@@ -78,14 +80,15 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
         _pause(ros_node, 0.5)
     assert not missing(), f"not refused: {[b.name for b in missing()]}"
 
-    # Every service and the action: refused with the reason, also on /deploy/input_rejections.
+    # Every service and the action, asked by the operator (signed when the run has a keystore):
+    # refused with the reason, also on /deploy/input_rejections.
+    operator = OperatorRequests(node, run_operator_key(run_dir))
     requests = [
-        (OperatorCommand, interfaces.HOLD.name, OperatorCommand.Request(reason="x" * 501), "longer than 500"),
-        (OperatorCommand, interfaces.RESUME.name, OperatorCommand.Request(reason="r"), "cannot resume in state READY"),
-        (OperatorCommand, interfaces.ABORT.name, OperatorCommand.Request(reason="y" * 600), "longer than 500"),
-        (ConfirmStep, interfaces.CONFIRM_STEP.name, ConfirmStep.Request(step_index=3), "no step awaits confirmation"),
-        (ValidateSequence, interfaces.VALIDATE.name, ValidateSequence.Request(sequence_file=str(tmp_path / "none")),
-         "refused"),
+        (OperatorCommand, interfaces.HOLD.name, operator.command("hold", "x" * 501), "longer than 500"),
+        (OperatorCommand, interfaces.RESUME.name, operator.command("resume", "r"), "cannot resume in state READY"),
+        (OperatorCommand, interfaces.ABORT.name, operator.command("abort", "y" * 600), "longer than 500"),
+        (ConfirmStep, interfaces.CONFIRM_STEP.name, operator.confirm_step(3), "no step awaits confirmation"),
+        (ValidateSequence, interfaces.VALIDATE.name, operator.validate("sequence: [", load=True), "refused"),
     ]
     for service_type, name, request, reason in requests:
         response = call(ros_node, service_type, name, request)
@@ -94,10 +97,10 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
         ros_node.spin_until(lambda: _refused(rejections, "/sequencer", name, reason), 10, f"refusal on {name}")
     client = ActionClient(node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
     ros_node.spin_until(client.server_is_ready, 10, "the action server")
-    goal = ros_node.wait_future(client.send_goal_async(RunDeployment.Goal(sequence_file=str(tmp_path / "none"))),
+    goal = ros_node.wait_future(client.send_goal_async(operator.goal(sequence_checksum="sha256:" + "0" * 64)),
                                 10, "goal response")
     result = ros_node.wait_future(goal.get_result_async(), 10, "goal result").result
-    assert not result.success and "refused" in result.reason
+    assert not result.success and result.reason.startswith("the goal names sequence sha256:000"), result.reason
     ros_node.spin_until(lambda: _refused(rejections, "/sequencer", interfaces.RUN_DEPLOYMENT.name, "refused"), 10,
                         "refusal of the goal")
     for node_name, parameter, value, reason in (("hairpin_set1", "fault_stuck", "set2_arm0", "not hosted"),

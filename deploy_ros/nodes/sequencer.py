@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from deploy_ros_msgs.action import RunDeployment
@@ -20,9 +20,14 @@ from deploy_ros.nodes.common import (
     InputRejections, NodeClock, Parameter, declare, finite_positive, optional_key, string_list)
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
+from deploy_ros.nodes.structure_params import declare_limits, declare_module
+from deploy_ros.planning.admissibility import release_order_problems
 from deploy_ros.security.auth import compute_tag
+from deploy_ros.security.keys import OPERATOR, KeyFileError, Keystore
+from deploy_ros.security.operator import OperatorGate
 from deploy_ros.sequencing import (
-    Journal, JournalError, JournalInUse, ReactionPolicy, Sequence, SequenceError, SequencerCore, load_validated)
+    Journal, JournalError, JournalInUse, Outputs, ReactionPolicy, Sequence, SequenceError, SequencerCore,
+    load_sequence, parse_sequence, validated)
 from deploy_ros.sequencing import interfaces as core_types
 from deploy_ros.sequencing.interfaces import EventCode, SequencerState, Severity
 from deploy_ros.sequencing.liveness import COIL, LivenessWatch, describe_silent
@@ -32,6 +37,13 @@ from deploy_ros.timebase import Now
 ACTIVE = (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM, SequencerState.HOLD)
 TERMINAL = (SequencerState.COMPLETE, SequencerState.ABORTED)
 REACTIONS = ("hold", "abort")
+
+
+def attributed(outputs: Outputs, caller: str) -> Outputs:
+    """The outputs of a hold or abort with who asked for it in their HOLD and ABORTED events."""
+    return replace(outputs, events=tuple(
+        replace(event, detail=f"{event.detail} (requested by {caller})")
+        if event.code in (EventCode.HOLD, EventCode.ABORTED) else event for event in outputs.events))
 
 
 def state_key(message: SequenceState) -> tuple:
@@ -66,21 +78,29 @@ class SequencerNode(Node):
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every refused message,
             request or goal (also a SequenceEvent INPUT_REJECTED).
     Services:
-        /sequencer/validate (deploy_ros_msgs/ValidateSequence): check a file; a valid one is loaded
-            (unless a deployment is running).
+        /sequencer/validate (deploy_ros_msgs/ValidateSequence): check a sequence sent as contents
+            (no path is read); with load, a valid one is loaded (unless a deployment is running).
         /sequencer/hold, /sequencer/resume, /sequencer/abort (deploy_ros_msgs/OperatorCommand).
         /sequencer/confirm_step (deploy_ros_msgs/ConfirmStep): step mode.
     Actions:
-        /sequencer/run_deployment (deploy_ros_msgs/RunDeployment): run the loaded (or given)
-            sequence; feedback on every step/stage change and at state_rate_hz; cancel = abort.
+        /sequencer/run_deployment (deploy_ros_msgs/RunDeployment): run the loaded sequence;
+            feedback on every step/stage change and at state_rate_hz; cancel = abort.
+    Operator authority (key_dir set): a goal, resume, confirm_step and a load need the operator's
+    signature (deploy_ros.security.operator); hold, abort and cancel are anyone's, and their
+    HOLD/ABORTED events say whether the operator was authenticated.
     Parameters:
         sequence_file (string, config/sequence_default.yaml): loaded and validated at start.
+        structure.<name>, planning.<name> (config/prototype_1p7m.yaml; of planning, its design
+            limits): a sequence whose release order the planner finds inadmissible for this
+            structure and these limits is refused.
         known_actuators (string[], unset): actuator inventory; a sequence naming another id is
             refused. Unset = not checked.
         journal_dir (string, "" = a new temporary directory): durable journal
             <sequence id>-<checksum prefix>.jsonl, reopened (resumed) for the same sequence; locked
             while open: one held by another sequencer at start is a bad configuration (exit 2).
         key_file (string, ""): HMAC-SHA256 key file signing commands; "" = unsigned.
+        key_dir (string, ""): keystore directory (deploy_ros.security.keys); the operator's public
+            key in it authenticates operator requests; "" = not authenticated.
         reaction_warn (string, "hold"), reaction_fatal ("abort"), reaction_stale ("hold"),
             reaction_settle_timeout ("abort"): hold or abort (warn and stale also "continue").
         monitor_timeout_s (double, 1.0): a monitor silent, or measurements older, than this is
@@ -114,6 +134,12 @@ class SequencerNode(Node):
                               read_only=True)
         self._journal_dir = Path(journal_dir) if journal_dir else Path(tempfile.mkdtemp(prefix="deploy_ros_journal_"))
         self._key = optional_key(declare(self, "key_file", "", "HMAC key file; empty = unsigned", read_only=True))
+        key_dir = declare(self, "key_dir", "", "keystore directory; empty = unauthenticated", read_only=True)
+        try:
+            self._keystore = None if not key_dir else Keystore.load(key_dir)
+        except KeyFileError as error:
+            raise ValueError(f"parameter key_dir: {error}") from None
+        self._module, self._limits = declare_module(self), declare_limits(self)
         reactions = {name: declare(self, f"reaction_{name}", default, f"hold or abort{extra}")
                      for name, default, extra in (("warn", "hold", " or continue"), ("fatal", "abort", ""),
                                                   ("stale", "hold", " or continue"),
@@ -135,11 +161,11 @@ class SequencerNode(Node):
         self._start_timeout_s = finite_positive("start_timeout_s", declare(
             self, "start_timeout_s", 5.0, "a goal waits this long for actuators, coil and monitor to report, s"),
             allow_zero=True)
+        self._operator_gate = OperatorGate(self._operator_key(), self._future_tolerance_s)
         tick_rate = finite_positive("tick_rate_hz", declare(self, "tick_rate_hz", 20.0, "core tick rate, Hz"))
         state_rate = finite_positive("state_rate_hz", declare(self, "state_rate_hz", 2.0, "state rate, Hz"))
 
         self._sequence: Sequence | None = None
-        self._sequence_path = ""
         self._journal: Journal | None = None
         self._core: SequencerCore | None = None
         self._refusal = "no sequence loaded"
@@ -184,20 +210,37 @@ class SequencerNode(Node):
 
     # ------------------------------------------------------------ loading
 
+    def _operator_key(self):
+        """The operator's public key of the keystore (None without one): what signs go-ahead requests."""
+        if self._keystore is None:
+            return None
+        key = self._keystore.public_key(OPERATOR)
+        if key is None:
+            raise ValueError(f"parameter key_dir: keystore {self._keystore.directory} has no {OPERATOR} key")
+        return key
+
     def _load(self, path: str, interface: str) -> list[str]:
-        """Load, validate and open the journal of a sequence file; every reason it is refused (as
+        """Load, check and open the journal of a sequence file; every reason it is refused (as
         a rejection of the input on `interface`)."""
-        try:
-            sequence = load_validated(path, self._known)
-        except SequenceError as error:
-            self._refuse(f"sequence {path} refused: " + "; ".join(error.reasons), interface)
-            return error.reasons
+        sequence, errors = self._admissible(lambda: load_sequence(path))
+        if errors:
+            self._refuse(f"sequence {path} refused: " + "; ".join(errors), interface)
+            return errors
         errors = self._open_core(sequence, interface)
         if not errors:
-            self._sequence_path = path
             self.get_logger().info(f"sequence {sequence.id!r} ({sequence.checksum}) loaded from {path}: "
                                    f"{len(sequence.steps)} steps; journal {self._journal.path}")
         return errors
+
+    def _admissible(self, read) -> tuple[Sequence | None, list[str]]:
+        """The sequence read() gives if it is valid for this system and the planner admits its
+        release order for the configured structure; else None and every reason it is refused."""
+        try:
+            sequence = validated(read(), self._known)
+        except SequenceError as error:
+            return None, list(error.reasons)
+        problems = release_order_problems(sequence, self._module, self._limits)
+        return (None, problems) if problems else (sequence, [])
 
     def _open_core(self, sequence: Sequence, interface: str) -> list[str]:
         """A new core over the sequence's journal (resuming what the journal shows done)."""
@@ -348,7 +391,8 @@ class SequencerNode(Node):
         run = self._run
         state = self._core.snapshot(now).state
         if run is not None and run.result is None and run.goal_handle.is_cancel_requested and state not in TERMINAL:
-            self._emit(self._core.abort("run_deployment goal cancelled", now))
+            self._emit(attributed(self._core.abort("run_deployment goal cancelled", now),
+                                  "a cancel of the goal (anyone's, not authenticated)"))
         self._emit(self._core.tick(now))
         self._check_actuators(now)
 
@@ -385,64 +429,127 @@ class SequencerNode(Node):
 
     # ------------------------------------------------------------ services
 
+    def _busy(self) -> bool:
+        """Whether a deployment runs (a goal, or a core in an active state)."""
+        return self._run is not None or (self._core is not None
+                                         and self._core.snapshot(self._time.now()).state in ACTIVE)
+
+    def _operator_refusal(self, request, auth_tag, what: str) -> str | None:
+        """Why `request` may not `what` (see OperatorGate); None when it is the operator's."""
+        reason = self._operator_gate.check(request, auth_tag, self._time.stamp())
+        return None if reason is None else f"cannot {what}: {reason}"
+
+    def _caller(self, request, auth_tag) -> tuple[bool, str]:
+        """Whether the operator sent a hold or abort, and who did, for its events (anyone may)."""
+        if not self._operator_gate.enabled:
+            return False, "a caller (operator authentication off)"
+        reason = self._operator_gate.check(request, auth_tag, self._time.stamp())
+        return reason is None, "the operator, authenticated" if reason is None else f"a caller not authenticated ({reason})"
+
     def _on_validate(self, request, response):
-        path = request.sequence_file or self._sequence_path or self._sequence_file
-        try:
-            sequence = load_validated(path, self._known)
-        except SequenceError as error:
-            response.valid, response.errors = False, list(error.reasons)
-            self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, f"sequence {path} refused: "
-                                + "; ".join(error.reasons), interface=interfaces.VALIDATE.name)
+        validate, auth_tag = translate.validate_sequence_request(request)
+        interface = interfaces.VALIDATE.name
+        response.loaded = False
+        refusal = self._operator_refusal(validate, auth_tag, "load a sequence") if validate.load else None
+        if refusal is not None:
+            response.valid, response.errors = False, [refusal]
+            self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, refusal, interface=interface)
+            return response
+        if validate.sequence_yaml:
+            sequence, errors = self._admissible(lambda: parse_sequence(validate.sequence_yaml, "sequence_yaml"))
+        elif self._core is None:
+            sequence, errors = None, [f"no sequence loaded: {self._refusal}"]
+        else:
+            sequence, errors = self._admissible(lambda: self._sequence)
+        if errors:
+            response.valid, response.errors = False, errors
+            self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, "sequence refused: " + "; ".join(errors),
+                                interface=interface)
             return response
         response.valid, response.errors = True, []
         response.sequence_id, response.checksum = sequence.id, sequence.checksum
         response.step_count = len(sequence.steps)
-        busy = self._run is not None or (self._core is not None
-                                         and self._core.snapshot(self._time.now()).state in ACTIVE)
-        if busy:
-            self.get_logger().warn(f"sequence {path} is valid; not loaded while a deployment runs")
-        elif self._core is None or self._sequence.checksum != sequence.checksum:
-            errors = self._load(path, interfaces.VALIDATE.name)
-            if errors:
-                response.valid, response.errors = False, errors
+        if not validate.load:
+            return response
+        if self._busy():
+            response.errors = ["valid, not loaded: a deployment is running"]
+            self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, f"sequence {sequence.id!r} "
+                                f"{response.errors[0]}", interface=interface)
+            return response
+        if self._core is None or self._sequence.checksum != sequence.checksum:
+            response.errors = self._open_core(sequence, interface)
+            if response.errors:
+                return response
+            self.get_logger().info(f"sequence {sequence.id!r} ({sequence.checksum}) loaded through {interface}: "
+                                   f"{len(sequence.steps)} steps; journal {self._journal.path}")
+        self._operator_gate.admit(validate)
+        response.loaded = True
         return response
 
-    def _operator(self, response, action, name: str, interface: str):
+    def _refused(self, response, message: str, interface: str):
+        """An operator request refused before it changed anything: the response and a rejection."""
+        response.accepted, response.message = False, message
+        response.state = int(self._core.snapshot(self._time.now()).state) if self._core is not None else SequenceState.IDLE
+        self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, message, interface=interface)
+        return response
+
+    def _operator(self, response, action, name: str, interface: str, caller: str = ""):
+        """Apply an operator action to the core; `caller` (hold and abort) is named in their events."""
         if self._core is None:
             response.accepted, response.message = False, f"cannot {name}: {self._refusal}"
             response.state = SequenceState.IDLE
             self._rejections.reject(interface, response.message)
             return response
         outputs = action(self._time.now())
-        self._emit(outputs, interface=interface)
+        self._emit(attributed(outputs, caller) if caller else outputs, interface=interface)
         response.accepted = outputs.accepted
         response.message = outputs.message if not outputs.accepted else f"{name} done"
         response.state = int(self._core.snapshot(self._time.now()).state)
         return response
 
+    def _on_stop(self, request, response, name: str, interface: str, stop):
+        """Hold or abort: anyone's; who asked is reported, and the operator's counter recorded."""
+        stop_request, auth_tag = translate.operator_command_request(request, name)
+        authenticated, caller = self._caller(stop_request, auth_tag)
+        response = self._operator(response, lambda now: stop(stop_request.reason, now), name, interface, caller)
+        if response.accepted and authenticated:
+            self._operator_gate.admit(stop_request)
+        return response
+
     def _on_hold(self, request, response):
-        return self._operator(response, lambda now: self._core.hold(request.reason, now), "hold", interfaces.HOLD.name)
+        return self._on_stop(request, response, "hold", interfaces.HOLD.name,
+                             lambda reason, now: self._core.hold(reason, now))
+
+    def _on_abort(self, request, response):
+        return self._on_stop(request, response, "abort", interfaces.ABORT.name,
+                             lambda reason, now: self._core.abort(reason, now))
 
     def _on_resume(self, request, response):
+        resume, auth_tag = translate.operator_command_request(request, "resume")
+        refusal = self._operator_refusal(resume, auth_tag, "resume")
+        if refusal is not None:
+            return self._refused(response, refusal, interfaces.RESUME.name)
         if self._core is not None:
             silent = self._watch.silent(self._watched(self._time.now()), self._time.now())
             if silent and self._core.snapshot(self._time.now()).state is SequencerState.HOLD:
-                response.accepted = False
-                response.message = f"cannot resume: actuator status lost: {describe_silent(silent)}"
-                response.state = int(SequencerState.HOLD)
-                self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, response.message,
-                                    interface=interfaces.RESUME.name)
-                return response
-        return self._operator(response, self._core.resume if self._core is not None else None, "resume",
-                              interfaces.RESUME.name)
-
-    def _on_abort(self, request, response):
-        return self._operator(response, lambda now: self._core.abort(request.reason, now), "abort",
-                              interfaces.ABORT.name)
+                return self._refused(response, f"cannot resume: actuator status lost: {describe_silent(silent)}",
+                                     interfaces.RESUME.name)
+        response = self._operator(response, self._core.resume if self._core is not None else None, "resume",
+                                  interfaces.RESUME.name)
+        if response.accepted:
+            self._operator_gate.admit(resume)
+        return response
 
     def _on_confirm(self, request, response):
-        return self._operator(response, lambda now: self._core.confirm_step(request.step_index, now), "confirm",
-                              interfaces.CONFIRM_STEP.name)
+        confirm, auth_tag = translate.confirm_step_request(request)
+        refusal = self._operator_refusal(confirm, auth_tag, "confirm")
+        if refusal is not None:
+            return self._refused(response, refusal, interfaces.CONFIRM_STEP.name)
+        response = self._operator(response, lambda now: self._core.confirm_step(confirm.step_index, now), "confirm",
+                                  interfaces.CONFIRM_STEP.name)
+        if response.accepted:
+            self._operator_gate.admit(confirm)
+        return response
 
     # ------------------------------------------------------------ the action
 
@@ -450,7 +557,8 @@ class SequencerNode(Node):
         if self._run is not None:
             return self._refuse_goal(goal_handle, "a deployment is already running (one goal at a time)")
         run = self._run = _Run(goal_handle, Future())
-        reason = self._prepare_run(goal_handle.request)
+        goal, auth_tag = translate.run_deployment_goal(goal_handle.request)
+        reason = self._prepare_run(goal, auth_tag)
         if reason is None:
             # Every node may not have been heard yet (DDS discovery): wait up to start_timeout_s.
             deadline = self._time.steady() + self._start_timeout_s
@@ -462,7 +570,7 @@ class SequencerNode(Node):
             elif problems:
                 reason = f"not started after waiting {self._start_timeout_s:g} s: " + "; ".join(problems)
             else:
-                reason = self._start_run(goal_handle.request)
+                reason = self._start_run(goal)
         if reason is not None:
             self._run = None
             return self._refuse_goal(goal_handle, reason)
@@ -504,14 +612,17 @@ class SequencerNode(Node):
                 result.reason = snapshot.reason or f"ended in state {snapshot.state.name}"
         return result
 
-    def _prepare_run(self, goal) -> str | None:
-        """Load the goal's sequence (if any) and get a core that can start; None, or why not."""
-        if goal.sequence_file and goal.sequence_file != self._sequence_path:
-            errors = self._load(goal.sequence_file, interfaces.RUN_DEPLOYMENT.name)
-            if errors:
-                return f"sequence {goal.sequence_file} refused: " + "; ".join(errors)
+    def _prepare_run(self, goal, auth_tag) -> str | None:
+        """Check the goal is the operator's and names the loaded sequence, and get a core that can
+        start; None, or why not."""
+        refusal = self._operator_refusal(goal, auth_tag, "start a deployment")
+        if refusal is not None:
+            return refusal
         if self._core is None:
             return self._refusal
+        if goal.sequence_checksum and goal.sequence_checksum != self._sequence.checksum:
+            return (f"the goal names sequence {goal.sequence_checksum}, but the loaded one is "
+                    f"{self._sequence.id!r} ({self._sequence.checksum})")
         snapshot = self._core.snapshot(self._time.now())
         if snapshot.state is SequencerState.ABORTED:
             # A core is final after an abort; a new one over the same journal goes on from it.
@@ -553,6 +664,7 @@ class SequencerNode(Node):
             self._emit(outputs)  # reported as a rejection by _refuse_goal
             state = self._core.snapshot(self._time.now())
             return outputs.message + (f" ({state.reason})" if state.reason else "")
+        self._operator_gate.admit(goal)
         self.get_logger().info(f"run_deployment: {self._sequence.id} started{' in step mode' if goal.step_mode else ''}")
         self._emit(outputs)
         return None

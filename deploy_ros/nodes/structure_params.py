@@ -1,11 +1,35 @@
-"""Declare the shared `structure.*` and `sequence_file` parameters, and the predictor's plan from them."""
+"""Declare the shared `structure.*`, `planning.*` and `sequence_file` parameters, and the
+predictor's plan from them."""
 from __future__ import annotations
+
+from dataclasses import fields
 
 from rcl_interfaces.msg import ParameterDescriptor
 
-from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, module_from_parameters, structure_parameters
+from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, module_from_parameters, structure_section
+from deploy_ros.kinematics.module import Module
+from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.prediction.plan import DeploymentPlan
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
+
+
+def _declare_section(node, section: str, names=None) -> dict:
+    """The node's `<section>.*` parameters (those in `names`, or all), defaults from config/prototype_1p7m.yaml."""
+    defaults = structure_section(DEFAULT_STRUCTURE)[section]
+    description = ParameterDescriptor(description="see config/prototype_1p7m.yaml")
+    return {key: node.declare_parameter(f"{section}.{key}", value, description).value
+            for key, value in defaults.items() if names is None or key in names}
+
+
+def declare_module(node) -> Module:
+    """The structure of the node's structure.* parameters; GeometryError with the reason."""
+    return module_from_parameters(_declare_section(node, "structure"))
+
+
+def declare_limits(node) -> PlanningLimits:
+    """The design limits of the node's planning.* parameters (the ones a release scheme is judged
+    against, as `deploy-ros plan` does); GeometryError with the reason."""
+    return PlanningLimits.from_parameters(_declare_section(node, "planning", {f.name for f in fields(PlanningLimits)}))
 
 
 def declare_structure(node):
@@ -15,14 +39,9 @@ def declare_structure(node):
     (string). The predictor and the mock plant declare the same ones, so that one parameter
     file gives them the same geometry and sequence.
     """
-    defaults = structure_parameters(DEFAULT_STRUCTURE)
-    params = {}
-    for key, value in defaults.items():
-        params[key] = node.declare_parameter(f"structure.{key}", value,
-                                             ParameterDescriptor(description="see config/prototype_1p7m.yaml")).value
+    module = declare_module(node)
     sequence_file = node.declare_parameter("sequence_file", str(DEFAULT_SEQUENCE)).value
-    sequence = load_validated(sequence_file)
-    return module_from_parameters(params), sequence
+    return module, load_validated(sequence_file)
 
 
 def declare_plan(node, release_duration_default: float = 2.0):
