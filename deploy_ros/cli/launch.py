@@ -85,6 +85,7 @@ def run(args) -> int:
     from deploy_ros.launcher.config import (
         DEFAULT_CONFIG, LaunchConfigError, create_run_keystore, load_launch_config, node_command,
         write_run_parameters)
+    from deploy_ros.launcher.operator import run_operator_key
     from deploy_ros.launcher.processes import ProcessGroup
     from deploy_ros.launcher.progress import Display, Outcome, summary
 
@@ -149,7 +150,8 @@ def run(args) -> int:
             child = group.start(spec.name, command, env)
             display.line(f"started {spec.name} ({spec.executable}) pid {child.pid}")
         session = DeploymentSession(context, display, None if sequence is None else sequence.checksum,
-                                    keystore=None if keystore is None else Keystore.load(keystore))
+                                    keystore=None if keystore is None else Keystore.load(keystore),
+                                    operator_key=run_operator_key(run_dir))
         if args.nodes_only:
             return _serve(session, display, supervise, signals)
         problem = session.wait_ready(actuator_ids, config.startup_timeout_s, supervise, lambda: bool(signals),

@@ -222,17 +222,20 @@ def _sequence_actuators(nodes, parameters: dict) -> list[str]:
     return [a for members in sequence.actuator_sets.values() for a in members]
 
 
+RUN_KEYSTORE = "keys"
+"""The run directory's keystore (deploy_ros.security.keys), when the run authenticates."""
+
 KEYED_EXECUTABLES = ("sequencer", "hairpin_actuator", "coil_mechanism", "predictor", "monitor", "structure_simulator")
 """The nodes that sign or check messages, given the run's keystore as key_dir."""
 
 
 def create_run_keystore(config: LaunchConfig, run_dir: Path) -> Path | None:
-    """The run's keystore <run dir>/keys, derived from a fresh master key that is then forgotten,
+    """The run's keystore <run dir>/RUN_KEYSTORE, derived from a fresh master key that is then forgotten,
     with a principal for every actuator hosted or sequenced; None when authenticate is off."""
     if not config.authenticate:
         return None
     actuators = set(_hosts(config.nodes, config.parameters)) | set(_sequence_actuators(config.nodes, config.parameters))
-    return create_keystore(Path(run_dir) / "keys", actuators)
+    return create_keystore(Path(run_dir) / RUN_KEYSTORE, actuators)
 
 
 def run_parameters(config: LaunchConfig, run_dir: Path, keystore: Path | None, recording: Path | None = None) -> dict:

@@ -4,9 +4,9 @@ a command: only the sequencer may fire.
 Canonical bytes (what the tag covers), version 2: the ASCII domain label of the command type,
 one zero byte, then every field except auth_tag in message order (COMMAND_LAYOUTS), each
 big-endian: time fields as int64 nanoseconds (`seconds_to_nanoseconds`), string fields as a
-uint32 byte length then UTF-8, uint8/uint32/uint64 as themselves, float64 as IEEE-754 (finite
-only). The label makes a ReleaseCommand's bytes differ from any CoilCommand's; the length
-prefixes make field boundaries unambiguous.
+uint32 byte length then UTF-8, bool as one byte 0/1, uint8/uint32/uint64 as themselves,
+float64 as IEEE-754 (finite only). The label makes a ReleaseCommand's bytes differ from any
+CoilCommand's; the length prefixes make field boundaries unambiguous.
 
 Times are float seconds in the cores. The tag is exact only if both ends turn a message
 builtin_interfaces/Time into seconds and back with the two functions here:
@@ -47,7 +47,7 @@ COMMAND_LAYOUTS = {
 }
 """Per command type: domain label and (field, wire type) in message order, auth_tag excluded."""
 
-_INTEGER_FORMATS = {"uint8": ">B", "uint32": ">I", "uint64": ">Q"}
+_INTEGER_FORMATS = {"bool": ">?", "uint8": ">B", "uint32": ">I", "uint64": ">Q"}
 
 
 def seconds_to_nanoseconds(seconds: float) -> int:
@@ -85,7 +85,13 @@ def canonical_parts(command: Command) -> tuple[bytes, bytes]:
         label, layout = COMMAND_LAYOUTS[type(command)]
     except KeyError:
         raise TypeError(f"no canonical layout for {type(command).__name__}") from None
-    return label, b"".join(_encode_field(name, wire_type, getattr(command, name)) for name, wire_type in layout)
+    return label, encode_fields(command, layout)
+
+
+def encode_fields(value, layout) -> bytes:
+    """The fields of `value` named in `layout` ((field, wire type) pairs), encoded in that order
+    as the module docstring says; ValueError for an unencodable field."""
+    return b"".join(_encode_field(name, wire_type, getattr(value, name)) for name, wire_type in layout)
 
 
 def canonical_bytes(command: Command) -> bytes:
