@@ -22,7 +22,6 @@
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <!-- launch/deploy.launch.py start_deployment:=true runs `ros2 action send_goal` -->
-  <exec_depend>ros2action</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-cryptography</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -4,20 +4,22 @@
 Starts the same node processes with the same parameter files as `deploy-ros launch`: the nodes
 listed in the configuration's `launcher` section (default: the package's config/deploy_ros.yaml),
 each given launcher.structure_file and then the run's parameter file (paths resolved, the
-sequencer's journal in <run_dir>/journal, and a fresh HMAC key per run when
+sequencer's journal in <run_dir>/journal, and a fresh keystore <run_dir>/keys per run when
 launcher.authenticate is true), and use_sim_time. DDS stays on loopback
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
 
 A node that exits ends the launch with a non-zero exit code, as `deploy-ros launch` stops when a
 node dies. (Jazzy's launch exits non-zero only on an error, so the handler raises one.)
 
-start_deployment:=true also sends the goal, once the sequencer's action server is up,
-    ros2 action send_goal --feedback /sequencer/run_deployment deploy_ros_msgs/action/RunDeployment "{}"
-and ends the launch when the goal is finished: exit 0 whatever the goal's result (`send_goal`
-prints the status but does not return it), non-zero when the goal could not be sent; the
-sequencer waits its start_timeout_s for every node to report. Otherwise send that goal yourself, or use `deploy-ros launch`, which waits for every node,
-shows progress and exits 0 only once deployed.
+start_deployment:=true also sends the goal signed with the run's operator key, once the
+sequencer's action server is up (`python -m deploy_ros.launcher.goal --run-dir RUN_DIR`: an
+unsigned `ros2 action send_goal` is refused when the run authenticates), and ends the launch when
+the goal is finished: exit 0 when deployed, non-zero when not or when the goal could not be sent;
+the sequencer waits its start_timeout_s for every node to report. Otherwise send that goal
+yourself, or use `deploy-ros launch`, which waits for every node, shows progress and exits 0 only
+once deployed.
 """
+import sys
 import tempfile
 from pathlib import Path
 
@@ -28,11 +30,7 @@ from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from deploy_ros import interfaces
 from deploy_ros.launcher.config import DEFAULT_CONFIG, create_run_keystore, load_launch_config, write_run_parameters
-
-GOAL_COMMAND = ["ros2", "action", "send_goal", "--feedback", interfaces.RUN_DEPLOYMENT.name,
-                interfaces.RUN_DEPLOYMENT.type, "{}"]
 
 
 def _flag(context, name: str) -> bool:
@@ -50,7 +48,8 @@ def _node_exited(event, context):
 
 
 def _goal_exited(event, context):
-    """The goal sender ending ends the launch; non-zero when it failed (no action server, a bad goal)."""
+    """The goal sender ending ends the launch; non-zero when the deployment did not complete or the
+    goal could not be sent."""
     if event.returncode != 0:
         raise RuntimeError(f"{event.action.name} exited with code {event.returncode}; ending the launch")
     return [Shutdown(reason="the run_deployment goal is finished")]
@@ -70,7 +69,9 @@ def _nodes(context, *args, **kwargs):
     actions = nodes + [RegisterEventHandler(OnProcessExit(target_action=node, on_exit=_node_exited))
                        for node in nodes]
     if _flag(context, "start_deployment"):
-        goal = ExecuteProcess(cmd=GOAL_COMMAND, name="run_deployment", output="screen")
+        goal = ExecuteProcess(cmd=[sys.executable, "-m", "deploy_ros.launcher.goal", "--run-dir", str(run_dir)],
+                              name="run_deployment", output="screen",
+                              additional_env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
         actions += [goal, RegisterEventHandler(OnProcessExit(target_action=goal, on_exit=_goal_exited))]
     return actions
 

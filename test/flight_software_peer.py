@@ -10,8 +10,8 @@ It takes the place of the launcher and of the structure's sensors:
 * injects the fault once the deployment is RUNNING in the step named --inject-at-step, and waits
   for a DivergenceReport that flags that arm and square.
 
-With --keystore (the run's keystore directory) it signs what it publishes as the ICD says: the
-measured configuration as the `sensor` principal.
+With --keystore (the run's keystore directory) it signs as docs/security.md says: the measured
+configuration as the `sensor` principal, the goal as the `operator`.
 
 Prints one JSON object per line (what it saw), and "DONE" with the action result at the end.
 """
@@ -20,6 +20,7 @@ import json
 import struct
 import sys
 import time
+from fractions import Fraction
 from pathlib import Path
 
 import rclpy
@@ -53,6 +54,26 @@ def topic_signer(keystore: str, principal: str, message_type):
         end = len(raw) - 4 if (len(raw) - 8) % 8 == 0 else len(raw) - 8  # the tag's length word
         return raw[:end] + struct.pack("<I", 64) + key.sign(label + raw[:end])
     return sign
+
+
+def signed_goal(keystore: str):
+    """A RunDeployment goal for the loaded sequence, signed by the operator: Ed25519 over the label
+    deploy_ros/RunDeployment/v1, a zero byte, then sequence_checksum (uint32 length, UTF-8),
+    step_mode (one byte), stamp (int64 ns) and auth_counter (uint64), all big-endian."""
+    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+    goal = RunDeployment.Goal(sequence_checksum="", step_mode=False)
+    if not keystore:
+        return goal
+    key = Ed25519PrivateKey.from_private_bytes((Path(keystore) / "operator.key").read_bytes())
+    # The stamp as the receiver reads it: float seconds, whose nearest nanoseconds are what is signed.
+    stamp_ns = round(Fraction(time.time()) * 10**9)
+    goal.stamp.sec, goal.stamp.nanosec = divmod(stamp_ns, 10**9)
+    goal.auth_counter = time.time_ns()
+    checksum = goal.sequence_checksum.encode()
+    fields = (struct.pack(">I", len(checksum)) + checksum
+              + struct.pack(">?qQ", goal.step_mode, stamp_ns, goal.auth_counter))
+    goal.auth_tag = list(key.sign(b"deploy_ros/RunDeployment/v1\0" + fields))
+    return goal
 
 
 def say(**fields) -> None:
@@ -131,7 +152,7 @@ def main() -> int:
     def on_feedback(message) -> None:
         seen["feedback"] += 1
 
-    sent = action.send_goal_async(RunDeployment.Goal(), feedback_callback=on_feedback)
+    sent = action.send_goal_async(signed_goal(args.keystore), feedback_callback=on_feedback)
     spin_until(sent.done, "the goal response")
     goal = sent.result()
     say(kind="goal", accepted=goal.accepted)

@@ -127,8 +127,18 @@ def system_config(tmp_path: Path, overrides: dict | None = None, uncoil_rate: fl
 
 
 def launch(spawn, config: Path, run_dir: Path, *extra: str):
-    """`deploy-ros launch CONFIG --run-dir RUN_DIR` as a child of the test."""
-    return spawn([str(DEPLOY_ROS), "launch", str(config), "--run-dir", str(run_dir), *extra], name="deploy-ros launch")
+    """`deploy-ros launch CONFIG --run-dir RUN_DIR` as a child of the test (its `run_dir` noted)."""
+    process = spawn([str(DEPLOY_ROS), "launch", str(config), "--run-dir", str(run_dir), *extra],
+                    name="deploy-ros launch")
+    process.run_dir = Path(run_dir)
+    return process
+
+
+def operator(ros_node, launcher):
+    """The test as the operator of the launcher's run: requests signed with the run's operator key."""
+    from deploy_ros.launcher.operator import run_operator_key
+    from deploy_ros.launcher.requests import OperatorRequests
+    return OperatorRequests(ros_node.node, run_operator_key(launcher.run_dir))
 
 
 def restart_node(spawn, run_dir: Path, name: str, executable: str | None = None):
@@ -247,15 +257,15 @@ def call(ros_node, service_type, name: str, request, timeout: float = 10.0):
     return response
 
 
-def resume(ros_node, reason: str, timeout: float = 15.0):
+def resume(ros_node, reason: str, launcher, timeout: float = 15.0):
     """/sequencer/resume, retried while refused: the sequencer hears the monitor's recovery (or a
     restarted monitor, once DDS has matched them) maybe after the test does, so, like an operator,
-    try again. The last response."""
+    try again, as the launcher's run's operator. The last response."""
     from deploy_ros_msgs.srv import OperatorCommand
 
-    deadline = time.monotonic() + timeout
+    deadline, requests = time.monotonic() + timeout, operator(ros_node, launcher)
     while True:
-        response = call(ros_node, OperatorCommand, "/sequencer/resume", OperatorCommand.Request(reason=reason))
+        response = call(ros_node, OperatorCommand, "/sequencer/resume", requests.command("resume", reason))
         if response.accepted or time.monotonic() > deadline:
             return response
         end = time.monotonic() + 0.3

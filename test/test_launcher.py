@@ -361,8 +361,8 @@ def test_launch_file_start_deployment_sends_the_goal_and_ends_the_launch_with_it
     module = _launch_file(monkeypatch)
     function = module.generate_launch_description()[-1].kwargs["function"]
     goal, handler = function(_launch_context(tmp_path, start_deployment="true"))[-2:]
-    assert goal.kwargs["cmd"] == ["ros2", "action", "send_goal", "--feedback", "/sequencer/run_deployment",
-                                  "deploy_ros_msgs/action/RunDeployment", "{}"]
+    # signed with the run's operator key: an unsigned `ros2 action send_goal` would be refused
+    assert goal.kwargs["cmd"] == [sys.executable, "-m", "deploy_ros.launcher.goal", "--run-dir", str(tmp_path / "run")]
     assert handler.args[0].kwargs["target_action"] is goal and handler.args[0].kwargs["on_exit"] is module._goal_exited
     with pytest.raises(ValueError, match="start_deployment:='yes' must be true or false"):
         function(_launch_context(tmp_path / "other", start_deployment="yes"))

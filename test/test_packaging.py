@@ -30,7 +30,6 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "pyth
                "matplotlib": "python3-matplotlib", "mpl_toolkits": "python3-matplotlib",
                "mcap": "mcap-ros2-support", "mcap_ros2": "mcap-ros2-support", "mpmath": None,
                "cryptography": "python3-cryptography"}
-COMMANDS = {"ros2action"}  # launch/deploy.launch.py runs `ros2 action send_goal`
 
 
 def _imported_modules() -> set[str]:
@@ -58,7 +57,7 @@ def test_package_xml_declares_every_import_with_its_rosdep_key_and_nothing_else(
     assert len(declared) == len(set(declared)), declared
     assert not top.findall("depend") and not top.findall("build_depend"), "pure Python: exec_depend only"
     assert sorted(needed - set(declared)) == [], "imported but not in package.xml (a new library? map it above)"
-    assert sorted(set(declared) - needed - COMMANDS) == [], "in package.xml but not imported"
+    assert sorted(set(declared) - needed) == [], "in package.xml but not imported"
     without_key = {module for module in imported if module in ROSDEP_KEYS and ROSDEP_KEYS[module] is None}
     pinned = dict(line.split("==") for line in (ROOT / "requirements.lock").read_text().splitlines()
                   if "==" in line and not line.startswith("#"))

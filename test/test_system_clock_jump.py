@@ -47,7 +47,7 @@ from pathlib import Path
 import pytest
 
 from system_harness import (
-    ALL_ACTUATORS, STRUCTURE, alive, child_pid, first_answer, launch, observe, resume, stamp_s, system_config,
+    ALL_ACTUATORS, STRUCTURE, alive, child_pid, first_answer, launch, observe, operator, resume, stamp_s, system_config,
     until)
 
 libfaketime = pytest.importorskip("libfaketime", reason="python-libfaketime (requirements.lock) ships libfaketime.so")
@@ -92,9 +92,8 @@ class SteppedClock:
 def _goal(ros_node, launcher, client, timeout=60.0):
     """A run_deployment goal, sent again until one is answered (system_harness.first_answer); it
     must be accepted, with `deploy-ros launch` still running."""
-    from deploy_ros_msgs.action import RunDeployment
-
-    handle = first_answer(ros_node, lambda: client.send_goal_async(RunDeployment.Goal()), timeout,
+    requests = operator(ros_node, launcher)
+    handle = first_answer(ros_node, lambda: client.send_goal_async(requests.goal()), timeout,
                           "an answer to the run_deployment goal")
     assert launcher.poll() is None, f"deploy-ros launch exited ({launcher.poll()}):\n{launcher.output()}"
     assert handle.accepted
@@ -293,7 +292,7 @@ def test_actuator_wall_clock_stepped_an_hour_back_before_its_set_refuses_command
           and _states_since(seen, corrected + 0.5), 90, "the run to hold or complete")
     if seen.state().state == SequenceState.HOLD:
         assert "not arming set2" in seen.state().reason, seen.state().reason
-        assert resume(ros_node, "clock right again").accepted
+        assert resume(ros_node, "clock right again", launcher).accepted
     result = _result(ros_node, handle, 120)
     assert result.success and result.final_state == SequenceState.COMPLETE, result
     assert seen.fires() == {a: 1 for a in ALL_ACTUATORS}, seen.fires()

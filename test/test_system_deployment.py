@@ -8,12 +8,13 @@ import json
 import os
 import re
 import signal
+import sys
 
 import pytest
 
 from deploy_ros.launcher.config import load_launch_config
 from system_harness import (
-    ALL_ACTUATORS, alive, call, child_pid, launch, observe, resume, run_to_exit, running, set_parameters,
+    ALL_ACTUATORS, alive, call, child_pid, launch, observe, operator, resume, run_to_exit, running, set_parameters,
     stamp_s, started_pids, system_config, until)
 
 def test_nominal_deployment_releases_every_set_once_in_order(tmp_path, spawn, ros_node):
@@ -32,12 +33,17 @@ def test_nominal_deployment_releases_every_set_once_in_order(tmp_path, spawn, ro
     assert sorted(order[:4]) == ALL_ACTUATORS[:4] and sorted(order[4:]) == ALL_ACTUATORS[4:]
     arms = {c.actuator_id: c for _, c in seen.commands if c.action == ReleaseCommand.ARM}
     for _, command in seen.commands:
-        assert len(command.auth_tag) == 32  # launcher.authenticate: every command is signed
+        assert len(command.auth_tag) == 64  # launcher.authenticate: every command is signed
         if command.action == ReleaseCommand.FIRE:
             arm = arms[command.actuator_id]
             assert command.arm_token == arm.arm_token and command.command_id > arm.command_id
     ids = [c.command_id for _, c in seen.commands]
     assert ids == sorted(ids) and len(set(ids)) == len(ids)
+    # ... and so is everything the nodes act on, each sender's counter growing.
+    for stream in (seen.states, seen.reports, seen.coil):
+        assert all(len(m.auth_tag) == 64 for _, m in stream)
+        counters = [m.auth_counter for _, m in stream]
+        assert counters == sorted(counters) and len(set(counters)) == len(counters)
 
     # Steps in order: uncoil, set 1, set 2, tension; each release only after the previous step settled.
     started = [e.step_id for _, e in seen.events if e.code == "STEP_STARTED"]
@@ -95,6 +101,20 @@ def test_stuck_hairpin_times_out_to_safe_state_and_fires_nothing_later(tmp_path,
     assert re.search(r"NOT DEPLOYED.*\n  reason: .*no acknowledgement.*set1_arm2", launcher.output())
 
 
+def test_the_launch_files_goal_sender_deploys_as_the_runs_operator(tmp_path, spawn, ros_node):
+    """`ros2 launch ... start_deployment:=true` runs deploy_ros.launcher.goal: the goal signed with
+    the run's operator key, exit 0 once deployed."""
+    seen = observe(ros_node)
+    launcher = launch(spawn, system_config(tmp_path), tmp_path / "run", "--nodes-only")
+    launcher.wait_for_output(r"^nodes started", 30)
+    sender = spawn([sys.executable, "-m", "deploy_ros.launcher.goal", "--run-dir", str(tmp_path / "run"),
+                    "--timeout", "90"], name="goal sender")
+    until(ros_node, launcher, lambda: sender.poll() is not None, 100, "the goal sender to finish")
+    assert sender.poll() == 0, sender.output()
+    assert "success: True; released sets: set1, set2" in sender.output()
+    assert seen.fires() == {actuator: 1 for actuator in ALL_ACTUATORS}
+
+
 def test_inner_square_incomplete_holds_then_resumes_once_the_structure_recovers(tmp_path, spawn, ros_node):
     from deploy_ros_msgs.msg import DivergenceReport, SequenceState
     from deploy_ros_msgs.srv import OperatorCommand
@@ -118,11 +138,11 @@ def test_inner_square_incomplete_holds_then_resumes_once_the_structure_recovers(
     assert not [c for _, c in seen.commands if c.set_id == "set2"]
 
     # Resume is refused while the structure still diverges.
-    refused = call(ros_node, OperatorCommand, "/sequencer/resume", OperatorCommand.Request(reason="test"))
+    refused = call(ros_node, OperatorCommand, "/sequencer/resume", operator(ros_node, launcher).command("resume", "test"))
     assert not refused.accepted and "monitor" in refused.message
     set_parameters(ros_node, "structure_simulator", {"fault_inner_square_incomplete": False})
     until(ros_node, launcher, lambda: seen.reports[-1][1].level == DivergenceReport.OK, 20, "the monitor OK again")
-    resumed = resume(ros_node, "recovered")
+    resumed = resume(ros_node, "recovered", launcher)
     assert resumed.accepted, resumed.message
     assert run_to_exit(ros_node, launcher) == 0, launcher.output()
     assert seen.fires() == {actuator: 1 for actuator in ALL_ACTUATORS}

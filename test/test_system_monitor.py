@@ -30,7 +30,7 @@ def _resume_and_finish(ros_node, seen, launcher, since: float):
           and seen.reports[-1][1].level == DivergenceReport.OK,
           20, "a monitor verdict OK")
     recovered_at = time.monotonic()
-    resumed = resume(ros_node, "monitor back")
+    resumed = resume(ros_node, "monitor back", launcher)
     assert resumed.accepted, resumed.message
     assert run_to_exit(ros_node, launcher) == 0, launcher.output()
     assert seen.fires() == {actuator: 1 for actuator in ALL_ACTUATORS}

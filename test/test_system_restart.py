@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from system_harness import (
-    ALL_ACTUATORS, FAST, alive, child_pid, first_answer, launch, observe, restart_node, set_parameters, stamp_s,
+    ALL_ACTUATORS, FAST, alive, child_pid, first_answer, launch, observe, operator, restart_node, set_parameters, stamp_s,
     system_config, until)
 
 from deploy_ros import interfaces
@@ -90,10 +90,9 @@ def _start(ros_node, launcher, seen, client, since: float):
     return state()
 
 
-def _send_goal(ros_node, client):
-    from deploy_ros_msgs.action import RunDeployment
-
-    handle = first_answer(ros_node, lambda: client.send_goal_async(RunDeployment.Goal()), 40,
+def _send_goal(ros_node, launcher, client):
+    requests = operator(ros_node, launcher)
+    handle = first_answer(ros_node, lambda: client.send_goal_async(requests.goal()), 40,
                           "the run_deployment goal")
     assert handle.accepted
     return handle
@@ -108,7 +107,7 @@ class _Operator:
     def __init__(self, ros_node, launcher, seen):
         from deploy_ros_msgs.srv import OperatorCommand
 
-        self._request = OperatorCommand.Request(reason="test operator: monitor OK again")
+        self._requests = operator(ros_node, launcher)
         self._client = ros_node.node.create_client(OperatorCommand, interfaces.RESUME.name)
         self._ros_node, self._launcher, self._seen = ros_node, launcher, seen
         self._pending, self._reason, self._sent_at = None, "", -1e9
@@ -132,7 +131,7 @@ class _Operator:
                 or time.monotonic() - self._sent_at < 1.0 or not self._client.service_is_ready()):
             return
         self._reason, self._sent_at = state.reason, time.monotonic()
-        self._pending = self._client.call_async(self._request)
+        self._pending = self._client.call_async(self._requests.command("resume", "test operator: monitor OK again"))
 
     def wait(self, predicate, timeout: float, what: str):
         """`until` predicate() holds, resuming monitor holds meanwhile."""
@@ -239,7 +238,7 @@ def _deploys_to_the_end(ros_node, launcher, operator, client, seen) -> None:
     """A goal sent now completes the deployment (both sets), with no monitor FATAL on the way."""
     from deploy_ros_msgs.msg import SequenceState
 
-    result = operator.result(_send_goal(ros_node, client), 90)
+    result = operator.result(_send_goal(ros_node, launcher, client), 90)
     assert result.success and result.final_state == SequenceState.COMPLETE, (result, operator.resumed)
     assert list(result.released_sets) == ["set1", "set2"] and result.steps_completed == 4, result
     until(ros_node, launcher, lambda: seen.state().state == SequenceState.COMPLETE, 10, "state COMPLETE")
@@ -261,7 +260,7 @@ def test_sequencer_killed_after_set1_resumes_from_its_journal_and_fires_every_ha
     operator = _Operator(ros_node, launcher, seen)
     first = child_pid(launcher, "sequencer")
     assert _start(ros_node, launcher, seen, client, since=0.0).state == SequenceState.READY
-    _send_goal(ros_node, client)
+    _send_goal(ros_node, launcher, client)
     journal = _journal(ros_node, launcher, run_dir)
 
     # Kill it once set 1 is journaled released, before set 2 is fired (set 1's snap takes 2 s).
@@ -314,7 +313,7 @@ def test_fire_with_a_lost_release_ack_restarts_in_safe_hold_and_that_hairpin_is_
     operator = _Operator(ros_node, launcher, seen)
     first = child_pid(launcher, "sequencer")
     assert _start(ros_node, launcher, seen, client, since=0.0).state == SequenceState.READY
-    _send_goal(ros_node, client)
+    _send_goal(ros_node, launcher, client)
     journal = _journal(ros_node, launcher, run_dir)
 
     operator.wait(lambda: victim in seen.fires(), 60, f"the FIRE to {victim}")
@@ -341,7 +340,7 @@ def test_fire_with_a_lost_release_ack_restarts_in_safe_hold_and_that_hairpin_is_
     again.wait_for_output(rf"SAFE_HOLD .*{victim}", 20)
 
     # It refuses to run from SAFE_HOLD, and sends nothing.
-    refused = operator.result(_send_goal(ros_node, client), 20)
+    refused = operator.result(_send_goal(ros_node, launcher, client), 20)
     assert not refused.success and "SAFE_HOLD" in refused.reason, refused
     assert seen.state().state == SequenceState.SAFE_HOLD
     assert not _second_life(seen, restarted_at), \
@@ -355,7 +354,8 @@ def test_fire_with_a_lost_release_ack_restarts_in_safe_hold_and_that_hairpin_is_
     assert not [m for _, m in acks if m.command_id == fire["command_id"]], "the lost ack was seen on DDS"
     set_parameters(ros_node, "hairpin_set1", {"fault_lose_ack": ""})  # the message loss is over
     resume = ros_node.node.create_client(OperatorCommand, interfaces.RESUME.name)
-    response = first_answer(ros_node, lambda: resume.call_async(OperatorCommand.Request(reason="checked: out")),
+    requests = operator(ros_node, launcher)
+    response = first_answer(ros_node, lambda: resume.call_async(requests.command("resume", "checked: out")),
                             30, "/sequencer/resume")
     assert response.accepted and response.state == SequenceState.READY, response.message
 

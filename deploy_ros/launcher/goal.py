@@ -1,0 +1,78 @@
+"""Send one run's RunDeployment goal as its operator and wait for the result: what
+`ros2 launch deploy_ros deploy.launch.py start_deployment:=true` runs, since an unsigned
+`ros2 action send_goal` is refused when the run authenticates.
+
+    python -m deploy_ros.launcher.goal --run-dir RUN_DIR [--timeout S]
+
+The goal is signed with the operator key of RUN_DIR's keystore (unsigned when the run has none).
+Prints the feedback's step changes and the result; exit 0 when the deployment completed, 1 when
+it did not or no action server answered within the timeout, 2 on bad arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+NODE_NAME = "run_deployment_goal"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m deploy_ros.launcher.goal", description=__doc__.splitlines()[0])
+    parser.add_argument("--run-dir", required=True, type=Path, help="the run directory (its keystore signs the goal)")
+    parser.add_argument("--timeout", type=float, default=600.0, help="give up after this many seconds")
+    args = parser.parse_args(argv)
+
+    import rclpy
+    from deploy_ros_msgs.action import RunDeployment
+    from rclpy.action import ActionClient
+
+    from deploy_ros import interfaces
+    from deploy_ros.launcher.operator import run_operator_key
+    from deploy_ros.launcher.requests import OperatorRequests
+
+    rclpy.init()
+    node = rclpy.create_node(NODE_NAME)
+    try:
+        client = ActionClient(node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
+        deadline = time.monotonic() + args.timeout
+
+        def spin_until(done) -> bool:
+            while not done():
+                if time.monotonic() > deadline:
+                    return False
+                rclpy.spin_once(node, timeout_sec=0.1)
+            return True
+
+        if not spin_until(client.server_is_ready):
+            print(f"no action server {interfaces.RUN_DEPLOYMENT.name} within {args.timeout:g} s", file=sys.stderr)
+            return 1
+        step = [None]
+
+        def on_feedback(message) -> None:
+            feedback = message.feedback
+            if feedback.step_index != step[0]:
+                step[0] = feedback.step_index
+                print(f"step {feedback.step_index + 1}/{feedback.step_count} {feedback.step_id}", flush=True)
+
+        sent = client.send_goal_async(OperatorRequests(node, run_operator_key(args.run_dir)).goal(),
+                                      feedback_callback=on_feedback)
+        if not spin_until(sent.done) or not sent.result().accepted:
+            print("the goal was not accepted", file=sys.stderr)
+            return 1
+        result_future = sent.result().get_result_async()
+        if not spin_until(result_future.done):
+            print(f"no result within {args.timeout:g} s", file=sys.stderr)
+            return 1
+        result = result_future.result().result
+        print(f"success: {result.success}; released sets: {', '.join(result.released_sets) or 'none'}"
+              + (f"; reason: {result.reason}" if result.reason else ""), flush=True)
+        return 0 if result.success else 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
