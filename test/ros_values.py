@@ -102,7 +102,6 @@ def to_plain(value):
 
 
 def seed_of(message) -> int:
-    """A seed derived from a message's serialized bytes: equal messages give equal seeds."""
-    from rclpy.serialization import serialize_message
-
-    return 1000 + zlib.crc32(serialize_message(message)) % 1_000_000
+    """A seed derived from a message's field values: equal messages give equal seeds. (Not from its
+    serialized bytes: the serializer leaves alignment padding uninitialized.)"""
+    return 1000 + zlib.crc32(repr(to_plain(message)).encode()) % 1_000_000

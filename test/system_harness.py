@@ -134,7 +134,7 @@ def launch(spawn, config: Path, run_dir: Path, *extra: str):
     return process
 
 
-def operator(ros_node, launcher):
+def operator_requests(ros_node, launcher):
     """The test as the operator of the launcher's run: requests signed with the run's operator key."""
     from deploy_ros.launcher.operator import run_operator_key
     from deploy_ros.launcher.requests import OperatorRequests
@@ -263,7 +263,7 @@ def resume(ros_node, reason: str, launcher, timeout: float = 15.0):
     try again, as the launcher's run's operator. The last response."""
     from deploy_ros_msgs.srv import OperatorCommand
 
-    deadline, requests = time.monotonic() + timeout, operator(ros_node, launcher)
+    deadline, requests = time.monotonic() + timeout, operator_requests(ros_node, launcher)
     while True:
         response = call(ros_node, OperatorCommand, "/sequencer/resume", requests.command("resume", reason))
         if response.accepted or time.monotonic() > deadline:

@@ -144,7 +144,7 @@ def test_installed_launch_file_names_only_what_the_installed_share_has(prefix, r
                           "commands": [a.kwargs["cmd"] for a in actions if "cmd" in a.kwargs]}}))
         """)
     assert named["arguments"]["config"] == str(share / "config" / "deploy_ros.yaml")
-    assert named["commands"] and all(cmd[:2] == ["ros2", "action"] for cmd in named["commands"])
+    assert named["commands"] and all(cmd[1:3] == ["-m", "deploy_ros.launcher.goal"] for cmd in named["commands"])
     for node in named["nodes"]:
         assert (prefix / "lib" / node["package"] / node["executable"]).is_file(), node
         structure, parameters, sim_time = node["parameters"]

@@ -3,7 +3,6 @@ says they must, and the latch-time spread can set the monitor's envelope."""
 import contextlib
 import io
 import json
-import math
 from dataclasses import fields
 
 import numpy as np
@@ -38,9 +37,10 @@ def test_every_property_but_gravity_has_a_range_around_its_nominal_and_a_source(
 def test_the_figures_move_as_the_geometry_says(study):
     document, out = study
     nominal, tornado = document["nominal"], {row["input"]: row for row in document["tornado"]}
-    # The flange stall is sqrt(2) w by construction with the squares touching; a 20 mm gap clears it.
-    assert nominal["square1_flange_stall_m"] == pytest.approx(math.sqrt(2) * 0.01, rel=1e-9)
-    assert tornado["flange_width_m"]["at_high"]["square1_flange_stall_m"] == pytest.approx(math.sqrt(2) * 0.012)
+    # With the squares touching, square 1's flange reaches into square 2's folded wall by the whole
+    # flange width w (square to square, kinematics.clearance); a gap of w or more clears it.
+    assert nominal["square1_flange_stall_m"] == pytest.approx(0.01, rel=1e-9)
+    assert tornado["flange_width_m"]["at_high"]["square1_flange_stall_m"] == pytest.approx(0.012)
     assert tornado["square_gap_m"]["at_high"]["square1_flange_stall_m"] == 0.0
     # A narrower strip stands taller relative to its width with the folds at the centre.
     widths = tornado["strip_width_m"]

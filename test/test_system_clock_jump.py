@@ -47,8 +47,8 @@ from pathlib import Path
 import pytest
 
 from system_harness import (
-    ALL_ACTUATORS, STRUCTURE, alive, child_pid, first_answer, launch, observe, operator, resume, stamp_s, system_config,
-    until)
+    ALL_ACTUATORS, STRUCTURE, alive, child_pid, first_answer, launch, observe, operator_requests, resume,
+    stamp_s, system_config, until)
 
 libfaketime = pytest.importorskip("libfaketime", reason="python-libfaketime (requirements.lock) ships libfaketime.so")
 
@@ -92,7 +92,7 @@ class SteppedClock:
 def _goal(ros_node, launcher, client, timeout=60.0):
     """A run_deployment goal, sent again until one is answered (system_harness.first_answer); it
     must be accepted, with `deploy-ros launch` still running."""
-    requests = operator(ros_node, launcher)
+    requests = operator_requests(ros_node, launcher)
     handle = first_answer(ros_node, lambda: client.send_goal_async(requests.goal()), timeout,
                           "an answer to the run_deployment goal")
     assert launcher.poll() is None, f"deploy-ros launch exited ({launcher.poll()}):\n{launcher.output()}"
@@ -114,6 +114,11 @@ def _first_state(seen, since, state):
 
 def _events_since(seen, since, code):
     return [e for t, e in seen.events if t > since and e.code == code]
+
+
+def _refusals_since(seen, since, node="/sequencer"):
+    """What `node` refused since `since`: (topic, reason) of its InputRejections."""
+    return [(r.interface, r.reason) for t, r in seen.rejections if t > since and r.node == node]
 
 
 def _monitor_ok(ros_node, launcher, seen, since, what, for_s=1.0):
@@ -213,7 +218,7 @@ def test_sequencer_wall_clock_stepped_an_hour_back_twice_mid_deployment(tmp_path
     held_at = _first_state(seen, stepped, SequenceState.HOLD)
     hold = next(s for t, s in seen.states if t == held_at)
     # Every input is refused as stamped an hour ahead; the monitor counts as silent, then the actuators.
-    assert any("in the future" in e.detail for e in _events_since(seen, stepped, "INPUT_REJECTED"))
+    assert any("in the future" in reason for _, reason in _refusals_since(seen, stepped))
     assert held_at is not None and "monitor silent" in hold.reason, hold.reason
     assert held_at - stepped <= MONITOR_TIMEOUT_S + MARGIN_S, held_at - stepped
     assert "actuator status lost" in result.reason and result.final_state == SequenceState.ABORTED, result
@@ -231,7 +236,7 @@ def test_sequencer_wall_clock_stepped_an_hour_back_twice_mid_deployment(tmp_path
     # Reports look an hour ahead again; set 2 is never fired: an ARM made on the stepped clock (if
     # set 2 was armed before the monitor counted as silent) is refused by its actuator as expired,
     # and the REJECTED ack (an hour ahead) by the sequencer: the ack timeout.
-    assert any("in the future" in e.detail for e in _events_since(seen, stepped, "INPUT_REJECTED"))
+    assert any("in the future" in reason for _, reason in _refusals_since(seen, stepped))
     assert aborted_at - stepped <= ACTUATOR_TIMEOUT_S + MARGIN_S, aborted_at - stepped
     assert result.final_state == SequenceState.ABORTED, result
     assert not [c for c in _release_commands(seen, since=stepped, actions=(FIRE,))], "a FIRE an hour back"
@@ -268,9 +273,9 @@ def test_actuator_wall_clock_stepped_an_hour_back_before_its_set_refuses_command
     # Its statuses, an hour old, are refused by the sequencer: set 2 silent, abort. An ARM that
     # reached it once its clock had moved (the sequencer had refused a status of it) is refused as
     # stamped in the future, and the REJECTED ack (an hour old) by the sequencer.
-    stale = [t for t, e in seen.events if t > stepped and e.code == "INPUT_REJECTED"
-             and "status of 'set2_arm" in e.detail and "is stale" in e.detail]
-    assert stale, [e.detail for e in _events_since(seen, stepped, "INPUT_REJECTED")]
+    stale = [t for t, r in seen.rejections if t > stepped and r.node == "/sequencer"
+             and r.interface == interfaces.ACTUATOR_STATUS.name and "stale: set2_arm" in r.reason]
+    assert stale, _refusals_since(seen, stepped)
     arms = [c for c in _release_commands(seen, since=stale[0], actions=(ARM,)) if c.actuator_id in SET2]
 
     def refused():

@@ -14,8 +14,8 @@ import pytest
 
 from deploy_ros.launcher.config import load_launch_config
 from system_harness import (
-    ALL_ACTUATORS, alive, call, child_pid, launch, observe, operator, resume, run_to_exit, running, set_parameters,
-    stamp_s, started_pids, system_config, until)
+    ALL_ACTUATORS, alive, call, child_pid, launch, observe, operator_requests, resume, run_to_exit, running,
+    set_parameters, stamp_s, started_pids, system_config, until)
 
 def test_nominal_deployment_releases_every_set_once_in_order(tmp_path, spawn, ros_node):
     from deploy_ros_msgs.msg import CoilCommand, ReleaseCommand, SequenceState
@@ -138,7 +138,8 @@ def test_inner_square_incomplete_holds_then_resumes_once_the_structure_recovers(
     assert not [c for _, c in seen.commands if c.set_id == "set2"]
 
     # Resume is refused while the structure still diverges.
-    refused = call(ros_node, OperatorCommand, "/sequencer/resume", operator(ros_node, launcher).command("resume", "test"))
+    refused = call(ros_node, OperatorCommand, "/sequencer/resume",
+                   operator_requests(ros_node, launcher).command("resume", "test"))
     assert not refused.accepted and "monitor" in refused.message
     set_parameters(ros_node, "structure_simulator", {"fault_inner_square_incomplete": False})
     until(ros_node, launcher, lambda: seen.reports[-1][1].level == DivergenceReport.OK, 20, "the monitor OK again")

@@ -24,8 +24,8 @@ import time
 from pathlib import Path
 
 from system_harness import (
-    ALL_ACTUATORS, FAST, alive, child_pid, first_answer, launch, observe, operator, restart_node, set_parameters, stamp_s,
-    system_config, until)
+    ALL_ACTUATORS, FAST, alive, child_pid, first_answer, launch, observe, operator_requests, restart_node,
+    set_parameters, stamp_s, system_config, until)
 
 from deploy_ros import interfaces
 from deploy_ros.nodes.qos import topic_qos
@@ -91,7 +91,7 @@ def _start(ros_node, launcher, seen, client, since: float):
 
 
 def _send_goal(ros_node, launcher, client):
-    requests = operator(ros_node, launcher)
+    requests = operator_requests(ros_node, launcher)
     handle = first_answer(ros_node, lambda: client.send_goal_async(requests.goal()), 40,
                           "the run_deployment goal")
     assert handle.accepted
@@ -107,7 +107,7 @@ class _Operator:
     def __init__(self, ros_node, launcher, seen):
         from deploy_ros_msgs.srv import OperatorCommand
 
-        self._requests = operator(ros_node, launcher)
+        self._requests = operator_requests(ros_node, launcher)
         self._client = ros_node.node.create_client(OperatorCommand, interfaces.RESUME.name)
         self._ros_node, self._launcher, self._seen = ros_node, launcher, seen
         self._pending, self._reason, self._sent_at = None, "", -1e9
@@ -354,7 +354,7 @@ def test_fire_with_a_lost_release_ack_restarts_in_safe_hold_and_that_hairpin_is_
     assert not [m for _, m in acks if m.command_id == fire["command_id"]], "the lost ack was seen on DDS"
     set_parameters(ros_node, "hairpin_set1", {"fault_lose_ack": ""})  # the message loss is over
     resume = ros_node.node.create_client(OperatorCommand, interfaces.RESUME.name)
-    requests = operator(ros_node, launcher)
+    requests = operator_requests(ros_node, launcher)
     response = first_answer(ros_node, lambda: resume.call_async(requests.command("resume", "checked: out")),
                             30, "/sequencer/resume")
     assert response.accepted and response.state == SequenceState.READY, response.message

@@ -76,7 +76,8 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
                                                     for n in bad.nodes)]
     for _ in range(5):
         for bad in missing():
-            publishers[bad.topic.name].publish(bad.wire(node.get_clock().now().nanoseconds / 1e9, keystore, measured[-1]))
+            now = node.get_clock().now().nanoseconds / 1e9
+            publishers[bad.topic.name].publish(bad.wire(now, keystore, measured[-1]))
             _pause(ros_node, 0.05)
         _pause(ros_node, 0.5)
     assert not missing(), f"not refused: {[b.name for b in missing()]}"
@@ -121,7 +122,7 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
     assert seen.state().state == seen.state().READY and not genuine  # only the forged ones went out
     assert {p.name: p.read_bytes() for p in (run_dir / "journal").glob("*.jsonl")} == journal_before
     sequencer_log = (run_dir / "sequencer.log").read_text()
-    assert "rejected: ack of unknown command id" in sequencer_log  # the reason is logged too
+    assert "input on /deploy/actuator_ack rejected: " in sequencer_log  # the reasons are logged too (throttled)
     assert launcher.poll() is None
 
     # A restarted actuator keeps its counter and its released hairpin: captured commands are replays.

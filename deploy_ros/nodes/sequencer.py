@@ -77,7 +77,8 @@ class SequencerNode(Node):
         /deploy/sequence_state (deploy_ros_msgs/SequenceState): latched, on change and state_rate_hz.
         /deploy/sequence_events (deploy_ros_msgs/SequenceEvent): every event of the core.
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every refused message,
-            request or goal (also a SequenceEvent INPUT_REJECTED).
+            request or goal; what the core refuses also as a SequenceEvent INPUT_REJECTED (not
+            messages refused for their signature, counter or age: forgeries do not become events).
     Services:
         /sequencer/validate (deploy_ros_msgs/ValidateSequence): check a sequence sent as contents
             (no path is read); with load, a valid one is loaded (unless a deployment is running).

@@ -68,9 +68,10 @@ class Verifier:
         if counter <= last:
             return f"replayed or out of order: {principal} counter {counter} is not after {last}"
         if not math.isfinite(stamp_s) or stamp_s < now_s - self._max_age_s:
-            return f"stale: stamped {now_s - stamp_s:.3f} s ago (at most {self._max_age_s:g} s)"
+            return f"stale: {principal} message stamped {now_s - stamp_s:.3f} s ago (at most {self._max_age_s:g} s)"
         if stamp_s > now_s + self._future_tolerance_s:
-            return f"stamped {stamp_s - now_s:.3f} s in the future (tolerance {self._future_tolerance_s:g} s)"
+            return (f"{principal} message stamped {stamp_s - now_s:.3f} s in the future "
+                    f"(tolerance {self._future_tolerance_s:g} s)")
         return None
 
     def accept(self, principal: str, counter: int) -> None:

@@ -113,10 +113,11 @@ def _state(now, **changes):
 
 
 def _configuration(template, now, corrupt):
-    """A copy of `template` stamped `now`, changed by corrupt(message)."""
-    from rclpy.serialization import deserialize_message, serialize_message
+    """A copy of `template` stamped `now`, without its sender's signature, changed by corrupt(message)."""
+    from rclpy.serialization import deserialize_message
     message = deserialize_message(serialize_message(template), type(template))
     message.header.stamp = translate.to_time(now)
+    message.auth_counter, message.auth_tag = 0, []
     corrupt(message)
     return message
 
