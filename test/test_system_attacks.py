@@ -44,7 +44,7 @@ def test_forgeries_and_replays_during_a_deployment_fire_reorder_and_abort_nothin
 
     def send(topic, message, signed_by: str | None = None) -> None:
         """Publish `message` unsigned, or signed by a key the attacker holds."""
-        message.auth_counter = time.time_ns()
+        message.auth_counter, message.auth_tag = time.time_ns(), []
         forged_counters.add(message.auth_counter)
         if signed_by is None:
             publishers[topic.name].publish(message)
@@ -90,6 +90,7 @@ def test_forgeries_and_replays_during_a_deployment_fire_reorder_and_abort_nothin
                 wrong = measured[-1]
                 wrong.header.stamp = translate.to_time(now())
                 wrong.squares[0].outer_fold_deg += 30.0
+                publishers[interfaces.MEASURED_CONFIGURATION.name].publish(wrong)  # tampered, its tag kept
                 send(interfaces.MEASURED_CONFIGURATION, wrong)
         for _, command in seen.commands:  # every genuine FIRE replayed at once, racing the original
             if command.action == ReleaseCommand.FIRE and command.command_id not in replayed_fires:
@@ -132,6 +133,7 @@ def test_forgeries_and_replays_during_a_deployment_fire_reorder_and_abort_nothin
             ("/monitor", interfaces.SEQUENCE_STATE, "carries no signature"),
             ("/sequencer", interfaces.ACTUATOR_ACK, "carries no signature"),
             ("/sequencer", interfaces.ACTUATOR_STATUS, "carries no signature"),
+            ("/monitor", interfaces.MEASURED_CONFIGURATION, "not sensor's"),
             ("/monitor", interfaces.MEASURED_CONFIGURATION, "carries no signature")):
         assert refused(node_name, topic, fragment), (node_name, topic.name, fragment)
     print(f"\nattacks refused: {len(seen.rejections)} rejections; FIREs replayed: {len(replayed_fires)}; "
