@@ -14,7 +14,7 @@ from deploy_ros import interfaces
 from deploy_ros.launcher.requests import OperatorRequests
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.security.keys import OPERATOR, Keystore, create_keystore
-from deploy_ros.sequencing import compute_checksum, load_validated, write_sequence
+from deploy_ros.sequencing import compute_checksum, load_validated
 
 PEER = Path(__file__).resolve().parent / "operator_peer.py"
 PLANNER_REASON = "release order 2,3|1 is inadmissible for the structure: centre cord goes slack"
@@ -134,9 +134,9 @@ def test_a_deployment_goes_on_only_on_the_operators_word_while_anyone_may_hold_i
     from deploy_ros_msgs.srv import ConfirmStep, OperatorCommand
     from rclpy.action import ActionClient
 
-    keys = create_keystore(tmp_path / "keys", ALL_ACTUATORS)
+    keys = tmp_path / "run" / "keys"  # the run's keystore: deploy-ros launch gives it to every node
     seen = observe(ros_node)
-    config = system_config(tmp_path, {"sequencer": {"key_dir": str(keys), "start_timeout_s": 30.0}})
+    config = system_config(tmp_path, {"sequencer": {"start_timeout_s": 30.0}})
     sequence = load_validated(tmp_path / "sequence.yaml")
     reordered = _reordered(tmp_path / "reordered.yaml", tmp_path / "sequence.yaml")
     launcher = launch(spawn, config, tmp_path / "run", "--nodes-only")
