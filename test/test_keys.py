@@ -7,7 +7,7 @@ import pytest
 from deploy_ros.security.keys import (
     FIXED_PRINCIPALS, MONITOR, PUBLIC_KEYS_FILE, SEQUENCER, KeyFileError, Keystore, create_keystore,
     derive_private_key, public_bytes)
-from deploy_ros.security.messages import Signer, Verifier
+from deploy_ros.security.messages import CheckBudget, Signer, Verifier
 
 MASTER = bytes(range(32))
 LABEL = b"deploy_ros/ActuatorAck/v1"
@@ -126,3 +126,10 @@ def test_counters_grow_across_a_restart_and_past_another_key_holder():
     restarted = Signer(key, LABEL, clock_ns=lambda: next(ticks))
     assert restarted.next_counter() == 5_000  # after the old run's counters
     assert restarted.next_counter() == 5_001
+
+
+def test_the_check_budget_lets_a_burst_through_then_its_rate():
+    budget = CheckBudget(rate_hz=100.0, burst=10.0)
+    assert sum(budget.allow(0.0) for _ in range(50)) == 10  # a flood at one instant: the burst only
+    assert sum(budget.allow(0.0 + i * 0.001) for i in range(1, 1001)) in range(99, 102)  # 1 s at 1 kHz: ~100
+    assert budget.allow(5.0)  # refilled

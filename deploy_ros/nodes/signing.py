@@ -11,13 +11,14 @@ stamp (a builtin_interfaces/Time or a std_msgs/Header), which is read from bytes
 from __future__ import annotations
 
 import struct
+import time
 from typing import Callable
 
 from rclpy.serialization import deserialize_message, serialize_message
 
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.security.keys import SIGNATURE_BYTES, Keystore
-from deploy_ros.security.messages import Signer, Verifier
+from deploy_ros.security.messages import CheckBudget, Signer, Verifier
 
 _TAG_WORD = struct.pack("<I", SIGNATURE_BYTES)
 _SIGNED_TAIL = 4 + SIGNATURE_BYTES
@@ -94,7 +95,8 @@ class SignedSubscription:
 
     `principal`: the sender expected, or a function of the raw bytes naming it (the actuator
     id); `now`: the ROS clock, s; `rejections.reject(topic, reason)` hears every refusal. `deliver_raw`: hand the checked bytes instead of a message (the monitor's decoders).
-    Without a keystore every message is delivered as it comes."""
+    Without a keystore every message is delivered as it comes. At most CheckBudget's rate of
+    messages is checked per second; the rest of a flood is refused unchecked."""
 
     def __init__(self, node, message_type, topic, callback: Callable, keystore: Keystore | None,
                  principal: str | Callable[[bytes], str], now: Callable[[], float], rejections, future_tolerance_s: float = 0.5,
@@ -103,11 +105,15 @@ class SignedSubscription:
         self._callback, self._now, self._rejections = callback, now, rejections
         self._principal = principal if callable(principal) else (lambda raw: principal)
         self._verifier = None if keystore is None else Verifier(keystore, label(message_type), future_tolerance_s)
+        self._budget = CheckBudget()
         self._deliver_raw = deliver_raw
         node.create_subscription(message_type, topic.name, self._on_raw, topic_qos(topic), raw=True)
 
     def _on_raw(self, raw: bytes) -> None:
         if self._verifier is not None:
+            if not self._budget.allow(time.monotonic()):
+                self._rejections.reject(self._topic_name, "over the topic's check budget: refused unchecked (a flood)")
+                return
             principal = self._principal(raw)
             body, counter, signature = split_signed(raw)
             reason = self._verifier.check(principal, counter, stamp_of(raw), self._now(), body, signature)

@@ -76,3 +76,26 @@ class Verifier:
 
     def accept(self, principal: str, counter: int) -> None:
         self._last[principal] = counter
+
+
+class CheckBudget:
+    """How many messages a topic may have checked per second (a token bucket; the default is the
+    predictor's highest rate, 1 kHz, well above every topic's nominal): beyond it a flood
+    is refused unchecked, so that verifying forgeries cannot take the node's whole CPU from its
+    timers and its other topics. The genuine senders' share of what is checked falls with the
+    flood, so a long flood still looks like silence to the watchdogs: safe (hold or abort), not
+    available."""
+
+    def __init__(self, rate_hz: float = 1000.0, burst: float = 200.0):
+        self._rate_hz, self._burst = rate_hz, burst
+        self._tokens, self._at = burst, None
+
+    def allow(self, now_s: float) -> bool:
+        """Whether one more message may be checked at `now_s` (a steady clock)."""
+        if self._at is not None:
+            self._tokens = min(self._burst, self._tokens + (now_s - self._at) * self._rate_hz)
+        self._at = now_s
+        if self._tokens < 1.0:
+            return False
+        self._tokens -= 1.0
+        return True
