@@ -44,6 +44,16 @@ def test_a_release_seen_rescales_and_narrows_the_next_but_never_widens_it():
     assert slow.envelope(1, np.zeros(ARMS)).latest_latch_s == pytest.approx(declared.latest_latch_s)
 
 
+def test_a_release_later_than_its_envelope_is_not_learned_and_the_envelope_stays_in_order():
+    model = EnvelopeModel(TIMING, 2)
+    with pytest.raises(ValueError, match="later than its envelope's x2"):
+        model.learn(0, np.full(ARMS, 6.0 * 2.0 * LATCH_U))  # x6: release instants missed (a restart)
+    assert model.learned.releases == 0
+    model.learn(0, np.full(ARMS, 2.0 * 2.0 * LATCH_U))  # at the declared limit: learned
+    envelope = model.envelope(1, np.zeros(ARMS))
+    assert envelope.earliest_latch_s < envelope.predicted_latch_s < envelope.latest_latch_s
+
+
 @pytest.mark.parametrize("latch", [[0.3, 0.3, 0.3], [0.3, 0.3, np.nan, 0.3], [0.3, 0.3, 0.0, 0.3]])
 def test_learning_refuses_latch_times_that_are_not_one_per_arm_and_positive(latch):
     model = EnvelopeModel(TIMING, 2)

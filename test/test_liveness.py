@@ -60,3 +60,11 @@ def test_release_instants_keep_the_first_released_report_and_refuse_bad_ones():
     assert "in the future" in reason and not released and releases.instant("a1") is None
     reason, _ = releases.update(status(10.4, ActuatorState.RELEASED, "zz"), 10.5)
     assert "unknown actuator" in reason
+
+
+def test_released_is_implausible_from_an_actuator_never_fired():
+    watch, released = LivenessWatch(1.0), status(state=ActuatorState.RELEASED)
+    refused = watch.check_status(released, SETS, now=100.0, fired=lambda actuator: False)
+    assert refused == "implausible: set1_arm0 reports RELEASED though it was never FIREd"
+    assert watch.check_status(released, SETS, now=100.0, fired=lambda actuator: actuator == "set1_arm0") is None
+    assert watch.check_status(status(), SETS, now=100.0, fired=lambda actuator: False) is None  # SAFE is plausible

@@ -357,7 +357,8 @@ class SequencerNode(Node):
 
     def _on_status(self, message: ActuatorStatus) -> None:
         status, now = translate.actuator_status(message), self._time.now()
-        reason = self._watch.check_status(status, self._sequence.actuator_sets if self._sequence else None, now)
+        reason = self._watch.check_status(status, self._sequence.actuator_sets if self._sequence else None, now,
+                                          fired=lambda actuator: self._core is not None and self._core.fired(actuator))
         if reason is not None:
             self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, reason, status.actuator_id,
                                 interfaces.ACTUATOR_STATUS.name)

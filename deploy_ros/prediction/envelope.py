@@ -107,14 +107,21 @@ class EnvelopeModel:
 
     def learned_from(self, seen: dict[int, np.ndarray]) -> Learned:
         """What releases seen through to the latch teach: {release index: each arm's latch, s
-        after its own release}; the spread is the latest release's."""
+        after its own release}; the spread is the latest release's. ValueError for a release later
+        than its declared envelope (the monitor alarms on it; learning it would turn the envelope
+        inside out: earliest latch after the latest)."""
         scales, spread = [], 0.0
         for release_index, latch_elapsed_s in seen.items():
             latch = np.asarray(latch_elapsed_s, dtype=float)
             if latch.shape != (ARMS,) or not (np.isfinite(latch).all() and (latch > 0).all()):
                 raise ValueError(f"latch times {latch.tolist()} must be {ARMS} finite times > 0")
             median = float(np.median(latch))
-            scales.append(median / self._latch_s[release_index])
+            scale = median / self._latch_s[release_index]
+            slowest = self.settings.factors(release_index)[1]
+            if scale > slowest:
+                raise ValueError(f"release {release_index + 1} latched at x{scale:.3g} of the model, later than "
+                                 f"its envelope's x{slowest:g}: not learned (the monitor judged it late)")
+            scales.append(scale)
             spread = float((latch.max() - latch.min()) / (2 * median))
         if not scales:
             return Learned()

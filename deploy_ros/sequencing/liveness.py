@@ -12,7 +12,7 @@ counts as old as it is, and a replayed one is refused (not after the last).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 from deploy_ros.mock.hairpin import ActuatorState, ActuatorStatus
 from deploy_ros.timebase import Now, readings, stamp_of
@@ -65,10 +65,14 @@ class LivenessWatch:
         self._last_stamp: dict[str, float] = {}  # stamp of the newest accepted report
 
     def check_status(self, status: ActuatorStatus, actuator_sets: Mapping[str, Sequence[str]] | None,
-                     now: Now | float) -> str | None:
-        """None if the status may be taken, else why not (status_problem, after this actuator's last)."""
-        return status_problem(status, actuator_sets, now, self.future_tolerance_s,
-                              self._last_stamp.get(status.actuator_id))
+                     now: Now | float, fired: Callable[[str], bool] = lambda actuator: True) -> str | None:
+        """None if the status may be taken, else why not (status_problem, after this actuator's last;
+        RELEASED from an actuator that `fired` says was never FIREd is implausible)."""
+        problem = status_problem(status, actuator_sets, now, self.future_tolerance_s,
+                                 self._last_stamp.get(status.actuator_id))
+        if problem is None and status.state == ActuatorState.RELEASED and not fired(status.actuator_id):
+            return f"implausible: {status.actuator_id} reports RELEASED though it was never FIREd"
+        return problem
 
     def seen(self, source: str, stamp_s: float, now: Now | float) -> None:
         """Record an accepted report of `source` stamped `stamp_s`, received at `now`: heard at

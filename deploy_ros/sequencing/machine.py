@@ -294,6 +294,11 @@ class SequencerCore:
                      f"cannot abort in state {self._state.name}")
         return self._handle(now, check, lambda: self._abort(f"operator: {reason or 'abort'}"))
 
+    def fired(self, actuator_id: str) -> bool:
+        """Whether this sequence ever FIREd the actuator (this core or, by the journal, an earlier
+        life) or counted it released: only then may it plausibly report its hairpin out."""
+        return actuator_id in self._fired or actuator_id in self._fired_before or actuator_id in self._released
+
     def snapshot(self, now: Now | float) -> SequencerSnapshot:
         """The state to publish as SequenceState (and RunDeployment feedback/result): stamped
         with the stamp reading, elapsed times on the steady one."""
