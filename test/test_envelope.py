@@ -46,7 +46,7 @@ def test_a_release_seen_rescales_and_narrows_the_next_but_never_widens_it():
 
 def test_a_release_later_than_its_envelope_is_not_learned_and_the_envelope_stays_in_order():
     model = EnvelopeModel(TIMING, 2)
-    with pytest.raises(ValueError, match="later than its envelope's x2"):
+    with pytest.raises(ValueError, match="later than its envelope.s latest"):
         model.learn(0, np.full(ARMS, 6.0 * 2.0 * LATCH_U))  # x6: release instants missed (a restart)
     assert model.learned.releases == 0
     model.learn(0, np.full(ARMS, 2.0 * 2.0 * LATCH_U))  # at the declared limit: learned

@@ -258,8 +258,14 @@ def learned_envelopes(deployment: Deployment, setting: Setting, runs: Sequence[R
     limits = np.empty((len(runs), 3))
     model = EnvelopeModel(deployment.predictors[predictor], len(deployment.release_steps), setting.envelope)
     for index, run in enumerate(runs):
-        learned = model.learned_from({earlier: run.latch_s[earlier] for earlier in range(row)})
-        envelope = model.envelope(row, run.release_s[row], learned)
+        seen = {}
+        for earlier in range(row):  # a release the envelope calls late teaches nothing, as in the node
+            try:
+                model.learned_from({**seen, earlier: run.latch_s[earlier]})
+            except ValueError:
+                continue
+            seen[earlier] = run.latch_s[earlier]
+        envelope = model.envelope(row, run.release_s[row], model.learned_from(seen))
         limits[index] = envelope.latest_start_s, envelope.earliest_latch_s, envelope.latest_latch_s
     return limits[:, 0], limits[:, 1], limits[:, 2]
 

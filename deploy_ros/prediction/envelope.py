@@ -83,6 +83,10 @@ class EnvelopeModel:
         self.learned = Learned()
         self._seen: dict[int, np.ndarray] = {}
 
+    def declared(self, release_index: int) -> ReleaseEnvelope:
+        """Release `release_index`'s envelope before anything is learned (no release stamps)."""
+        return self.envelope(release_index, np.full(ARMS, np.nan), Learned())
+
     def envelope(self, release_index: int | None, release_stamps_s, learned: Learned | None = None) -> ReleaseEnvelope:
         """The envelope of release `release_index` with each arm's release stamp (NaN: not yet),
         after what was learned (default: this model's); None: no release in this step (no
@@ -117,10 +121,10 @@ class EnvelopeModel:
                 raise ValueError(f"latch times {latch.tolist()} must be {ARMS} finite times > 0")
             median = float(np.median(latch))
             scale = median / self._latch_s[release_index]
-            slowest = self.settings.factors(release_index)[1]
-            if scale > slowest:
-                raise ValueError(f"release {release_index + 1} latched at x{scale:.3g} of the model, later than "
-                                 f"its envelope's x{slowest:g}: not learned (the monitor judged it late)")
+            latest_s = self.declared(release_index).latest_latch_s
+            if median > latest_s:
+                raise ValueError(f"release {release_index + 1} latched {median:.3f} s after its release, later than "
+                                 f"its envelope's latest {latest_s:.3f} s: not learned (the monitor judged it late)")
             scales.append(scale)
             spread = float((latch.max() - latch.min()) / (2 * median))
         if not scales:
