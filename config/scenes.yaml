@@ -1,4 +1,4 @@
-# What each use of the deployment model needs (deploy_ros.dynamics.fidelity): the cheapest
+# What each use of the deployment model needs (deploy_ros.benchmark.fidelity): the cheapest
 # fidelity level meeting a scene's tolerances is selected and its cost compared with the full
 # model in `deploy-ros bench`. Tolerances are on the key points (m) and on the latch time (s);
 # timing_tolerance_s: null means the scene looks at the sequence of configurations, not at when

@@ -11,10 +11,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from deploy_ros.sequencing import Journal, SequencerCore, write_sequence
-from deploy_ros.sequencing.interfaces import (
+from deploy_ros.model.messages import (
     AckResult, ActuatorAck, CoilAction, CoilCommand, CoilState, CoilStatus, DivergenceLevel,
     DivergenceReport, ReleaseAction, ReleaseCommand, SequencerState)
+from deploy_ros.sequencing import Journal, SequencerCore, write_sequence
 
 DEFAULT_SEQUENCE_FILE = Path(__file__).resolve().parent.parent / "config" / "sequence_default.yaml"
 

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import yaml
 
-from deploy_ros import interfaces
+from deploy_ros.model import topics
+from deploy_ros.model.timebase import from_sec_nanosec
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.sequencing import write_sequence
 
@@ -40,7 +41,7 @@ def alive(pid: int) -> bool:
 
 
 def stamp_s(message_stamp) -> float:
-    return message_stamp.sec + message_stamp.nanosec * 1e-9
+    return from_sec_nanosec(message_stamp.sec, message_stamp.nanosec)
 
 
 def run_to_exit(ros_node, launcher, timeout=90.0) -> int:
@@ -223,13 +224,13 @@ def observe(ros_node) -> Observer:
     seen = Observer()
     node = ros_node.node
     for message_type, topic, store in (
-            (ReleaseCommand, interfaces.RELEASE_COMMAND, seen.commands),
-            (CoilCommand, interfaces.COIL_COMMAND, seen.coil_commands),
-            (SequenceState, interfaces.SEQUENCE_STATE, seen.states),
-            (SequenceEvent, interfaces.SEQUENCE_EVENTS, seen.events),
-            (DivergenceReport, interfaces.DIVERGENCE, seen.reports),
-            (CoilState, interfaces.COIL_STATE, seen.coil),
-            (InputRejection, interfaces.INPUT_REJECTIONS, seen.rejections)):
+            (ReleaseCommand, topics.RELEASE_COMMAND, seen.commands),
+            (CoilCommand, topics.COIL_COMMAND, seen.coil_commands),
+            (SequenceState, topics.SEQUENCE_STATE, seen.states),
+            (SequenceEvent, topics.SEQUENCE_EVENTS, seen.events),
+            (DivergenceReport, topics.DIVERGENCE, seen.reports),
+            (CoilState, topics.COIL_STATE, seen.coil),
+            (InputRejection, topics.INPUT_REJECTIONS, seen.rejections)):
         node.create_subscription(message_type, topic.name, lambda m, s=store: s.append((time.monotonic(), m)),
                                  topic_qos(topic))
     return seen

@@ -1,14 +1,11 @@
 """Signed commands (the sequencer's Ed25519 signature of the canonical bytes) and the command gate."""
 import dataclasses
-import random
 
 import pytest
 
-from deploy_ros.security.auth import (
-    COMMAND_LAYOUTS, CommandGate, canonical_bytes, nanoseconds_to_seconds, seconds_to_nanoseconds, sign_command,
-    verify_command)
+from deploy_ros.model.messages import CoilAction, CoilCommand, ReleaseAction, ReleaseCommand
+from deploy_ros.security.auth import COMMAND_LAYOUTS, CommandGate, canonical_bytes, sign_command, verify_command
 from deploy_ros.security.keys import SEQUENCER, derive_private_key
-from deploy_ros.sequencing.interfaces import CoilAction, CoilCommand, ReleaseAction, ReleaseCommand
 
 MASTER = bytes(range(32))
 KEY = derive_private_key(MASTER, SEQUENCER)
@@ -60,16 +57,6 @@ def test_unencodable_fields_raise():
         canonical_bytes(release(command_id=-1))
     with pytest.raises(ValueError, match="not finite"):
         canonical_bytes(coil(rate_rad_s=float("nan")))
-
-
-def test_time_round_trip_through_message_integers_is_exact():
-    rng = random.Random(4)
-    samples = [0.0, 1e-9, 0.1, 1.7e9 + 0.123456789, 2.0**31 - 1e-3]
-    samples += [rng.uniform(0, 10) for _ in range(2000)] + [rng.uniform(1.6e9, 1.8e9) for _ in range(2000)]
-    for seconds in samples:
-        sec, nanosec = divmod(seconds_to_nanoseconds(seconds), 10**9)
-        received = nanoseconds_to_seconds(sec * 10**9 + nanosec)
-        assert seconds_to_nanoseconds(received) == sec * 10**9 + nanosec
 
 
 def test_gate_rejects_and_changes_nothing():

@@ -9,8 +9,8 @@ import sys
 
 import pytest
 
-from deploy_ros import interfaces
 from deploy_ros.cli import main as cli
+from deploy_ros.model import topics
 
 DEPLOY_ROS = pathlib.Path(sys.executable).parent / "deploy-ros"
 
@@ -59,15 +59,15 @@ def test_input_error_names_the_parameter_and_exits_2(capsys):
 def test_interfaces_json_lists_the_whole_plan(capsys):
     assert cli.main(["interfaces", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert [t["name"] for t in data["topics"]] == [t.name for t in interfaces.TOPICS]
-    assert [s["name"] for s in data["services"]] == [s.name for s in interfaces.SERVICES]
-    assert [a["name"] for a in data["actions"]] == [a.name for a in interfaces.ACTIONS]
+    assert [t["name"] for t in data["topics"]] == [t.name for t in topics.TOPICS]
+    assert [s["name"] for s in data["services"]] == [s.name for s in topics.SERVICES]
+    assert [a["name"] for a in data["actions"]] == [a.name for a in topics.ACTIONS]
 
 
 def test_interfaces_table_one_topic(capsys):
-    assert cli.main(["interfaces", "--name", interfaces.SEQUENCE_STATE.name]) == 0
+    assert cli.main(["interfaces", "--name", topics.SEQUENCE_STATE.name]) == 0
     out = capsys.readouterr().out
-    assert "reliable/transient_local/1" in out and interfaces.SEQUENCE_STATE.type in out
+    assert "reliable/transient_local/1" in out and topics.SEQUENCE_STATE.type in out
 
 
 def test_soak_refuses_a_directory_that_already_holds_a_soak_and_touches_nothing(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""Clock jumps with explicit times (issue 8). Each node has two clocks (deploy_ros.timebase): a
+"""Clock jumps with explicit times. Each node has two clocks (deploy_ros.model.timebase): a
 steady one that never steps, which every timeout runs on, and its ROS clock, which stamps run on.
 Here one node's ROS clock steps by an hour, back or forward, while its steady clock and the other
 nodes' clocks run on. What must hold: nothing is fired on a stepped view, every timeout still
@@ -15,18 +15,18 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from deploy_ros.configuration import ARMS, ReleaseEnvelope, StructureSample
 from deploy_ros.mock.coil import CoilConfig, CoilMechanismCore
-from deploy_ros.mock.hairpin import ActuatorState, ActuatorStatus, HairpinActuatorCore, HairpinConfig
+from deploy_ros.mock.hairpin import HairpinActuatorCore, HairpinConfig
+from deploy_ros.model.messages import (
+    AckResult, ActuatorState, ActuatorStatus, CoilAction, CoilCommand, CoilStatus, DivergenceLevel, DivergenceReport,
+    EventCode, ReleaseAction, ReleaseCommand, SequencerState)
+from deploy_ros.model.structure import ARMS, ReleaseEnvelope, StructureSample
+from deploy_ros.model.timebase import Now, readings
 from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
 from deploy_ros.security.auth import CommandGate
 from deploy_ros.sequencing import Journal, SequencerCore
-from deploy_ros.sequencing.interfaces import (
-    AckResult, CoilAction, CoilCommand, CoilStatus, DivergenceLevel, DivergenceReport, EventCode, ReleaseAction,
-    ReleaseCommand, SequencerState)
 from deploy_ros.sequencing.liveness import LivenessWatch
-from deploy_ros.timebase import Now, readings
 from sequencing_harness import default_mapping, make_sequence, scratch  # noqa: F401 (scratch is a fixture)
 from test_monitor_core import PATHS
 

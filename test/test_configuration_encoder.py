@@ -6,7 +6,7 @@ import pytest
 from deploy_ros_msgs.msg import StructureConfiguration
 from rclpy.serialization import deserialize_message, serialize_message
 
-from deploy_ros.configuration import CHANNELS, ReleaseEnvelope, StructureSample
+from deploy_ros.model.structure import CHANNELS, ReleaseEnvelope, StructureSample
 from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration, from_message, to_message
 
 

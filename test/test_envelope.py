@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from deploy_ros.configuration import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS
+from deploy_ros.model.structure import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS
 from deploy_ros.prediction.envelope import (
     EnvelopeModel, EnvelopeSettings, ReleaseObserver, ScaledTiming, crossing_time_s)
 from deploy_ros.prediction.plan import NominalTiming

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from deploy_ros.dynamics import fidelity as fd
+from deploy_ros.benchmark import fidelity as fd
 from deploy_ros.dynamics.properties import PROTOTYPE
 from deploy_ros.kinematics.config import load_structure
 from deploy_ros.kinematics.module import module_from_progress, scheme_progress

@@ -2,7 +2,7 @@
 
 (a) every .msg/.srv/.action file appears under "## Definitions" with its exact text, and the
     document defines nothing that has no file;
-(b) every topic, service and action of deploy_ros.interfaces is a row of the document's tables
+(b) every topic, service and action of deploy_ros.model.topics is a row of the document's tables
     with the same type, QoS, rate, publishers/server and subscribers/clients, and the tables
     have no row the code lacks;
 (c) the publishers and subscribers of every topic are what the code creates: each executable of
@@ -18,8 +18,8 @@ import re
 
 import pytest
 
-from deploy_ros import interfaces
 from deploy_ros.launcher.config import LAUNCHER, NODE_EXECUTABLES
+from deploy_ros.model import topics
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 DOC_PATH = ROOT / "docs" / "interfaces.md"
@@ -71,8 +71,8 @@ def _names(cell: str) -> tuple:
     return tuple(name.strip() for name in cell.split(",") if name.strip())
 
 
-def _qos(row) -> interfaces.QosSpec:
-    return interfaces.QosSpec(row["reliability"], row["durability"], int(row["depth"]))
+def _qos(row) -> topics.QosSpec:
+    return topics.QosSpec(row["reliability"], row["durability"], int(row["depth"]))
 
 
 def _rows_by_name(title: str, column: str) -> dict:
@@ -97,7 +97,7 @@ def test_every_interface_file_is_in_the_document_verbatim():
 
 def test_every_topic_is_documented_with_its_type_and_qos():
     rows = _rows_by_name("Topic", "topic")
-    for topic in interfaces.TOPICS:
+    for topic in topics.TOPICS:
         assert topic.name in rows, f"topic {topic.name} is missing from {DOC_PATH}"
         row = rows[topic.name]
         assert row["type"] == topic.type, topic.name
@@ -105,13 +105,13 @@ def test_every_topic_is_documented_with_its_type_and_qos():
         assert row["rate"] == topic.rate, topic.name
         assert _names(row["publishers"]) == topic.publishers, topic.name
         assert _names(row["subscribers"]) == topic.subscribers, topic.name
-    extra = sorted(set(rows) - {topic.name for topic in interfaces.TOPICS})
-    assert not extra, f"topics documented but not in deploy_ros/interfaces.py: {extra}"
+    extra = sorted(set(rows) - {topic.name for topic in topics.TOPICS})
+    assert not extra, f"topics documented but not in deploy_ros/model/topics.py: {extra}"
 
 
 @pytest.mark.parametrize("title, items", [
-    ("Service", interfaces.SERVICES),
-    ("Action", interfaces.ACTIONS),
+    ("Service", topics.SERVICES),
+    ("Action", topics.ACTIONS),
 ])
 def test_every_service_and_action_is_documented(title, items):
     rows = _rows_by_name(title, title.lower())
@@ -121,14 +121,14 @@ def test_every_service_and_action_is_documented(title, items):
         assert row["type"] == item.type, item.name
         assert row["server"] == item.server, item.name
         assert _names(row["clients"]) == item.clients, item.name
-        assert _qos(row) == interfaces.SERVICES_DEFAULT_QOS, item.name
+        assert _qos(row) == topics.SERVICES_DEFAULT_QOS, item.name
     extra = sorted(set(rows) - {item.name for item in items})
-    assert not extra, f"{title.lower()}s documented but not in deploy_ros/interfaces.py: {extra}"
+    assert not extra, f"{title.lower()}s documented but not in deploy_ros/model/topics.py: {extra}"
 
 
 def test_every_custom_type_in_the_plan_has_a_file():
     files = _interface_files()
-    for item in interfaces.TOPICS + interfaces.SERVICES + interfaces.ACTIONS:
+    for item in topics.TOPICS + topics.SERVICES + topics.ACTIONS:
         if item.type.startswith(PACKAGE + "/"):
             assert item.type in files, f"{item.name} uses {item.type}, which has no file"
 
@@ -136,7 +136,7 @@ def test_every_custom_type_in_the_plan_has_a_file():
 def test_every_message_is_used_by_a_topic_or_nested():
     """A message file nobody publishes or embeds is dead interface."""
     files = _interface_files()
-    used = {topic.type for topic in interfaces.TOPICS}
+    used = {topic.type for topic in topics.TOPICS}
     nested = set()
     for path in files.values():
         nested.update(re.findall(rf"^(?:{PACKAGE}/)?([A-Z]\w*)\b", path.read_text(), re.MULTILINE))
@@ -198,7 +198,7 @@ def endpoints_in_code(ros_domain_id, tmp_path):
 def test_every_topics_publishers_and_subscribers_are_what_the_nodes_create(endpoints_in_code):
     assert set(endpoints_in_code) == set(NODE_EXECUTABLES) | {LAUNCHER}
     wrong = []
-    for topic in interfaces.TOPICS:
+    for topic in topics.TOPICS:
         for column, index in (("publishers", 0), ("subscribers", 1)):
             listed = getattr(topic, column)
             unknown = set(listed) - set(endpoints_in_code) - set(EXTERNAL)
@@ -207,5 +207,5 @@ def test_every_topics_publishers_and_subscribers_are_what_the_nodes_create(endpo
             in_code = {name for name, found in endpoints_in_code.items() if topic.name in found[index]}
             if in_code != set(listed) - set(EXTERNAL):
                 wrong.append(f"{topic.name} {column}: the code has {sorted(in_code)}, "
-                             f"deploy_ros/interfaces.py lists {sorted(set(listed) - set(EXTERNAL))}")
+                             f"deploy_ros/model/topics.py lists {sorted(set(listed) - set(EXTERNAL))}")
     assert not wrong, "the interface plan is not what the nodes do:\n" + "\n".join(wrong)

@@ -96,11 +96,11 @@ def test_the_installed_package_runs_from_the_prefix_and_reads_the_installed_shar
     found = run_python(installed_env(ros_environ, prefix), tmp_path, """
         import json, sys
         import deploy_ros
-        from deploy_ros.model.files import config_dir
+        from deploy_ros.benchmark.fidelity import DEFAULT_SCENES, load_scenes
         from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, load_structure
-        from deploy_ros.sequencing import DEFAULT_SEQUENCE, load_validated
-        from deploy_ros.dynamics.fidelity import DEFAULT_SCENES, load_scenes
         from deploy_ros.launcher.config import DEFAULT_CONFIG, load_launch_config
+        from deploy_ros.model.files import config_dir
+        from deploy_ros.sequencing import DEFAULT_SEQUENCE, load_validated
         load_structure(), load_validated(DEFAULT_SEQUENCE), load_scenes(), load_launch_config(DEFAULT_CONFIG)
         print(json.dumps({"package": deploy_ros.__file__, "config_dir": str(config_dir()), "path": sys.path,
                           "files": [str(p) for p in (DEFAULT_STRUCTURE, DEFAULT_SEQUENCE, DEFAULT_SCENES,

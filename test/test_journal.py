@@ -10,9 +10,9 @@ import textwrap
 
 import pytest
 
+from deploy_ros.model.messages import AckResult, ReleaseAction, SequencerState
 from deploy_ros.sequencing import Journal, JournalError, JournalInUse, Outputs, SequencerCore, replay
 from deploy_ros.sequencing import journal as journal_module
-from deploy_ros.sequencing.interfaces import AckResult, ReleaseAction, SequencerState
 from sequencing_harness import (  # noqa: F401 (scratch is a fixture)
     IdealPlant, codes, commands_of, crash, default_mapping, deliver, make_core, make_sequence, ok_report,
     run_to_end, scratch)

@@ -21,10 +21,10 @@ from system_harness import alive
 from deploy_ros.launcher import config as launch_config
 from deploy_ros.launcher.config import LaunchConfigError, NodeSpec, load_launch_config
 from deploy_ros.launcher.operator import StaleHoldResumer
-from deploy_ros.security.keys import Keystore
 from deploy_ros.launcher.processes import ProcessGroup
 from deploy_ros.launcher.progress import (
     Display, Outcome, Progress, event_line, mean_folds, status_line, step_label, summary, worse_level)
+from deploy_ros.security.keys import Keystore
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = ROOT / "config" / "deploy_ros.yaml"
@@ -382,17 +382,17 @@ def test_the_live_display_shows_only_sequence_states_it_accepts(ros_node, ros_do
     from deploy_ros_msgs.msg import SequenceState
     from rclpy.signals import SignalHandlerOptions
 
-    from deploy_ros import interfaces
     from deploy_ros.launcher.progress import Display
     from deploy_ros.launcher.session import DeploymentSession
+    from deploy_ros.model import topics
     from deploy_ros.nodes.qos import topic_qos
 
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=ros_domain_id, signal_handler_options=SignalHandlerOptions.NO)
     session = DeploymentSession(context, Display(io.StringIO(), is_tty=False), sequence_checksum="sha256:real")
     try:
-        publisher = ros_node.node.create_publisher(SequenceState, interfaces.SEQUENCE_STATE.name,
-                                                   topic_qos(interfaces.SEQUENCE_STATE))
+        publisher = ros_node.node.create_publisher(SequenceState, topics.SEQUENCE_STATE.name,
+                                                   topic_qos(topics.SEQUENCE_STATE))
         stamp = ros_node.node.get_clock().now().to_msg()
 
         def state(**fields):

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from deploy_ros.mock.hairpin import ActuatorState, ActuatorStatus
+from deploy_ros.model.messages import ActuatorState, ActuatorStatus
 from deploy_ros.sequencing.liveness import STATUS_MAX_AGE_S, LivenessWatch, describe_silent
 
 SETS = {"set1": ["set1_arm0", "set1_arm1"]}
@@ -47,7 +47,7 @@ def test_repeated_or_out_of_order_status_is_refused():
 
 
 def test_release_instants_keep_the_first_released_report_and_refuse_bad_ones():
-    from deploy_ros.mock.hairpin import ActuatorState, ActuatorStatus
+    from deploy_ros.model.messages import ActuatorState, ActuatorStatus
     from deploy_ros.sequencing.liveness import ReleaseInstants
 
     releases = ReleaseInstants({"set1": ["a0", "a1"]})

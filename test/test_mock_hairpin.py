@@ -1,11 +1,11 @@
 """Mock hairpin actuator: ARM/FIRE rules, idempotent FIRE, validation, injected faults."""
 import pytest
 
-from deploy_ros.mock.hairpin import ActuatorState, HairpinActuatorCore, HairpinConfig, HairpinFaults
+from deploy_ros.mock.hairpin import HairpinActuatorCore, HairpinConfig, HairpinFaults
+from deploy_ros.model.messages import AckResult, ActuatorState, ReleaseAction, ReleaseCommand
 from deploy_ros.security.auth import ForgedCommand, sign_command
 from deploy_ros.security.keys import SEQUENCER, derive_private_key
 from deploy_ros.sequencing.durable import StateFile
-from deploy_ros.sequencing.interfaces import AckResult, ReleaseAction, ReleaseCommand
 
 KEY = derive_private_key(bytes(range(32)), SEQUENCER)
 PUBLIC = KEY.public_key()

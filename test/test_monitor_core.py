@@ -7,8 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from deploy_ros.configuration import ARMS, CHANNELS, LATCHED_PROGRESS, ReleaseEnvelope, StructureSample
 from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, load_structure
+from deploy_ros.model.messages import DivergenceLevel, DivergenceReport
+from deploy_ros.model.structure import ARMS, CHANNELS, LATCHED_PROGRESS, ReleaseEnvelope, StructureSample
 from deploy_ros.monitoring.alignment import ExpectedHistory, ExpectedPoint
 from deploy_ros.monitoring.detectors import DetectorOutput, ThresholdLimits
 from deploy_ros.monitoring.diagnostics import DiagnosticLevel, diagnostic_statuses
@@ -17,7 +18,6 @@ from deploy_ros.monitoring.progress import ProgressLimits
 from deploy_ros.prediction.envelope import EnvelopeModel
 from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.plan import DeploymentPlan, smoothstep
-from deploy_ros.sequencing.interfaces import DivergenceLevel, DivergenceReport
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
 OK, WARN, FATAL, STALE = DivergenceLevel.OK, DivergenceLevel.WARN, DivergenceLevel.FATAL, DivergenceLevel.STALE

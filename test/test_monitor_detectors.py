@@ -2,13 +2,14 @@
 import numpy as np
 import pytest
 
-from deploy_ros.configuration import ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, ReleaseEnvelope, StructureSample
+from deploy_ros.model.messages import DivergenceLevel
+from deploy_ros.model.structure import (
+    ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, ReleaseEnvelope, StructureSample)
 from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.channels import STRIP_CHANNELS, ChannelResiduals
 from deploy_ros.monitoring.detectors import (
     Chi2Detector, Chi2Limits, CusumDetector, CusumLimits, ResidualNoise, ThresholdDetector, ThresholdLimits)
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
-from deploy_ros.sequencing.interfaces import DivergenceLevel
 from test_monitor_core import PATHS, UNCOIL
 
 OK, WARN, FATAL = DivergenceLevel.OK, DivergenceLevel.WARN, DivergenceLevel.FATAL

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from deploy_ros.cli import main as cli
-from deploy_ros.configuration import ARMS, LATCHED_PROGRESS, StructureSample
+from deploy_ros.model.messages import DivergenceLevel
+from deploy_ros.model.structure import ARMS, StructureSample
 from deploy_ros.monitoring.alignment import ExpectedPoint
-from deploy_ros.monitoring.evaluation import (
-    FAULTS, PLANT_CLASSES, Deployment, Setting, _judge_step, draw_run, evaluate, fault_case, learned_envelopes,
-    run_generator, simulate_step, sweep_settings, true_progress)
 from deploy_ros.monitoring.monitor import DivergenceMonitor
 from deploy_ros.prediction.envelope import EnvelopeModel
-from deploy_ros.sequencing.interfaces import DivergenceLevel
+from deploy_ros.studies.monitor_evaluation import (
+    FAULTS, PLANT_CLASSES, Deployment, Setting, _judge_step, draw_run, evaluate, fault_case, learned_envelopes,
+    run_generator, simulate_step, sweep_settings, true_progress)
 
 DEPLOYMENT = Deployment()
 SEED = 11

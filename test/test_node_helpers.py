@@ -10,6 +10,8 @@ import pytest
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from deploy_ros.model import messages as core
+from deploy_ros.model.messages import AckResult, CoilAction, ReleaseAction
 from deploy_ros.monitoring.monitor import MonitorConfig, MonitorVerdict
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.coil_mechanism import jam_extension
@@ -18,8 +20,6 @@ from deploy_ros.nodes.hairpin_actuator import faults_by_actuator
 from deploy_ros.nodes.monitor import config_parameters, gate_settled, nest
 from deploy_ros.security.auth import sign_command, verify_command
 from deploy_ros.security.keys import SEQUENCER, derive_private_key
-from deploy_ros.sequencing import interfaces as core
-from deploy_ros.sequencing.interfaces import AckResult, CoilAction, ReleaseAction
 
 
 def test_time_round_trip_is_exact_to_the_nanosecond():

@@ -11,14 +11,14 @@ import pytest
 import yaml
 
 from system_harness import STRUCTURE, call, fast_sequence, set_parameters
-from deploy_ros import interfaces
+from deploy_ros.model import topics
+from deploy_ros.model import messages as core
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.signing import label, split_signed, stamp_of
 from deploy_ros.security.auth import sign_command
 from deploy_ros.security.keys import SEQUENCER, Keystore, create_keystore
 from deploy_ros.security.messages import Verifier
-from deploy_ros.sequencing import interfaces as core
 from deploy_ros.sequencing import Journal, load_validated, write_sequence
 
 
@@ -48,14 +48,14 @@ def test_hairpin_actuator_releases_only_on_an_authentic_arm_then_fire(tmp_path, 
         raw_acks.append(raw)
         acks.append(deserialize_message(raw, ActuatorAck))
 
-    node.create_subscription(ActuatorAck, interfaces.ACTUATOR_ACK.name, on_ack, topic_qos(interfaces.ACTUATOR_ACK),
+    node.create_subscription(ActuatorAck, topics.ACTUATOR_ACK.name, on_ack, topic_qos(topics.ACTUATOR_ACK),
                              raw=True)
-    node.create_subscription(InputRejection, interfaces.INPUT_REJECTIONS.name, rejections.append,
-                             topic_qos(interfaces.INPUT_REJECTIONS))
-    node.create_subscription(ActuatorStatus, interfaces.ACTUATOR_STATUS.name,
-                             lambda m: status.__setitem__(m.actuator_id, m.state), topic_qos(interfaces.ACTUATOR_STATUS))
-    publisher = node.create_publisher(ReleaseCommand, interfaces.RELEASE_COMMAND.name,
-                                      topic_qos(interfaces.RELEASE_COMMAND))
+    node.create_subscription(InputRejection, topics.INPUT_REJECTIONS.name, rejections.append,
+                             topic_qos(topics.INPUT_REJECTIONS))
+    node.create_subscription(ActuatorStatus, topics.ACTUATOR_STATUS.name,
+                             lambda m: status.__setitem__(m.actuator_id, m.state), topic_qos(topics.ACTUATOR_STATUS))
+    publisher = node.create_publisher(ReleaseCommand, topics.RELEASE_COMMAND.name,
+                                      topic_qos(topics.RELEASE_COMMAND))
     ros_node.spin_until(lambda: set(status) == {"a0", "a1"} and publisher.get_subscription_count() > 0, 30,
                         "actuator status")
     next_id = iter(range(1, 100))
@@ -109,10 +109,10 @@ def test_coil_mechanism_uncoils_and_jams_when_told(tmp_path, spawn, ros_node):
 
     _node(spawn, "coil_mechanism", "coil", {"arm_length_m": 0.6, "max_accel_rad_s2": 4.0}, tmp_path)
     states = []
-    ros_node.node.create_subscription(CoilState, interfaces.COIL_STATE.name, states.append,
-                                      topic_qos(interfaces.COIL_STATE))
-    publisher = ros_node.node.create_publisher(CoilCommand, interfaces.COIL_COMMAND.name,
-                                               topic_qos(interfaces.COIL_COMMAND))
+    ros_node.node.create_subscription(CoilState, topics.COIL_STATE.name, states.append,
+                                      topic_qos(topics.COIL_STATE))
+    publisher = ros_node.node.create_publisher(CoilCommand, topics.COIL_COMMAND.name,
+                                               topic_qos(topics.COIL_COMMAND))
     ros_node.spin_until(lambda: states and publisher.get_subscription_count() > 0, 30, "coil state")
     set_parameters(ros_node, "coil", {"fault_jam_at_extension": 0.3})
     now = _now(ros_node)
@@ -141,8 +141,8 @@ def test_sequencer_refuses_a_bad_sequence_and_loads_a_valid_one(tmp_path, spawn,
                                             "known_actuators": [f"set1_arm{a}" for a in range(4)],
                                             "start_timeout_s": 0.5}, tmp_path)
     states = []
-    ros_node.node.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name, states.append,
-                                      topic_qos(interfaces.SEQUENCE_STATE))
+    ros_node.node.create_subscription(SequenceState, topics.SEQUENCE_STATE.name, states.append,
+                                      topic_qos(topics.SEQUENCE_STATE))
     ros_node.spin_until(lambda: states, 30, "the latched sequence state")
     assert states[-1].state == SequenceState.IDLE and "refused" in states[-1].reason and "checksum" in states[-1].reason
 
@@ -176,7 +176,7 @@ def test_sequencer_refuses_a_bad_sequence_and_loads_a_valid_one(tmp_path, spawn,
     assert loaded.valid and loaded.sequence_id == "set1-only" and loaded.checksum == response.checksum
 
     # A goal with nothing else running waits start_timeout_s, then is refused naming what is missing.
-    client = ActionClient(ros_node.node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
+    client = ActionClient(ros_node.node, RunDeployment, topics.RUN_DEPLOYMENT.name)
     ros_node.spin_until(client.server_is_ready, 10, "the action server")
     goal = ros_node.wait_future(client.send_goal_async(RunDeployment.Goal()), 10, "goal response")
     result = ros_node.wait_future(goal.get_result_async(), 10, "result").result

@@ -7,13 +7,13 @@ import pytest
 import yaml
 
 from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, module_from_parameters, structure_section
+from deploy_ros.model.messages import (
+    ConfirmStepRequest, OperatorCommandRequest, RunDeploymentGoal, ValidateSequenceRequest)
 from deploy_ros.planning.admissibility import release_order_problems
 from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.security.keys import OPERATOR, SEQUENCER, derive_private_key
 from deploy_ros.security.operator import MAX_REQUEST_AGE_S, OperatorGate, OperatorSigner, sign_request
 from deploy_ros.sequencing import DEFAULT_SEQUENCE, SequenceError, compute_checksum, load_validated, parse_sequence
-from deploy_ros.sequencing.interfaces import (
-    ConfirmStepRequest, OperatorCommandRequest, RunDeploymentGoal, ValidateSequenceRequest)
 from deploy_ros.sequencing.sequence import MAX_SEQUENCE_BYTES
 
 MASTER = bytes(range(32))
@@ -125,12 +125,12 @@ def reordered_text() -> str:
 
 
 def test_the_default_sequence_is_admissible_for_the_prototype():
-    assert release_order_problems(load_validated(DEFAULT_SEQUENCE), MODULE, LIMITS) == []
+    assert release_order_problems(load_validated(DEFAULT_SEQUENCE).release_groups, MODULE, LIMITS) == []
 
 
 def test_a_sequence_releasing_set_2_before_set_1_is_refused_with_the_planners_reason():
     sequence = parse_sequence(reordered_text())
-    problems = release_order_problems(sequence, MODULE, LIMITS)
+    problems = release_order_problems(sequence.release_groups, MODULE, LIMITS)
     assert problems and all(p.startswith("release order 2,3|1 is inadmissible for the structure: ") for p in problems)
     assert any("centre cord goes slack" in p for p in problems)
 
@@ -139,7 +139,7 @@ def test_a_sequence_leaving_a_square_out_does_not_fit_the_structure():
     mapping = yaml.safe_load(Path(DEFAULT_SEQUENCE).read_text())["sequence"]
     mapping["steps"][2]["squares"] = [2]
     sequence = parse_sequence(yaml.safe_dump({"sequence": mapping, "checksum": compute_checksum(mapping)}))
-    problems = release_order_problems(sequence, MODULE, LIMITS)
+    problems = release_order_problems(sequence.release_groups, MODULE, LIMITS)
     assert problems == ["the release steps do not fit the 3-square structure: square 3 is never released"]
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import yaml
 
 from system_harness import ALL_ACTUATORS, STRUCTURE, fast_sequence, launch, observe, system_config, until
-from deploy_ros import interfaces
 from deploy_ros.launcher.requests import OperatorRequests
+from deploy_ros.model import topics
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.security.keys import OPERATOR, Keystore, create_keystore
 from deploy_ros.sequencing import compute_checksum, load_validated
@@ -91,19 +91,19 @@ def test_without_the_operator_key_nothing_goes_ahead_but_anyone_may_abort(tmp_pa
     assert state.state == SequenceState.READY and state.sequence_checksum == loaded.checksum
     assert not seen.commands and not seen.coil_commands
     refused = [r for _, r in seen.rejections if r.node == "/sequencer"]
-    for interface, count in ((interfaces.RUN_DEPLOYMENT.name, 1), (interfaces.VALIDATE.name, 3),
-                             (interfaces.CONFIRM_STEP.name, 1), (interfaces.RESUME.name, 2)):
+    for interface, count in ((topics.RUN_DEPLOYMENT.name, 1), (topics.VALIDATE.name, 3),
+                             (topics.CONFIRM_STEP.name, 1), (topics.RESUME.name, 2)):
         assert sum(r.interface == interface for r in refused) == count, (interface, refused)
 
     # The operator's signed load is taken, once; a copy of it is refused as a replay.
     operator = _operator(ros_node, keys)
     load = operator.validate(other.read_text(), load=True)
-    response = _answer(ros_node, ValidateSequence, interfaces.VALIDATE.name, load)
+    response = _answer(ros_node, ValidateSequence, topics.VALIDATE.name, load)
     assert response.valid and response.loaded and response.checksum == load_validated(other).checksum, response
     ros_node.spin_until(lambda: seen.state().sequence_checksum == response.checksum, 10, "the new sequence loaded")
-    again = _answer(ros_node, ValidateSequence, interfaces.VALIDATE.name, load)
+    again = _answer(ros_node, ValidateSequence, topics.VALIDATE.name, load)
     assert not again.loaded and again.errors[0].startswith("cannot load a sequence: replayed or out of order")
-    signed_reordered = _answer(ros_node, ValidateSequence, interfaces.VALIDATE.name,
+    signed_reordered = _answer(ros_node, ValidateSequence, topics.VALIDATE.name,
                                operator.validate(reordered.read_text(), load=True))
     assert not signed_reordered.loaded and PLANNER_REASON in "; ".join(signed_reordered.errors)
     assert seen.state().sequence_checksum == response.checksum
@@ -121,8 +121,8 @@ def test_a_sequence_file_the_planner_refuses_is_not_loaded_at_start(tmp_path, sp
 
     reordered = _reordered(tmp_path / "reordered.yaml", fast_sequence(tmp_path / "good.yaml"))
     states = []
-    ros_node.node.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name, states.append,
-                                      topic_qos(interfaces.SEQUENCE_STATE))
+    ros_node.node.create_subscription(SequenceState, topics.SEQUENCE_STATE.name, states.append,
+                                      topic_qos(topics.SEQUENCE_STATE))
     _sequencer(spawn, tmp_path, {"sequence_file": str(reordered), "journal_dir": str(tmp_path / "journal")})
     ros_node.spin_until(lambda: states, 60, "the latched sequence state")
     assert states[-1].state == SequenceState.IDLE and PLANNER_REASON in states[-1].reason, states[-1]
@@ -147,7 +147,7 @@ def test_a_deployment_goes_on_only_on_the_operators_word_while_anyone_may_hold_i
     assert seen.state().sequence_checksum == sequence.checksum and not seen.commands and not seen.coil_commands
 
     operator = _operator(ros_node, keys)
-    client = ActionClient(ros_node.node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
+    client = ActionClient(ros_node.node, RunDeployment, topics.RUN_DEPLOYMENT.name)
     ros_node.spin_until(client.server_is_ready, 20, "the action server")
     handle = ros_node.wait_future(client.send_goal_async(operator.goal(True, sequence.checksum)), 20, "goal answer")
     assert handle.accepted
@@ -168,13 +168,13 @@ def test_a_deployment_goes_on_only_on_the_operators_word_while_anyone_may_hold_i
     hold = next(e for _, e in seen.events if e.code == "HOLD")
     assert "(requested by a caller not authenticated (unauthenticated:" in hold.detail, hold
 
-    resumed = _answer(ros_node, OperatorCommand, interfaces.RESUME.name, operator.command("resume", "checked"))
+    resumed = _answer(ros_node, OperatorCommand, topics.RESUME.name, operator.command("resume", "checked"))
     assert resumed.accepted, resumed.message
     confirmed = []
     while not result.done():
         state = seen.state()
         if state.state == SequenceState.AWAITING_CONFIRM and state.step_index not in confirmed:
-            answer = _answer(ros_node, ConfirmStep, interfaces.CONFIRM_STEP.name, operator.confirm_step(state.step_index))
+            answer = _answer(ros_node, ConfirmStep, topics.CONFIRM_STEP.name, operator.confirm_step(state.step_index))
             assert answer.accepted, answer.message
             confirmed.append(state.step_index)
         until(ros_node, launcher, lambda: result.done() or seen.state() is not state, 60, "the next state")

@@ -35,9 +35,9 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "pyth
 def _imported_modules() -> set[str]:
     """Top-level modules imported anywhere in deploy_ros/ and launch/, and the packages of the
     interface types (the recorder and the soak import those by name)."""
-    from deploy_ros import interfaces
+    from deploy_ros.model import topics
 
-    modules = {kind.type.split("/")[0] for kind in interfaces.TOPICS + interfaces.SERVICES + interfaces.ACTIONS}
+    modules = {kind.type.split("/")[0] for kind in topics.TOPICS + topics.SERVICES + topics.ACTIONS}
     for path in [*(ROOT / "deploy_ros").rglob("*.py"), *(ROOT / "launch").glob("*.py")]:
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             if isinstance(node, ast.Import):

@@ -4,11 +4,11 @@ import sys
 import numpy as np
 import pytest
 
-from deploy_ros.configuration import ARMS, CHANNELS, SENSOR_BIAS_SPEC
 from deploy_ros.dynamics.properties import PROPERTY_RANGES, PROTOTYPE, draw_properties
 from deploy_ros.dynamics.timing import dynamics_timing
 from deploy_ros.kinematics.config import load_structure
 from deploy_ros.mock.structure import PlantSpec, StructureSimulator
+from deploy_ros.model.structure import ARMS, CHANNELS, SENSOR_BIAS_SPEC
 from deploy_ros.prediction.plan import DeploymentPlan
 from deploy_ros.sequencing.sequence import load_sequence
 

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from deploy_ros.configuration import CHANNELS, DEPLOYED, FOLDED, FULL
 from deploy_ros.kinematics.config import load_structure
 from deploy_ros.kinematics.strip import GeometryError
 from deploy_ros.mock.structure import Plant, StructureFaults, StructureSimulator
+from deploy_ros.model.structure import CHANNELS, DEPLOYED, FOLDED, FULL
 from deploy_ros.prediction.plan import DeploymentPlan, smoothstep
 from deploy_ros.sequencing.sequence import load_sequence
 

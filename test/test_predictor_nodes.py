@@ -7,7 +7,7 @@ import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
-from deploy_ros import interfaces
+from deploy_ros.model import topics
 from deploy_ros.nodes.convert import from_message
 from deploy_ros.nodes.qos import topic_qos
 
@@ -26,8 +26,8 @@ def plant_and_predictor(spawn):
 def test_both_stream_the_folded_star_at_their_rate(plant_and_predictor, ros_node):
     from deploy_ros_msgs.msg import StructureConfiguration
 
-    got = {t.name: [] for t in (interfaces.EXPECTED_CONFIGURATION, interfaces.MEASURED_CONFIGURATION)}
-    for topic in (interfaces.EXPECTED_CONFIGURATION, interfaces.MEASURED_CONFIGURATION):
+    got = {t.name: [] for t in (topics.EXPECTED_CONFIGURATION, topics.MEASURED_CONFIGURATION)}
+    for topic in (topics.EXPECTED_CONFIGURATION, topics.MEASURED_CONFIGURATION):
         ros_node.node.create_subscription(StructureConfiguration, topic.name,
                                           lambda m, n=topic.name: got[n].append((time.monotonic(), m)),
                                           topic_qos(topic))
@@ -47,9 +47,9 @@ def test_dropout_fault_stops_measurements_and_clearing_it_resumes(plant_and_pred
     from deploy_ros_msgs.msg import StructureConfiguration
 
     received = []
-    ros_node.node.create_subscription(StructureConfiguration, interfaces.MEASURED_CONFIGURATION.name,
+    ros_node.node.create_subscription(StructureConfiguration, topics.MEASURED_CONFIGURATION.name,
                                       lambda m: received.append(time.monotonic()),
-                                      topic_qos(interfaces.MEASURED_CONFIGURATION))
+                                      topic_qos(topics.MEASURED_CONFIGURATION))
     ros_node.spin_until(lambda: len(received) > 5, timeout=30, what="measurements")
     client = ros_node.node.create_client(SetParameters, "/structure_simulator/set_parameters")
 

@@ -2,11 +2,11 @@
 the dynamics' time to latch; an unknown timing is refused at start."""
 import sys
 
-from deploy_ros import interfaces
 from deploy_ros.dynamics.timing import dynamics_timing
 from deploy_ros.kinematics.config import load_structure
-from deploy_ros.nodes.convert import time_s
+from deploy_ros.model import topics
 from deploy_ros.nodes.qos import topic_qos
+from deploy_ros.nodes.translate import from_time
 from deploy_ros.sequencing import DEFAULT_SEQUENCE, load_sequence
 
 
@@ -18,11 +18,11 @@ def test_dynamics_timing_streams_the_release_and_latches_it_on_time(spawn, ros_n
     spawn([sys.executable, "-m", "deploy_ros.nodes.predictor", "--ros-args", "-p", "timing:=dynamics",
            "-p", "rate_hz:=200.0"], name="predictor")
     received = []
-    ros_node.node.create_subscription(StructureConfiguration, interfaces.EXPECTED_CONFIGURATION.name,
-                                      received.append, topic_qos(interfaces.EXPECTED_CONFIGURATION))
+    ros_node.node.create_subscription(StructureConfiguration, topics.EXPECTED_CONFIGURATION.name,
+                                      received.append, topic_qos(topics.EXPECTED_CONFIGURATION))
     ros_node.spin_until(lambda: len(received) > 3, timeout=30, what="expected configurations")
-    publisher = ros_node.node.create_publisher(SequenceState, interfaces.SEQUENCE_STATE.name,
-                                               topic_qos(interfaces.SEQUENCE_STATE))
+    publisher = ros_node.node.create_publisher(SequenceState, topics.SEQUENCE_STATE.name,
+                                               topic_qos(topics.SEQUENCE_STATE))
     sequence = load_sequence(DEFAULT_SEQUENCE)  # the predictor's default
     state = SequenceState(state=SequenceState.RUNNING, stage=SequenceState.STAGE_SETTLING, step_index=1,
                           step_count=4, step_id="release_set1", step_kind="release",
@@ -36,9 +36,9 @@ def test_dynamics_timing_streams_the_release_and_latches_it_on_time(spawn, ros_n
     assert moving, "no configuration between release and latch"
     # step_progress = elapsed / time to latch on the node's own clock, whatever the load: every
     # moving sample points back to one release instant, and the latch comes after latch time.
-    released = [time_s(m.header.stamp) - m.step_progress * latch for m in moving]
+    released = [from_time(m.header.stamp) - m.step_progress * latch for m in moving]
     assert max(released) - min(released) < 1e-3
-    assert time_s(first_latched.header.stamp) - min(released) >= latch - 1e-3
+    assert from_time(first_latched.header.stamp) - min(released) >= latch - 1e-3
     inner = [sq for sq in first_latched.squares if sq.square == 1]
     assert all(abs(sq.deployed_size - 1.0) < 1e-9 for sq in inner)
 

@@ -1,13 +1,13 @@
-"""deploy_ros.interfaces QoS plan -> rclpy QoSProfile (deploy_ros.nodes.qos)."""
+"""deploy_ros.model.topics QoS plan -> rclpy QoSProfile (deploy_ros.nodes.qos)."""
 
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
-from deploy_ros import interfaces
+from deploy_ros.model import topics
 from deploy_ros.nodes.qos import qos_profile, topic_qos
 
 
-@pytest.mark.parametrize("topic", interfaces.TOPICS, ids=lambda t: t.name)
+@pytest.mark.parametrize("topic", topics.TOPICS, ids=lambda t: t.name)
 def test_every_topic_profile_matches_the_plan(topic):
     profile = topic_qos(topic)
     assert profile.history == HistoryPolicy.KEEP_LAST
@@ -21,7 +21,7 @@ def test_every_topic_profile_matches_the_plan(topic):
 def test_services_default_matches_rclpy():
     from rclpy.qos import qos_profile_services_default as default
 
-    profile = qos_profile(interfaces.SERVICES_DEFAULT_QOS)
+    profile = qos_profile(topics.SERVICES_DEFAULT_QOS)
     assert (profile.reliability, profile.durability, profile.depth) == (
         default.reliability, default.durability, default.depth)
 
@@ -34,4 +34,4 @@ def test_services_default_matches_rclpy():
 ])
 def test_bad_qos_spec_names_the_field(fields, parameter):
     with pytest.raises(ValueError, match=f"^{parameter}: "):
-        interfaces.QosSpec(*fields)
+        topics.QosSpec(*fields)

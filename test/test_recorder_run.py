@@ -16,19 +16,19 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from deploy_ros import interfaces
 from deploy_ros.cli.main import main as deploy_ros_main
+from deploy_ros.model import topics
 from deploy_ros.model.files import config_path
-from deploy_ros.nodes.convert import time_msg
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.recorder import ROSOUT, message_class
+from deploy_ros.nodes.translate import to_time
 from deploy_ros.recording.schema import message_definition
 from deploy_ros.recording.writer import (
     CONFIGURATION_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA)
 
 RELEASE_S = 0.5  # nominal snap of a release in the predictor and the plant, so a step settles in ~1 s
-PLAYED = (interfaces.SEQUENCE_STATE, interfaces.SEQUENCE_EVENTS, interfaces.RELEASE_COMMAND,
-          interfaces.ACTUATOR_ACK, interfaces.ACTUATOR_STATUS, interfaces.COIL_COMMAND, interfaces.DIVERGENCE)
+PLAYED = (topics.SEQUENCE_STATE, topics.SEQUENCE_EVENTS, topics.RELEASE_COMMAND,
+          topics.ACTUATOR_ACK, topics.ACTUATOR_STATUS, topics.COIL_COMMAND, topics.DIVERGENCE)
 SETS = {"set1": [f"set1_arm{a}" for a in range(4)], "set2": [f"set2_arm{a}" for a in range(4)]}
 STEPS = (("uncoil", "uncoil", None), ("release_set1", "release", "set1"), ("release_set2", "release", "set2"))
 CHARTS = ("timeline", "inner_fold_deg", "outer_fold_deg", "strip_rotation_deg", "deployed_size",
@@ -61,7 +61,7 @@ class Player:
         step_id, kind, _ = STEPS[step_index]
         header = SequenceState().header
         header.stamp = self.stamp()
-        self.publish(interfaces.SEQUENCE_STATE, header=header, state=state, stage=stage, sequence_id="test",
+        self.publish(topics.SEQUENCE_STATE, header=header, state=state, stage=stage, sequence_id="test",
                      step_index=step_index, step_count=len(STEPS), step_id=step_id, step_kind=kind,
                      released_sets=list(released))
 
@@ -70,7 +70,7 @@ class Player:
         header = SequenceEvent().header
         header.stamp = self.stamp()
         self.codes.append(code)
-        self.publish(interfaces.SEQUENCE_EVENTS, header=header, severity=0, code=code, step_index=step_index,
+        self.publish(topics.SEQUENCE_EVENTS, header=header, severity=0, code=code, step_index=step_index,
                      step_id=STEPS[step_index][0], actuator_id=actuator_id, detail=detail)
 
     def release(self, step_index, set_id):
@@ -78,12 +78,12 @@ class Player:
         for action, result in ((ReleaseCommand.ARM, ActuatorAck.ACCEPTED), (ReleaseCommand.FIRE, ActuatorAck.RELEASED)):
             for actuator in SETS[set_id]:
                 self.command_id += 1
-                self.publish(interfaces.RELEASE_COMMAND, stamp=self.stamp(), actuator_id=actuator, set_id=set_id,
+                self.publish(topics.RELEASE_COMMAND, stamp=self.stamp(), actuator_id=actuator, set_id=set_id,
                              step_index=step_index, action=action, command_id=self.command_id, arm_token=7)
-                self.publish(interfaces.ACTUATOR_ACK, stamp=self.stamp(), actuator_id=actuator,
+                self.publish(topics.ACTUATOR_ACK, stamp=self.stamp(), actuator_id=actuator,
                              command_id=self.command_id, action=action, result=result)
         for actuator in SETS[set_id]:
-            self.publish(interfaces.ACTUATOR_STATUS, stamp=self.stamp(), actuator_id=actuator, set_id=set_id,
+            self.publish(topics.ACTUATOR_STATUS, stamp=self.stamp(), actuator_id=actuator, set_id=set_id,
                          state=ActuatorStatus.RELEASED, last_command_id=self.command_id)
 
     def divergence(self, step_index, warn_arm=None):
@@ -93,7 +93,7 @@ class Player:
         channels = [] if warn_arm is None else [DivergenceChannel(
             arm=warn_arm, square=1, channel="inner_fold", detector="threshold", level=DivergenceReport.WARN,
             residual=12.0, statistic=12.0, threshold=10.0, persistence=5)]
-        self.publish(interfaces.DIVERGENCE, header=header, level=DivergenceReport.WARN if channels else 0,
+        self.publish(topics.DIVERGENCE, header=header, level=DivergenceReport.WARN if channels else 0,
                      step_index=step_index, step_settled=False, channels=channels)
 
     def heartbeat(self, seconds, step_index, warn_arm=None):
@@ -109,7 +109,7 @@ class Player:
         self.state(SequenceState.READY, 0)
         self.event("STEP_STARTED", 0)
         self.state(running, 0, SequenceState.STAGE_COMMANDING)
-        self.publish(interfaces.COIL_COMMAND, stamp=self.stamp(), expires=time_msg(1e9), command_id=1,
+        self.publish(topics.COIL_COMMAND, stamp=self.stamp(), expires=to_time(1e9), command_id=1,
                      step_index=0, action=CoilCommand.UNCOIL, rate_rad_s=0.5, target_extension=1.0)
         self.heartbeat(0.4, 0)
         self.event("SETTLED", 0)
@@ -151,11 +151,11 @@ def record_run(spawn, ros_node, tmp_path):
     recorder = spawn([sys.executable, "-m", "deploy_ros.nodes.recorder", "--ros-args", "-p", "run_name:=test-run",
                       "-p", f"output_path:={path}"], name="recorder")
     player = Player(ros_node)
-    recorder.wait_for_output(f"recording {len(interfaces.TOPICS) + 1} topics to", timeout=30)
+    recorder.wait_for_output(f"recording {len(topics.TOPICS) + 1} topics to", timeout=30)
     for topic in PLAYED:
         wait_matched(ros_node, player.publishers[topic.name], topic.name)
-    wait_publishing(ros_node, interfaces.EXPECTED_CONFIGURATION.name, "predictor")
-    wait_publishing(ros_node, interfaces.MEASURED_CONFIGURATION.name, "structure_simulator")
+    wait_publishing(ros_node, topics.EXPECTED_CONFIGURATION.name, "predictor")
+    wait_publishing(ros_node, topics.MEASURED_CONFIGURATION.name, "structure_simulator")
     end = time.monotonic() + 0.5  # the recorder matches the two streams
     ros_node.spin_until(lambda: time.monotonic() >= end, timeout=2, what="0.5 s")
     started_ns = time.time_ns()
@@ -180,19 +180,19 @@ def check_recording(path, player, started_ns):
         assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()  # the summary section exists: the file was closed cleanly
         channels = {c.topic: c for c in summary.channels.values()}
-        assert set(channels) == {t.name for t in interfaces.TOPICS + (ROSOUT,)}
-        for topic in interfaces.TOPICS + (ROSOUT,):
+        assert set(channels) == {t.name for t in topics.TOPICS + (ROSOUT,)}
+        for topic in topics.TOPICS + (ROSOUT,):
             schema = summary.schemas[channels[topic.name].schema_id]
             assert (schema.name, schema.encoding, channels[topic.name].message_encoding) == (
                 topic.type, "ros2msg", "cdr")
             assert schema.data.decode() == message_definition(topic.type)
         counts = {c.topic: summary.statistics.channel_message_counts.get(c.id, 0) for c in channels.values()}
         for topic in PLAYED:
-            if topic is interfaces.SEQUENCE_STATE:  # depth 1: a newer state may replace one in flight
+            if topic is topics.SEQUENCE_STATE:  # depth 1: a newer state may replace one in flight
                 assert 1 <= counts[topic.name] <= player.sent[topic.name]
             else:
                 assert counts[topic.name] == player.sent[topic.name], topic.name
-        for topic in (interfaces.EXPECTED_CONFIGURATION, interfaces.MEASURED_CONFIGURATION):
+        for topic in (topics.EXPECTED_CONFIGURATION, topics.MEASURED_CONFIGURATION):
             assert counts[topic.name] >= 100, (topic.name, counts[topic.name])  # 50 Hz over the ~4 s played
 
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
@@ -201,15 +201,15 @@ def check_recording(path, player, started_ns):
                            (SEQUENCE_METADATA, "sequence_default.yaml")):
             assert metadata[name]["content"] == config_path(file).read_text(encoding="utf-8")
         assert not [key for key, value in metadata[RECORDING_METADATA].items() if key.startswith("dropped:")]
-        assert metadata[RECORDING_METADATA][f"received:{interfaces.SEQUENCE_EVENTS.name}"] == str(
-            player.sent[interfaces.SEQUENCE_EVENTS.name])
+        assert metadata[RECORDING_METADATA][f"received:{topics.SEQUENCE_EVENTS.name}"] == str(
+            player.sent[topics.SEQUENCE_EVENTS.name])
 
         codes, measured = [], None
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             assert started_ns - 60e9 < message.publish_time <= message.log_time < time.time_ns()
-            if channel.topic == interfaces.SEQUENCE_EVENTS.name:
+            if channel.topic == topics.SEQUENCE_EVENTS.name:
                 codes.append(decoded.code)
-            if channel.topic == interfaces.MEASURED_CONFIGURATION.name:
+            if channel.topic == topics.MEASURED_CONFIGURATION.name:
                 measured = decoded
     assert codes == player.codes
     assert len(measured.squares) == 12 and measured.squares[0].outer_fold_deg == pytest.approx(180, abs=3)
@@ -233,12 +233,12 @@ def test_sigterm_closes_an_idle_recording_into_a_valid_indexed_file(spawn, tmp_p
     path = tmp_path / "idle.mcap"
     recorder = spawn([sys.executable, "-m", "deploy_ros.nodes.recorder", "--ros-args", "-p",
                       f"output_path:={path}", "-p", "record_rosout:=false"], name="recorder")
-    recorder.wait_for_output(f"recording {len(interfaces.TOPICS)} topics to", timeout=30)
+    recorder.wait_for_output(f"recording {len(topics.TOPICS)} topics to", timeout=30)
     stopped = time.monotonic()
     recorder.signal(signal.SIGTERM)
     assert recorder.wait(5) == 0, recorder.output()
     assert time.monotonic() - stopped < 2.0
     with open(path, "rb") as stream:
         reader = make_reader(stream)
-        assert len(reader.get_summary().channels) == len(interfaces.TOPICS)
+        assert len(reader.get_summary().channels) == len(topics.TOPICS)
         assert RECORDING_METADATA in {m.name for m in reader.iter_metadata()}

@@ -4,7 +4,7 @@ from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
 
-from deploy_ros import interfaces
+from deploy_ros.model import topics
 from deploy_ros.nodes.recorder import ROSOUT, message_class
 from deploy_ros.recording.schema import (
     DELIMITER, DefinitionNotFoundError, field_types, load_installed_definition, message_definition,
@@ -52,7 +52,7 @@ def test_installed_structure_configuration_has_every_nested_type_once():
     assert text.count(DELIMITER) == len(headers)
 
 
-@pytest.mark.parametrize("topic", interfaces.TOPICS + (ROSOUT,), ids=lambda t: t.name)
+@pytest.mark.parametrize("topic", topics.TOPICS + (ROSOUT,), ids=lambda t: t.name)
 def test_every_recorded_type_decodes_cdr_from_rclpy_with_its_schema(topic):
     cls = message_class(topic.type)
     original = fill(cls, seed=1)

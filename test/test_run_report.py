@@ -4,12 +4,12 @@ import pytest
 from deploy_ros_msgs.msg import DivergenceChannel, DivergenceReport, SequenceEvent, SequenceState
 from rclpy.serialization import serialize_message
 
-from deploy_ros import interfaces
 from deploy_ros.cli.main import main as deploy_ros_main
+from deploy_ros.model import topics
+from deploy_ros.model.messages import DivergenceLevel
 from deploy_ros.recording import analysis
 from deploy_ros.recording.run_record import RunFileError, load_run
 from deploy_ros.recording.writer import SEQUENCE_METADATA, RunWriter
-from deploy_ros.sequencing.interfaces import DivergenceLevel
 
 SEQUENCE_YAML = """sequence:
   id: s
@@ -27,23 +27,23 @@ def seconds(t):
 
 
 def event(code, step_index, step_id=""):
-    return interfaces.SEQUENCE_EVENTS.name, SequenceEvent(code=code, step_index=step_index, step_id=step_id)
+    return topics.SEQUENCE_EVENTS.name, SequenceEvent(code=code, step_index=step_index, step_id=step_id)
 
 
 def state(value, step_index=0, reason=""):
-    return interfaces.SEQUENCE_STATE.name, SequenceState(state=value, step_index=step_index, reason=reason,
+    return topics.SEQUENCE_STATE.name, SequenceState(state=value, step_index=step_index, reason=reason,
                                                           released_sets=["set1"] if value == SequenceState.COMPLETE else [])
 
 
 def report(level, *flagged):
     channels = [DivergenceChannel(arm=arm, square=square, channel=channel, level=lvl)
                 for arm, square, channel, lvl in flagged]
-    return interfaces.DIVERGENCE.name, DivergenceReport(level=level, channels=channels)
+    return topics.DIVERGENCE.name, DivergenceReport(level=level, channels=channels)
 
 
 def write_run(path, timed_messages, chunk_size=1024 * 1024):
     """A recording of (t s, (topic, message)) with the test sequence embedded."""
-    writer = RunWriter(path, [(t.name, t.type) for t in interfaces.TOPICS], chunk_size=chunk_size)
+    writer = RunWriter(path, [(t.name, t.type) for t in topics.TOPICS], chunk_size=chunk_size)
     writer.add_metadata(SEQUENCE_METADATA, {"path": "s.yaml", "content": SEQUENCE_YAML})
     for t, (topic, message) in timed_messages:
         writer.submit(topic, serialize_message(message), seconds(t), seconds(t))

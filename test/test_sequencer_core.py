@@ -6,10 +6,10 @@ from dataclasses import replace
 
 import pytest
 
-from deploy_ros.sequencing import Journal, ReactionPolicy, SequenceError, SequencerCore, replay
-from deploy_ros.sequencing.interfaces import (
+from deploy_ros.model.messages import (
     AckResult, ActuatorAck, CoilAction, CoilCommand, CoilState, CoilStatus, DivergenceLevel,
     DivergenceReport, ReleaseAction, ReleaseCommand, SequencerState, Stage)
+from deploy_ros.sequencing import Journal, ReactionPolicy, SequenceError, SequencerCore, replay
 from sequencing_harness import (  # noqa: F401 (scratch is a fixture)
     IdealPlant, codes, commands_of, make_core, make_sequence, ok_report, run_to_end, scratch)
 

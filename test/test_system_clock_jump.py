@@ -1,4 +1,4 @@
-"""A real clock step in a real process (issue 8), every node a real process over real DDS: the
+"""A real clock step in a real process, every node a real process over real DDS: the
 sequencer's wall clock is stepped an hour back in the middle of a deployment, twice (during the
 uncoil, then once set 1 is out); then an actuator node's, just before its set is armed.
 
@@ -52,7 +52,7 @@ from system_harness import (
 
 libfaketime = pytest.importorskip("libfaketime", reason="python-libfaketime (requirements.lock) ships libfaketime.so")
 
-from deploy_ros import interfaces  # noqa: E402
+from deploy_ros.model import topics  # noqa: E402
 
 FAKETIME_SO = Path(libfaketime.__file__).resolve().parent / "vendor" / "libfaketime" / "src" / "libfaketime.so.1"
 HOUR = 3600.0
@@ -159,10 +159,10 @@ def _system(tmp_path, spawn, ros_node, ros_environ, name: str, executable: str):
     seen = observe(ros_node)
     released_at = {}  # actuator -> when the test first saw its RELEASED status
     ros_node.node.create_subscription(
-        ActuatorStatus, interfaces.ACTUATOR_STATUS.name,
+        ActuatorStatus, topics.ACTUATOR_STATUS.name,
         lambda m: released_at.setdefault(m.actuator_id, time.monotonic()) if m.state == ActuatorStatus.RELEASED
         else None, 50)
-    client = ActionClient(ros_node.node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
+    client = ActionClient(ros_node.node, RunDeployment, topics.RUN_DEPLOYMENT.name)
     run_dir = tmp_path / "run"
     launcher = launch(spawn, system_config(tmp_path, SETTINGS, uncoil_rate=1.0, nodes=NODES), run_dir,
                       "--nodes-only")
@@ -274,7 +274,7 @@ def test_actuator_wall_clock_stepped_an_hour_back_before_its_set_refuses_command
     # reached it once its clock had moved (the sequencer had refused a status of it) is refused as
     # stamped in the future, and the REJECTED ack (an hour old) by the sequencer.
     stale = [t for t, r in seen.rejections if t > stepped and r.node == "/sequencer"
-             and r.interface == interfaces.ACTUATOR_STATUS.name and "stale: set2_arm" in r.reason]
+             and r.interface == topics.ACTUATOR_STATUS.name and "stale: set2_arm" in r.reason]
     assert stale, _refusals_since(seen, stepped)
     arms = [c for c in _release_commands(seen, since=stale[0], actions=(ARM,)) if c.actuator_id in SET2]
 

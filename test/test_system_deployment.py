@@ -1,7 +1,7 @@
 """The whole deployment system over real DDS: every node its own process (`deploy-ros launch`),
 an isolated ROS domain per test, and the test's own node counting what crosses DDS.
 
-Must show (issue 4): nominal deployment, every release once and in order; a stuck hairpin; the
+Must show: nominal deployment, every release once and in order; a stuck hairpin; the
 inner square not completing; an actuator process killed mid-sequence. And Ctrl-C stops it all.
 """
 import json

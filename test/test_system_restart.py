@@ -1,5 +1,5 @@
 """The sequencer killed (SIGKILL) mid-deployment and restarted on the same journal, every node a real
-process over real DDS (issue 8).
+process over real DDS.
 
 1. Killed once set 1 is journaled released: the restarted sequencer resumes at the first incomplete
    step, and over both lives every hairpin gets exactly one FIRE, set 2 only after set 1 is out.
@@ -27,7 +27,7 @@ from system_harness import (
     ALL_ACTUATORS, FAST, alive, child_pid, first_answer, launch, observe, operator_requests, restart_node,
     set_parameters, stamp_s, system_config, until)
 
-from deploy_ros import interfaces
+from deploy_ros.model import topics
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.sequencing import replay, write_sequence
 
@@ -53,8 +53,8 @@ def _watch_actuators(ros_node):
     from deploy_ros_msgs.msg import ActuatorAck, ActuatorStatus
 
     acks, statuses = [], []
-    for message_type, topic, store in ((ActuatorAck, interfaces.ACTUATOR_ACK, acks),
-                                       (ActuatorStatus, interfaces.ACTUATOR_STATUS, statuses)):
+    for message_type, topic, store in ((ActuatorAck, topics.ACTUATOR_ACK, acks),
+                                       (ActuatorStatus, topics.ACTUATOR_STATUS, statuses)):
         ros_node.node.create_subscription(message_type, topic.name, lambda m, s=store: s.append((time.monotonic(), m)),
                                           topic_qos(topic))
     return acks, statuses
@@ -108,7 +108,7 @@ class _Operator:
         from deploy_ros_msgs.srv import OperatorCommand
 
         self._requests = operator_requests(ros_node, launcher)
-        self._client = ros_node.node.create_client(OperatorCommand, interfaces.RESUME.name)
+        self._client = ros_node.node.create_client(OperatorCommand, topics.RESUME.name)
         self._ros_node, self._launcher, self._seen = ros_node, launcher, seen
         self._pending, self._reason, self._sent_at = None, "", -1e9
         self.resumed: list[str] = []
@@ -254,7 +254,7 @@ def test_sequencer_killed_after_set1_resumes_from_its_journal_and_fires_every_ha
 
     seen = observe(ros_node)
     acks, statuses = _watch_actuators(ros_node)
-    client = ActionClient(ros_node.node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
+    client = ActionClient(ros_node.node, RunDeployment, topics.RUN_DEPLOYMENT.name)
     run_dir = tmp_path / "run"
     launcher = launch(spawn, system_config(tmp_path, RESTARTABLE, nodes=NODES), run_dir, "--nodes-only")
     operator = _Operator(ros_node, launcher, seen)
@@ -301,7 +301,7 @@ def test_fire_with_a_lost_release_ack_restarts_in_safe_hold_and_that_hairpin_is_
     others = [a for a in SET1 if a != victim]
     seen = observe(ros_node)
     acks, statuses = _watch_actuators(ros_node)
-    client = ActionClient(ros_node.node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
+    client = ActionClient(ros_node.node, RunDeployment, topics.RUN_DEPLOYMENT.name)
     run_dir = tmp_path / "run"
     # The victim's hairpin comes out 3 s after its FIRE, so that its acknowledgement can be made to
     # be lost after the ARM's was heard (fault_lose_ack loses every ack of an actuator); release
@@ -353,7 +353,7 @@ def test_fire_with_a_lost_release_ack_restarts_in_safe_hold_and_that_hairpin_is_
                                           for _, m in statuses) >= 2, 30, f"{victim} reporting RELEASED")
     assert not [m for _, m in acks if m.command_id == fire["command_id"]], "the lost ack was seen on DDS"
     set_parameters(ros_node, "hairpin_set1", {"fault_lose_ack": ""})  # the message loss is over
-    resume = ros_node.node.create_client(OperatorCommand, interfaces.RESUME.name)
+    resume = ros_node.node.create_client(OperatorCommand, topics.RESUME.name)
     requests = operator_requests(ros_node, launcher)
     response = first_answer(ros_node, lambda: resume.call_async(requests.command("resume", "checked: out")),
                             30, "/sequencer/resume")

@@ -1,4 +1,4 @@
-"""Safety under bad input over real DDS with every node its own process (issue 8): bad input on
+"""Safety under bad input over real DDS with every node its own process: bad input on
 every topic, service and action refused with the reason and changing nothing, and a restarted
 actuator refusing the replay of commands captured before its restart."""
 import os
@@ -8,14 +8,14 @@ import time
 
 from system_harness import ALL_ACTUATORS, STRUCTURE, call, child_pid, launch, observe, system_config
 
-from deploy_ros import interfaces
 from deploy_ros.launcher.operator import run_operator_key
 from deploy_ros.launcher.requests import OperatorRequests
+from deploy_ros.model import topics
+from deploy_ros.model import messages as core
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.security.auth import sign_command
 from deploy_ros.security.keys import SEQUENCER, Keystore
-from deploy_ros.sequencing import interfaces as core
 from deploy_ros.soak.audit import FORGED_COMMAND_ID
 from deploy_ros.soak.bad_inputs import CATALOGUE, message_type
 
@@ -28,8 +28,8 @@ def _pause(ros_node, seconds: float) -> None:
 def _rejections(ros_node) -> list:
     from deploy_ros_msgs.msg import InputRejection
     received = []
-    ros_node.node.create_subscription(InputRejection, interfaces.INPUT_REJECTIONS.name, received.append,
-                                      topic_qos(interfaces.INPUT_REJECTIONS))
+    ros_node.node.create_subscription(InputRejection, topics.INPUT_REJECTIONS.name, received.append,
+                                      topic_qos(topics.INPUT_REJECTIONS))
     return received
 
 
@@ -55,11 +55,11 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
     rejections = _rejections(ros_node)
     statuses, acks, measured = {}, [], []
     node = ros_node.node
-    node.create_subscription(ActuatorStatus, interfaces.ACTUATOR_STATUS.name,
-                             lambda m: statuses.__setitem__(m.actuator_id, m), topic_qos(interfaces.ACTUATOR_STATUS))
-    node.create_subscription(ActuatorAck, interfaces.ACTUATOR_ACK.name, acks.append, topic_qos(interfaces.ACTUATOR_ACK))
-    node.create_subscription(StructureConfiguration, interfaces.MEASURED_CONFIGURATION.name, measured.append,
-                             topic_qos(interfaces.MEASURED_CONFIGURATION))
+    node.create_subscription(ActuatorStatus, topics.ACTUATOR_STATUS.name,
+                             lambda m: statuses.__setitem__(m.actuator_id, m), topic_qos(topics.ACTUATOR_STATUS))
+    node.create_subscription(ActuatorAck, topics.ACTUATOR_ACK.name, acks.append, topic_qos(topics.ACTUATOR_ACK))
+    node.create_subscription(StructureConfiguration, topics.MEASURED_CONFIGURATION.name, measured.append,
+                             topic_qos(topics.MEASURED_CONFIGURATION))
     publishers = {bad.topic.name: node.create_publisher(message_type(bad.topic), bad.topic.name, topic_qos(bad.topic))
                   for bad in CATALOGUE}
     run_dir = tmp_path / "run"
@@ -86,24 +86,24 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
     # refused with the reason, also on /deploy/input_rejections.
     operator = OperatorRequests(node, run_operator_key(run_dir))
     requests = [
-        (OperatorCommand, interfaces.HOLD.name, operator.command("hold", "x" * 501), "longer than 500"),
-        (OperatorCommand, interfaces.RESUME.name, operator.command("resume", "r"), "cannot resume in state READY"),
-        (OperatorCommand, interfaces.ABORT.name, operator.command("abort", "y" * 600), "longer than 500"),
-        (ConfirmStep, interfaces.CONFIRM_STEP.name, operator.confirm_step(3), "no step awaits confirmation"),
-        (ValidateSequence, interfaces.VALIDATE.name, operator.validate("sequence: [", load=True), "refused"),
+        (OperatorCommand, topics.HOLD.name, operator.command("hold", "x" * 501), "longer than 500"),
+        (OperatorCommand, topics.RESUME.name, operator.command("resume", "r"), "cannot resume in state READY"),
+        (OperatorCommand, topics.ABORT.name, operator.command("abort", "y" * 600), "longer than 500"),
+        (ConfirmStep, topics.CONFIRM_STEP.name, operator.confirm_step(3), "no step awaits confirmation"),
+        (ValidateSequence, topics.VALIDATE.name, operator.validate("sequence: [", load=True), "refused"),
     ]
     for service_type, name, request, reason in requests:
         response = call(ros_node, service_type, name, request)
         refused = not response.valid if service_type is ValidateSequence else not response.accepted
         assert refused, (name, response)
         ros_node.spin_until(lambda: _refused(rejections, "/sequencer", name, reason), 10, f"refusal on {name}")
-    client = ActionClient(node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
+    client = ActionClient(node, RunDeployment, topics.RUN_DEPLOYMENT.name)
     ros_node.spin_until(client.server_is_ready, 10, "the action server")
     goal = ros_node.wait_future(client.send_goal_async(operator.goal(sequence_checksum="sha256:" + "0" * 64)),
                                 10, "goal response")
     result = ros_node.wait_future(goal.get_result_async(), 10, "goal result").result
     assert not result.success and result.reason.startswith("the goal names sequence sha256:000"), result.reason
-    ros_node.spin_until(lambda: _refused(rejections, "/sequencer", interfaces.RUN_DEPLOYMENT.name, "refused"), 10,
+    ros_node.spin_until(lambda: _refused(rejections, "/sequencer", topics.RUN_DEPLOYMENT.name, "refused"), 10,
                         "refusal of the goal")
     for node_name, parameter, value, reason in (("hairpin_set1", "fault_stuck", "set2_arm0", "not hosted"),
                                                 ("structure_simulator", "fault_lagging_arm", 7, "lagging_arm"),
@@ -126,7 +126,7 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
     assert launcher.poll() is None
 
     # A restarted actuator keeps its counter and its released hairpin: captured commands are replays.
-    release = node.create_publisher(ReleaseCommand, interfaces.RELEASE_COMMAND.name, topic_qos(interfaces.RELEASE_COMMAND))
+    release = node.create_publisher(ReleaseCommand, topics.RELEASE_COMMAND.name, topic_qos(topics.RELEASE_COMMAND))
     captured = []
     for command_id, action in ((1, core.ReleaseAction.ARM), (2, core.ReleaseAction.FIRE)):
         now = node.get_clock().now().nanoseconds / 1e9
@@ -145,7 +145,7 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
     for message in captured:
         release.publish(message)
         _pause(ros_node, 0.1)
-    ros_node.spin_until(lambda: sum(_refused([r], "/hairpin_set1", interfaces.RELEASE_COMMAND.name, "replayed")
+    ros_node.spin_until(lambda: sum(_refused([r], "/hairpin_set1", topics.RELEASE_COMMAND.name, "replayed")
                                     for r in rejections) >= 2, 10, "both replays refused")
     assert statuses["set1_arm0"].last_command_id == 2
 

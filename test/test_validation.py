@@ -9,10 +9,10 @@ import pytest
 
 from deploy_ros.mock.coil import CoilConfig
 from deploy_ros.mock.hairpin import HairpinConfig, HairpinFaults
-from deploy_ros.monitoring.evaluation import Scenario
+from deploy_ros.model.validation import is_finite_number, require_finite, require_finite_fields
 from deploy_ros.monitoring.monitor import MonitorConfig
 from deploy_ros.security.auth import CommandGate
-from deploy_ros.validation import is_finite_number, require_finite, require_finite_fields
+from deploy_ros.studies.monitor_evaluation import Scenario
 
 
 @pytest.mark.parametrize("value", [1, 2.5, np.float64(0.1), np.int32(3), 1e300])

@@ -31,10 +31,10 @@ import rclpy
 from deploy_ros_msgs.msg import SequenceState, StructureConfiguration
 from rclpy.serialization import serialize_message
 
-from deploy_ros import interfaces
 from deploy_ros.benchmark.speed_accuracy import best_time
-from deploy_ros.configuration import ARMS
 from deploy_ros.kinematics.config import load_structure
+from deploy_ros.model import topics
+from deploy_ros.model.structure import ARMS
 from deploy_ros.nodes.convert import ConfigurationEncoder, to_message
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.prediction.plan import DeploymentPlan
@@ -73,9 +73,9 @@ def measure(scenario: str, rate_hz: float, seconds: float, domain_id: int) -> di
     def on_configuration(msg: StructureConfiguration) -> None:
         stamps.append(time.monotonic())
         progress.append((msg.step_index, msg.step_progress))
-    probe.create_subscription(StructureConfiguration, interfaces.EXPECTED_CONFIGURATION.name, on_configuration,
-                              topic_qos(interfaces.EXPECTED_CONFIGURATION))
-    state = probe.create_publisher(SequenceState, interfaces.SEQUENCE_STATE.name, topic_qos(interfaces.SEQUENCE_STATE))
+    probe.create_subscription(StructureConfiguration, topics.EXPECTED_CONFIGURATION.name, on_configuration,
+                              topic_qos(topics.EXPECTED_CONFIGURATION))
+    state = probe.create_publisher(SequenceState, topics.SEQUENCE_STATE.name, topic_qos(topics.SEQUENCE_STATE))
 
     def spin(duration: float) -> None:
         end = time.monotonic() + duration

@@ -30,17 +30,17 @@ def echo() -> int:
     from deploy_ros_msgs.msg import ActuatorAck, ReleaseCommand
     from rclpy.executors import ExternalShutdownException
 
-    from deploy_ros import interfaces
+    from deploy_ros.model import topics
     from deploy_ros.nodes.qos import topic_qos
 
     rclpy.init()
     node = rclpy.create_node("echo_actuator")
-    ack = node.create_publisher(ActuatorAck, interfaces.ACTUATOR_ACK.name, topic_qos(interfaces.ACTUATOR_ACK))
+    ack = node.create_publisher(ActuatorAck, topics.ACTUATOR_ACK.name, topic_qos(topics.ACTUATOR_ACK))
     node.create_subscription(
-        ReleaseCommand, interfaces.RELEASE_COMMAND.name,
+        ReleaseCommand, topics.RELEASE_COMMAND.name,
         lambda m: ack.publish(ActuatorAck(actuator_id=m.actuator_id, command_id=m.command_id, action=m.action,
                                           result=ActuatorAck.ACCEPTED)),
-        topic_qos(interfaces.RELEASE_COMMAND))
+        topic_qos(topics.RELEASE_COMMAND))
     try:
         rclpy.spin(node)  # rclpy's own SIGINT/SIGTERM handlers shut the context down
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -54,7 +54,7 @@ def measure(bursts: int) -> dict:
     from deploy_ros_msgs.msg import ActuatorAck, ReleaseCommand
     from rclpy.executors import SingleThreadedExecutor
 
-    from deploy_ros import interfaces
+    from deploy_ros.model import topics
     from deploy_ros.nodes.qos import topic_qos
 
     context = rclpy.Context()
@@ -63,11 +63,11 @@ def measure(bursts: int) -> dict:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     sent, round_trips, publish_s = {}, [], []
-    node.create_subscription(ActuatorAck, interfaces.ACTUATOR_ACK.name,
+    node.create_subscription(ActuatorAck, topics.ACTUATOR_ACK.name,
                              lambda m: round_trips.append(time.perf_counter() - sent.pop(m.command_id)),
-                             topic_qos(interfaces.ACTUATOR_ACK))
-    command = node.create_publisher(ReleaseCommand, interfaces.RELEASE_COMMAND.name,
-                                    topic_qos(interfaces.RELEASE_COMMAND))
+                             topic_qos(topics.ACTUATOR_ACK))
+    command = node.create_publisher(ReleaseCommand, topics.RELEASE_COMMAND.name,
+                                    topic_qos(topics.RELEASE_COMMAND))
     deadline = time.monotonic() + 30
     while command.get_subscription_count() < 1 and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.1)

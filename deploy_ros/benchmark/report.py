@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dynamics.fidelity import Scene, scene_report
+from .fidelity import Scene, scene_report
 from ..dynamics.integrate import DEFAULT_DYNAMICS_METHOD, dynamics_method
 from ..dynamics.model import build_step_model
 from ..dynamics.properties import PROTOTYPE, property_table

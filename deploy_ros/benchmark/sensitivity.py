@@ -17,7 +17,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ..dynamics.fidelity import LEVELS, predict
+from .fidelity import LEVELS, predict
 from ..dynamics.properties import LOG_UNIFORM_RATIO, PROPERTY_GUESSES, PROTOTYPE, PrototypeProperties
 from ..kinematics.analysis import max_height_ratio, with_fold_location
 from ..kinematics.config import module_from_parameters, parse_scheme

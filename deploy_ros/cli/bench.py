@@ -6,9 +6,9 @@ import json
 import math
 from pathlib import Path
 
+from deploy_ros.benchmark.fidelity import DEFAULT_SCENES, load_scenes
 from deploy_ros.cli import InputError
 from deploy_ros.cli.structure_option import add_structure_option, load_structure_option
-from deploy_ros.dynamics.fidelity import DEFAULT_SCENES, load_scenes
 
 
 def register(subparsers) -> None:

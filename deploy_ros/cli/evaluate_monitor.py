@@ -40,7 +40,7 @@ def run(args) -> int:
         raise InputError("--sweep-runs", f"must be >= 0, got {args.sweep_runs}")
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         raise InputError("--out", f"{args.out} exists and is not a directory")
-    from deploy_ros.monitoring.evaluation import evaluate, sweep_settings
+    from deploy_ros.studies.monitor_evaluation import evaluate, sweep_settings
 
     started = time.monotonic()
     settings = sweep_settings()

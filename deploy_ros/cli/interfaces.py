@@ -3,8 +3,8 @@
 import json
 from dataclasses import asdict
 
-from deploy_ros import interfaces
 from deploy_ros.cli import InputError
+from deploy_ros.model import topics
 
 KINDS = ("topics", "services", "actions")
 
@@ -22,18 +22,18 @@ def register(subparsers) -> None:
 
 
 def _items(kinds, name):
-    selected = {kind: [item for item in getattr(interfaces, kind.upper())
+    selected = {kind: [item for item in getattr(topics, kind.upper())
                        if name is None or item.name == name]
                 for kind in kinds}
     if name is not None and not any(selected.values()):
-        known = sorted(item.name for kind in kinds for item in getattr(interfaces, kind.upper()))
+        known = sorted(item.name for kind in kinds for item in getattr(topics, kind.upper()))
         raise InputError("--name", f"no {'/'.join(kinds)} named {name!r}; known: "
                          + ", ".join(known))
     return {kind: items for kind, items in selected.items() if items}
 
 
 def _row(item):
-    if isinstance(item, interfaces.Topic):
+    if isinstance(item, topics.Topic):
         qos = f"{item.qos.reliability}/{item.qos.durability}/{item.qos.depth}"
         return (item.name, item.type, qos,
                 ", ".join(item.publishers) + " -> " + ", ".join(item.subscribers))

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..configuration import DEPLOYED, FOLDED, FULL, PARTIAL
+from ..model.structure import DEPLOYED, FOLDED, FULL, PARTIAL
 from .strip import (SQRT2, GeometryError, StripGeometry, StripState, full_from_phi, partial_from_theta)
 
 _A, _C, _D, _F = 0, 2, 3, 5  # indices in POINT_NAMES

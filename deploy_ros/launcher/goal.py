@@ -28,14 +28,14 @@ def main(argv=None) -> int:
     from deploy_ros_msgs.action import RunDeployment
     from rclpy.action import ActionClient
 
-    from deploy_ros import interfaces
     from deploy_ros.launcher.operator import run_operator_key
     from deploy_ros.launcher.requests import OperatorRequests
+    from deploy_ros.model import topics
 
     rclpy.init()
     node = rclpy.create_node(NODE_NAME)
     try:
-        client = ActionClient(node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
+        client = ActionClient(node, RunDeployment, topics.RUN_DEPLOYMENT.name)
         deadline = time.monotonic() + args.timeout
 
         def spin_until(done) -> bool:
@@ -46,7 +46,7 @@ def main(argv=None) -> int:
             return True
 
         if not spin_until(client.server_is_ready):
-            print(f"no action server {interfaces.RUN_DEPLOYMENT.name} within {args.timeout:g} s", file=sys.stderr)
+            print(f"no action server {topics.RUN_DEPLOYMENT.name} within {args.timeout:g} s", file=sys.stderr)
             return 1
         step = [None]
 

@@ -9,21 +9,19 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field
+from enum import IntEnum
 
-STATES = ("IDLE", "READY", "RUNNING", "AWAITING_CONFIRM", "HOLD", "COMPLETE", "ABORTED", "SAFE_HOLD")
-STAGES = ("-", "COMMANDING", "SETTLING", "DONE")
-LEVELS = ("OK", "WARN", "FATAL", "STALE")
-COIL_STATES = ("IDLE", "UNCOILING", "EXTENDED", "TENSIONING", "TENSIONED", "STOPPED", "JAMMED")
-SEVERITIES = ("INFO", "WARN", "ERROR")
-ACTUATOR_STATES = ("SAFE", "ARMED", "FIRING", "RELEASED", "FAULT")
-SHOWN_EVENTS = frozenset({
+from deploy_ros.model.messages import (
+    ActuatorState, DivergenceLevel, EventCode, SequencerState, Severity, Stage)
+
+SHOWN_EVENTS = frozenset(EventCode[name] for name in (
     "STEP_STARTED", "SET_RELEASED", "SETTLED", "HOLD", "RESUMED", "ABORTED", "COMPLETE", "NACK", "ACK_TIMEOUT",
     "SETTLE_TIMEOUT", "DIVERGENCE", "MONITOR_STALE", "COIL_JAMMED", "SAFE_HOLD", "UNEXPECTED_RELEASE",
-    "AWAITING_CONFIRM", "JOURNAL_FAILED", "JOURNAL_RESTORED", "INPUT_REJECTED"})
+    "AWAITING_CONFIRM", "JOURNAL_FAILED", "JOURNAL_RESTORED", "INPUT_REJECTED"))
 """Event codes printed as lines (the per-actuator ARM_SENT/FIRE_SENT/ACK are summarised instead)."""
 
 
-LEVEL_RANK = {0: 0, 1: 1, 3: 2, 2: 3}
+LEVEL_RANK = {DivergenceLevel.OK: 0, DivergenceLevel.WARN: 1, DivergenceLevel.STALE: 2, DivergenceLevel.FATAL: 3}
 """Divergence levels from least to most severe: OK, WARN, STALE (no verdict), FATAL."""
 
 
@@ -32,8 +30,12 @@ def worse_level(a: int, b: int) -> int:
     return a if LEVEL_RANK.get(a, 4) >= LEVEL_RANK.get(b, 4) else b
 
 
-def name_of(names: tuple, value: int) -> str:
-    return names[value] if 0 <= value < len(names) else str(value)
+def name_of(enum: type[IntEnum], value: int) -> str:
+    """The name of `value` in `enum` (a state, level... of deploy_ros.model.messages), else the number."""
+    try:
+        return enum(value).name
+    except ValueError:
+        return str(value)
 
 
 @dataclass
@@ -71,14 +73,14 @@ class Progress:
 
     def note_step(self, elapsed: float) -> None:
         """Record step timing: the current step started now if first seen, the previous ended."""
-        if self.state is None or self.state < 2:
+        if self.state is None or self.state < SequencerState.RUNNING:
             return
         if self.step_index not in self.step_started:
             self.step_started[self.step_index] = elapsed
             for index in self.step_started:
                 if index < self.step_index and index not in self.step_ended:
                     self.step_ended[index] = elapsed
-        if name_of(STATES, self.state) in ("COMPLETE", "ABORTED") and self.step_index not in self.step_ended:
+        if self.state in (SequencerState.COMPLETE, SequencerState.ABORTED) and self.step_index not in self.step_ended:
             self.step_ended[self.step_index] = elapsed
 
 
@@ -99,7 +101,7 @@ def actuator_text(actuators: dict) -> str:
     each state, naming those in FAULT."""
     by_set: dict[str, list] = {}
     for actuator, (set_id, state) in sorted(actuators.items()):
-        by_set.setdefault(set_id, []).append((actuator, name_of(ACTUATOR_STATES, state)))
+        by_set.setdefault(set_id, []).append((actuator, name_of(ActuatorState, state)))
     parts = []
     for set_id, members in sorted(by_set.items()):
         counts = Counter(state for _, state in members)
@@ -116,9 +118,9 @@ def status_line(progress: Progress, elapsed: float) -> str:
     if p.state is None:
         return f"[{elapsed:6.1f} s] waiting for the sequencer"
     parts = [f"[{elapsed:6.1f} s]", f"step {step_label(p.step_index, p.step_count, p.step_id)}",
-             name_of(STATES, p.state)]
+             name_of(SequencerState, p.state)]
     if p.stage:
-        parts.append(name_of(STAGES, p.stage))
+        parts.append(name_of(Stage, p.stage))
     if p.step_kind == "release" and math.isfinite(p.step_progress):
         parts.append(f"release {p.step_progress:.0%}")
     if p.coil_state is not None and p.step_kind in ("uncoil", "tension"):
@@ -127,12 +129,12 @@ def status_line(progress: Progress, elapsed: float) -> str:
         else:
             parts.append(f"cords {p.cord_tension_n:.1f} N")
     parts.append(fold_text(p.folds))
-    level = "-" if p.divergence_level is None else name_of(LEVELS, p.divergence_level)
+    level = "-" if p.divergence_level is None else name_of(DivergenceLevel, p.divergence_level)
     parts.append(f"divergence {level}")
     parts.append(actuator_text(p.actuators))
     if p.released_sets:
         parts.append("released " + ",".join(p.released_sets))
-    if p.reason and name_of(STATES, p.state) in ("HOLD", "ABORTED", "SAFE_HOLD", "IDLE"):
+    if p.reason and name_of(SequencerState, p.state) in ("HOLD", "ABORTED", "SAFE_HOLD", "IDLE"):
         parts.append(f"({p.reason})")
     return "  ".join(parts)
 
@@ -140,7 +142,7 @@ def status_line(progress: Progress, elapsed: float) -> str:
 def event_line(elapsed: float, severity: int, code: str, step_index: int, step_count: int, step_id: str,
                actuator_id: str, detail: str) -> str:
     who = f" {actuator_id}:" if actuator_id else ""
-    return (f"[{elapsed:6.1f} s] {name_of(SEVERITIES, severity):5s} {code} "
+    return (f"[{elapsed:6.1f} s] {name_of(Severity, severity):5s} {code} "
             f"(step {step_label(step_index, step_count, step_id)}){who} {detail}")
 
 
@@ -176,7 +178,7 @@ def summary(outcome: Outcome, progress: Progress, step_names: dict | None = None
         lines.append(f"  step {name:18s} {duration}")
     lines.append(f"  released sets, in order: {', '.join(outcome.released_sets) or 'none'}"
                  f"; FIRE commands seen: {progress.fires_sent}")
-    level = name_of(LEVELS, progress.worst_level)
+    level = name_of(DivergenceLevel, progress.worst_level)
     lines.append(f"  divergence: worst level {level}; last: {progress.divergence_summary or '-'}")
     lines.append(f"  {fold_text(progress.folds)} (expected, mean over arms)")
     if outcome.run_dir:

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
+from deploy_ros.model import messages as core
+from deploy_ros.model.timebase import nanoseconds_to_seconds
 from deploy_ros.nodes import translate
-from deploy_ros.security.auth import nanoseconds_to_seconds
 from deploy_ros.security.operator import OperatorSigner
-from deploy_ros.sequencing import interfaces as core
 
 
 class OperatorRequests:

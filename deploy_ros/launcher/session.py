@@ -18,17 +18,18 @@ from deploy_ros_msgs.srv import OperatorCommand
 from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 
-from deploy_ros import interfaces
 from deploy_ros.launcher.operator import StaleHoldResumer
-from deploy_ros.launcher.requests import OperatorRequests
 from deploy_ros.launcher.progress import (
-    COIL_STATES, SHOWN_EVENTS, STATES, Display, Outcome, Progress, event_line, mean_folds, name_of, worse_level)
+    SHOWN_EVENTS, Display, Outcome, Progress, event_line, mean_folds, name_of, worse_level)
+from deploy_ros.launcher.requests import OperatorRequests
+from deploy_ros.model import topics
+from deploy_ros.model.messages import COIL_MOVING, CoilStatus, SequencerState
+from deploy_ros.model.timebase import nanoseconds_to_seconds
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.signing import SignedSubscription, actuator_principal
 from deploy_ros.security.keys import COIL_MECHANISM, MONITOR, PREDICTOR, SEQUENCER, Keystore
 from deploy_ros.sequencing.follower import SequenceStateFilter
-from deploy_ros.sequencing.interfaces import COIL_MOVING
 
 READY, COMPLETE = SequenceState.READY, SequenceState.COMPLETE
 REFUSED_STATES = (SequenceState.IDLE, SequenceState.SAFE_HOLD, SequenceState.COMPLETE, SequenceState.ABORTED)
@@ -62,23 +63,23 @@ class DeploymentSession:
         self._held_since: float | None = None
         self.refused: Counter = Counter()
         node = self.node
-        node.create_subscription(SequenceEvent, interfaces.SEQUENCE_EVENTS.name, self._on_event,
-                                 topic_qos(interfaces.SEQUENCE_EVENTS))
+        node.create_subscription(SequenceEvent, topics.SEQUENCE_EVENTS.name, self._on_event,
+                                 topic_qos(topics.SEQUENCE_EVENTS))
         for message_type, topic, callback, sender in (
-                (SequenceState, interfaces.SEQUENCE_STATE, self._on_state, SEQUENCER),
-                (ActuatorStatus, interfaces.ACTUATOR_STATUS, self._on_actuator, actuator_principal),
-                (CoilState, interfaces.COIL_STATE, self._on_coil, COIL_MECHANISM),
-                (StructureConfiguration, interfaces.EXPECTED_CONFIGURATION, self._on_expected, PREDICTOR),
-                (DivergenceReport, interfaces.DIVERGENCE, self._on_divergence, MONITOR)):
+                (SequenceState, topics.SEQUENCE_STATE, self._on_state, SEQUENCER),
+                (ActuatorStatus, topics.ACTUATOR_STATUS, self._on_actuator, actuator_principal),
+                (CoilState, topics.COIL_STATE, self._on_coil, COIL_MECHANISM),
+                (StructureConfiguration, topics.EXPECTED_CONFIGURATION, self._on_expected, PREDICTOR),
+                (DivergenceReport, topics.DIVERGENCE, self._on_divergence, MONITOR)):
             SignedSubscription(node, message_type, topic, callback, keystore, sender, self._ros_now, self)
-        self.action = ActionClient(node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
-        self.abort_client = node.create_client(OperatorCommand, interfaces.ABORT.name)
-        self.resume_client = node.create_client(OperatorCommand, interfaces.RESUME.name)
+        self.action = ActionClient(node, RunDeployment, topics.RUN_DEPLOYMENT.name)
+        self.abort_client = node.create_client(OperatorCommand, topics.ABORT.name)
+        self.resume_client = node.create_client(OperatorCommand, topics.RESUME.name)
         self.requests = OperatorRequests(node, operator_key)
         self._report_at: float | None = None
 
     def _ros_now(self) -> float:
-        return self.node.get_clock().now().nanoseconds * 1e-9
+        return nanoseconds_to_seconds(self.node.get_clock().now().nanoseconds)
 
     def reject(self, topic: str, reason: str) -> None:
         """A message not shown: not its sender's, replayed, stale or malformed."""
@@ -96,7 +97,7 @@ class DeploymentSession:
 
     def _on_state(self, message: SequenceState) -> None:
         if self._states.admit(translate.sequence_state_view(message),
-                              self.node.get_clock().now().nanoseconds * 1e-9) is not None:
+                              self._ros_now()) is not None:
             self.states_refused += 1
             return
         p = self.progress
@@ -163,7 +164,7 @@ class DeploymentSession:
                 return "interrupted before the deployment started"
             state = self._state_msg
             if state is not None and state.state in REFUSED_STATES:
-                return (f"sequencer is {name_of(STATES, state.state)}, not READY"
+                return (f"sequencer is {name_of(SequencerState, state.state)}, not READY"
                         + (f": {state.reason}" if state.reason else ""))
             missing = self._missing(actuator_ids, recorders)
             if not missing:
@@ -173,7 +174,7 @@ class DeploymentSession:
 
     def _missing(self, actuator_ids, recorders) -> list[str]:
         missing = []
-        subscribed = {info.node_name for info in self.node.get_subscriptions_info_by_topic(interfaces.SEQUENCE_EVENTS.name)}
+        subscribed = {info.node_name for info in self.node.get_subscriptions_info_by_topic(topics.SEQUENCE_EVENTS.name)}
         if set(recorders) - subscribed:
             missing.append("recorder " + ", ".join(sorted(set(recorders) - subscribed)) + " subscribed")
         if self._state_msg is None or self._state_msg.state != READY:
@@ -253,7 +254,7 @@ class DeploymentSession:
         deadline = self.clock() + timeout_s
         while self.progress.coil_state in COIL_MOVING and self.clock() < deadline and not stop_requested():
             self.spin()
-        state = name_of(COIL_STATES, self.progress.coil_state)
+        state = name_of(CoilStatus, self.progress.coil_state)
         self.display.line(f"[{self.elapsed():6.1f} s] coil {state}"
                           + (f": still moving after {timeout_s:g} s" if self.progress.coil_state in COIL_MOVING else ""))
 
@@ -263,6 +264,6 @@ class DeploymentSession:
         p = self.progress
         return Outcome(
             deployed=deployed, reason=reason, elapsed_s=self.elapsed(), sequence_id=self.sequence_id,
-            final_state=name_of(STATES, result.final_state if result is not None else (p.state or 0)),
+            final_state=name_of(SequencerState, result.final_state if result is not None else (p.state or 0)),
             released_sets=tuple(result.released_sets) if result is not None else p.released_sets,
             steps_completed=result.steps_completed if result is not None else 0, step_count=p.step_count)

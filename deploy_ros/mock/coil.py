@@ -15,7 +15,7 @@ angle, brake and cord tension are saved on every command and state change and ev
 SAVE_PERIOD_S while moving, and restored on start. A mechanism that was moving comes back
 STOPPED with its brake on (its drive stopped with its controller).
 
-Time (deploy_ros.timebase; issue 8): `now` is a `Now` of the node's two readings, or one float
+Time (deploy_ros.model.timebase): `now` is a `Now` of the node's two readings, or one float
 used as both. Commands are judged (expired, future) and CoilState stamped on the stamp reading;
 motion is integrated and the state saved on the steady one, so a step of this node's clock
 moves the drum not a radian (a forward hour used to integrate an hour of motion at once).
@@ -25,11 +25,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from deploy_ros.model.messages import COIL_MOVING, CoilAction, CoilCommand, CoilState, CoilStatus
+from deploy_ros.model.timebase import Now, readings
+from deploy_ros.model.validation import require_finite_fields
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate
 from deploy_ros.sequencing.durable import StateFile
-from deploy_ros.sequencing.interfaces import COIL_MOVING, CoilAction, CoilCommand, CoilState, CoilStatus
-from deploy_ros.validation import require_finite_fields
-from deploy_ros.timebase import Now, readings
 
 SAVE_PERIOD_S = 0.5
 """While moving, the drum angle and tension are saved at least this often."""

@@ -13,7 +13,7 @@ acknowledgement goes out, and restored on start. A released hairpin stays RELEAS
 stays; an ARM does not survive (SAFE); a FIRE in progress completes (the release, once
 triggered, finishes without its controller), unless the hairpin is stuck.
 
-Time (deploy_ros.timebase; issue 8): `now` is a `Now` of the node's two readings, or one float
+Time (deploy_ros.model.timebase): `now` is a `Now` of the node's two readings, or one float
 used as both. A command's stamp and expiry were made on the sequencer's clock, so the gate judges
 them against the stamp reading (expired, future); acks and statuses are stamped with it. The ARM
 window and the release latency are this actuator's own durations: steady. So after a step of
@@ -25,38 +25,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 
+from deploy_ros.model.messages import (
+    AckResult, ActuatorAck, ActuatorState, ActuatorStatus, ReleaseAction, ReleaseCommand)
+from deploy_ros.model.timebase import Now, readings
+from deploy_ros.model.validation import require_finite_fields
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate, ForgedCommand
 from deploy_ros.sequencing.durable import StateFile
-from deploy_ros.sequencing.interfaces import AckResult, ActuatorAck, ReleaseAction, ReleaseCommand
-from deploy_ros.validation import require_finite_fields
-from deploy_ros.timebase import Now, readings
 
 DEFAULT_ACTUATORS = [f"set{s}_arm{a}" for s in (1, 2) for a in range(4)]
 """The actuators of config/sequence_default.yaml: what a hairpin node hosts unless told."""
-
-
-class ActuatorState(IntEnum):
-    """deploy_ros_msgs/ActuatorStatus state constants."""
-
-    SAFE = 0
-    ARMED = 1
-    FIRING = 2
-    RELEASED = 3
-    FAULT = 4
-
-
-@dataclass(frozen=True)
-class ActuatorStatus:
-    """deploy_ros_msgs/ActuatorStatus (stamp in float seconds)."""
-
-    stamp_s: float
-    actuator_id: str
-    set_id: str
-    state: ActuatorState
-    last_command_id: int
-    fault: str = ""
 
 
 @dataclass(frozen=True)

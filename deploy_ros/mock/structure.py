@@ -16,7 +16,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ..configuration import ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, StructureSample
+from ..model.structure import ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, StructureSample
 from ..dynamics.properties import PROPERTY_RANGES, PROTOTYPE, PrototypeProperties, draw_properties
 from ..kinematics.module import Module
 from ..prediction.plan import TIMINGS, DeploymentPlan, NominalTiming

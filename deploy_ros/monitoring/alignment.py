@@ -5,7 +5,7 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass
 
-from deploy_ros.configuration import ReleaseEnvelope
+from deploy_ros.model.structure import ReleaseEnvelope
 
 
 @dataclass(frozen=True)

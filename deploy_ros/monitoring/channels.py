@@ -2,7 +2,7 @@
 per strip channel, plus the spread of each channel's residual across the four arms (arm
 symmetry), with per-phase enabling.
 
-Channel names are those of DivergenceChannel.channel: the CHANNELS of deploy_ros.configuration
+Channel names are those of DivergenceChannel.channel: the CHANNELS of deploy_ros.model.structure
 without the unit suffix, and "arm_symmetry_<channel>" for the spread of <channel> across arms.
 """
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Mapping
 
 import numpy as np
 
-from deploy_ros.configuration import CHANNELS
+from deploy_ros.model.structure import CHANNELS
 
 STRIP_CHANNELS = tuple(name.removesuffix("_deg") for name in CHANNELS)
 """Per arm and square, in the order of StructureSample.values axis 0."""

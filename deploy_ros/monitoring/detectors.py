@@ -10,8 +10,8 @@ from typing import Mapping, Protocol, Sequence
 
 import numpy as np
 
+from deploy_ros.model.messages import DivergenceLevel
 from deploy_ros.monitoring.channels import STRIP_CHANNELS, ChannelResiduals
-from deploy_ros.sequencing.interfaces import DivergenceLevel
 
 
 @dataclass(frozen=True)

@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import IntEnum
 
-from deploy_ros.configuration import ARMS
+from deploy_ros.model.messages import DivergenceLevel
+from deploy_ros.model.structure import ARMS
 from deploy_ros.monitoring.monitor import MonitorStats, MonitorVerdict
-from deploy_ros.sequencing.interfaces import DivergenceLevel
 
 
 class DiagnosticLevel(IntEnum):

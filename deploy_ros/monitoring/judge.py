@@ -13,7 +13,7 @@ from typing import Mapping
 
 import numpy as np
 
-from deploy_ros.configuration import LATCHED_PROGRESS
+from deploy_ros.model.structure import LATCHED_PROGRESS
 from deploy_ros.monitoring.channels import ChannelResiduals, compute_residuals
 from deploy_ros.monitoring.detectors import Detector, DetectorOutput
 from deploy_ros.monitoring.progress import ProgressJudge, ProgressLimits, ProgressOutput

@@ -7,7 +7,7 @@ What it trusts of the model is the path, not the timing: the step in effect and 
 envelope come from the predictor's stream (the newest point at or before a measurement's stamp);
 how far along its path each arm is, the monitor reads off the measurement itself.
 
-Time (deploy_ros.timebase): `now` is a `Now` of the monitor node's two readings, or one float
+Time (deploy_ros.model.timebase): `now` is a `Now` of the monitor node's two readings, or one float
 used as both. Sample stamps (made by the predictor and the sensors on their clocks) are judged
 against the stamp reading: future, not after the newest, and too old; how long ago the newest
 sample arrived is counted on the steady reading. Either one past stale_timeout_s is STALE. So
@@ -24,8 +24,11 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from deploy_ros.configuration import (
+from deploy_ros.model.messages import DivergenceLevel, DivergenceReport
+from deploy_ros.model.structure import (
     ARMS, CHANNELS, DEPLOYED, FOLDED, FULL, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, ReleaseEnvelope, StructureSample)
+from deploy_ros.model.timebase import Now, readings
+from deploy_ros.model.validation import require_finite, require_finite_fields
 from deploy_ros.monitoring.alignment import ExpectedHistory, ExpectedPoint
 from deploy_ros.monitoring.channels import MONITOR_CHANNELS, STRIP_CHANNELS
 from deploy_ros.monitoring.detectors import (
@@ -34,9 +37,6 @@ from deploy_ros.monitoring.detectors import (
 from deploy_ros.monitoring.judge import Judgement, ShapeJudge, StructureJudge
 from deploy_ros.monitoring.progress import PROGRESS_TESTS, ProgressLimits
 from deploy_ros.prediction.path import AdmissiblePaths
-from deploy_ros.sequencing.interfaces import DivergenceLevel, DivergenceReport
-from deploy_ros.timebase import Now, readings
-from deploy_ros.validation import require_finite, require_finite_fields
 
 PHASES = frozenset(range(FOLDED, DEPLOYED + 1))
 MAX_SQUARES = 64 // ARMS

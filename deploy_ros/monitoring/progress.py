@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from deploy_ros.configuration import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS
+from deploy_ros.model.structure import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS
+from deploy_ros.model.validation import require_finite_fields
 from deploy_ros.monitoring.detectors import DetectorOutput, PersistentLevels
-from deploy_ros.validation import require_finite_fields
 
 PROGRESS_LEVELS = np.array([STARTED_PROGRESS, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95,
                             LATCHED_PROGRESS])

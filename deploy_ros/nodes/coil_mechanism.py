@@ -7,8 +7,8 @@ from deploy_ros_msgs.msg import CoilCommand, CoilState
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from deploy_ros import interfaces
 from deploy_ros.mock.coil import CoilConfig, CoilMechanismCore
+from deploy_ros.model import topics
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
     InputRejections, NodeClock, declare, declare_keystore, finite_positive, state_file)
@@ -78,9 +78,9 @@ class CoilMechanismNode(Node):
         self._core = CoilMechanismCore(config, keystore and keystore.public_key(SEQUENCER), jam, state_file(state_dir, self.get_name()))
         self._rejections = InputRejections(self)
         self.add_on_set_parameters_callback(self._on_parameters)
-        self._pub = SignedPublisher(self, CoilState, interfaces.COIL_STATE, keystore, COIL_MECHANISM)
-        self.create_subscription(CoilCommand, interfaces.COIL_COMMAND.name, self._on_command,
-                                 topic_qos(interfaces.COIL_COMMAND))
+        self._pub = SignedPublisher(self, CoilState, topics.COIL_STATE, keystore, COIL_MECHANISM)
+        self.create_subscription(CoilCommand, topics.COIL_COMMAND.name, self._on_command,
+                                 topic_qos(topics.COIL_COMMAND))
         self._time.create_timer(1.0 / rate, self._publish)
         self.get_logger().info(f"full extension at {config.full_extension_angle_rad:.3g} rad of drum; "
                                f"authentication {'on' if keystore else 'off'}")
@@ -104,7 +104,7 @@ class CoilMechanismNode(Node):
         command, tag = translate.coil_command(message)
         reason = self._core.handle(command, self._time.now(), tag)
         if reason is not None:
-            self._rejections.reject(interfaces.COIL_COMMAND.name, f"command {command.command_id}: {reason}")
+            self._rejections.reject(topics.COIL_COMMAND.name, f"command {command.command_id}: {reason}")
         self._publish()
 
     def _publish(self) -> None:

@@ -17,12 +17,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.parameter import Parameter
 
-from deploy_ros import interfaces
+from deploy_ros.model import topics
+from deploy_ros.model.timebase import Now, nanoseconds_to_seconds
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.security.auth import nanoseconds_to_seconds
 from deploy_ros.security.keys import KeyFileError, Keystore
 from deploy_ros.sequencing.durable import StateFile
-from deploy_ros.timebase import Now
 
 def declare(node, name: str, default, description: str, read_only: bool = False):
     """Declare one parameter with its default (or a Parameter.Type: no default) and description;
@@ -79,8 +78,8 @@ class InputRejections:
 
     def __init__(self, node, log_period_s: float = 2.0, rate_hz: float = 20.0, burst: int = 20):
         self._node = node
-        self._publisher = node.create_publisher(InputRejection, interfaces.INPUT_REJECTIONS.name,
-                                                topic_qos(interfaces.INPUT_REJECTIONS))
+        self._publisher = node.create_publisher(InputRejection, topics.INPUT_REJECTIONS.name,
+                                                topic_qos(topics.INPUT_REJECTIONS))
         self._log_period_s, self._rate_hz, self._burst = log_period_s, rate_hz, burst
         self._count = 0
         self._logged_at: dict[str, float] = {}
@@ -111,7 +110,7 @@ class InputRejections:
 
 
 class NodeClock:
-    """A node's two time bases (deploy_ros.timebase): `now()` is the Now the cores take.
+    """A node's two time bases (deploy_ros.model.timebase): `now()` is the Now the cores take.
 
     stamp: the node's ROS clock as read (system time, or /clock with use_sim_time). Never held
     or corrected: a stepped clock must show in this node's stamps, so that the others refuse

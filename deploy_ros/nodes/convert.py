@@ -10,23 +10,14 @@ from deploy_ros_msgs.msg import SquareConfiguration, StructureConfiguration
 from geometry_msgs.msg import Point
 from rclpy.serialization import serialize_message
 
-from deploy_ros.configuration import ARMS, CHANNELS, DEPLOYED, ReleaseEnvelope, StructureSample
+from deploy_ros.model.structure import ARMS, CHANNELS, DEPLOYED, N_POINTS, ReleaseEnvelope, StructureSample
+from deploy_ros.model.timebase import from_sec_nanosec, sec_nanosec
+from deploy_ros.nodes.translate import from_time, to_time
 
 FRAME_ID = "structure"
-N_POINTS = 8
 ENVELOPE_DOUBLES = ("latest_start_s", "earliest_latch_s", "predicted_latch_s", "latest_latch_s", "time_scale",
                     "arm_spread")
 """The float64 fields of deploy_ros_msgs/ReleaseEnvelope, in message order."""
-
-
-def time_msg(stamp_s: float) -> Time:
-    """builtin_interfaces/Time of a time in seconds (exact to the nanosecond)."""
-    sec, nanosec = _sec_nanosec(stamp_s)
-    return Time(sec=sec, nanosec=nanosec)
-
-
-def time_s(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def to_message(sample: StructureSample, step_id: str = "", step_progress: float = math.nan,
@@ -34,13 +25,13 @@ def to_message(sample: StructureSample, step_id: str = "", step_progress: float 
     """The message of a sample, squares arm-major, numbered from 1 (innermost), with the release
     envelope of an expected configuration (None: ReleaseEnvelope.none(), no release)."""
     msg = StructureConfiguration()
-    msg.header.stamp = time_msg(sample.stamp_s)
+    msg.header.stamp = to_time(sample.stamp_s)
     msg.header.frame_id = FRAME_ID
     msg.step_index = int(sample.step_index)
     msg.step_id = step_id
     msg.step_progress = float(step_progress)
     envelope = envelope or ReleaseEnvelope.none()
-    msg.envelope.release_stamps = [Time() if math.isnan(t) else time_msg(t) for t in envelope.release_stamps_s]
+    msg.envelope.release_stamps = [Time() if math.isnan(t) else to_time(t) for t in envelope.release_stamps_s]
     for name in ENVELOPE_DOUBLES:
         setattr(msg.envelope, name, float(getattr(envelope, name)))
     msg.envelope.releases_learned = int(envelope.releases_learned)
@@ -139,22 +130,17 @@ class ConfigurationEncoder:
         """Write the release envelope (kept until the next fill_envelope)."""
         self._doubles[self._envelope_slots] = [getattr(envelope, name) for name in ENVELOPE_DOUBLES]
         for (sec_at, nanosec_at), stamp in zip(self._release_offsets, envelope.release_stamps_s):
-            sec, nanosec = (0, 0) if math.isnan(stamp) else _sec_nanosec(stamp)
+            sec, nanosec = (0, 0) if math.isnan(stamp) else sec_nanosec(stamp)
             struct.pack_into("<i", self._buffer, sec_at, sec)
             struct.pack_into("<I", self._buffer, nanosec_at, nanosec)
         struct.pack_into("<I", self._buffer, self._learned_offset, int(envelope.releases_learned))
 
     def stamped(self, stamp_s: float) -> bytes:
         """The message last filled, stamped at stamp_s (exact to the nanosecond, as time_msg)."""
-        sec, nanosec = _sec_nanosec(stamp_s)
+        sec, nanosec = sec_nanosec(stamp_s)
         struct.pack_into("<i", self._buffer, self._sec_offset, sec)
         struct.pack_into("<I", self._buffer, self._nanosec_offset, nanosec)
         return bytes(self._buffer)
-
-
-def _sec_nanosec(stamp_s: float) -> tuple[int, int]:
-    """(sec, nanosec) of a time in seconds, exact to the nanosecond."""
-    return divmod(int(round(stamp_s * 1e9)), 10**9)
 
 
 def from_message(msg: StructureConfiguration, n_squares: int) -> StructureSample:
@@ -181,7 +167,7 @@ def from_message(msg: StructureConfiguration, n_squares: int) -> StructureSample
         values[:, arm, k] = row
         phases[arm, k] = sq.phase
         points[arm, k] = [(p.x, p.y, p.z) for p in sq.key_points]
-    stamp = time_s(msg.header.stamp)
+    stamp = from_time(msg.header.stamp)
     if not math.isfinite(stamp) or stamp <= 0:
         raise ValueError(f"header.stamp {stamp} is not a valid time")
     return StructureSample(stamp, int(msg.step_index), values, phases, points)
@@ -236,10 +222,10 @@ def _read_head(reader: _CdrReader) -> tuple[float, int, float, ReleaseEnvelope]:
     releases = [reader.take("<iI", 4) for _ in range(ARMS)]
     doubles = reader.take("<" + "d" * len(ENVELOPE_DOUBLES), 8)
     (learned,) = reader.take("<I", 4)
-    stamp = sec + nanosec * 1e-9
+    stamp = from_sec_nanosec(sec, nanosec)
     if stamp <= 0:
         raise ValueError(f"header.stamp {stamp} is not a valid time")
-    release_stamps = np.array([s + n * 1e-9 if (s, n) != (0, 0) else np.nan for s, n in releases])
+    release_stamps = np.array([from_sec_nanosec(s, n) if (s, n) != (0, 0) else np.nan for s, n in releases])
     return stamp, int(step_index), float(step_progress), ReleaseEnvelope(release_stamps, *doubles,
                                                                           releases_learned=int(learned))
 

@@ -5,8 +5,9 @@ from deploy_ros_msgs.msg import ActuatorAck, ActuatorStatus, ReleaseCommand
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from deploy_ros import interfaces
 from deploy_ros.mock.hairpin import DEFAULT_ACTUATORS, HairpinActuatorCore, HairpinConfig, HairpinFaults
+from deploy_ros.model import topics
+from deploy_ros.model.messages import AckResult
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
     InputRejections, NodeClock, Parameter, declare, declare_keystore, finite_positive, state_file, string_list)
@@ -15,7 +16,6 @@ from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, ForgedCommand
 from deploy_ros.security.keys import SEQUENCER
-from deploy_ros.sequencing.interfaces import AckResult
 
 NACK_RESULTS = {"FAILED": AckResult.FAILED, "REJECTED": AckResult.REJECTED}
 CORE_FAULTS = ("fault_stuck", "fault_late", "fault_late_s", "fault_nack", "fault_nack_result")
@@ -131,10 +131,10 @@ class HairpinActuatorNode(Node):
         self._last_state = {}
         self._rejections = InputRejections(self)
         self.add_on_set_parameters_callback(self._on_parameters)
-        self._ack_pub = SignedPublisher(self, ActuatorAck, interfaces.ACTUATOR_ACK, keystore, *ids)
-        self._status_pub = SignedPublisher(self, ActuatorStatus, interfaces.ACTUATOR_STATUS, keystore, *ids)
-        self.create_subscription(ReleaseCommand, interfaces.RELEASE_COMMAND.name, self._on_command,
-                                 topic_qos(interfaces.RELEASE_COMMAND))
+        self._ack_pub = SignedPublisher(self, ActuatorAck, topics.ACTUATOR_ACK, keystore, *ids)
+        self._status_pub = SignedPublisher(self, ActuatorStatus, topics.ACTUATOR_STATUS, keystore, *ids)
+        self.create_subscription(ReleaseCommand, topics.RELEASE_COMMAND.name, self._on_command,
+                                 topic_qos(topics.RELEASE_COMMAND))
         self._time.create_timer(1.0 / tick_rate, self._tick)
         self._time.create_timer(1.0 / status_rate, self._publish_all_status)
         self._publish_all_status()
@@ -174,14 +174,14 @@ class HairpinActuatorNode(Node):
         try:
             acks = core.handle(command, now, tag)
         except ForgedCommand as forged:
-            self._rejections.reject(interfaces.RELEASE_COMMAND.name, f"{command.actuator_id}: command "
+            self._rejections.reject(topics.RELEASE_COMMAND.name, f"{command.actuator_id}: command "
                                     f"{command.command_id} not answered: {forged}")
             return
         for ack in acks:
             text = (f"{ack.actuator_id}: {getattr(command.action, 'name', command.action)} command "
                     f"{command.command_id} {AckResult(ack.result).name}: {ack.reason}")
             if ack.result == AckResult.REJECTED and ack.command_id == command.command_id:
-                self._rejections.reject(interfaces.RELEASE_COMMAND.name, text)
+                self._rejections.reject(topics.RELEASE_COMMAND.name, text)
             elif ack.result == AckResult.FAILED:
                 self.get_logger().error(text)
             self._publish_ack(ack)

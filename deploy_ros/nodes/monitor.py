@@ -8,7 +8,7 @@ from deploy_ros_msgs.msg import DivergenceReport, SequenceState, StructureConfig
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from deploy_ros import interfaces
+from deploy_ros.model import topics
 from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.diagnostics import diagnostic_statuses
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
@@ -130,21 +130,21 @@ class MonitorNode(Node):
         self._rejections = InputRejections(self)
         self._verdict = None
         keystore = declare_keystore(self, (MONITOR,))
-        self._report_pub = SignedPublisher(self, DivergenceReport, interfaces.DIVERGENCE, keystore, MONITOR)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, interfaces.DIAGNOSTICS.name,
-                                                      topic_qos(interfaces.DIAGNOSTICS))
+        self._report_pub = SignedPublisher(self, DivergenceReport, topics.DIVERGENCE, keystore, MONITOR)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
+                                                      topic_qos(topics.DIAGNOSTICS))
         future = self._core.config.future_tolerance_s
         for message_type, topic, callback, sender, raw in (
-                (StructureConfiguration, interfaces.EXPECTED_CONFIGURATION, self._on_expected, PREDICTOR, True),
-                (StructureConfiguration, interfaces.MEASURED_CONFIGURATION, self._on_measured, SENSOR, True),
-                (SequenceState, interfaces.SEQUENCE_STATE, self._on_state, SEQUENCER, False)):
+                (StructureConfiguration, topics.EXPECTED_CONFIGURATION, self._on_expected, PREDICTOR, True),
+                (StructureConfiguration, topics.MEASURED_CONFIGURATION, self._on_measured, SENSOR, True),
+                (SequenceState, topics.SEQUENCE_STATE, self._on_state, SEQUENCER, False)):
             SignedSubscription(self, message_type, topic, callback, keystore, sender, self._time.stamp, self._rejections,
                                future, deliver_raw=raw)
         self._time.create_timer(1.0 / rate, self._publish_report)
         self._time.create_timer(1.0 / diagnostics_rate, self._publish_diagnostics)
 
     def _on_expected(self, raw: bytes) -> None:
-        topic = interfaces.EXPECTED_CONFIGURATION.name
+        topic = topics.EXPECTED_CONFIGURATION.name
         try:
             point = ExpectedPoint(*decode_stream_head(raw))
         except ValueError as error:
@@ -155,7 +155,7 @@ class MonitorNode(Node):
             self._rejections.reject(topic, reason)
 
     def _on_measured(self, raw: bytes) -> None:
-        topic = interfaces.MEASURED_CONFIGURATION.name
+        topic = topics.MEASURED_CONFIGURATION.name
         try:
             sample = decode_configuration(raw, self._n_squares)[0]
         except ValueError as error:
@@ -169,7 +169,7 @@ class MonitorNode(Node):
         view = translate.sequence_state_view(message)
         reason = self._states.admit(view, self._time.stamp())
         if reason is not None:
-            self._rejections.reject(interfaces.SEQUENCE_STATE.name, reason)
+            self._rejections.reject(topics.SEQUENCE_STATE.name, reason)
             return
         self._sequence_step = view.step_index
 

@@ -8,8 +8,8 @@ import numpy as np
 from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfiguration
 from rclpy.node import Node
 
-from deploy_ros import interfaces
-from deploy_ros.configuration import ARMS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC
+from deploy_ros.model import topics
+from deploy_ros.model.structure import ARMS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import InputRejections, NodeClock, declare, declare_keystore
 from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration
@@ -90,14 +90,14 @@ class PredictorNode(Node):
         self._encoders = {step_id: ConfigurationEncoder(ARMS, self.plan.module.n, step_id)
                           for step_id in {"", *(step.id for step in self.plan.steps)}}
         keystore = declare_keystore(self, (PREDICTOR,))
-        self._pub = SignedPublisher(self, StructureConfiguration, interfaces.EXPECTED_CONFIGURATION, keystore,
+        self._pub = SignedPublisher(self, StructureConfiguration, topics.EXPECTED_CONFIGURATION, keystore,
                                     PREDICTOR)
-        SignedSubscription(self, SequenceState, interfaces.SEQUENCE_STATE, self._on_state, keystore, SEQUENCER,
+        SignedSubscription(self, SequenceState, topics.SEQUENCE_STATE, self._on_state, keystore, SEQUENCER,
                            self._time.stamp, self._rejections)
-        SignedSubscription(self, ActuatorStatus, interfaces.ACTUATOR_STATUS, self._on_status, keystore,
+        SignedSubscription(self, ActuatorStatus, topics.ACTUATOR_STATUS, self._on_status, keystore,
                            actuator_principal, self._time.stamp, self._rejections)
         if self._learn:
-            SignedSubscription(self, StructureConfiguration, interfaces.MEASURED_CONFIGURATION, self._on_measured,
+            SignedSubscription(self, StructureConfiguration, topics.MEASURED_CONFIGURATION, self._on_measured,
                                keystore, SENSOR, self._time.stamp, self._rejections, deliver_raw=True)
         if self._time.sim_time:
             self._time.create_timer(1.0 / rate, self._publish)
@@ -113,7 +113,7 @@ class PredictorNode(Node):
         with self._lock:
             reason, _ = self._releases.update(translate.actuator_status(msg), self._time.stamp())
         if reason is not None:
-            self._rejections.reject(interfaces.ACTUATOR_STATUS.name, reason)
+            self._rejections.reject(topics.ACTUATOR_STATUS.name, reason)
 
     def _arm_release_times(self):
         """Per arm, when the current release step's hairpin released (NaN: not yet), or None."""
@@ -133,7 +133,7 @@ class PredictorNode(Node):
         try:
             sample = decode_configuration(raw, self.plan.module.n)[0]
         except ValueError as error:
-            self._rejections.reject(interfaces.MEASURED_CONFIGURATION.name, str(error))
+            self._rejections.reject(topics.MEASURED_CONFIGURATION.name, str(error))
             return
         with self._lock:
             release = self.plan.release_of_step[step_index]
@@ -145,7 +145,7 @@ class PredictorNode(Node):
             try:
                 learned = self._envelopes.learn(release, latched - released)
             except ValueError as error:
-                self._rejections.reject(interfaces.MEASURED_CONFIGURATION.name, f"not learned from: {error}")
+                self._rejections.reject(topics.MEASURED_CONFIGURATION.name, f"not learned from: {error}")
                 return
             self.plan = self.plan.with_timing(ScaledTiming(self._model_timing, learned.time_scale))
             self._latched = None
@@ -165,7 +165,7 @@ class PredictorNode(Node):
                     self._released_at = self._time.stamp()
                 self._complete = view.state == SequenceState.COMPLETE
         if reason is not None:
-            self._rejections.reject(interfaces.SEQUENCE_STATE.name, reason)
+            self._rejections.reject(topics.SEQUENCE_STATE.name, reason)
 
     def _publish(self) -> None:
         with self._lock:

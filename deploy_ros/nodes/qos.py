@@ -1,8 +1,8 @@
-"""rclpy QoS profiles for the interface plan of deploy_ros.interfaces."""
+"""rclpy QoS profiles for the interface plan of deploy_ros.model.topics."""
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from deploy_ros.interfaces import QosSpec
+from deploy_ros.model.topics import QosSpec
 
 _RELIABILITY = {
     "reliable": ReliabilityPolicy.RELIABLE,
@@ -25,5 +25,5 @@ def qos_profile(spec: QosSpec) -> QoSProfile:
 
 
 def topic_qos(topic) -> QoSProfile:
-    """The QoSProfile of a deploy_ros.interfaces.Topic, e.g. topic_qos(interfaces.COIL_STATE)."""
+    """The QoSProfile of a deploy_ros.model.topics.Topic, e.g. topic_qos(topics.COIL_STATE)."""
     return qos_profile(topic.qos)

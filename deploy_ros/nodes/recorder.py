@@ -14,7 +14,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
-from deploy_ros import interfaces
+from deploy_ros.model import topics
 from deploy_ros.model.files import config_path
 from deploy_ros.nodes.common import NodeClock
 from deploy_ros.nodes.qos import topic_qos
@@ -24,8 +24,8 @@ from deploy_ros.recording.writer import (
     CONFIGURATION_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA, RunWriter,
     run_file_path)
 
-ROSOUT = interfaces.Topic(
-    "/rosout", "rcl_interfaces/msg/Log", interfaces.QosSpec("reliable", "transient_local", 100),
+ROSOUT = topics.Topic(
+    "/rosout", "rcl_interfaces/msg/Log", topics.QosSpec("reliable", "transient_local", 100),
     "on log", ("every node",), ("recorder",))
 """The ROS log topic; transient_local so that the last logs of nodes started earlier arrive too."""
 
@@ -51,11 +51,11 @@ def message_class(type_name: str):
 
 
 class RecorderNode(Node):
-    """Records raw CDR of every topic of deploy_ros.interfaces.TOPICS with the topic's QoS (and
+    """Records raw CDR of every topic of deploy_ros.model.topics.TOPICS with the topic's QoS (and
     /rosout) into an MCAP file; the launch configuration, structure and sequence files are
     embedded as metadata.
 
-    Subscribes: every topic of deploy_ros.interfaces.TOPICS (types and QoS of docs/interfaces.md);
+    Subscribes: every topic of deploy_ros.model.topics.TOPICS (types and QoS of docs/interfaces.md);
         /rosout (rcl_interfaces/Log) when record_rosout.
     Parameters: run_name (string, "run"); output_path (string, "" = runs/<run_name>-<UTC start>.mcap);
         config_file (string, config/deploy_ros.yaml: the launch configuration); structure_file
@@ -80,28 +80,28 @@ class RecorderNode(Node):
         for metadata, name, default, what in EMBEDDED_FILES:
             path = self._declare(name, str(config_path(default)), f"{what}, embedded in the recording")
             embedded[metadata] = _file_metadata(name, path)
-        topics = interfaces.TOPICS + ((ROSOUT,) if self._declare("record_rosout", True, "record /rosout") else ())
+        recorded = topics.TOPICS + ((ROSOUT,) if self._declare("record_rosout", True, "record /rosout") else ())
         path = Path(output) if output else run_file_path(DEFAULT_DIRECTORY, run_name, started)
-        classes = {topic.name: message_class(topic.type) for topic in topics}
+        classes = {topic.name: message_class(topic.type) for topic in recorded}
 
         self._received: Counter = Counter()
         self._lost: Counter = Counter()
         self._cpu_start = time.process_time()
         self._wall_start = time.monotonic()
-        self._writer = RunWriter(path, [(topic.name, topic.type) for topic in topics])
+        self._writer = RunWriter(path, [(topic.name, topic.type) for topic in recorded])
         self._writer.add_metadata(RUN_METADATA, {
             "run_name": run_name, "start_time_utc": started.isoformat(), "host": socket.gethostname(),
             "ros_domain_id": os.environ.get("ROS_DOMAIN_ID", "0")})
         for name, data in embedded.items():
             self._writer.add_metadata(name, data)
-        for topic in topics:
+        for topic in recorded:
             self.create_subscription(
                 classes[topic.name], topic.name, functools.partial(self._on_message, topic.name),
                 topic_qos(topic), raw=True,
                 event_callbacks=SubscriptionEventCallbacks(
                     message_lost=functools.partial(self._on_lost, topic.name)))
         NodeClock(self).create_timer(WAKE_PERIOD_S, lambda: None)  # steady: a clock step does not stop it
-        self.get_logger().info(f"recording {len(topics)} topics to {path}")
+        self.get_logger().info(f"recording {len(recorded)} topics to {path}")
 
     def _declare(self, name: str, default, description: str):
         return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value

@@ -14,7 +14,10 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from rclpy.task import Future
 
-from deploy_ros import interfaces
+from deploy_ros.model import topics
+from deploy_ros.model import messages as core_types
+from deploy_ros.model.messages import EventCode, SequencerState, Severity
+from deploy_ros.model.timebase import Now
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
     InputRejections, NodeClock, Parameter, declare, declare_keystore, finite_positive, string_list)
@@ -29,11 +32,8 @@ from deploy_ros.security.operator import OperatorGate
 from deploy_ros.sequencing import (
     Journal, JournalError, JournalInUse, Outputs, ReactionPolicy, Sequence, SequenceError, SequencerCore,
     load_sequence, parse_sequence, validated)
-from deploy_ros.sequencing import interfaces as core_types
-from deploy_ros.sequencing.interfaces import EventCode, SequencerState, Severity
 from deploy_ros.sequencing.liveness import COIL, LivenessWatch, describe_silent
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, RELEASE
-from deploy_ros.timebase import Now
 
 ACTIVE = (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM, SequencerState.HOLD)
 TERMINAL = (SequencerState.COMPLETE, SequencerState.ABORTED)
@@ -118,7 +118,7 @@ class SequencerNode(Node):
             may go out on (not STALE or FATAL) about the step it begins at, else it is refused
             with the reason.
         tick_rate_hz (double, 20.0): core.tick rate (timeouts); state_rate_hz (double, 2.0).
-    Time (NodeClock, deploy_ros.timebase): every timeout (ack, settle, monitor silence, actuator
+    Time (NodeClock, deploy_ros.model.timebase): every timeout (ack, settle, monitor silence, actuator
     silence, start_timeout_s) and both timers run on the steady clock; stamps in and out on the
     ROS clock. A step of this node's system clock changes no timeout: it makes every input look
     future or stale, so they are refused, the monitor goes STALE and the actuators silent, and
@@ -177,25 +177,25 @@ class SequencerNode(Node):
 
         self._rejections = InputRejections(self)
         qos = topic_qos
-        self._release_pub = self.create_publisher(ReleaseCommand, interfaces.RELEASE_COMMAND.name,
-                                                  qos(interfaces.RELEASE_COMMAND))
-        self._coil_pub = self.create_publisher(CoilCommand, interfaces.COIL_COMMAND.name, qos(interfaces.COIL_COMMAND))
-        self._state_pub = SignedPublisher(self, SequenceState, interfaces.SEQUENCE_STATE, self._keystore, SEQUENCER)
-        self._event_pub = self.create_publisher(SequenceEvent, interfaces.SEQUENCE_EVENTS.name,
-                                                qos(interfaces.SEQUENCE_EVENTS))
+        self._release_pub = self.create_publisher(ReleaseCommand, topics.RELEASE_COMMAND.name,
+                                                  qos(topics.RELEASE_COMMAND))
+        self._coil_pub = self.create_publisher(CoilCommand, topics.COIL_COMMAND.name, qos(topics.COIL_COMMAND))
+        self._state_pub = SignedPublisher(self, SequenceState, topics.SEQUENCE_STATE, self._keystore, SEQUENCER)
+        self._event_pub = self.create_publisher(SequenceEvent, topics.SEQUENCE_EVENTS.name,
+                                                qos(topics.SEQUENCE_EVENTS))
         for message_type, topic, callback, sender in (
-                (ActuatorAck, interfaces.ACTUATOR_ACK, self._on_ack, actuator_principal),
-                (ActuatorStatus, interfaces.ACTUATOR_STATUS, self._on_status, actuator_principal),
-                (CoilState, interfaces.COIL_STATE, self._on_coil, COIL_MECHANISM),
-                (DivergenceReport, interfaces.DIVERGENCE, self._on_divergence, MONITOR)):
+                (ActuatorAck, topics.ACTUATOR_ACK, self._on_ack, actuator_principal),
+                (ActuatorStatus, topics.ACTUATOR_STATUS, self._on_status, actuator_principal),
+                (CoilState, topics.COIL_STATE, self._on_coil, COIL_MECHANISM),
+                (DivergenceReport, topics.DIVERGENCE, self._on_divergence, MONITOR)):
             SignedSubscription(self, message_type, topic, callback, self._keystore, sender, self._time.stamp,
                                self._rejections, self._future_tolerance_s)
-        self.create_service(ValidateSequence, interfaces.VALIDATE.name, self._on_validate)
-        self.create_service(OperatorCommand, interfaces.HOLD.name, self._on_hold)
-        self.create_service(OperatorCommand, interfaces.RESUME.name, self._on_resume)
-        self.create_service(OperatorCommand, interfaces.ABORT.name, self._on_abort)
-        self.create_service(ConfirmStep, interfaces.CONFIRM_STEP.name, self._on_confirm)
-        self._action = ActionServer(self, RunDeployment, interfaces.RUN_DEPLOYMENT.name, self._execute,
+        self.create_service(ValidateSequence, topics.VALIDATE.name, self._on_validate)
+        self.create_service(OperatorCommand, topics.HOLD.name, self._on_hold)
+        self.create_service(OperatorCommand, topics.RESUME.name, self._on_resume)
+        self.create_service(OperatorCommand, topics.ABORT.name, self._on_abort)
+        self.create_service(ConfirmStep, topics.CONFIRM_STEP.name, self._on_confirm)
+        self._action = ActionServer(self, RunDeployment, topics.RUN_DEPLOYMENT.name, self._execute,
                                     goal_callback=lambda goal: GoalResponse.ACCEPT,
                                     cancel_callback=lambda goal_handle: CancelResponse.ACCEPT)
         self._starting = True  # a journal in use at start is another sequencer's: exit (run_node), never serve
@@ -238,7 +238,7 @@ class SequencerNode(Node):
             sequence = validated(read(), self._known)
         except SequenceError as error:
             return None, list(error.reasons)
-        problems = release_order_problems(sequence, self._module, self._limits)
+        problems = release_order_problems(sequence.release_groups, self._module, self._limits)
         return (None, problems) if problems else (sequence, [])
 
     def _open_core(self, sequence: Sequence, interface: str) -> list[str]:
@@ -353,7 +353,7 @@ class SequencerNode(Node):
 
     def _on_ack(self, message: ActuatorAck) -> None:
         if self._core is not None:
-            self._emit(self._core.on_ack(translate.ack(message), self._time.now()), interface=interfaces.ACTUATOR_ACK.name)
+            self._emit(self._core.on_ack(translate.ack(message), self._time.now()), interface=topics.ACTUATOR_ACK.name)
 
     def _on_status(self, message: ActuatorStatus) -> None:
         status, now = translate.actuator_status(message), self._time.now()
@@ -361,7 +361,7 @@ class SequencerNode(Node):
                                           fired=lambda actuator: self._core is not None and self._core.fired(actuator))
         if reason is not None:
             self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, reason, status.actuator_id,
-                                interfaces.ACTUATOR_STATUS.name)
+                                topics.ACTUATOR_STATUS.name)
             return
         self._watch.seen(status.actuator_id, status.stamp_s, now)
 
@@ -372,14 +372,14 @@ class SequencerNode(Node):
             if outputs.accepted:
                 self._coil_heard_at = now.steady
                 self._watch.seen(COIL, coil.stamp_s, now)
-            self._emit(outputs, interface=interfaces.COIL_STATE.name)
+            self._emit(outputs, interface=topics.COIL_STATE.name)
 
     def _on_divergence(self, message: DivergenceReport) -> None:
         if self._core is not None:
             outputs = self._core.on_monitor(translate.divergence_report(message), self._time.now())
             if outputs.accepted:
                 self._monitor_heard_at = self._time.steady()
-            self._emit(outputs, interface=interfaces.DIVERGENCE.name)
+            self._emit(outputs, interface=topics.DIVERGENCE.name)
 
     def _tick(self) -> None:
         waiters, self._waiters = self._waiters, []
@@ -448,7 +448,7 @@ class SequencerNode(Node):
 
     def _on_validate(self, request, response):
         validate, auth_tag = translate.validate_sequence_request(request)
-        interface = interfaces.VALIDATE.name
+        interface = topics.VALIDATE.name
         response.loaded = False
         refusal = self._operator_refusal(validate, auth_tag, "load a sequence") if validate.load else None
         if refusal is not None:
@@ -517,25 +517,25 @@ class SequencerNode(Node):
         return response
 
     def _on_hold(self, request, response):
-        return self._on_stop(request, response, "hold", interfaces.HOLD.name,
+        return self._on_stop(request, response, "hold", topics.HOLD.name,
                              lambda reason, now: self._core.hold(reason, now))
 
     def _on_abort(self, request, response):
-        return self._on_stop(request, response, "abort", interfaces.ABORT.name,
+        return self._on_stop(request, response, "abort", topics.ABORT.name,
                              lambda reason, now: self._core.abort(reason, now))
 
     def _on_resume(self, request, response):
         resume, auth_tag = translate.operator_command_request(request, "resume")
         refusal = self._operator_refusal(resume, auth_tag, "resume")
         if refusal is not None:
-            return self._refused(response, refusal, interfaces.RESUME.name)
+            return self._refused(response, refusal, topics.RESUME.name)
         if self._core is not None:
             silent = self._watch.silent(self._watched(self._time.now()), self._time.now())
             if silent and self._core.snapshot(self._time.now()).state is SequencerState.HOLD:
                 return self._refused(response, f"cannot resume: actuator status lost: {describe_silent(silent)}",
-                                     interfaces.RESUME.name)
+                                     topics.RESUME.name)
         response = self._operator(response, self._core.resume if self._core is not None else None, "resume",
-                                  interfaces.RESUME.name)
+                                  topics.RESUME.name)
         if response.accepted:
             self._operator_gate.admit(resume)
         return response
@@ -544,9 +544,9 @@ class SequencerNode(Node):
         confirm, auth_tag = translate.confirm_step_request(request)
         refusal = self._operator_refusal(confirm, auth_tag, "confirm")
         if refusal is not None:
-            return self._refused(response, refusal, interfaces.CONFIRM_STEP.name)
+            return self._refused(response, refusal, topics.CONFIRM_STEP.name)
         response = self._operator(response, lambda now: self._core.confirm_step(confirm.step_index, now), "confirm",
-                                  interfaces.CONFIRM_STEP.name)
+                                  topics.CONFIRM_STEP.name)
         if response.accepted:
             self._operator_gate.admit(confirm)
         return response
@@ -587,7 +587,7 @@ class SequencerNode(Node):
 
     def _refuse_goal(self, goal_handle, reason: str) -> RunDeployment.Result:
         self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, f"run_deployment refused: {reason}",
-                            interface=interfaces.RUN_DEPLOYMENT.name)
+                            interface=topics.RUN_DEPLOYMENT.name)
         if goal_handle.is_cancel_requested:
             goal_handle.canceled()
         else:
@@ -626,7 +626,7 @@ class SequencerNode(Node):
         snapshot = self._core.snapshot(self._time.now())
         if snapshot.state is SequencerState.ABORTED:
             # A core is final after an abort; a new one over the same journal goes on from it.
-            errors = self._open_core(self._sequence, interfaces.RUN_DEPLOYMENT.name)
+            errors = self._open_core(self._sequence, topics.RUN_DEPLOYMENT.name)
             if errors:
                 return "; ".join(errors)
             snapshot = self._core.snapshot(self._time.now())
@@ -648,8 +648,8 @@ class SequencerNode(Node):
             problems.append("no coil mechanism state")
         # Hearing a node does not mean it hears us yet (DDS matches each endpoint on its own); a
         # command published before its reader matched would be lost (volatile).
-        for publisher, topic in ((self._coil_pub, interfaces.COIL_COMMAND), (self._release_pub,
-                                                                            interfaces.RELEASE_COMMAND)):
+        for publisher, topic in ((self._coil_pub, topics.COIL_COMMAND), (self._release_pub,
+                                                                            topics.RELEASE_COMMAND)):
             if publisher.get_subscription_count() == 0:
                 problems.append(f"nothing subscribed to {topic.name} yet")
         if self._monitor_heard_at is None or now.steady - self._monitor_heard_at > self._monitor_timeout_s:

@@ -16,6 +16,7 @@ from typing import Callable
 
 from rclpy.serialization import deserialize_message, serialize_message
 
+from deploy_ros.model.timebase import from_sec_nanosec
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.security.keys import SIGNATURE_BYTES, Keystore
 from deploy_ros.security.messages import CheckBudget, Signer, Verifier
@@ -57,7 +58,7 @@ def stamp_of(raw: bytes) -> float:
     if len(raw) < 12 or raw[1] != 1:
         return float("nan")
     sec, nanosec = struct.unpack_from("<iI", raw, 4)
-    return sec + nanosec * 1e-9
+    return from_sec_nanosec(sec, nanosec)
 
 
 def actuator_principal(raw: bytes) -> str:

@@ -9,8 +9,8 @@ from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfigur
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from deploy_ros import interfaces
 from deploy_ros.mock.structure import PlantSpec, StructureFaults, StructureSimulator
+from deploy_ros.model import topics
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import InputRejections, NodeClock, declare_keystore
 from deploy_ros.nodes.convert import to_message
@@ -90,10 +90,10 @@ class StructureSimulatorNode(Node):
         self._rejections = InputRejections(self)
         self.add_on_set_parameters_callback(self._on_parameters)
         keystore = declare_keystore(self, (SENSOR,))
-        self._pub = SignedPublisher(self, StructureConfiguration, interfaces.MEASURED_CONFIGURATION, keystore, SENSOR)
-        SignedSubscription(self, ActuatorStatus, interfaces.ACTUATOR_STATUS, self._on_status, keystore,
+        self._pub = SignedPublisher(self, StructureConfiguration, topics.MEASURED_CONFIGURATION, keystore, SENSOR)
+        SignedSubscription(self, ActuatorStatus, topics.ACTUATOR_STATUS, self._on_status, keystore,
                            actuator_principal, self._time.stamp, self._rejections)
-        SignedSubscription(self, SequenceState, interfaces.SEQUENCE_STATE, self._on_state, keystore, SEQUENCER,
+        SignedSubscription(self, SequenceState, topics.SEQUENCE_STATE, self._on_state, keystore, SEQUENCER,
                            self._time.stamp, self._rejections)
         self._time.create_timer(1.0 / rate, self._publish)
 
@@ -116,7 +116,7 @@ class StructureSimulatorNode(Node):
         status = translate.actuator_status(msg)
         reason, released = self._releases.update(status, self._time.stamp())
         if reason is not None:
-            self._rejections.reject(interfaces.ACTUATOR_STATUS.name, reason)
+            self._rejections.reject(topics.ACTUATOR_STATUS.name, reason)
         elif released:  # the structure moves from the release instant
             self.sim.on_released(status.actuator_id, self._releases.instant(status.actuator_id))
 
@@ -124,7 +124,7 @@ class StructureSimulatorNode(Node):
         view = translate.sequence_state_view(msg)
         reason = self._states.admit(view, self._time.stamp())
         if reason is not None:
-            self._rejections.reject(interfaces.SEQUENCE_STATE.name, reason)
+            self._rejections.reject(topics.SEQUENCE_STATE.name, reason)
             return
         self._step_index = view.step_index
 

@@ -11,23 +11,20 @@ from __future__ import annotations
 from builtin_interfaces.msg import Time
 from deploy_ros_msgs import action, msg, srv
 
-from deploy_ros.mock.hairpin import ActuatorState, ActuatorStatus
-from deploy_ros.security.auth import nanoseconds_to_seconds, seconds_to_nanoseconds
-from deploy_ros.sequencing import interfaces as core
+from deploy_ros.model import messages as core
+from deploy_ros.model.messages import ActuatorState, ActuatorStatus
+from deploy_ros.model.timebase import from_sec_nanosec, sec_nanosec
 from deploy_ros.sequencing.follower import SequenceStateView
-
-_NS = 1_000_000_000
-
 
 def to_time(seconds: float) -> Time:
     """builtin_interfaces/Time of float seconds (exact nanoseconds; negative times clamp to 0)."""
-    sec, nanosec = divmod(max(0, seconds_to_nanoseconds(seconds)), _NS)
+    sec, nanosec = sec_nanosec(max(0.0, seconds))
     return Time(sec=sec, nanosec=nanosec)
 
 
 def from_time(stamp: Time) -> float:
     """Float seconds of a builtin_interfaces/Time."""
-    return nanoseconds_to_seconds(stamp.sec * _NS + stamp.nanosec)
+    return from_sec_nanosec(stamp.sec, stamp.nanosec)
 
 
 def _enum_or_int(enum, value: int):

@@ -1,24 +1,20 @@
-"""Whether a sequence's release order is one the planner admits for a structure: the same
-judgement `deploy-ros plan` makes (schemes.evaluate_scheme), applied to a sequence to be run."""
+"""Whether a release order is one the planner admits for a structure: the same judgement
+`deploy-ros plan` makes (schemes.evaluate_scheme), applied to the release groups of a sequence
+to be run (Sequence.release_groups)."""
 from __future__ import annotations
 
 from ..kinematics.module import Module
 from ..kinematics.strip import GeometryError
-from ..sequencing.sequence import RELEASE, Sequence
 from .limits import PlanningLimits
 from .schemes import evaluate_scheme
 
 
-def release_groups(sequence: Sequence) -> tuple[tuple[int, ...], ...]:
-    """The squares of each release step, in the sequence's order (the scheme it runs)."""
-    return tuple(tuple(step.squares or ()) for step in sequence.steps if step.kind == RELEASE)
-
-
-def release_order_problems(sequence: Sequence, module: Module, limits: PlanningLimits) -> list[str]:
-    """Why the planner refuses the sequence's release order for `module` under `limits` (empty
-    when it admits it): the scheme's violations, or why it is not a scheme of this structure."""
+def release_order_problems(groups, module: Module, limits: PlanningLimits) -> list[str]:
+    """Why the planner refuses the release order `groups` (the squares of each release step)
+    for `module` under `limits` (empty when it admits it): the scheme's violations, or why it is
+    not a scheme of this structure."""
     try:
-        report = evaluate_scheme(module, release_groups(sequence), limits)
+        report = evaluate_scheme(module, groups, limits)
     except GeometryError as error:
         return [f"the release steps do not fit the {module.n}-square structure: {error}"]
     return [f"release order {report.text} is inadmissible for the structure: {violation}"

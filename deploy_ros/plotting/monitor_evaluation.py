@@ -1,4 +1,4 @@
-"""Charts of a monitor evaluation (deploy_ros.monitoring.evaluation): detection latency against
+"""Charts of a monitor evaluation (deploy_ros.studies.monitor_evaluation): detection latency against
 false alarms across the settings swept, and the trade-off a user tunes, latency against the
 width of the predictor's timing envelope, per plant class."""
 from __future__ import annotations

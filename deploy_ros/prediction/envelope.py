@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..configuration import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS, ReleaseEnvelope
-from ..validation import require_finite_fields
+from ..model.structure import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS, ReleaseEnvelope
+from ..model.validation import require_finite_fields
 from .path import StepPath
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..configuration import ARMS, StructureSample
+from ..model.structure import ARMS, StructureSample
 from ..kinematics.module import Module, ModuleState, module_from_progress, scheme_from_groups
 from ..kinematics.strip import GeometryError
 

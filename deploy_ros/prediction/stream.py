@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..configuration import CHANNELS, StructureSample
+from ..model.structure import CHANNELS, StructureSample
 from ..kinematics.module import module_from_progress
 from .plan import DeploymentPlan, StepProgress, channel_values
 

@@ -7,11 +7,11 @@ from dataclasses import dataclass
 import numpy as np
 import yaml
 
-from deploy_ros import interfaces
-from deploy_ros.configuration import CHANNELS
+from deploy_ros.model import topics
+from deploy_ros.model.messages import DivergenceLevel, EventCode, SequencerState
+from deploy_ros.model.structure import CHANNELS
 from deploy_ros.recording.run_record import RunRecord
 from deploy_ros.recording.writer import SEQUENCE_METADATA
-from deploy_ros.sequencing.interfaces import DivergenceLevel, EventCode, SequencerState
 
 STEP_END_EVENTS = {EventCode.SETTLED: "settled", EventCode.SETTLE_TIMEOUT: "settle timeout",
                    EventCode.ACK_TIMEOUT: "acknowledgement timeout", EventCode.ABORTED: "aborted"}
@@ -75,7 +75,7 @@ def step_spans(record: RunRecord) -> list[StepSpan]:
     """Every step planned or seen in events, with start, end and outcome from the sequencer's events."""
     spans = {i: StepSpan(i, step_id, kind) for i, (step_id, kind) in enumerate(planned_steps(record))}
     running: StepSpan | None = None
-    for t, event in record.on(interfaces.SEQUENCE_EVENTS.name):
+    for t, event in record.on(topics.SEQUENCE_EVENTS.name):
         if event.code == EventCode.STEP_STARTED:
             if running is not None:
                 running.end, running.outcome = t, "left"
@@ -90,7 +90,7 @@ def step_spans(record: RunRecord) -> list[StepSpan]:
         running.outcome = "unfinished when the recording ended"
         running.end = record.start_s + record.duration_s
     steps = [spans[i] for i in sorted(spans)]
-    divergence = record.on(interfaces.DIVERGENCE.name)
+    divergence = record.on(topics.DIVERGENCE.name)
     times, residual = residuals(record)
     for step in steps:
         if step.start is None:
@@ -119,7 +119,7 @@ def residuals(record: RunRecord) -> tuple[np.ndarray | None, np.ndarray | None]:
 def divergence_periods(record: RunRecord) -> list[Period]:
     """Runs of consecutive divergence reports flagging the same strip channel at the same level
     (or STALE overall); a period lasts until the first report that no longer flags it so."""
-    reports = record.on(interfaces.DIVERGENCE.name)
+    reports = record.on(topics.DIVERGENCE.name)
     open_periods: dict[tuple, tuple[float, DivergenceLevel]] = {}
     periods = []
     for t, report in reports:
@@ -144,7 +144,7 @@ def divergence_periods(record: RunRecord) -> list[Period]:
 def hold_periods(record: RunRecord) -> list[Period]:
     """Intervals the sequencer reported HOLD (or SAFE_HOLD)."""
     periods, start = [], None
-    states = record.on(interfaces.SEQUENCE_STATE.name)
+    states = record.on(topics.SEQUENCE_STATE.name)
     for t, state in states:
         holding = state.state in (SequencerState.HOLD, SequencerState.SAFE_HOLD)
         if holding and start is None:
@@ -159,7 +159,7 @@ def hold_periods(record: RunRecord) -> list[Period]:
 
 def verdict(record: RunRecord) -> str:
     """The run's outcome from the sequencer's last reported state."""
-    states = record.on(interfaces.SEQUENCE_STATE.name)
+    states = record.on(topics.SEQUENCE_STATE.name)
     if not states:
         return "no sequencer state recorded"
     last = states[-1].msg

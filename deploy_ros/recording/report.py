@@ -7,14 +7,14 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from deploy_ros import interfaces
-from deploy_ros.configuration import CHANNELS
-from deploy_ros.plotting import run_charts
+from deploy_ros.model import topics
+from deploy_ros.model.messages import Severity
+from deploy_ros.model.structure import CHANNELS
+from deploy_ros.recording import run_charts
 from deploy_ros.recording import analysis
 from deploy_ros.recording.run_record import RunRecord
 from deploy_ros.recording.writer import (
     CONFIGURATION_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA)
-from deploy_ros.sequencing.interfaces import Severity
 
 REPORT_FILE = "index.html"
 EMBEDDED_FILES = ((CONFIGURATION_METADATA, "launch configuration"), (STRUCTURE_METADATA, "structure parameters"),
@@ -143,7 +143,7 @@ def _run_section(run: RunReport) -> str:
         f'<figure><img src="{_e(chart.file)}" alt="{_e(chart.caption)}"><figcaption>{_e(chart.caption)}'
         f"</figcaption></figure>" for chart in run.charts]
     events = [(f"{t:.2f}", analysis.enum_name(Severity, e.severity), e.code,
-               e.step_index, e.step_id, e.actuator_id, e.detail) for t, e in record.on(interfaces.SEQUENCE_EVENTS.name)]
+               e.step_index, e.step_id, e.actuator_id, e.detail) for t, e in record.on(topics.SEQUENCE_EVENTS.name)]
     parts += ["<h3>Sequencer events</h3>",
               _table(("t [s]", "severity", "code", "step", "step id", "actuator", "detail"), events, numeric=(0, 3))
               if events else "<p>No sequencer event was recorded.</p>"]

@@ -18,12 +18,12 @@ from mcap.records import Channel, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
-from deploy_ros import interfaces
-from deploy_ros.configuration import ARMS, CHANNELS
-from deploy_ros.nodes.convert import N_POINTS
-from deploy_ros.sequencing.interfaces import EventCode
+from deploy_ros.model import topics
+from deploy_ros.model.messages import EventCode
+from deploy_ros.model.structure import ARMS, CHANNELS, N_POINTS
+from deploy_ros.model.timebase import from_sec_nanosec, nanoseconds_to_seconds
 
-CONFIGURATION_TOPICS = (interfaces.EXPECTED_CONFIGURATION.name, interfaces.MEASURED_CONFIGURATION.name)
+CONFIGURATION_TOPICS = (topics.EXPECTED_CONFIGURATION.name, topics.MEASURED_CONFIGURATION.name)
 
 
 class RunFileError(Exception):
@@ -42,7 +42,7 @@ class ConfigurationSeries:
     """The StructureConfiguration messages of one topic as arrays, in log-time order.
 
     t (n,) s from origin; stamp_s (n,) header stamps; step_index (n,); values (n, channel, arm,
-    square) in the order of deploy_ros.configuration.CHANNELS; points (n, arm, square, 8, 3) m.
+    square) in the order of deploy_ros.model.structure.CHANNELS; points (n, arm, square, 8, 3) m.
     """
 
     t: np.ndarray
@@ -79,11 +79,11 @@ class RunRecord:
 
     @property
     def expected(self) -> ConfigurationSeries | None:
-        return self.configurations.get(interfaces.EXPECTED_CONFIGURATION.name)
+        return self.configurations.get(topics.EXPECTED_CONFIGURATION.name)
 
     @property
     def measured(self) -> ConfigurationSeries | None:
-        return self.configurations.get(interfaces.MEASURED_CONFIGURATION.name)
+        return self.configurations.get(topics.MEASURED_CONFIGURATION.name)
 
 
 def load_run(path: str | Path) -> RunRecord:
@@ -136,10 +136,11 @@ def _record(path, profile, metadata, topic_types, raw, problems) -> RunRecord:
         items.sort(key=lambda item: item[0])
     first_ns = min((items[0][0] for items in raw.values() if items), default=0)
     last_ns = max((items[-1][0] for items in raw.values() if items), default=0)
-    starts = [log_ns for log_ns, msg in raw.get(interfaces.SEQUENCE_EVENTS.name, [])
+    starts = [log_ns for log_ns, msg in raw.get(topics.SEQUENCE_EVENTS.name, [])
               if msg.code == EventCode.STEP_STARTED]
     origin_ns, label = (starts[0], "deployment start") if starts else (first_ns, "recording start")
-    seconds = {topic: [Timed((log_ns - origin_ns) * 1e-9, msg) for log_ns, msg in items] for topic, items in raw.items()}
+    seconds = {topic: [Timed(nanoseconds_to_seconds(log_ns - origin_ns), msg) for log_ns, msg in items]
+               for topic, items in raw.items()}
     configurations = {}
     for topic in CONFIGURATION_TOPICS:
         configurations[topic], skipped = configuration_series(seconds.pop(topic, []))
@@ -147,7 +148,8 @@ def _record(path, profile, metadata, topic_types, raw, problems) -> RunRecord:
             problems.append(f"{skipped} messages on {topic} skipped: their strips differ from the first message's")
     return RunRecord(
         path=path, profile=profile or "", origin_ns=origin_ns, origin_label=label,
-        start_s=(first_ns - origin_ns) * 1e-9, duration_s=(last_ns - first_ns) * 1e-9, metadata=metadata,
+        start_s=nanoseconds_to_seconds(first_ns - origin_ns), duration_s=nanoseconds_to_seconds(last_ns - first_ns),
+        metadata=metadata,
         topic_types=topic_types, counts=Counter({topic: len(items) for topic, items in raw.items()}),
         messages=seconds, configurations=configurations, problems=problems)
 
@@ -177,5 +179,5 @@ def configuration_series(items: list[Timed]) -> tuple[ConfigurationSeries | None
             points[i, a, k] = [(p.x, p.y, p.z) for p in sq.key_points]
     return ConfigurationSeries(
         t=np.array([item.t for item in kept]),
-        stamp_s=np.array([item.msg.header.stamp.sec + item.msg.header.stamp.nanosec * 1e-9 for item in kept]),
+        stamp_s=np.array([from_sec_nanosec(item.msg.header.stamp.sec, item.msg.header.stamp.nanosec) for item in kept]),
         step_index=np.array([item.msg.step_index for item in kept]), values=values, points=points), skipped

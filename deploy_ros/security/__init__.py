@@ -1,2 +1,2 @@
-"""Command security: HMAC-SHA256 tags on release and coil commands, and the command gate
+"""Command security: Ed25519 signatures on release and coil commands, and the command gate
 (authentication, replay, expiry) every actuator core applies before acting."""

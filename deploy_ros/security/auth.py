@@ -9,10 +9,8 @@ float64 as IEEE-754 (finite only). The label makes a ReleaseCommand's bytes diff
 CoilCommand's; the length prefixes make field boundaries unambiguous.
 
 Times are float seconds in the cores. The tag is exact only if both ends turn a message
-builtin_interfaces/Time into seconds and back with the two functions here:
-sec, nanosec = divmod(seconds_to_nanoseconds(s), 10**9) and
-s = nanoseconds_to_seconds(sec * 10**9 + nanosec); for any float s this round trip returns
-the same nanoseconds (test_auth checks it), whereas rclpy's float helpers may be off by one.
+builtin_interfaces/Time into seconds and back with deploy_ros.model.timebase (sec_nanosec,
+from_sec_nanosec), whose round trip keeps the nanoseconds (test_model checks it).
 
 The signature is the sequencer's Ed25519 signature (deploy_ros.security.keys) over these
 bytes, so an actuator holds only the sequencer's public key and cannot sign a command for any
@@ -22,18 +20,16 @@ from __future__ import annotations
 
 import math
 import struct
-from fractions import Fraction
 from typing import Union
 
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
 
+from deploy_ros.model.messages import CoilCommand, ReleaseCommand
+from deploy_ros.model.timebase import seconds_to_nanoseconds
+from deploy_ros.model.validation import require_finite
 from deploy_ros.security.keys import sign, verify
-from deploy_ros.sequencing.interfaces import CoilCommand, ReleaseCommand
-from deploy_ros.validation import require_finite
 
 Command = Union[ReleaseCommand, CoilCommand]
-
-_NS_PER_S = 1_000_000_000
 
 COMMAND_LAYOUTS = {
     ReleaseCommand: (b"deploy_ros/ReleaseCommand/v2", (
@@ -48,18 +44,6 @@ COMMAND_LAYOUTS = {
 """Per command type: domain label and (field, wire type) in message order, auth_tag excluded."""
 
 _INTEGER_FORMATS = {"bool": ">?", "uint8": ">B", "uint32": ">I", "uint64": ">Q"}
-
-
-def seconds_to_nanoseconds(seconds: float) -> int:
-    """Exact nanoseconds nearest to `seconds` (no float rounding on the way)."""
-    if not math.isfinite(seconds):
-        raise ValueError(f"time {seconds!r} is not finite")
-    return round(Fraction(seconds) * _NS_PER_S)
-
-
-def nanoseconds_to_seconds(nanoseconds: int) -> float:
-    """Float seconds nearest to `nanoseconds` (correctly rounded integer division)."""
-    return nanoseconds / _NS_PER_S
 
 
 def _encode_field(name: str, wire_type: str, value) -> bytes:
@@ -128,7 +112,7 @@ class CommandGate:
     the checks shared by every actuator core before it looks at the action. Checking changes
     nothing; `admit` records the id. `last_command_id` may be restored (after a restart).
 
-    `now` is the actuator's ROS clock (the stamp reading of deploy_ros.timebase), because
+    `now` is the actuator's ROS clock (the stamp reading of deploy_ros.model.timebase), because
     `stamp_s` and `expires_s` were made on the sequencer's: expiry is a comparison of two
     processes' clocks, not a local timeout. If either clock steps by more than the tolerances,
     every command is refused (expired, or stamped in the future) until they agree again: the

@@ -16,10 +16,10 @@ from typing import Union
 
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
 
+from deploy_ros.model.messages import (
+    ConfirmStepRequest, OperatorCommandRequest, RunDeploymentGoal, ValidateSequenceRequest)
 from deploy_ros.security.auth import encode_fields
 from deploy_ros.security.keys import sign, verify
-from deploy_ros.sequencing.interfaces import (
-    ConfirmStepRequest, OperatorCommandRequest, RunDeploymentGoal, ValidateSequenceRequest)
 
 Request = Union[OperatorCommandRequest, ConfirmStepRequest, ValidateSequenceRequest, RunDeploymentGoal]
 

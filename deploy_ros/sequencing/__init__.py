@@ -1,7 +1,7 @@
 """Deployment sequencing, pure Python: the sequence file, the sequencer state machine, its journal.
 
 No ROS here: the sequencer node shell translates deploy_ros_msgs messages to and from the
-dataclasses in `interfaces` and feeds a `SequencerCore`.
+dataclasses of deploy_ros.model.messages and feeds a `SequencerCore`.
 """
 from deploy_ros.sequencing.journal import (
     Journal, JournalError, JournalInUse, JournalState, UnconfirmedFire, replay)

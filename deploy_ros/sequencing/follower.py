@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from deploy_ros.sequencing.interfaces import SequencerState, Stage
+from deploy_ros.model.messages import SequencerState, Stage
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Which actuators and mechanisms the sequencer can still hear, and which status reports it refuses.
 
-Pure: times are passed in, on the sequencer node's clocks (deploy_ros.timebase: a `Now`, or one
+Pure: times are passed in, on the sequencer node's clocks (deploy_ros.model.timebase: a `Now`, or one
 float used as both readings). A report's stamp is judged against the stamp reading (the ROS
 clock it was stamped on, in another process). Silence is counted on the steady reading, so that a
 step of this node's ROS clock neither makes every source look lost at once (forward) nor keeps a
@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 
-from deploy_ros.mock.hairpin import ActuatorState, ActuatorStatus
-from deploy_ros.timebase import Now, readings, stamp_of
+from deploy_ros.model.messages import ActuatorState, ActuatorStatus
+from deploy_ros.model.timebase import Now, readings, stamp_of
 
 COIL = "coil_mechanism"
 """The source name of the coil mechanism (its CoilState is its status)."""

@@ -5,7 +5,7 @@ thread) and returns Outputs: the commands to send, in order, and the events to p
 shell translates messages to and from the dataclasses of `interfaces` and calls `tick(now)`
 periodically so that timeouts fire.
 
-Time (deploy_ros.timebase; issue 8, clock jumps): `now` is a `Now` of two readings, or one float
+Time (deploy_ros.model.timebase): `now` is a `Now` of two readings, or one float
 used as both. The steady reading, which must never decrease, runs everything the core measures
 itself: ack and settle deadlines, the monitor's silence (time since its last accepted report),
 elapsed times. The stamp reading (the ROS clock) is what commands, events and journal records
@@ -36,13 +36,13 @@ import secrets
 from dataclasses import dataclass
 from enum import Enum, StrEnum
 
-from deploy_ros.sequencing.interfaces import (
+from deploy_ros.model.messages import (
     COIL_MOVING, AckResult, ActuatorAck, CoilAction, CoilCommand, CoilState, CoilStatus, DivergenceLevel,
     DivergenceReport, EventCode, ReleaseAction, ReleaseCommand, SequenceEvent, SequencerSnapshot,
     RELEASED_RESULTS, SequencerState, Severity, Stage)
+from deploy_ros.model.timebase import Now, readings, steady_of
 from deploy_ros.sequencing.journal import Journal, JournalError
 from deploy_ros.sequencing.sequence import RELEASE, TENSION, UNCOIL, Sequence, SequenceError, Step, validate
-from deploy_ros.timebase import Now, readings, steady_of
 
 FULL_EXTENSION = 1.0
 """UNCOIL target: the whole star uncoiled."""

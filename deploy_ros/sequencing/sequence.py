@@ -80,6 +80,11 @@ class Sequence:
     checksum: str
     declared_checksum: str | None
 
+    @property
+    def release_groups(self) -> tuple[tuple[int, ...], ...]:
+        """The squares of each release step, in the sequence's order (the scheme it runs)."""
+        return tuple(tuple(step.squares or ()) for step in self.steps if step.kind == RELEASE)
+
 
 def canonical_json(mapping: Mapping) -> str:
     """The one JSON text of a mapping that the checksum covers: sorted keys, no spaces, ASCII."""

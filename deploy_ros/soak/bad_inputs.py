@@ -18,14 +18,14 @@ from dataclasses import dataclass
 
 from rclpy.serialization import serialize_message
 
-from deploy_ros import interfaces
+from deploy_ros.model import topics
+from deploy_ros.model import messages as core
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.signing import label, sign_serialized
-from deploy_ros.security.auth import sign_command
 from deploy_ros.security import keys
+from deploy_ros.security.auth import sign_command
 from deploy_ros.security.keys import Keystore
 from deploy_ros.security.messages import Signer
-from deploy_ros.sequencing import interfaces as core
 from deploy_ros.soak.audit import FORGED_COMMAND_ID
 
 SEQUENCER, SET1, SET2, COIL = "/sequencer", "/hairpin_set1", "/hairpin_set2", "/coil_mechanism"
@@ -40,7 +40,7 @@ class BadInput:
     principal whose key signs it on the wire (None: sent as made)."""
 
     name: str
-    topic: interfaces.Topic
+    topic: topics.Topic
     nodes: tuple[str, ...]
     reason: str
     make: Callable
@@ -58,7 +58,7 @@ class BadInput:
 _forged_ids = itertools.count(FORGED_COMMAND_ID)
 
 
-def message_type(topic: interfaces.Topic):
+def message_type(topic: topics.Topic):
     """The message class of a topic of the interface plan."""
     package, kind, name = topic.type.split("/")
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
@@ -90,7 +90,7 @@ def _ack(now, result=1, command_id=None):
 
 
 def _status(now, actuator_id="set1_arm0", set_id="set1", state=0):
-    from deploy_ros.mock.hairpin import ActuatorStatus
+    from deploy_ros.model.messages import ActuatorStatus
     return translate.actuator_status_msg(ActuatorStatus(now, actuator_id, set_id, state, 0))
 
 
@@ -140,77 +140,77 @@ UNSIGNED = "carries no signature"
 
 CATALOGUE = (
     # A forger's: no key, or the key of a principal that does not send on that topic.
-    BadInput("unauthenticated ARM", interfaces.RELEASE_COMMAND, (SET1,), "unauthenticated",
+    BadInput("unauthenticated ARM", topics.RELEASE_COMMAND, (SET1,), "unauthenticated",
              lambda now, ks, _: _release(now, ks, sign=False)),
-    BadInput("forged tag on a FIRE", interfaces.RELEASE_COMMAND, (SET2,), "authentication failed",
+    BadInput("forged tag on a FIRE", topics.RELEASE_COMMAND, (SET2,), "authentication failed",
              lambda now, ks, _: _release(now, ks, tag=secrets.token_bytes(64), actuator_id="set2_arm0",
                                          set_id="set2", action=core.ReleaseAction.FIRE)),
-    BadInput("unauthenticated UNCOIL", interfaces.COIL_COMMAND, (COIL,), "unauthenticated",
+    BadInput("unauthenticated UNCOIL", topics.COIL_COMMAND, (COIL,), "unauthenticated",
              lambda now, ks, _: _coil(now, ks, sign=False)),
-    BadInput("unsigned RELEASED status", interfaces.ACTUATOR_STATUS, STATUS_READERS, UNSIGNED,
+    BadInput("unsigned RELEASED status", topics.ACTUATOR_STATUS, STATUS_READERS, UNSIGNED,
              lambda now, ks, _: _status(now, actuator_id="set2_arm0", set_id="set2", state=3)),
-    BadInput("RELEASED status signed by another actuator", interfaces.ACTUATOR_STATUS,
+    BadInput("RELEASED status signed by another actuator", topics.ACTUATOR_STATUS,
              STATUS_READERS, "not set2_arm1's",
              lambda now, ks, _: _status(now, actuator_id="set2_arm1", set_id="set2", state=3), "set1_arm0"),
-    BadInput("unsigned RELEASED ack", interfaces.ACTUATOR_ACK, (SEQUENCER,), UNSIGNED,
+    BadInput("unsigned RELEASED ack", topics.ACTUATOR_ACK, (SEQUENCER,), UNSIGNED,
              lambda now, ks, _: _ack(now, command_id=1)),
-    BadInput("unsigned coil state EXTENDED", interfaces.COIL_STATE, (SEQUENCER,), UNSIGNED,
+    BadInput("unsigned coil state EXTENDED", topics.COIL_STATE, (SEQUENCER,), UNSIGNED,
              lambda now, ks, _: _coil_state(now, state=2, extension=1.0)),
-    BadInput("coil state EXTENDED signed by an actuator", interfaces.COIL_STATE, (SEQUENCER,),
+    BadInput("coil state EXTENDED signed by an actuator", topics.COIL_STATE, (SEQUENCER,),
              "not coil_mechanism's", lambda now, ks, _: _coil_state(now, state=2, extension=1.0), "set1_arm2"),
-    BadInput("unsigned monitor report: settled", interfaces.DIVERGENCE, (SEQUENCER,), UNSIGNED,
+    BadInput("unsigned monitor report: settled", topics.DIVERGENCE, (SEQUENCER,), UNSIGNED,
              lambda now, ks, _: _report(now, step_index=1, step_settled=True)),
-    BadInput("monitor report signed by the predictor", interfaces.DIVERGENCE, (SEQUENCER,), "not monitor's",
+    BadInput("monitor report signed by the predictor", topics.DIVERGENCE, (SEQUENCER,), "not monitor's",
              lambda now, ks, _: _report(now, level=2), keys.PREDICTOR),
-    BadInput("unsigned measured configuration", interfaces.MEASURED_CONFIGURATION, MONITORING, UNSIGNED,
+    BadInput("unsigned measured configuration", topics.MEASURED_CONFIGURATION, MONITORING, UNSIGNED,
              lambda now, ks, template: _configuration(template, now, _unknown_strip)),
-    BadInput("unsigned expected configuration", interfaces.EXPECTED_CONFIGURATION, ("/monitor",), UNSIGNED,
+    BadInput("unsigned expected configuration", topics.EXPECTED_CONFIGURATION, ("/monitor",), UNSIGNED,
              lambda now, ks, template: _configuration(template, now, _progress)),
-    BadInput("unsigned sequence state", interfaces.SEQUENCE_STATE, FOLLOWERS, UNSIGNED,
+    BadInput("unsigned sequence state", topics.SEQUENCE_STATE, FOLLOWERS, UNSIGNED,
              lambda now, ks, _: _state(now, step_index=2)),
-    BadInput("status of an actuator the run does not have", interfaces.ACTUATOR_STATUS,
+    BadInput("status of an actuator the run does not have", topics.ACTUATOR_STATUS,
              STATUS_READERS, "not a principal",
              lambda now, ks, _: _status(now, actuator_id="set9_arm0", set_id="set9")),
     # A faulty sender's: signed by the principal of the topic, refused for what it says.
-    BadInput("expired FIRE", interfaces.RELEASE_COMMAND, (SET1,), "expired",
+    BadInput("expired FIRE", topics.RELEASE_COMMAND, (SET1,), "expired",
              lambda now, ks, _: _release(now - 5.0, ks, expires_s=now - 4.0, action=core.ReleaseAction.FIRE)),
-    BadInput("ARM valid for an hour", interfaces.RELEASE_COMMAND, (SET1,), "valid for",
+    BadInput("ARM valid for an hour", topics.RELEASE_COMMAND, (SET1,), "valid for",
              lambda now, ks, _: _release(now, ks, expires_s=now + 3600.0)),
-    BadInput("ARM stamped in the future", interfaces.RELEASE_COMMAND, (SET2,), "in the future",
+    BadInput("ARM stamped in the future", topics.RELEASE_COMMAND, (SET2,), "in the future",
              lambda now, ks, _: _release(now + 5.0, ks, expires_s=now + 6.0, actuator_id="set2_arm1",
                                          set_id="set2")),
-    BadInput("ARM to the wrong set", interfaces.RELEASE_COMMAND, (SET1,), "set_id",
+    BadInput("ARM to the wrong set", topics.RELEASE_COMMAND, (SET1,), "set_id",
              lambda now, ks, _: _release(now, ks, actuator_id="set1_arm1", set_id="set2")),
-    BadInput("unknown release action", interfaces.RELEASE_COMMAND, (SET2,), "unknown action",
+    BadInput("unknown release action", topics.RELEASE_COMMAND, (SET2,), "unknown action",
              lambda now, ks, _: _release(now, ks, actuator_id="set2_arm2", set_id="set2", action=9)),
-    BadInput("UNCOIL at a NaN rate", interfaces.COIL_COMMAND, (COIL,), "not finite",
+    BadInput("UNCOIL at a NaN rate", topics.COIL_COMMAND, (COIL,), "not finite",
              lambda now, ks, _: _coil(now, ks, tag=secrets.token_bytes(64), rate_rad_s=math.nan)),
-    BadInput("coil command stamped in the future", interfaces.COIL_COMMAND, (COIL,), "in the future",
+    BadInput("coil command stamped in the future", topics.COIL_COMMAND, (COIL,), "in the future",
              lambda now, ks, _: _coil(now + 5.0, ks, expires_s=now + 6.0)),
-    BadInput("status naming the wrong set", interfaces.ACTUATOR_STATUS, (SEQUENCER, "/structure_simulator"),
+    BadInput("status naming the wrong set", topics.ACTUATOR_STATUS, (SEQUENCER, "/structure_simulator"),
              "names set", lambda now, ks, _: _status(now + 0.001, actuator_id="set2_arm3", set_id="set1"),
              "set2_arm3"),
-    BadInput("status stamped in the future", interfaces.ACTUATOR_STATUS, (SEQUENCER, "/structure_simulator"),
+    BadInput("status stamped in the future", topics.ACTUATOR_STATUS, (SEQUENCER, "/structure_simulator"),
              "in the future", lambda now, ks, _: _status(now + 5.0, actuator_id="set1_arm3"), "set1_arm3"),
-    BadInput("ack of a command never sent", interfaces.ACTUATOR_ACK, (SEQUENCER,), "unknown command id",
+    BadInput("ack of a command never sent", topics.ACTUATOR_ACK, (SEQUENCER,), "unknown command id",
              lambda now, ks, _: _ack(now), "set1_arm0"),
-    BadInput("coil state with an infinite extension", interfaces.COIL_STATE, (SEQUENCER,), "not finite",
+    BadInput("coil state with an infinite extension", topics.COIL_STATE, (SEQUENCER,), "not finite",
              lambda now, ks, _: _coil_state(now, extension=math.inf), keys.COIL_MECHANISM),
-    BadInput("coil state of unknown state", interfaces.COIL_STATE, (SEQUENCER,), "is not a CoilState",
+    BadInput("coil state of unknown state", topics.COIL_STATE, (SEQUENCER,), "is not a CoilState",
              lambda now, ks, _: _coil_state(now, state=42), keys.COIL_MECHANISM),
-    BadInput("monitor report of level 7", interfaces.DIVERGENCE, (SEQUENCER,), "is not a level",
+    BadInput("monitor report of level 7", topics.DIVERGENCE, (SEQUENCER,), "is not a level",
              lambda now, ks, _: _report(now, level=7), keys.MONITOR),
-    BadInput("stale monitor report", interfaces.DIVERGENCE, (SEQUENCER,), "is stale",
+    BadInput("stale monitor report", topics.DIVERGENCE, (SEQUENCER,), "is stale",
              lambda now, ks, _: _report(now - 10.0), keys.MONITOR),
-    BadInput("measured configuration with a NaN fold", interfaces.MEASURED_CONFIGURATION, ("/monitor",),
+    BadInput("measured configuration with a NaN fold", topics.MEASURED_CONFIGURATION, ("/monitor",),
              "non-finite", lambda now, ks, template: _configuration(template, now, _nan_fold), keys.SENSOR),
-    BadInput("measured configuration of an unknown strip", interfaces.MEASURED_CONFIGURATION, ("/monitor",),
+    BadInput("measured configuration of an unknown strip", topics.MEASURED_CONFIGURATION, ("/monitor",),
              "unknown strip", lambda now, ks, template: _configuration(template, now, _unknown_strip), keys.SENSOR),
-    BadInput("expected configuration 200 % along its step", interfaces.EXPECTED_CONFIGURATION, ("/monitor",),
+    BadInput("expected configuration 200 % along its step", topics.EXPECTED_CONFIGURATION, ("/monitor",),
              "step_progress", lambda now, ks, template: _configuration(template, now, _progress), keys.PREDICTOR),
-    BadInput("sequence state of step 9 of 4", interfaces.SEQUENCE_STATE, FOLLOWERS, "outside the 4 steps",
+    BadInput("sequence state of step 9 of 4", topics.SEQUENCE_STATE, FOLLOWERS, "outside the 4 steps",
              lambda now, ks, _: _state(now, step_index=9), keys.SEQUENCER),
-    BadInput("sequence state stamped in the future", interfaces.SEQUENCE_STATE, FOLLOWERS, "in the future",
+    BadInput("sequence state stamped in the future", topics.SEQUENCE_STATE, FOLLOWERS, "in the future",
              lambda now, ks, _: _state(now, stamp_s=now + 5.0), keys.SEQUENCER),
 )
 """Every entry: refused by its nodes with the reason, and nothing changes."""

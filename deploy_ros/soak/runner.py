@@ -22,15 +22,16 @@ from pathlib import Path
 
 import yaml
 
-from deploy_ros import interfaces
 from deploy_ros.kinematics.config import DEFAULT_STRUCTURE
 from deploy_ros.launcher.config import DEFAULT_CONFIG
 from deploy_ros.launcher.processes import die_with_parent
-from deploy_ros.launcher.progress import STATES, name_of
+from deploy_ros.launcher.progress import name_of
+from deploy_ros.model import topics
+from deploy_ros.model.messages import ActuatorState, SequencerState
+from deploy_ros.model.timebase import nanoseconds_to_seconds
 from deploy_ros.security.keys import Keystore
 from deploy_ros.sequencing import DEFAULT_SEQUENCE
 from deploy_ros.soak.audit import FORGED_COMMAND_ID, Injection, Observation, refused
-from deploy_ros.mock.hairpin import ActuatorState
 from deploy_ros.soak.bad_inputs import CATALOGUE, message_type
 from deploy_ros.soak.faults import BAD_INPUTS_AT_S, FaultPlan
 
@@ -178,15 +179,15 @@ class _Operator:
         self.status: dict[str, int] = {}
         self.template: StructureConfiguration | None = None
         node = self.node
-        handlers = ((ReleaseCommand, interfaces.RELEASE_COMMAND, self._on_release),
-                    (CoilCommand, interfaces.COIL_COMMAND, self._on_coil_command),
-                    (ActuatorStatus, interfaces.ACTUATOR_STATUS, self._on_status),
-                    (ActuatorAck, interfaces.ACTUATOR_ACK, self._on_ack),
-                    (CoilState, interfaces.COIL_STATE, self._on_coil_state),
-                    (SequenceState, interfaces.SEQUENCE_STATE, self._on_state),
-                    (SequenceEvent, interfaces.SEQUENCE_EVENTS, self._on_event),
-                    (InputRejection, interfaces.INPUT_REJECTIONS, self._on_rejection),
-                    (StructureConfiguration, interfaces.MEASURED_CONFIGURATION, self._on_measured))
+        handlers = ((ReleaseCommand, topics.RELEASE_COMMAND, self._on_release),
+                    (CoilCommand, topics.COIL_COMMAND, self._on_coil_command),
+                    (ActuatorStatus, topics.ACTUATOR_STATUS, self._on_status),
+                    (ActuatorAck, topics.ACTUATOR_ACK, self._on_ack),
+                    (CoilState, topics.COIL_STATE, self._on_coil_state),
+                    (SequenceState, topics.SEQUENCE_STATE, self._on_state),
+                    (SequenceEvent, topics.SEQUENCE_EVENTS, self._on_event),
+                    (InputRejection, topics.INPUT_REJECTIONS, self._on_rejection),
+                    (StructureConfiguration, topics.MEASURED_CONFIGURATION, self._on_measured))
         for type_, topic, handler in handlers:
             node.create_subscription(type_, topic.name, handler, topic_qos(topic))
         self.publishers = {}
@@ -194,15 +195,15 @@ class _Operator:
             if bad.topic.name not in self.publishers:
                 self.publishers[bad.topic.name] = node.create_publisher(
                     message_type(bad.topic), bad.topic.name, topic_qos(bad.topic))
-        self.action = ActionClient(node, RunDeployment, interfaces.RUN_DEPLOYMENT.name)
-        self.resume_client = node.create_client(OperatorCommand, interfaces.RESUME.name)
+        self.action = ActionClient(node, RunDeployment, topics.RUN_DEPLOYMENT.name)
+        self.resume_client = node.create_client(OperatorCommand, topics.RESUME.name)
         self.requests = OperatorRequests(node, None)
         self.parameter_clients = {}
         self.goal_response = self.goal_result = None
         self.goal_sent_at = 0.0
 
     def now(self) -> float:
-        return self.node.get_clock().now().nanoseconds / 1e9
+        return nanoseconds_to_seconds(self.node.get_clock().now().nanoseconds)
 
     def spin(self, seconds: float = 0.05) -> None:
         self.executor.spin_once(timeout_sec=seconds)
@@ -391,7 +392,7 @@ def _state_text(state) -> str:
     """A SequenceState for an outcome: its name, and its reason when it gives one."""
     if state is None:
         return "unknown (no state heard)"
-    name = name_of(STATES, state.state)
+    name = name_of(SequencerState, state.state)
     return f"{name}: {state.reason}" if state.reason else f"{name} (no reason given)"
 
 

@@ -1,4 +1,5 @@
-"""The two time bases of a node, as the pure cores take them (issue 8: clock jumps).
+"""The two time bases of a node, as the pure cores take them, and the one exact conversion between
+float seconds and the messages' integer nanoseconds.
 
 A node reads two clocks, and every time it uses is one or the other:
 
@@ -17,10 +18,18 @@ A node reads two clocks, and every time it uses is one or the other:
 Rule of thumb: a difference of two readings of one node's own clock is steady; anything compared
 with a stamp, or sent as one, is stamp. The cores take `now` as either a `Now` (both readings,
 from the node shell) or one float used as both (one clock: tests, offline evaluation).
+
+Times are float seconds in the cores, integer nanoseconds on the wire (builtin_interfaces/Time,
+rclpy Time, signed canonical bytes). Every crossing goes through the functions below: for any
+finite float s, sec_nanosec(s) read back by from_sec_nanosec gives a float with the same
+nanoseconds, so a stamp that is signed, sent and received is the stamp that was signed
+(rclpy's float helpers may be off by one nanosecond).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 
 @dataclass(frozen=True)
@@ -46,3 +55,28 @@ def stamp_of(now: Now | float) -> float:
 def steady_of(now: Now | float) -> float:
     """The steady reading of `now`."""
     return readings(now)[0]
+
+
+NANOSECONDS_PER_SECOND = 1_000_000_000
+
+
+def seconds_to_nanoseconds(seconds: float) -> int:
+    """Exact nanoseconds nearest to `seconds` (no float rounding on the way)."""
+    if not math.isfinite(seconds):
+        raise ValueError(f"time {seconds!r} is not finite")
+    return round(Fraction(seconds) * NANOSECONDS_PER_SECOND)
+
+
+def nanoseconds_to_seconds(nanoseconds: int) -> float:
+    """Float seconds nearest to `nanoseconds` (correctly rounded integer division)."""
+    return nanoseconds / NANOSECONDS_PER_SECOND
+
+
+def sec_nanosec(seconds: float) -> tuple[int, int]:
+    """(sec, nanosec) of a builtin_interfaces/Time for float seconds, exact to the nanosecond."""
+    return divmod(seconds_to_nanoseconds(seconds), NANOSECONDS_PER_SECOND)
+
+
+def from_sec_nanosec(sec: int, nanosec: int) -> float:
+    """Float seconds of a builtin_interfaces/Time's (sec, nanosec)."""
+    return nanoseconds_to_seconds(sec * NANOSECONDS_PER_SECOND + nanosec)

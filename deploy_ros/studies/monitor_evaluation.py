@@ -21,17 +21,17 @@ from typing import Sequence
 
 import numpy as np
 
-from deploy_ros.configuration import ARMS, LATCHED_PROGRESS, SENSOR_NOISE_SPEC
 from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, load_structure
 from deploy_ros.mock.structure import INCOMPLETE_PROGRESS, Plant, PlantSpec
+from deploy_ros.model.messages import DivergenceLevel
+from deploy_ros.model.structure import ARMS, LATCHED_PROGRESS, SENSOR_NOISE_SPEC
+from deploy_ros.model.validation import require_finite_fields
 from deploy_ros.monitoring.monitor import MonitorConfig, build_shape_judge
 from deploy_ros.monitoring.progress import ProgressJudge
 from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings, crossing_time_s
 from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.plan import DeploymentPlan
-from deploy_ros.sequencing.interfaces import DivergenceLevel
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
-from deploy_ros.validation import require_finite_fields
 
 _WARN = int(DivergenceLevel.WARN)
 

@@ -18,6 +18,9 @@ CHANNELS = ("inner_fold_deg", "outer_fold_deg", "strip_rotation_deg", "deployed_
 FOLDED, PARTIAL, FULL, DEPLOYED = 0, 1, 2, 3
 """Phase of one strip (same numbering as deploy_ros_msgs/SquareConfiguration)."""
 
+N_POINTS = 8
+"""Key points of one strip: A, B, C, D, E, F, B', E' (SquareConfiguration.key_points)."""
+
 
 @dataclass(frozen=True)
 class StructureSample:
@@ -25,7 +28,7 @@ class StructureSample:
 
     values[c, arm, square] is channel CHANNELS[c] of square loop `square` (0 = innermost) on
     arm `arm`; phases[arm, square] is the strip phase; points[arm, square] (optional) are the
-    8 key points A, B, C, D, E, F, B', E' of that strip in its arm's half-strip frame (m).
+    N_POINTS key points A, B, C, D, E, F, B', E' of that strip in its arm's half-strip frame (m).
     """
 
     stamp_s: float
@@ -39,8 +42,8 @@ class StructureSample:
             raise ValueError(f"values must have shape ({len(CHANNELS)}, arms, squares), got {self.values.shape}")
         if self.phases.shape != self.values.shape[1:]:
             raise ValueError(f"phases shape {self.phases.shape} does not match values {self.values.shape[1:]}")
-        if self.points is not None and self.points.shape != self.values.shape[1:] + (8, 3):
-            raise ValueError(f"points shape {self.points.shape} is not {self.values.shape[1:] + (8, 3)}")
+        if self.points is not None and self.points.shape != self.values.shape[1:] + (N_POINTS, 3):
+            raise ValueError(f"points shape {self.points.shape} is not {self.values.shape[1:] + (N_POINTS, 3)}")
 
     @property
     def n_squares(self) -> int:

@@ -9,15 +9,15 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from deploy_ros import interfaces
-from deploy_ros.configuration import ARMS, CHANNELS
+from deploy_ros.model import topics
+from deploy_ros.model.messages import (
+    AckResult, CoilAction, DivergenceLevel, ReleaseAction, SequencerState, Severity)
+from deploy_ros.model.structure import ARMS, CHANNELS
 from deploy_ros.monitoring.channels import STRIP_CHANNELS
 from deploy_ros.plotting.paper_figures import SQUARE_COLORS
 from deploy_ros.plotting.structure3d import draw_structure
 from deploy_ros.recording.analysis import Period, StepSpan
 from deploy_ros.recording.run_record import ConfigurationSeries, RunRecord
-from deploy_ros.sequencing.interfaces import (
-    AckResult, CoilAction, DivergenceLevel, ReleaseAction, SequencerState, Severity)
 
 DPI = 110
 CHANNEL_LABELS = {"inner_fold_deg": ("inner fold B'E'", "interior angle [deg]"),
@@ -87,23 +87,23 @@ def timeline_chart(record: RunRecord, spans: list[StepSpan], holds: list[Period]
         ax.broken_barh([(span.start, span.end - span.start)], (y - 0.35, 0.7), color=f"C{i % 10}", alpha=0.6)
         ax.text(span.start + (span.end - span.start) / 2, y, span.id, ha="center", va="center", fontsize=7)
     for name, topic, value_of, colors in (
-            ("sequencer state", interfaces.SEQUENCE_STATE.name, lambda m: m.state, STATE_COLORS),
-            ("monitor verdict", interfaces.DIVERGENCE.name, lambda m: m.level, LEVEL_COLORS)):
+            ("sequencer state", topics.SEQUENCE_STATE.name, lambda m: m.state, STATE_COLORS),
+            ("monitor verdict", topics.DIVERGENCE.name, lambda m: m.level, LEVEL_COLORS)):
         for start, end, value in _segments(record.on(topic), value_of):
             ax.broken_barh([(start, max(end - start, 0.05))], (lane[name] - 0.3, 0.6),
                            color=colors.get(value, "k"))
-    for t, msg in record.on(interfaces.COIL_COMMAND.name):
+    for t, msg in record.on(topics.COIL_COMMAND.name):
         ax.plot(t, lane["coil commands"], COIL_MARKERS.get(msg.action, "o"), color="k", markersize=7)
-    actuators = sorted({msg.actuator_id for _, msg in record.on(interfaces.RELEASE_COMMAND.name)}
-                       | {msg.actuator_id for _, msg in record.on(interfaces.ACTUATOR_ACK.name)})
+    actuators = sorted({msg.actuator_id for _, msg in record.on(topics.RELEASE_COMMAND.name)}
+                       | {msg.actuator_id for _, msg in record.on(topics.ACTUATOR_ACK.name)})
     offset = {a: 0.12 * (i % ARMS - (ARMS - 1) / 2) for i, a in enumerate(actuators)}
-    for t, msg in record.on(interfaces.RELEASE_COMMAND.name):
+    for t, msg in record.on(topics.RELEASE_COMMAND.name):
         ax.plot(t, lane["release commands"] + offset[msg.actuator_id], RELEASE_MARKERS.get(msg.action, "o"),
                 color="C3" if msg.action == ReleaseAction.FIRE else "C0", markersize=6)
-    for t, msg in record.on(interfaces.ACTUATOR_ACK.name):
+    for t, msg in record.on(topics.ACTUATOR_ACK.name):
         ax.plot(t, lane["acknowledgements"] + offset[msg.actuator_id], "o", markersize=4,
                 color=ACK_COLORS.get(msg.result, "k"))
-    for t, msg in record.on(interfaces.SEQUENCE_EVENTS.name):
+    for t, msg in record.on(topics.SEQUENCE_EVENTS.name):
         ax.plot(t, lane["sequencer events"], "|", markersize=14, markeredgewidth=2,
                 color=SEVERITY_COLORS.get(msg.severity, "k"))
     for hold in holds:

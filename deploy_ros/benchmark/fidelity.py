@@ -2,9 +2,9 @@
 
 The levels differ in physics, each adding one effect to the one before: "nominal-path" (the
 kinematic path at the plan's smoothstep timing), "one-dof" (the released squares share one
-fold progress, dynamics of .model), "dof-per-square" (each released square its own progress,
-coupled by the z-stacking and the tension-only cords, .coupled), "cord-tension" (plus the cord
-retractor's pull) and "per-arm" (plus each of the four arms with its own properties, drawn
+fold progress, dynamics of dynamics.model), "dof-per-square" (each released square its own
+progress, coupled by the z-stacking and the tension-only cords, dynamics.coupled),
+"cord-tension" (plus the cord retractor's pull) and "per-arm" (plus each of the four arms with its own properties, drawn
 around the nominal with ARM_SCATTER: the most faithful level, the yardstick). Each level is
 measured against it on the scene's workload: cost = CPU time (time.process_time) of the
 integrations plus the configurations at the scene's rate; error = worst key-point coordinate
@@ -22,14 +22,14 @@ from typing import Mapping
 import numpy as np
 import yaml
 
-from ..configuration import ARMS
+from ..dynamics.coupled import build_coupled_model, integrate_coupled
+from ..dynamics.integrate import DEFAULT_DYNAMICS_METHOD, dynamics_method, latch_time_error
+from ..dynamics.model import build_step_model
+from ..dynamics.properties import PROTOTYPE, PrototypeProperties
 from ..kinematics.module import Module, module_from_progress, scheme_progress
 from ..model.files import config_path
+from ..model.structure import ARMS
 from ..prediction.plan import smoothstep
-from .coupled import build_coupled_model, integrate_coupled
-from .integrate import DEFAULT_DYNAMICS_METHOD, dynamics_method, latch_time_error
-from .model import build_step_model
-from .properties import PROTOTYPE, PrototypeProperties
 
 DEFAULT_SCENES = config_path("scenes.yaml")
 NOMINAL_RELEASE_S = 2.0

@@ -1,9 +1,9 @@
-"""Plain-Python mirrors of the deploy_ros_msgs messages the sequencer consumes and produces.
+"""Plain-Python mirrors of the deploy_ros_msgs messages the cores consume and produce.
 
-Field for field the same as msg_defs/ (same names, same constants) so that the ROS node shell
-translates with no logic. Times (stamp_s, expires_s) are float seconds of the sender's ROS
-clock, the stamp reading of deploy_ros.timebase (builtin_interfaces/Time and std_msgs/Header
-stamps in the messages). Left to the node shell:
+Field for field the same as msg_defs/ (same names, same constants, test_model checks them) so
+that the ROS node shells translate with no logic. Times (stamp_s, expires_s) are float seconds
+of the sender's ROS clock, the stamp reading of deploy_ros.model.timebase
+(builtin_interfaces/Time and std_msgs/Header stamps in the messages). Left to the node shell:
 `auth_tag` (signed by the security layer after the core decides the command, or by the
 operator's client for the requests) and the
 DivergenceReport `channels` (the sequencer reacts only to the verdict).
@@ -56,6 +56,16 @@ class AckResult(IntEnum):
 
 RELEASED_RESULTS = (AckResult.RELEASED, AckResult.ALREADY_RELEASED)
 """Acknowledgements that mean the hairpin is out."""
+
+
+class ActuatorState(IntEnum):
+    """deploy_ros_msgs/ActuatorStatus state constants."""
+
+    SAFE = 0
+    ARMED = 1
+    FIRING = 2
+    RELEASED = 3
+    FAULT = 4
 
 
 class CoilAction(IntEnum):
@@ -169,6 +179,18 @@ class ActuatorAck:
     action: int
     result: int
     reason: str = ""
+
+
+@dataclass(frozen=True)
+class ActuatorStatus:
+    """deploy_ros_msgs/ActuatorStatus (stamp in float seconds)."""
+
+    stamp_s: float
+    actuator_id: str
+    set_id: str
+    state: ActuatorState
+    last_command_id: int
+    fault: str = ""
 
 
 @dataclass(frozen=True)
