@@ -6,13 +6,13 @@ import time
 
 from system_harness import ALL_ACTUATORS, launch, observe, run_to_exit, system_config
 
-from deploy_ros import interfaces
+from deploy_ros.model import topics
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.signing import label, sign_serialized
 from deploy_ros.security.keys import Keystore
 from deploy_ros.security.messages import Signer
-from deploy_ros.sequencing import interfaces as core
+from deploy_ros.model import messages as core
 
 COMPROMISED = "set1_arm2"
 """The actuator whose private key the attacker holds: it may speak for itself, for no one else."""
@@ -29,15 +29,15 @@ def test_forgeries_and_replays_during_a_deployment_fire_reorder_and_abort_nothin
     run_dir = tmp_path / "run"
     launcher = launch(spawn, system_config(tmp_path, uncoil_rate=1.0), run_dir)
     publishers = {topic.name: node.create_publisher(type_, topic.name, topic_qos(topic)) for type_, topic in (
-        (CoilState, interfaces.COIL_STATE), (CoilCommand, interfaces.COIL_COMMAND),
-        (DivergenceReport, interfaces.DIVERGENCE), (ActuatorAck, interfaces.ACTUATOR_ACK),
-        (ActuatorStatus, interfaces.ACTUATOR_STATUS), (ReleaseCommand, interfaces.RELEASE_COMMAND),
-        (StructureConfiguration, interfaces.MEASURED_CONFIGURATION), (SequenceState, interfaces.SEQUENCE_STATE))}
+        (CoilState, topics.COIL_STATE), (CoilCommand, topics.COIL_COMMAND),
+        (DivergenceReport, topics.DIVERGENCE), (ActuatorAck, topics.ACTUATOR_ACK),
+        (ActuatorStatus, topics.ACTUATOR_STATUS), (ReleaseCommand, topics.RELEASE_COMMAND),
+        (StructureConfiguration, topics.MEASURED_CONFIGURATION), (SequenceState, topics.SEQUENCE_STATE))}
     raw_coil, measured, forged_counters, done = [], [], set(), set()
-    node.create_subscription(CoilState, interfaces.COIL_STATE.name, raw_coil.append, topic_qos(interfaces.COIL_STATE),
+    node.create_subscription(CoilState, topics.COIL_STATE.name, raw_coil.append, topic_qos(topics.COIL_STATE),
                              raw=True)
-    node.create_subscription(StructureConfiguration, interfaces.MEASURED_CONFIGURATION.name, measured.append,
-                             topic_qos(interfaces.MEASURED_CONFIGURATION))
+    node.create_subscription(StructureConfiguration, topics.MEASURED_CONFIGURATION.name, measured.append,
+                             topic_qos(topics.MEASURED_CONFIGURATION))
 
     def now() -> float:
         return node.get_clock().now().nanoseconds * 1e-9
@@ -67,35 +67,35 @@ def test_forgeries_and_replays_during_a_deployment_fire_reorder_and_abort_nothin
             done.add("coil")
             extended = translate.coil_state_msg(core.CoilState(
                 now(), CoilState.EXTENDED, coil.drum_angle_rad, 1.0, 0.0, True, 0.0, coil.last_command_id))
-            send(interfaces.COIL_STATE, extended)  # the forged EXTENDED that once fired set 1 while coiled
-            send(interfaces.COIL_STATE, extended, signed_by=COMPROMISED)  # an actuator speaking for the coil
-            publishers[interfaces.COIL_STATE.name].publish(raw_coil[-1])  # a replay of the coil's own state
+            send(topics.COIL_STATE, extended)  # the forged EXTENDED that once fired set 1 while coiled
+            send(topics.COIL_STATE, extended, signed_by=COMPROMISED)  # an actuator speaking for the coil
+            publishers[topics.COIL_STATE.name].publish(raw_coil[-1])  # a replay of the coil's own state
             next_id = coil.last_command_id + 1  # a forged coil command with the sequencer's next id
-            publishers[interfaces.COIL_COMMAND.name].publish(translate.coil_command_msg(core.CoilCommand(
+            publishers[topics.COIL_COMMAND.name].publish(translate.coil_command_msg(core.CoilCommand(
                 now(), now() + 1.0, next_id, 0, core.CoilAction.STOP)))
         if state.step_id == "release_set1" and state.stage == SequenceState.STAGE_SETTLING and "report" not in done:
             done.add("report")
             settled = translate.divergence_report_msg(_verdict(now(), state.step_index))
-            send(interfaces.DIVERGENCE, settled)  # the forged "settled" that once fired set 2 early
-            send(interfaces.DIVERGENCE, settled, signed_by=COMPROMISED)
-            send(interfaces.SEQUENCE_STATE, _state(now(), state.step_index + 2))
+            send(topics.DIVERGENCE, settled)  # the forged "settled" that once fired set 2 early
+            send(topics.DIVERGENCE, settled, signed_by=COMPROMISED)
+            send(topics.SEQUENCE_STATE, _state(now(), state.step_index + 2))
         set2_arms = [c for _, c in seen.commands if c.set_id == "set2" and c.action == ReleaseCommand.ARM]
         if set2_arms and "acks" not in done:
             done.add("acks")
             arm = set2_arms[-1]  # a copied ALREADY_RELEASED racing the genuine ACCEPTED
-            send(interfaces.ACTUATOR_ACK, translate.ack_msg(core.ActuatorAck(
+            send(topics.ACTUATOR_ACK, translate.ack_msg(core.ActuatorAck(
                 now(), arm.actuator_id, arm.command_id, int(arm.action), core.AckResult.ALREADY_RELEASED)))
-            send(interfaces.ACTUATOR_STATUS, translate.actuator_status_msg(_released_status(now(), "set2_arm0")))
+            send(topics.ACTUATOR_STATUS, translate.actuator_status_msg(_released_status(now(), "set2_arm0")))
             if measured:
                 wrong = measured[-1]
                 wrong.header.stamp = translate.to_time(now())
                 wrong.squares[0].outer_fold_deg += 30.0
-                publishers[interfaces.MEASURED_CONFIGURATION.name].publish(wrong)  # tampered, its tag kept
-                send(interfaces.MEASURED_CONFIGURATION, wrong)
+                publishers[topics.MEASURED_CONFIGURATION.name].publish(wrong)  # tampered, its tag kept
+                send(topics.MEASURED_CONFIGURATION, wrong)
         for _, command in seen.commands:  # every genuine FIRE replayed at once, racing the original
             if command.action == ReleaseCommand.FIRE and command.command_id not in replayed_fires:
                 replayed_fires.add(command.command_id)
-                publishers[interfaces.RELEASE_COMMAND.name].publish(command)
+                publishers[topics.RELEASE_COMMAND.name].publish(command)
 
     deadline = time.monotonic() + 120
     while launcher.poll() is None and time.monotonic() < deadline:
@@ -124,17 +124,17 @@ def test_forgeries_and_replays_during_a_deployment_fire_reorder_and_abort_nothin
         return any(r.node == node_name and r.interface == topic.name and fragment in r.reason
                    for _, r in seen.rejections)
     for node_name, topic, fragment in (
-            ("/sequencer", interfaces.COIL_STATE, "carries no signature"),
-            ("/sequencer", interfaces.COIL_STATE, "not coil_mechanism's"),
-            ("/sequencer", interfaces.COIL_STATE, "replayed"),
-            ("/coil_mechanism", interfaces.COIL_COMMAND, "unauthenticated"),
-            ("/sequencer", interfaces.DIVERGENCE, "carries no signature"),
-            ("/sequencer", interfaces.DIVERGENCE, "not monitor's"),
-            ("/monitor", interfaces.SEQUENCE_STATE, "carries no signature"),
-            ("/sequencer", interfaces.ACTUATOR_ACK, "carries no signature"),
-            ("/sequencer", interfaces.ACTUATOR_STATUS, "carries no signature"),
-            ("/monitor", interfaces.MEASURED_CONFIGURATION, "not sensor's"),
-            ("/monitor", interfaces.MEASURED_CONFIGURATION, "carries no signature")):
+            ("/sequencer", topics.COIL_STATE, "carries no signature"),
+            ("/sequencer", topics.COIL_STATE, "not coil_mechanism's"),
+            ("/sequencer", topics.COIL_STATE, "replayed"),
+            ("/coil_mechanism", topics.COIL_COMMAND, "unauthenticated"),
+            ("/sequencer", topics.DIVERGENCE, "carries no signature"),
+            ("/sequencer", topics.DIVERGENCE, "not monitor's"),
+            ("/monitor", topics.SEQUENCE_STATE, "carries no signature"),
+            ("/sequencer", topics.ACTUATOR_ACK, "carries no signature"),
+            ("/sequencer", topics.ACTUATOR_STATUS, "carries no signature"),
+            ("/monitor", topics.MEASURED_CONFIGURATION, "not sensor's"),
+            ("/monitor", topics.MEASURED_CONFIGURATION, "carries no signature")):
         assert refused(node_name, topic, fragment), (node_name, topic.name, fragment)
     print(f"\nattacks refused: {len(seen.rejections)} rejections; FIREs replayed: {len(replayed_fires)}; "
           f"deployment completed with every hairpin fired once, in order")
@@ -154,5 +154,5 @@ def _state(stamp_s: float, step_index: int):
 
 
 def _released_status(stamp_s: float, actuator_id: str):
-    from deploy_ros.mock.hairpin import ActuatorState, ActuatorStatus
+    from deploy_ros.model.messages import ActuatorState, ActuatorStatus
     return ActuatorStatus(stamp_s, actuator_id, "set2", ActuatorState.RELEASED, 0)

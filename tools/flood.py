@@ -50,21 +50,21 @@ def flood(topic: str, rate: float, stop: threading.Event, out: dict) -> None:
     from deploy_ros_msgs.msg import ActuatorStatus, DivergenceReport, SequenceState, StructureConfiguration
     from rclpy.executors import SingleThreadedExecutor
 
-    from deploy_ros import interfaces
+    from deploy_ros.model import topics
     from deploy_ros.nodes.qos import topic_qos
 
     types = {TOPICS["status"]: ActuatorStatus, TOPICS["measured"]: StructureConfiguration,
              TOPICS["divergence"]: DivergenceReport}
-    plan = {t.name: t for t in interfaces.TOPICS}
+    plan = {t.name: t for t in topics.TOPICS}
     rclpy.init()
     node = rclpy.create_node("flooder")
     counts = {"states": 0, "verdicts": 0}
-    node.create_subscription(SequenceState, interfaces.SEQUENCE_STATE.name,
+    node.create_subscription(SequenceState, topics.SEQUENCE_STATE.name,
                              lambda m: counts.__setitem__("states", counts["states"] + 1),
-                             topic_qos(interfaces.SEQUENCE_STATE), raw=True)
-    node.create_subscription(DivergenceReport, interfaces.DIVERGENCE.name,
+                             topic_qos(topics.SEQUENCE_STATE), raw=True)
+    node.create_subscription(DivergenceReport, topics.DIVERGENCE.name,
                              lambda m: counts.__setitem__("verdicts", counts["verdicts"] + 1),
-                             topic_qos(interfaces.DIVERGENCE), raw=True)
+                             topic_qos(topics.DIVERGENCE), raw=True)
     publisher = node.create_publisher(types[topic], topic, topic_qos(plan[topic]))
     executor = SingleThreadedExecutor()
     executor.add_node(node)
