@@ -195,10 +195,15 @@ def _step_until_abort(ros_node, launcher, seen, clock, handle, offset_s):
 
 
 def _put_right(ros_node, launcher, seen, clock) -> float:
-    """Undo the step and wait for the monitor OK again; the monotonic time of the correction."""
+    """Undo the step and wait for the monitor OK again, and for the sequencer's own stamps to be
+    right (libfaketime reads the offset within a second): the operator's signed goal carries a
+    stamp the sequencer judges on its clock. The monotonic time of the correction."""
     clock.set(0.0)
     corrected = time.monotonic()
     _monitor_ok(ros_node, launcher, seen, corrected, "the monitor OK once the clock is right")
+    until(ros_node, launcher, lambda: [s for t, s in seen.states if t > corrected
+                                       and abs(stamp_s(s.header.stamp) - time.time()) < 0.5], 10,
+          "the sequencer's stamps right again")
     return corrected
 
 
