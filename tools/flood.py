@@ -103,7 +103,9 @@ def one_run(topic: str | None, rate: float) -> dict:
     if flooder is not None:
         flooder.join(30)
     output = "".join(lines)
+    reason = next((line.strip().removeprefix("reason: ") for line in lines if line.strip().startswith("reason:")), "")
     return {"topic": topic, "rate": rate, "exit_code": launcher.returncode, "wall_s": time.monotonic() - started,
+            "reason": reason,
             "deployed": "DEPLOYED in" in output and "NOT DEPLOYED" not in output,
             "worst_ok": "worst level OK" in output, "held": " HOLD " in output, **figures}
 
@@ -126,7 +128,8 @@ def main() -> int:
         asked = "-" if run["topic"] is None else ("max" if run["rate"] == 0 else f"{run['rate']:.0f}")
         print(f"{run['topic'] or '(none: baseline)':<32} {asked:>7} {run.get('rate_hz', 0):8.0f} "
               f"{str(run['deployed']):>9} {str(run['worst_ok']):>14} {str(run['held']):>5} {run['wall_s']:7.1f} "
-              f"{run.get('state_hz', float('nan')):9.2f} {run.get('verdict_hz', float('nan')):11.2f}")
+              f"{run.get('state_hz', float('nan')):9.2f} {run.get('verdict_hz', float('nan')):11.2f}"
+              + (f"  {run['reason'][:100]}" if run["reason"] else ""))
     return 0
 
 
