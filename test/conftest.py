@@ -40,8 +40,9 @@ LOCALHOST_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 DOMAIN_MIN, DOMAIN_COUNT = 1, 200
 _domain_counter = itertools.count()
 # The first id of this run depends on the pid, so runs side by side are unlikely to collide;
-# within one run ids are distinct for DOMAIN_COUNT consecutive tests.
-_domain_offset = (os.getpid() * 7919) % DOMAIN_COUNT
+# within one run ids are distinct for DOMAIN_COUNT consecutive tests. Suites run side by side on
+# purpose (one per work tree) set DEPLOY_ROS_TEST_DOMAIN_OFFSET to keep to ranges of their own.
+_domain_offset = int(os.environ.get("DEPLOY_ROS_TEST_DOMAIN_OFFSET", os.getpid() * 7919)) % DOMAIN_COUNT
 
 TERMINATE_GRACE_S = 5.0
 
