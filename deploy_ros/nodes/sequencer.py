@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import tempfile
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 from deploy_ros_msgs.action import RunDeployment
@@ -17,7 +17,6 @@ from rclpy.task import Future
 from deploy_ros.model import topics
 from deploy_ros.model import messages as core_types
 from deploy_ros.model.messages import EventCode, SequencerState, Severity
-from deploy_ros.model.timebase import Now
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
     InputRejections, NodeClock, Parameter, declare, declare_keystore, finite_positive, string_list)
@@ -25,26 +24,14 @@ from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
 from deploy_ros.nodes.structure_params import declare_limits, declare_module
-from deploy_ros.planning.admissibility import release_order_problems
 from deploy_ros.security.auth import sign_command
 from deploy_ros.security.keys import COIL_MECHANISM, MONITOR, OPERATOR, SEQUENCER
 from deploy_ros.security.operator import OperatorGate
-from deploy_ros.sequencing import (
-    Journal, JournalError, JournalInUse, Outputs, ReactionPolicy, Sequence, SequenceError, SequencerCore,
-    load_sequence, parse_sequence, validated)
-from deploy_ros.sequencing.liveness import COIL, LivenessWatch, describe_silent
-from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, RELEASE
+from deploy_ros.sequencing import ReactionPolicy
+from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE
+from deploy_ros.sequencing.supervisor import RunOutcome, SequencerSupervisor, SupervisorConfig
 
-ACTIVE = (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM, SequencerState.HOLD)
-TERMINAL = (SequencerState.COMPLETE, SequencerState.ABORTED)
 REACTIONS = ("hold", "abort")
-
-
-def attributed(outputs: Outputs, caller: str) -> Outputs:
-    """The outputs of a hold or abort with who asked for it in their HOLD and ABORTED events."""
-    return replace(outputs, events=tuple(
-        replace(event, detail=f"{event.detail} (requested by {caller})")
-        if event.code in (EventCode.HOLD, EventCode.ABORTED) else event for event in outputs.events))
 
 
 def state_key(message: SequenceState) -> tuple:
@@ -151,9 +138,9 @@ class SequencerNode(Node):
             self, "monitor_timeout_s", 1.0, "monitor silent or measurements older than this = STALE, s"))
         self._future_tolerance_s = finite_positive("future_tolerance_s", declare(
             self, "future_tolerance_s", 0.5, "input stamp ahead of this clock allowed, s"), allow_zero=True)
-        self._watch = LivenessWatch(finite_positive("actuator_timeout_s", declare(
+        self._actuator_timeout_s = finite_positive("actuator_timeout_s", declare(
             self, "actuator_timeout_s", 2.0, "actuator status older than this = lost, s; 0 = off"),
-            allow_zero=True), self._future_tolerance_s)
+            allow_zero=True)
         self._actuator_reaction = declare(self, "reaction_actuator_lost", "abort", "hold or abort")
         if self._actuator_reaction not in REACTIONS:
             raise ValueError(f"parameter reaction_actuator_lost = {self._actuator_reaction!r} must be hold or abort")
@@ -164,16 +151,10 @@ class SequencerNode(Node):
         tick_rate = finite_positive("tick_rate_hz", declare(self, "tick_rate_hz", 20.0, "core tick rate, Hz"))
         state_rate = finite_positive("state_rate_hz", declare(self, "state_rate_hz", 2.0, "state rate, Hz"))
 
-        self._sequence: Sequence | None = None
-        self._journal: Journal | None = None
-        self._core: SequencerCore | None = None
-        self._refusal = "no sequence loaded"
+        self._supervisor = SequencerSupervisor(self._supervisor_config())
         self._run: _Run | None = None
         self._last_key = None
-        self._lost_reported: frozenset = frozenset()
         self._waiters: list[Future] = []
-        self._coil_heard_at: float | None = None
-        self._monitor_heard_at: float | None = None
 
         self._rejections = InputRejections(self)
         qos = topic_qos
@@ -198,9 +179,8 @@ class SequencerNode(Node):
         self._action = ActionServer(self, RunDeployment, topics.RUN_DEPLOYMENT.name, self._execute,
                                     goal_callback=lambda goal: GoalResponse.ACCEPT,
                                     cancel_callback=lambda goal_handle: CancelResponse.ACCEPT)
-        self._starting = True  # a journal in use at start is another sequencer's: exit (run_node), never serve
+        # A journal in use at start is another sequencer's: exit (run_node, ValueError), never serve.
         errors = self._load(self._sequence_file, f"{self.get_name()}/sequence_file parameter")
-        self._starting = False
         if errors:
             self.get_logger().error(f"sequence {self._sequence_file} refused: " + "; ".join(errors))
         self._time.create_timer(1.0 / tick_rate, self._tick)
@@ -218,61 +198,28 @@ class SequencerNode(Node):
             raise ValueError(f"parameter key_dir: keystore {self._keystore.directory} has no {OPERATOR} key")
         return key
 
+    def _supervisor_config(self) -> SupervisorConfig:
+        return SupervisorConfig(
+            module=self._module, limits=self._limits, journal_dir=self._journal_dir,
+            known_actuators=None if self._known is None else tuple(self._known), policy=self._policy,
+            monitor_timeout_s=self._monitor_timeout_s, future_tolerance_s=self._future_tolerance_s,
+            actuator_timeout_s=self._actuator_timeout_s, actuator_lost=self._actuator_reaction)
+
     def _load(self, path: str, interface: str) -> list[str]:
-        """Load, check and open the journal of a sequence file; every reason it is refused (as
-        a rejection of the input on `interface`)."""
-        sequence, errors = self._admissible(lambda: load_sequence(path))
-        if errors:
-            self._refuse(f"sequence {path} refused: " + "; ".join(errors), interface)
-            return errors
-        errors = self._open_core(sequence, interface)
-        if not errors:
-            self.get_logger().info(f"sequence {sequence.id!r} ({sequence.checksum}) loaded from {path}: "
-                                   f"{len(sequence.steps)} steps; journal {self._journal.path}")
-        return errors
-
-    def _admissible(self, read) -> tuple[Sequence | None, list[str]]:
-        """The sequence read() gives if it is valid for this system and the planner admits its
-        release order for the configured structure; else None and every reason it is refused."""
-        try:
-            sequence = validated(read(), self._known)
-        except SequenceError as error:
-            return None, list(error.reasons)
-        problems = release_order_problems(sequence.release_groups, self._module, self._limits)
-        return (None, problems) if problems else (sequence, [])
-
-    def _open_core(self, sequence: Sequence, interface: str) -> list[str]:
-        """A new core over the sequence's journal (resuming what the journal shows done)."""
-        now = self._time.now()
-        path = self._journal_dir / f"{sequence.id}-{sequence.checksum.removeprefix('sha256:')[:12]}.jsonl"
-        if self._journal is not None:
-            self._journal.close()
-            self._journal = self._core = None
-        journal = None
-        try:
-            self._journal_dir.mkdir(parents=True, exist_ok=True)
-            journal = Journal.open(path, sequence, now.stamp)
-            core = SequencerCore(sequence, journal, now, policy=self._policy,
-                                 monitor_timeout_s=self._monitor_timeout_s,
-                                 future_tolerance_s=self._future_tolerance_s)
-        except (JournalError, SequenceError, OSError, ValueError) as error:
-            if journal is not None:
-                journal.close()  # releases its lock
-            if self._starting and isinstance(error, JournalInUse):
-                raise ValueError(str(error)) from None
-            self._refuse(f"sequence {sequence.id!r}: {error}", interface)
-            return [str(error)]
-        self._sequence, self._journal, self._core = sequence, journal, core
-        self._refusal = ""
-        self._emit(None, core.startup_events)
+        """Load the sequence file of the sequence_file parameter; every reason it is refused (as a
+        rejection of the input on `interface`)."""
+        outputs = self._supervisor.load_file(path, self._time.now(), at_start=True)
+        self._emit(outputs, interface=interface)
         self._publish_state(force=True)
+        if not outputs.accepted:
+            return [outputs.message]
+        self._log_loaded(f"from {path}")
         return []
 
-    def _refuse(self, reason: str, interface: str) -> None:
-        if self._core is None:
-            self._refusal = reason
-        self._publish_event(Severity.ERROR, EventCode.INPUT_REJECTED, reason, interface=interface)
-        self._publish_state(force=True)
+    def _log_loaded(self, source: str) -> None:
+        sequence = self._supervisor.sequence
+        self.get_logger().info(f"sequence {sequence.id!r} ({sequence.checksum}) loaded {source}: "
+                               f"{len(sequence.steps)} steps; journal {self._supervisor.journal.path}")
 
     # ------------------------------------------------------------ outputs
 
@@ -307,22 +254,18 @@ class SequencerNode(Node):
         else:
             self.get_logger().info(text)
 
-    def _publish_event(self, severity: Severity, code: EventCode, detail: str, actuator_id: str = "",
-                       interface: str = "") -> None:
+    def _publish_event(self, severity: Severity, code: EventCode, detail: str, interface: str = "") -> None:
         """An event of the node itself (not of the core); `interface`: see _emit."""
-        snapshot = self._core.snapshot(self._time.now()) if self._core is not None else None
-        event = core_types.SequenceEvent(
-            self._time.stamp(), severity, code, snapshot.step_index if snapshot else 0,
-            snapshot.step_id if snapshot else "", actuator_id, detail)
-        self._emit(None, (event,), interface)
+        self._emit(None, (self._supervisor.event(severity, code, detail, self._time.now()),), interface)
 
     def _state_msg(self) -> SequenceState:
         now = self._time.now()
-        if self._core is None:
-            message = SequenceState(state=SequenceState.IDLE, reason=self._refusal)
+        snapshot = self._supervisor.snapshot(now)
+        if snapshot is None:
+            message = SequenceState(state=SequenceState.IDLE, reason=self._supervisor.refusal)
             message.header.stamp = translate.to_time(now.stamp)
             return message
-        return translate.sequence_state_msg(self._core.snapshot(now))
+        return translate.sequence_state_msg(snapshot)
 
     def _publish_state(self, force: bool = False) -> None:
         message = self._state_msg()
@@ -340,9 +283,9 @@ class SequencerNode(Node):
         self._publish_state(force=True)
 
     def _publish_feedback(self) -> None:
-        if self._run is None or self._core is None or self._run.result is not None:
+        snapshot = self._supervisor.snapshot(self._time.now())
+        if self._run is None or snapshot is None or self._run.result is not None:
             return
-        snapshot = self._core.snapshot(self._time.now())
         feedback = RunDeployment.Feedback(
             step_index=snapshot.step_index, step_count=snapshot.step_count, step_id=snapshot.step_id or "",
             state=int(snapshot.state), stage=int(snapshot.stage), step_elapsed_s=float(snapshot.step_elapsed_s),
@@ -352,87 +295,32 @@ class SequencerNode(Node):
     # ------------------------------------------------------------ inputs
 
     def _on_ack(self, message: ActuatorAck) -> None:
-        if self._core is not None:
-            self._emit(self._core.on_ack(translate.ack(message), self._time.now()), interface=topics.ACTUATOR_ACK.name)
+        self._emit(self._supervisor.on_ack(translate.ack(message), self._time.now()),
+                   interface=topics.ACTUATOR_ACK.name)
 
     def _on_status(self, message: ActuatorStatus) -> None:
-        status, now = translate.actuator_status(message), self._time.now()
-        reason = self._watch.check_status(status, self._sequence.actuator_sets if self._sequence else None, now,
-                                          fired=lambda actuator: self._core is not None and self._core.fired(actuator))
-        if reason is not None:
-            self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, reason, status.actuator_id,
-                                topics.ACTUATOR_STATUS.name)
-            return
-        self._watch.seen(status.actuator_id, status.stamp_s, now)
+        self._emit(self._supervisor.on_status(translate.actuator_status(message), self._time.now()),
+                   interface=topics.ACTUATOR_STATUS.name)
 
     def _on_coil(self, message: CoilState) -> None:
-        if self._core is not None:
-            coil, now = translate.coil_state(message), self._time.now()
-            outputs = self._core.on_coil_state(coil, now)
-            if outputs.accepted:
-                self._coil_heard_at = now.steady
-                self._watch.seen(COIL, coil.stamp_s, now)
-            self._emit(outputs, interface=topics.COIL_STATE.name)
+        self._emit(self._supervisor.on_coil_state(translate.coil_state(message), self._time.now()),
+                   interface=topics.COIL_STATE.name)
 
     def _on_divergence(self, message: DivergenceReport) -> None:
-        if self._core is not None:
-            outputs = self._core.on_monitor(translate.divergence_report(message), self._time.now())
-            if outputs.accepted:
-                self._monitor_heard_at = self._time.steady()
-            self._emit(outputs, interface=topics.DIVERGENCE.name)
+        self._emit(self._supervisor.on_monitor(translate.divergence_report(message), self._time.now()),
+                   interface=topics.DIVERGENCE.name)
 
     def _tick(self) -> None:
         waiters, self._waiters = self._waiters, []
         for waiter in waiters:
             waiter.set_result(None)
-        if self._core is None:
-            return
         now = self._time.now()
-        run = self._run
-        state = self._core.snapshot(now).state
-        if run is not None and run.result is None and run.goal_handle.is_cancel_requested and state not in TERMINAL:
-            self._emit(attributed(self._core.abort("run_deployment goal cancelled", now),
-                                  "a cancel of the goal (anyone's, not authenticated)"))
-        self._emit(self._core.tick(now))
-        self._check_actuators(now)
-
-    def _unreleased_actuators(self) -> list[str]:
-        released = set(self._core.snapshot(self._time.now()).released_sets)
-        return [a for set_id, members in self._sequence.actuator_sets.items() if set_id not in released
-                for a in members]
-
-    def _watched(self, now: Now) -> list[str]:
-        """What must stay heard now: actuators of unreleased sets, and the coil during a coil step."""
-        snapshot = self._core.snapshot(now)
-        coil_step = snapshot.steps_completed < snapshot.step_count and snapshot.step_kind != RELEASE
-        return self._unreleased_actuators() + ([COIL] if coil_step else [])
-
-    def _check_actuators(self, now: Now) -> None:
-        """React once per change to actuators of unreleased sets, or the coil in a coil step, going
-        silent while active."""
-        state = self._core.snapshot(now).state
-        if state not in ACTIVE:
-            self._lost_reported = frozenset()
-            return
-        silent = self._watch.silent(self._watched(now), now)
-        lost = frozenset(silent)
-        if not lost or lost <= self._lost_reported:
-            self._lost_reported = lost & self._lost_reported
-            return
-        self._lost_reported = lost
-        reason = f"actuator status lost: {describe_silent(silent)} (timeout {self._watch.timeout_s:g} s)"
-        self._publish_event(Severity.ERROR, EventCode.ACK_TIMEOUT, reason)
-        if self._actuator_reaction == "abort":
-            self._emit(self._core.abort(reason, now))
-        elif state is not SequencerState.HOLD:
-            self._emit(self._core.hold(reason, now))
+        if self._run is not None and self._run.goal_handle.is_cancel_requested:
+            self._emit(self._supervisor.cancel_run(now))
+        self._emit(self._supervisor.tick(now))
+        self._emit(self._supervisor.check_liveness(now))
 
     # ------------------------------------------------------------ services
-
-    def _busy(self) -> bool:
-        """Whether a deployment runs (a goal, or a core in an active state)."""
-        return self._run is not None or (self._core is not None
-                                         and self._core.snapshot(self._time.now()).state in ACTIVE)
 
     def _operator_refusal(self, request, auth_tag, what: str) -> str | None:
         """Why `request` may not `what` (see OperatorGate); None when it is the operator's."""
@@ -455,12 +343,7 @@ class SequencerNode(Node):
             response.valid, response.errors = False, [refusal]
             self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, refusal, interface=interface)
             return response
-        if validate.sequence_yaml:
-            sequence, errors = self._admissible(lambda: parse_sequence(validate.sequence_yaml, "sequence_yaml"))
-        elif self._core is None:
-            sequence, errors = None, [f"no sequence loaded: {self._refusal}"]
-        else:
-            sequence, errors = self._admissible(lambda: self._sequence)
+        sequence, errors = self._supervisor.check(validate.sequence_yaml)
         if errors:
             response.valid, response.errors = False, errors
             self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, "sequence refused: " + "; ".join(errors),
@@ -471,17 +354,16 @@ class SequencerNode(Node):
         response.step_count = len(sequence.steps)
         if not validate.load:
             return response
-        if self._busy():
-            response.errors = ["valid, not loaded: a deployment is running"]
-            self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, f"sequence {sequence.id!r} "
-                                f"{response.errors[0]}", interface=interface)
+        core = self._supervisor.core
+        outputs = self._supervisor.load(sequence, self._time.now())
+        self._emit(outputs, interface=interface)
+        if self._supervisor.core is not core:  # a new core, or none (why not: in its events)
+            self._publish_state(force=True)
+        if not outputs.accepted:
+            response.errors = [outputs.message]
             return response
-        if self._core is None or self._sequence.checksum != sequence.checksum:
-            response.errors = self._open_core(sequence, interface)
-            if response.errors:
-                return response
-            self.get_logger().info(f"sequence {sequence.id!r} ({sequence.checksum}) loaded through {interface}: "
-                                   f"{len(sequence.steps)} steps; journal {self._journal.path}")
+        if self._supervisor.core is not core:
+            self._log_loaded(f"through {interface}")
         self._operator_gate.admit(validate)
         response.loaded = True
         return response
@@ -489,53 +371,42 @@ class SequencerNode(Node):
     def _refused(self, response, message: str, interface: str):
         """An operator request refused before it changed anything: the response and a rejection."""
         response.accepted, response.message = False, message
-        response.state = int(self._core.snapshot(self._time.now()).state) if self._core is not None else SequenceState.IDLE
+        response.state = int(self._supervisor.state(self._time.now()))
         self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, message, interface=interface)
         return response
 
-    def _operator(self, response, action, name: str, interface: str, caller: str = ""):
-        """Apply an operator action to the core; `caller` (hold and abort) is named in their events."""
-        if self._core is None:
-            response.accepted, response.message = False, f"cannot {name}: {self._refusal}"
-            response.state = SequenceState.IDLE
-            self._rejections.reject(interface, response.message)
-            return response
-        outputs = action(self._time.now())
-        self._emit(attributed(outputs, caller) if caller else outputs, interface=interface)
+    def _answer(self, response, outputs, name: str, interface: str):
+        """Publish what an operator action did and answer it; refused for want of a sequence, it is
+        a rejection of the request only (no sequencer event)."""
+        self._emit(outputs, interface=interface)
+        if not outputs.accepted and not outputs.events:
+            self._rejections.reject(interface, outputs.message)
         response.accepted = outputs.accepted
         response.message = outputs.message if not outputs.accepted else f"{name} done"
-        response.state = int(self._core.snapshot(self._time.now()).state)
+        response.state = int(self._supervisor.state(self._time.now()))
         return response
 
     def _on_stop(self, request, response, name: str, interface: str, stop):
         """Hold or abort: anyone's; who asked is reported, and the operator's counter recorded."""
         stop_request, auth_tag = translate.operator_command_request(request, name)
         authenticated, caller = self._caller(stop_request, auth_tag)
-        response = self._operator(response, lambda now: stop(stop_request.reason, now), name, interface, caller)
+        response = self._answer(response, stop(stop_request.reason, caller, self._time.now()), name, interface)
         if response.accepted and authenticated:
             self._operator_gate.admit(stop_request)
         return response
 
     def _on_hold(self, request, response):
-        return self._on_stop(request, response, "hold", topics.HOLD.name,
-                             lambda reason, now: self._core.hold(reason, now))
+        return self._on_stop(request, response, "hold", topics.HOLD.name, self._supervisor.hold)
 
     def _on_abort(self, request, response):
-        return self._on_stop(request, response, "abort", topics.ABORT.name,
-                             lambda reason, now: self._core.abort(reason, now))
+        return self._on_stop(request, response, "abort", topics.ABORT.name, self._supervisor.abort)
 
     def _on_resume(self, request, response):
         resume, auth_tag = translate.operator_command_request(request, "resume")
         refusal = self._operator_refusal(resume, auth_tag, "resume")
         if refusal is not None:
             return self._refused(response, refusal, topics.RESUME.name)
-        if self._core is not None:
-            silent = self._watch.silent(self._watched(self._time.now()), self._time.now())
-            if silent and self._core.snapshot(self._time.now()).state is SequencerState.HOLD:
-                return self._refused(response, f"cannot resume: actuator status lost: {describe_silent(silent)}",
-                                     topics.RESUME.name)
-        response = self._operator(response, self._core.resume if self._core is not None else None, "resume",
-                                  topics.RESUME.name)
+        response = self._answer(response, self._supervisor.resume(self._time.now()), "resume", topics.RESUME.name)
         if response.accepted:
             self._operator_gate.admit(resume)
         return response
@@ -545,8 +416,8 @@ class SequencerNode(Node):
         refusal = self._operator_refusal(confirm, auth_tag, "confirm")
         if refusal is not None:
             return self._refused(response, refusal, topics.CONFIRM_STEP.name)
-        response = self._operator(response, lambda now: self._core.confirm_step(confirm.step_index, now), "confirm",
-                                  topics.CONFIRM_STEP.name)
+        response = self._answer(response, self._supervisor.confirm_step(confirm.step_index, self._time.now()),
+                                "confirm", topics.CONFIRM_STEP.name)
         if response.accepted:
             self._operator_gate.admit(confirm)
         return response
@@ -554,8 +425,9 @@ class SequencerNode(Node):
     # ------------------------------------------------------------ the action
 
     async def _execute(self, goal_handle):
-        if self._run is not None:
-            return self._refuse_goal(goal_handle, "a deployment is already running (one goal at a time)")
+        refusal = self._supervisor.open_run()
+        if refusal is not None:
+            return self._refuse_goal(goal_handle, refusal)
         run = self._run = _Run(goal_handle, Future())
         goal, auth_tag = translate.run_deployment_goal(goal_handle.request)
         reason = self._prepare_run(goal, auth_tag)
@@ -572,10 +444,10 @@ class SequencerNode(Node):
             else:
                 reason = self._start_run(goal)
         if reason is not None:
-            self._run = None
+            self._close_run()
             return self._refuse_goal(goal_handle, reason)
         result = await run.future
-        self._run = None
+        self._close_run()
         if goal_handle.is_cancel_requested:
             goal_handle.canceled()
         elif result.success:
@@ -585,6 +457,10 @@ class SequencerNode(Node):
         self._publish_state(force=True)
         return result
 
+    def _close_run(self) -> None:
+        self._run = None
+        self._supervisor.close_run()
+
     def _refuse_goal(self, goal_handle, reason: str) -> RunDeployment.Result:
         self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, f"run_deployment refused: {reason}",
                             interface=topics.RUN_DEPLOYMENT.name)
@@ -592,7 +468,7 @@ class SequencerNode(Node):
             goal_handle.canceled()
         else:
             goal_handle.abort()
-        return self._result(reason)
+        return result_msg(self._supervisor.outcome(self._time.now(), reason))
 
     async def _next_tick(self) -> None:
         """Wait for the next core tick (an awaitable pause for the action's coroutine)."""
@@ -600,89 +476,56 @@ class SequencerNode(Node):
         self._waiters.append(future)
         await future
 
-    def _result(self, reason: str = "") -> RunDeployment.Result:
-        result = RunDeployment.Result(reason=reason)
-        if self._core is not None:
-            snapshot = self._core.snapshot(self._time.now())
-            result.final_state = int(snapshot.state)
-            result.steps_completed = int(snapshot.steps_completed)
-            result.released_sets = list(snapshot.released_sets)
-            result.success = snapshot.state is SequencerState.COMPLETE and not reason
-            if not reason and not result.success:
-                result.reason = snapshot.reason or f"ended in state {snapshot.state.name}"
-        return result
-
     def _prepare_run(self, goal, auth_tag) -> str | None:
-        """Check the goal is the operator's and names the loaded sequence, and get a core that can
-        start; None, or why not."""
+        """Check the goal is the operator's, and get a core that can start it; None, or why not."""
         refusal = self._operator_refusal(goal, auth_tag, "start a deployment")
         if refusal is not None:
             return refusal
-        if self._core is None:
-            return self._refusal
-        if goal.sequence_checksum and goal.sequence_checksum != self._sequence.checksum:
-            return (f"the goal names sequence {goal.sequence_checksum}, but the loaded one is "
-                    f"{self._sequence.id!r} ({self._sequence.checksum})")
-        snapshot = self._core.snapshot(self._time.now())
-        if snapshot.state is SequencerState.ABORTED:
-            # A core is final after an abort; a new one over the same journal goes on from it.
-            errors = self._open_core(self._sequence, topics.RUN_DEPLOYMENT.name)
-            if errors:
-                return "; ".join(errors)
-            snapshot = self._core.snapshot(self._time.now())
-        if snapshot.state is SequencerState.COMPLETE:
-            return f"sequence {snapshot.sequence_id!r} is already complete (journal {self._journal.path})"
-        if snapshot.state is not SequencerState.READY:
-            return f"cannot start in state {snapshot.state.name}" + (f": {snapshot.reason}" if snapshot.reason else "")
-        return None
+        core = self._supervisor.core
+        outputs = self._supervisor.prepare_run(goal.sequence_checksum, self._time.now())
+        self._emit(outputs, interface=topics.RUN_DEPLOYMENT.name)
+        if self._supervisor.core is not core:  # a new core after an abort, or none (why not: in its events)
+            self._publish_state(force=True)
+        return None if outputs.accepted else outputs.message
 
     def _preflight_problems(self) -> list[str]:
-        """What must be heard before a deployment starts: every actuator of an unreleased set, the
-        coil mechanism, and a monitor report a start would not be held on at once (start_problem)."""
-        now = self._time.now()
-        problems = []
-        silent = self._watch.silent(self._unreleased_actuators(), now) if self._core is not None else {}
-        if silent:
-            problems.append(f"actuators not reporting status: {describe_silent(silent)}")
-        if self._coil_heard_at is None or now.steady - self._coil_heard_at > self._monitor_timeout_s:
-            problems.append("no coil mechanism state")
         # Hearing a node does not mean it hears us yet (DDS matches each endpoint on its own); a
         # command published before its reader matched would be lost (volatile).
-        for publisher, topic in ((self._coil_pub, topics.COIL_COMMAND), (self._release_pub,
-                                                                            topics.RELEASE_COMMAND)):
-            if publisher.get_subscription_count() == 0:
-                problems.append(f"nothing subscribed to {topic.name} yet")
-        if self._monitor_heard_at is None or now.steady - self._monitor_heard_at > self._monitor_timeout_s:
-            problems.append("no monitor report")
-        elif self._core is not None and (held := self._core.start_problem(now)):
-            problems.append(held)
-        return problems
+        unmatched = [topic.name for publisher, topic in ((self._coil_pub, topics.COIL_COMMAND),
+                                                         (self._release_pub, topics.RELEASE_COMMAND))
+                     if publisher.get_subscription_count() == 0]
+        return self._supervisor.preflight_problems(self._time.now(), unmatched)
 
     def _start_run(self, goal) -> str | None:
-        outputs = self._core.start(self._time.now(), step_mode=bool(goal.step_mode))
+        outputs = self._supervisor.start_run(bool(goal.step_mode), self._time.now())
         if not outputs.accepted:
             self._emit(outputs)  # reported as a rejection by _refuse_goal
-            state = self._core.snapshot(self._time.now())
-            return outputs.message + (f" ({state.reason})" if state.reason else "")
+            return outputs.message
         self._operator_gate.admit(goal)
-        self.get_logger().info(f"run_deployment: {self._sequence.id} started{' in step mode' if goal.step_mode else ''}")
+        sequence = self._supervisor.sequence
+        self.get_logger().info(f"run_deployment: {sequence.id} started{' in step mode' if goal.step_mode else ''}")
         self._emit(outputs)
         return None
 
     def _check_run_end(self) -> None:
         run = self._run
-        if run is None or run.result is not None or self._core is None:
+        outcome = self._supervisor.run_end(self._time.now()) if run is not None else None
+        if outcome is None:
             return
-        if self._core.snapshot(self._time.now()).state in TERMINAL:
-            run.result = self._result()
-            self.get_logger().info(f"run_deployment ended: success={run.result.success} "
-                                   f"released={list(run.result.released_sets)} {run.result.reason}")
-            run.future.set_result(run.result)
+        run.result = result_msg(outcome)
+        self.get_logger().info(f"run_deployment ended: success={run.result.success} "
+                               f"released={list(run.result.released_sets)} {run.result.reason}")
+        run.future.set_result(run.result)
 
     def destroy_node(self):
-        if self._journal is not None:
-            self._journal.close()
+        self._supervisor.close()
         return super().destroy_node()
+
+
+def result_msg(outcome: RunOutcome) -> RunDeployment.Result:
+    return RunDeployment.Result(success=outcome.success, final_state=int(outcome.final_state),
+                                steps_completed=outcome.steps_completed, released_sets=list(outcome.released_sets),
+                                reason=outcome.reason)
 
 
 def main(args=None):

@@ -59,6 +59,12 @@ LOCK_SUFFIX = ".lock"
 """The lock file of a journal is its path with this appended."""
 
 
+def journal_name(sequence: Sequence) -> str:
+    """The journal file of a sequence, `<sequence id>-<checksum prefix>.jsonl`: one per sequence
+    version, so a restart with the same sequence reopens (resumes) it."""
+    return f"{sequence.id}-{sequence.checksum.removeprefix('sha256:')[:12]}.jsonl"
+
+
 @dataclass(frozen=True)
 class UnconfirmedFire:
     """A FIRE whose outcome is unknown: no acknowledgement, or FAILED, and no later release."""
