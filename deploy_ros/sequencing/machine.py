@@ -43,6 +43,7 @@ from deploy_ros.model.messages import (
 from deploy_ros.model.timebase import Now, readings, steady_of
 from deploy_ros.sequencing.journal import Journal, JournalError
 from deploy_ros.sequencing.sequence import RELEASE, TENSION, UNCOIL, Sequence, SequenceError, Step, validate
+from deploy_ros.sequencing.transitions import transition
 
 FULL_EXTENSION = 1.0
 """UNCOIL target: the whole star uncoiled."""
@@ -108,8 +109,8 @@ class _Rejected(Exception):
     """An input refused before it changed anything; the message is the reason."""
 
 
-class _Phase(Enum):
-    """Where the current step is (finer than the public Stage)."""
+class StepProgress(Enum):
+    """How far the current step has got (finer than the public Stage)."""
 
     NOT_STARTED = "not started"
     CONFIRM = "awaiting confirmation"
@@ -120,10 +121,10 @@ class _Phase(Enum):
     SETTLING = "awaiting the step's end configuration"
 
 
-STAGE_OF_PHASE = {
-    _Phase.NOT_STARTED: Stage.NONE, _Phase.CONFIRM: Stage.NONE, _Phase.SAFED: Stage.NONE,
-    _Phase.ARMING: Stage.COMMANDING, _Phase.FIRING: Stage.COMMANDING,
-    _Phase.COIL_COMMANDED: Stage.COMMANDING, _Phase.SETTLING: Stage.SETTLING,
+STAGE_OF_PROGRESS = {
+    StepProgress.NOT_STARTED: Stage.NONE, StepProgress.CONFIRM: Stage.NONE, StepProgress.SAFED: Stage.NONE,
+    StepProgress.ARMING: Stage.COMMANDING, StepProgress.FIRING: Stage.COMMANDING,
+    StepProgress.COIL_COMMANDED: Stage.COMMANDING, StepProgress.SETTLING: Stage.SETTLING,
 }
 
 
@@ -187,9 +188,9 @@ class SequencerCore:
         self._future_tolerance_s = float(future_tolerance_s)
         self._now = float(steady)  # the steady reading: deadlines and durations
         self._stamp = float(stamp)  # the ROS clock: stamps out, and what stamps in are judged against
-        self._state, self._reason = SequencerState.READY, ""
+        self._state, self._reason = SequencerState.IDLE, ""  # until _restore opens it
         self._step_mode = False
-        self._cursor, self._phase, self._deadline = 0, _Phase.NOT_STARTED, None
+        self._cursor, self._progress, self._deadline = 0, StepProgress.NOT_STARTED, None
         self._run_started_at = self._step_started_at = self._stopped_at = None
         self._next_command_id = history.last_command_id + 1
         self._sent: dict[int, ReleaseCommand] = {}
@@ -227,7 +228,7 @@ class SequencerCore:
         def apply():
             self._step_mode = step_mode
             self._run_started_at = self._now
-            self._state = SequencerState.RUNNING
+            self._transition("start", SequencerState.RUNNING)
             self._enter_step()
         return self._handle(now, check, apply)
 
@@ -240,7 +241,7 @@ class SequencerCore:
                      f"step {step_index!r} confirmed, but step {self._cursor} awaits confirmation")
 
         def apply():
-            self._state = SequencerState.RUNNING
+            self._transition("confirm", SequencerState.RUNNING)
             self._event(Severity.INFO, EventCode.CONFIRMED, "operator confirmed the step")
             self._begin_step()
         return self._handle(now, check, apply)
@@ -308,7 +309,7 @@ class SequencerCore:
         clock = self._stopped_at if self._stopped_at is not None else steady
         return SequencerSnapshot(
             stamp_s=stamp, state=self._state,
-            stage=Stage.DONE if self._state is SequencerState.COMPLETE else STAGE_OF_PHASE[self._phase],
+            stage=Stage.DONE if self._state is SequencerState.COMPLETE else STAGE_OF_PROGRESS[self._progress],
             sequence_id=self._sequence.id, sequence_checksum=self._sequence.checksum,
             step_index=step.index, step_count=len(steps), step_id=step.id, step_kind=step.kind,
             step_mode=self._step_mode, released_sets=tuple(self._released_sets),
@@ -368,6 +369,10 @@ class SequencerCore:
         if self._state is not SequencerState.ABORTED:
             self._abort(f"journal write failed: {error}")
 
+    def _transition(self, trigger: str, target: SequencerState) -> None:
+        """The one place the state changes: only along a row of TRANSITIONS (else TransitionError)."""
+        self._state = transition(self._state, trigger, target)
+
     @property
     def _step(self) -> Step:
         return self._sequence.steps[self._cursor]
@@ -395,15 +400,18 @@ class SequencerCore:
                         f"{', '.join(self._released_sets) or 'none'}, next command id "
                         f"{self._next_command_id}{aborted}")
         if history.complete:
-            self._state, self._stopped_at = SequencerState.COMPLETE, self._now
+            self._transition("open", SequencerState.COMPLETE)
+            self._stopped_at = self._now
         elif self._unconfirmed:
             fires = ", ".join(f"{f.actuator_id} (command {f.command_id}, step {f.step_index})"
                               for f in self._unconfirmed.values())
-            self._state = SequencerState.SAFE_HOLD
+            self._transition("open", SequencerState.SAFE_HOLD)
             self._reason = (f"the journal shows FIRE with no acknowledgement of release: {fires}; check those "
                             f"actuators' status, then resume (to ARM and FIRE them again; a released hairpin "
                             f"answers ALREADY_RELEASED) or abort")
             self._event(Severity.ERROR, EventCode.SAFE_HOLD, self._reason)
+        else:
+            self._transition("open", SequencerState.READY)
 
     # ------------------------------------------------------------- steps
 
@@ -412,8 +420,8 @@ class SequencerCore:
         if self._cursor == len(self._sequence.steps):
             self._complete()
         elif self._step_mode:
-            self._phase = _Phase.CONFIRM
-            self._state = SequencerState.AWAITING_CONFIRM
+            self._progress = StepProgress.CONFIRM
+            self._transition("await_confirm", SequencerState.AWAITING_CONFIRM)
             self._event(Severity.INFO, EventCode.AWAITING_CONFIRM, f"confirm step {self._cursor} to run it")
         else:
             self._begin_step()
@@ -437,13 +445,13 @@ class SequencerCore:
             return
         problem = self._interlock_problem()
         if problem:
-            self._phase = _Phase.SAFED
+            self._progress = StepProgress.SAFED
             self._hold(f"not arming {step.set_id}: {problem}")
             return
         targets = self._arm_targets()
         self._tokens = {actuator: _new_arm_token() for actuator in targets}
         self._round, self._arm_sent, self._armed = {}, [], set()
-        self._phase, self._deadline = _Phase.ARMING, self._now + step.ack_timeout_s
+        self._progress, self._deadline = StepProgress.ARMING, self._now + step.ack_timeout_s
         for actuator in targets:
             self._round[actuator] = self._send_release(actuator, ReleaseAction.ARM)
             self._arm_sent.append(actuator)
@@ -464,7 +472,7 @@ class SequencerCore:
         if problem:
             self._hold(f"not firing {self._step.set_id}: {problem}")
             return
-        self._round, self._phase = {}, _Phase.FIRING
+        self._round, self._progress = {}, StepProgress.FIRING
         self._deadline = self._now + self._step.ack_timeout_s
         for actuator in targets:
             self._round[actuator] = self._send_release(actuator, ReleaseAction.FIRE)
@@ -493,7 +501,7 @@ class SequencerCore:
         step = self._step
         action = CoilAction.UNCOIL if step.kind == UNCOIL else CoilAction.TENSION_CORDS
         self._coil_command_id = self._send_coil(action)
-        self._phase, self._deadline = _Phase.COIL_COMMANDED, self._now + step.ack_timeout_s
+        self._progress, self._deadline = StepProgress.COIL_COMMANDED, self._now + step.ack_timeout_s
 
     def _send_coil(self, action: CoilAction) -> int:
         """Journal, then hand out, one coil command; returns its command id."""
@@ -519,7 +527,7 @@ class SequencerCore:
             self._event(Severity.INFO, EventCode.SET_RELEASED, f"set {set_id} released")
 
     def _start_settling(self) -> None:
-        self._phase = _Phase.SETTLING
+        self._progress = StepProgress.SETTLING
         if self._state is SequencerState.RUNNING:
             self._deadline = self._now + self._step.settle_timeout_s
             self._check_settled()
@@ -539,13 +547,14 @@ class SequencerCore:
         self._record("STEP_DONE", step_index=step.index, step_id=step.id)
         self._event(Severity.INFO, EventCode.SETTLED, f"step {step.id!r} done")
         self._cursor += 1
-        self._phase, self._deadline, self._coil_command_id = _Phase.NOT_STARTED, None, None
+        self._progress, self._deadline, self._coil_command_id = StepProgress.NOT_STARTED, None, None
         self._round, self._tokens, self._arm_sent, self._armed = {}, {}, [], set()
         self._enter_step()
 
     def _complete(self) -> None:
         self._record("COMPLETE")
-        self._state, self._stopped_at = SequencerState.COMPLETE, self._now
+        self._transition("complete", SequencerState.COMPLETE)
+        self._stopped_at = self._now
         self._event(Severity.INFO, EventCode.COMPLETE, f"released sets: {', '.join(self._released_sets)}")
 
     # ------------------------------------------------------ acknowledgements
@@ -594,7 +603,7 @@ class SequencerCore:
         if result is AckResult.ACCEPTED:
             self._armed.add(ack.actuator_id)
         if not self._round:
-            self._fire_armed() if self._phase is _Phase.ARMING else self._start_settling()
+            self._fire_armed() if self._progress is StepProgress.ARMING else self._start_settling()
 
     def _accept_release(self, actuator: str, command: ReleaseCommand, result: AckResult) -> None:
         """An actuator reports its hairpin out: count it released; say so when we never fired it."""
@@ -649,7 +658,7 @@ class SequencerCore:
         pending = self._coil_command_id
         if pending is None or self._step.kind == RELEASE:
             return
-        if self._phase is _Phase.COIL_COMMANDED:
+        if self._progress is StepProgress.COIL_COMMANDED:
             if coil.last_rejected_command_id == pending:
                 self._event(Severity.ERROR, EventCode.NACK, f"coil rejected command {pending}: {coil.fault}")
                 self._abort(f"coil mechanism rejected command {pending}")
@@ -657,7 +666,7 @@ class SequencerCore:
             if coil.last_command_id != pending:
                 return
             self._event(Severity.INFO, EventCode.ACK, f"coil accepted command {pending}")
-            self._phase, self._deadline = _Phase.SETTLING, self._now + self._step.settle_timeout_s
+            self._progress, self._deadline = StepProgress.SETTLING, self._now + self._step.settle_timeout_s
         if coil.last_command_id == pending and coil.state == COIL_TARGET[self._step.kind]:
             self._finish_step()
 
@@ -690,7 +699,7 @@ class SequencerCore:
     def _apply_report(self, report: DivergenceReport) -> None:
         self._report, self._report_received_at = report, self._now
         self._react_to_monitor()
-        if (self._state is SequencerState.RUNNING and self._phase is _Phase.SETTLING
+        if (self._state is SequencerState.RUNNING and self._progress is StepProgress.SETTLING
                 and self._step.kind == RELEASE):
             self._check_settled()
 
@@ -768,7 +777,7 @@ class SequencerCore:
             return
         if self._deadline is not None and self._now > self._deadline:
             step = self._step
-            if self._phase is _Phase.SETTLING:
+            if self._progress is StepProgress.SETTLING:
                 self._event(Severity.ERROR, EventCode.SETTLE_TIMEOUT, f"not settled within {step.settle_timeout_s:g} s")
                 reason = f"step {step.id!r} did not settle within {step.settle_timeout_s:g} s"
                 self._abort(reason) if self._policy.settle_timeout is Reaction.ABORT else self._hold(reason)
@@ -776,7 +785,7 @@ class SequencerCore:
                 waiting = ", ".join(sorted(self._round)) if self._step.kind == RELEASE else "coil mechanism"
                 self._event(Severity.ERROR, EventCode.ACK_TIMEOUT, f"no acknowledgement within "
                             f"{step.ack_timeout_s:g} s from {waiting}")
-                self._abort(f"{self._phase.value}: no acknowledgement within {step.ack_timeout_s:g} s from {waiting}")
+                self._abort(f"{self._progress.value}: no acknowledgement within {step.ack_timeout_s:g} s from {waiting}")
         if self._state in ACTIVE:
             self._react_to_monitor()
 
@@ -785,12 +794,13 @@ class SequencerCore:
     def _hold(self, reason: str) -> None:
         """Pause: DISARM what is armed and not fired, STOP a moving coil; FIRE acks still count."""
         self._record("HOLD", step_index=min(self._cursor, len(self._sequence.steps) - 1), reason=reason)
-        self._state, self._reason = SequencerState.HOLD, reason
+        self._transition("hold", SequencerState.HOLD)
+        self._reason = reason
         self._event(Severity.WARN, EventCode.HOLD, reason)
         self._make_safe()
-        if self._phase is _Phase.ARMING or self._coil_commanded():
-            self._phase, self._round, self._armed, self._coil_command_id = _Phase.SAFED, {}, set(), None
-        if self._phase is not _Phase.FIRING:
+        if self._progress is StepProgress.ARMING or self._coil_commanded():
+            self._progress, self._round, self._armed, self._coil_command_id = StepProgress.SAFED, {}, set(), None
+        if self._progress is not StepProgress.FIRING:
             self._deadline = None
 
     def _make_safe(self) -> None:
@@ -805,7 +815,7 @@ class SequencerCore:
     def _coil_commanded(self) -> bool:
         """The current step is a coil step whose command is out and not yet completed."""
         return (self._cursor < len(self._sequence.steps) and self._step.kind != RELEASE
-                and self._phase in (_Phase.COIL_COMMANDED, _Phase.SETTLING))
+                and self._progress in (StepProgress.COIL_COMMANDED, StepProgress.SETTLING))
 
     def _resume_refusal(self) -> str:
         """Why a HOLD may not be resumed now ("" when it may)."""
@@ -814,7 +824,7 @@ class SequencerCore:
                   DivergenceLevel.STALE: self._policy.stale}.get(condition, Reaction.CONTINUE)
         if policy is not Reaction.CONTINUE:
             return self._monitor_description()
-        if self._phase is _Phase.SAFED and self._step.kind == RELEASE:
+        if self._progress is StepProgress.SAFED and self._step.kind == RELEASE:
             return self._interlock_problem()
         return ""
 
@@ -824,23 +834,25 @@ class SequencerCore:
         if self._state is SequencerState.SAFE_HOLD:
             fires = ", ".join(self._unconfirmed)
             self._unconfirmed.clear()
-            self._state, self._reason = SequencerState.READY, ""
+            self._transition("resume", SequencerState.READY)
+            self._reason = ""
             self._event(Severity.WARN, EventCode.RESUMED, f"operator decided on the unacknowledged fires of "
                         f"{fires}: start ARMs and FIREs again the actuators not known released")
             return
-        self._state, self._reason = SequencerState.RUNNING, ""
-        self._event(Severity.INFO, EventCode.RESUMED, f"resumed ({self._phase.value})")
-        if self._phase is _Phase.CONFIRM:
-            self._state = SequencerState.AWAITING_CONFIRM
-        elif self._phase is _Phase.SAFED:
+        awaiting = self._progress is StepProgress.CONFIRM
+        self._transition("resume", SequencerState.AWAITING_CONFIRM if awaiting else SequencerState.RUNNING)
+        self._reason = ""
+        self._event(Severity.INFO, EventCode.RESUMED, f"resumed ({self._progress.value})")
+        if self._progress is StepProgress.SAFED:
             self._issue_step_commands()
-        elif self._phase is _Phase.SETTLING:
+        elif self._progress is StepProgress.SETTLING:
             self._start_settling()
 
     def _abort(self, reason: str) -> None:
         """Safe state, final: DISARM armed-not-fired actuators, STOP a moving coil, fire nothing more."""
         self._make_safe()
-        self._state, self._reason, self._stopped_at = SequencerState.ABORTED, reason, self._now
-        self._phase, self._deadline, self._round, self._coil_command_id = _Phase.NOT_STARTED, None, {}, None
+        self._transition("abort", SequencerState.ABORTED)
+        self._reason, self._stopped_at = reason, self._now
+        self._progress, self._deadline, self._round, self._coil_command_id = StepProgress.NOT_STARTED, None, {}, None
         self._record("ABORT", step_index=min(self._cursor, len(self._sequence.steps) - 1), reason=reason)
         self._event(Severity.ERROR, EventCode.ABORTED, reason)
