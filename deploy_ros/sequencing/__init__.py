@@ -5,7 +5,8 @@ dataclasses of deploy_ros.model.messages and feeds a `SequencerCore`.
 """
 from deploy_ros.sequencing.journal import (
     Journal, JournalError, JournalInUse, JournalState, UnconfirmedFire, replay)
-from deploy_ros.sequencing.machine import Outputs, Reaction, ReactionPolicy, SequencerCore
+from deploy_ros.sequencing.machine import Outputs, SequencerCore
+from deploy_ros.sequencing.policy import Reaction, ReactionPolicy
 from deploy_ros.sequencing.sequence import (
     DEFAULT_SEQUENCE, Sequence, SequenceError, Step, compute_checksum, load_sequence, load_validated, parse_sequence,
     validate, validated, write_sequence)

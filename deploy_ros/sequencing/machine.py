@@ -5,6 +5,11 @@ thread) and returns Outputs: the commands to send, in order, and the events to p
 shell translates messages to and from the dataclasses of `interfaces` and calls `tick(now)`
 periodically so that timeouts fire.
 
+The core composes parts of one concern each: the release rounds (`rounds`: who was sent, armed,
+fired and released), the coil mechanism's state (`coil_step`), the monitor interlock
+(`interlock`), the restore from the journal (`restore`); it changes state only along the table
+of `transitions`.
+
 Time (deploy_ros.model.timebase): `now` is a `Now` of two readings, or one float
 used as both. The steady reading, which must never decrease, runs everything the core measures
 itself: ack and settle deadlines, the monitor's silence (time since its last accepted report),
@@ -16,8 +21,9 @@ the actuators' acks do not count (ack timeout), and this core never fires on suc
 own commands, stamped on the stepped clock, are refused by the actuators as future or expired.
 
 Safety rules, enforced by the structure of the code:
-- ARM/FIRE go out only from `_arm_targets`/`_fire_armed`, only for the current step, whose index
-  only grows; a FIRE goes only to an actuator this core never fired and no record shows released.
+- ARM/FIRE go out only from `_issue_step_commands`/`_fire_armed`, only for the current step, whose
+  index only grows; a FIRE goes only to an actuator this core never fired and no record shows
+  released (ReleaseRounds.command).
 - No ARM or FIRE unless the newest monitor report is fresh and neither STALE nor FATAL; otherwise
   the core holds, saying why.
 - Every command is journaled before it is handed out and every acknowledgement after it arrives.
@@ -32,67 +38,27 @@ Safety rules, enforced by the structure of the code:
 from __future__ import annotations
 
 import math
-import secrets
 from dataclasses import dataclass
-from enum import Enum, StrEnum
+from enum import Enum
 
 from deploy_ros.model.messages import (
-    COIL_MOVING, AckResult, ActuatorAck, CoilAction, CoilCommand, CoilState, CoilStatus, DivergenceLevel,
-    DivergenceReport, EventCode, ReleaseAction, ReleaseCommand, SequenceEvent, SequencerSnapshot,
-    RELEASED_RESULTS, SequencerState, Severity, Stage)
+    AckResult, ActuatorAck, CoilAction, CoilCommand, CoilState, CoilStatus, DivergenceLevel, DivergenceReport, EventCode,
+    ReleaseAction, RELEASED_RESULTS, ReleaseCommand, SequenceEvent, SequencerSnapshot, SequencerState, Severity,
+    Stage)
 from deploy_ros.model.timebase import Now, readings, steady_of
+from deploy_ros.sequencing.checks import Rejected, is_integer, is_number, require
+from deploy_ros.sequencing.coil_step import COIL_TARGET, CoilTracker, coil_command
+from deploy_ros.sequencing.interlock import MonitorInterlock
 from deploy_ros.sequencing.journal import Journal, JournalError
-from deploy_ros.sequencing.sequence import RELEASE, TENSION, UNCOIL, Sequence, SequenceError, Step, validate
+from deploy_ros.sequencing.policy import Reaction, ReactionPolicy
+from deploy_ros.sequencing.restore import restore
+from deploy_ros.sequencing.rounds import ReleaseRounds
+from deploy_ros.sequencing.sequence import RELEASE, UNCOIL, Sequence, SequenceError, Step, validate
 from deploy_ros.sequencing.transitions import transition
 
-FULL_EXTENSION = 1.0
-"""UNCOIL target: the whole star uncoiled."""
-
-COIL_TARGET = {UNCOIL: CoilStatus.EXTENDED, TENSION: CoilStatus.TENSIONED}
-"""The coil state that completes a coil step."""
-
-DRUM_RATE_MARGIN = 1.5
-"""A drum seen turning faster than this factor of the fastest uncoil rate of the sequence is
-refused: no drum commanded at that rate can, so the state is not the drum's."""
-DRUM_ANGLE_SLACK_RAD = 0.05
-"""Drum angle change allowed on top of the rate limit (stamps are the sender's, not the drum's)."""
-EXTENSION_SLACK = 0.02
-"""How far a coil state's extension may stray from its drum angle times the ratio seen so far."""
-
 ACTIVE = (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM, SequencerState.HOLD)
-VALID_RESULTS = {
-    ReleaseAction.ARM: (AckResult.ACCEPTED, AckResult.ALREADY_RELEASED, AckResult.REJECTED, AckResult.FAILED),
-    ReleaseAction.FIRE: (AckResult.RELEASED, AckResult.ALREADY_RELEASED, AckResult.REJECTED, AckResult.FAILED),
-    ReleaseAction.DISARM: (AckResult.ACCEPTED, AckResult.ALREADY_RELEASED, AckResult.REJECTED, AckResult.FAILED),
-}
-"""Which results can answer which release action (any command to a hairpin already out may say so)."""
 MAX_REASON_CHARS = 500
 """Longest operator hold/abort reason accepted (it is journaled)."""
-
-
-class Reaction(StrEnum):
-    """What the sequencer does about a monitor verdict or a settle timeout."""
-
-    CONTINUE = "continue"  # report it with an event and carry on (firing still needs a live monitor)
-    HOLD = "hold"
-    ABORT = "abort"
-
-
-@dataclass(frozen=True)
-class ReactionPolicy:
-    """The sequencer's reaction to each monitor severity and to a settle timeout (configuration)."""
-
-    warn: Reaction = Reaction.HOLD
-    fatal: Reaction = Reaction.ABORT
-    stale: Reaction = Reaction.HOLD  # also a silent monitor
-    settle_timeout: Reaction = Reaction.ABORT
-
-    def __post_init__(self):
-        for name in ("warn", "fatal", "stale", "settle_timeout"):
-            object.__setattr__(self, name, Reaction(getattr(self, name)))
-        for name in ("fatal", "settle_timeout"):
-            if getattr(self, name) is Reaction.CONTINUE:
-                raise ValueError(f"ReactionPolicy.{name} must be hold or abort, not continue")
 
 
 @dataclass(frozen=True)
@@ -103,10 +69,6 @@ class Outputs:
     events: tuple[SequenceEvent, ...] = ()
     accepted: bool = True
     message: str = ""
-
-
-class _Rejected(Exception):
-    """An input refused before it changed anything; the message is the reason."""
 
 
 class StepProgress(Enum):
@@ -128,33 +90,10 @@ STAGE_OF_PROGRESS = {
 }
 
 
-def _is_number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _is_integer(value: object) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _require(condition: bool, reason: str) -> None:
-    """Refuse the input being checked unless `condition` holds."""
-    if not condition:
-        raise _Rejected(reason)
-
-
 def _check_reason(reason: object) -> None:
     """Refuse an operator reason that is not a string or too long to journal."""
-    _require(isinstance(reason, str), f"reason must be a string, not {reason!r}")
-    _require(len(reason) <= MAX_REASON_CHARS, f"reason of {len(reason)} characters is longer than {MAX_REASON_CHARS}")
-
-
-def _result_name(result) -> str:
-    return AckResult(result).name if result in tuple(AckResult) else f"result {result!r}"
-
-
-def _new_arm_token() -> int:
-    """A random, non-zero 64-bit ARM token."""
-    return secrets.randbelow(2**64 - 1) + 1
+    require(isinstance(reason, str), f"reason must be a string, not {reason!r}")
+    require(len(reason) <= MAX_REASON_CHARS, f"reason of {len(reason)} characters is longer than {MAX_REASON_CHARS}")
 
 
 class SequencerCore:
@@ -172,49 +111,38 @@ class SequencerCore:
         errors = validate(sequence)
         if errors:
             raise SequenceError(errors)
-        if not (_is_number(monitor_timeout_s) and math.isfinite(monitor_timeout_s) and monitor_timeout_s > 0):
+        if not (is_number(monitor_timeout_s) and math.isfinite(monitor_timeout_s) and monitor_timeout_s > 0):
             raise ValueError(f"monitor_timeout_s must be a positive finite number, not {monitor_timeout_s!r}")
-        if not (_is_number(future_tolerance_s) and math.isfinite(future_tolerance_s) and future_tolerance_s >= 0):
+        if not (is_number(future_tolerance_s) and math.isfinite(future_tolerance_s) and future_tolerance_s >= 0):
             raise ValueError(f"future_tolerance_s must be a finite number >= 0, not {future_tolerance_s!r}")
         steady, stamp = readings(now)
-        if not all(_is_number(t) and math.isfinite(t) for t in (steady, stamp)):
+        if not all(is_number(t) and math.isfinite(t) for t in (steady, stamp)):
             raise ValueError(f"now must be a finite number, not {now!r}")
         history = journal.state
         if history.sequence_checksum != sequence.checksum:
             raise JournalError(f"journal {journal.path} is of sequence {history.sequence_checksum}, "
                                f"not {sequence.checksum}")
+        restored = restore(sequence, history, journal.path)
         self._sequence, self._journal, self._policy = sequence, journal, policy
         self._monitor_timeout_s = float(monitor_timeout_s)
         self._future_tolerance_s = float(future_tolerance_s)
         self._now = float(steady)  # the steady reading: deadlines and durations
         self._stamp = float(stamp)  # the ROS clock: stamps out, and what stamps in are judged against
-        self._state, self._reason = SequencerState.IDLE, ""  # until _restore opens it
+        self._state, self._reason = SequencerState.IDLE, ""  # until the journal opens it
         self._step_mode = False
         self._cursor, self._progress, self._deadline = 0, StepProgress.NOT_STARTED, None
         self._run_started_at = self._step_started_at = self._stopped_at = None
         self._next_command_id = history.last_command_id + 1
-        self._sent: dict[int, ReleaseCommand] = {}
-        self._acked: set[int] = set()
-        self._fired: set[str] = set()
-        self._released: set[str] = set(history.released_actuators)
+        self._rounds = ReleaseRounds(history)
         self._released_sets: list[str] = list(history.released_sets)
-        self._fired_before = history.fired_actuators
-        self._unconfirmed = {fire.actuator_id: fire for fire in history.unconfirmed_fires}
-        self._round: dict[str, int] = {}
-        self._tokens: dict[str, int] = {}
-        self._arm_sent: list[str] = []
-        self._armed: set[str] = set()
+        self._coil = CoilTracker(max((step.rate_rad_s for step in sequence.steps if step.kind == UNCOIL),
+                                     default=0.0))
         self._coil_command_id: int | None = None
-        self._coil: CoilState | None = None
-        self._extension_per_rad: float | None = None
-        self._max_drum_rate = max((step.rate_rad_s for step in sequence.steps if step.kind == UNCOIL), default=0.0)
-        self._report: DivergenceReport | None = None
-        self._report_received_at: float | None = None
-        self._reported_condition = DivergenceLevel.OK
+        self._interlock = MonitorInterlock(self._monitor_timeout_s)
         self._journal_broken = False
         self._commands_out: list = []
         self._events_out: list[SequenceEvent] = []
-        self._restore(history)
+        self._open(restored)
         self.startup_events = tuple(self._events_out)
 
     # ----------------------------------------------------------------- inputs
@@ -222,8 +150,8 @@ class SequencerCore:
     def start(self, now: Now | float, step_mode: bool = False) -> Outputs:
         """Run the sequence from READY; with step_mode an operator confirms every step first."""
         def check():
-            _require(isinstance(step_mode, bool), f"step_mode must be a bool, not {step_mode!r}")
-            _require(self._state is SequencerState.READY, f"cannot start in state {self._state.name}")
+            require(isinstance(step_mode, bool), f"step_mode must be a bool, not {step_mode!r}")
+            require(self._state is SequencerState.READY, f"cannot start in state {self._state.name}")
 
         def apply():
             self._step_mode = step_mode
@@ -235,10 +163,10 @@ class SequencerCore:
     def confirm_step(self, step_index: int, now: Now | float) -> Outputs:
         """Step mode: let the step awaiting confirmation run; the index must be that step's."""
         def check():
-            _require(self._state is SequencerState.AWAITING_CONFIRM,
-                     f"no step awaits confirmation in state {self._state.name}")
-            _require(_is_integer(step_index) and step_index == self._cursor,
-                     f"step {step_index!r} confirmed, but step {self._cursor} awaits confirmation")
+            require(self._state is SequencerState.AWAITING_CONFIRM,
+                    f"no step awaits confirmation in state {self._state.name}")
+            require(is_integer(step_index) and step_index == self._cursor,
+                    f"step {step_index!r} confirmed, but step {self._cursor} awaits confirmation")
 
         def apply():
             self._transition("confirm", SequencerState.RUNNING)
@@ -248,15 +176,19 @@ class SequencerCore:
 
     def on_ack(self, ack: ActuatorAck, now: Now | float) -> Outputs:
         """An actuator's acknowledgement of one of this core's release commands."""
-        return self._handle(now, lambda: self._check_ack(ack), lambda: self._apply_ack(ack))
+        return self._handle(now, lambda: self._rounds.check_ack(ack, self._stamp, self._future_tolerance_s),
+                            lambda: self._apply_ack(ack))
 
     def on_coil_state(self, coil: CoilState, now: Now | float) -> Outputs:
         """The coil mechanism's periodic state."""
-        return self._handle(now, lambda: self._check_coil_state(coil), lambda: self._apply_coil_state(coil))
+        return self._handle(now, lambda: self._coil.check(coil, self._stamp, self._future_tolerance_s,
+                                                          self._monitor_timeout_s),
+                            lambda: self._apply_coil_state(coil))
 
     def on_monitor(self, report: DivergenceReport, now: Now | float) -> Outputs:
         """The monitor's verdict (also its heartbeat)."""
-        return self._handle(now, lambda: self._check_report(report), lambda: self._apply_report(report))
+        return self._handle(now, lambda: self._interlock.check(report, self._stamp, self._future_tolerance_s),
+                            lambda: self._apply_report(report))
 
     def tick(self, now: Now | float) -> Outputs:
         """Let time pass: ack and settle timeouts, a silent monitor."""
@@ -266,8 +198,8 @@ class SequencerCore:
         """Operator hold: pause, making armed actuators and a moving coil safe; resume goes on."""
         def check():
             _check_reason(reason)
-            _require(self._state in (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM),
-                     f"cannot hold in state {self._state.name}")
+            require(self._state in (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM),
+                    f"cannot hold in state {self._state.name}")
         return self._handle(now, check, lambda: self._hold(f"operator: {reason or 'hold'}"))
 
     def resume(self, now: Now | float) -> Outputs:
@@ -280,25 +212,25 @@ class SequencerCore:
         idempotent). To give up instead, abort.
         """
         def check():
-            _require(self._state in (SequencerState.HOLD, SequencerState.SAFE_HOLD),
-                     f"cannot resume in state {self._state.name}")
+            require(self._state in (SequencerState.HOLD, SequencerState.SAFE_HOLD),
+                    f"cannot resume in state {self._state.name}")
             if self._state is SequencerState.HOLD:
                 refusal = self._resume_refusal()
-                _require(not refusal, f"cannot resume: {refusal}")
+                require(not refusal, f"cannot resume: {refusal}")
         return self._handle(now, check, self._resume)
 
     def abort(self, reason: str, now: Now | float) -> Outputs:
         """Operator abort: safe state, final for this core."""
         def check():
             _check_reason(reason)
-            _require(self._state not in (SequencerState.COMPLETE, SequencerState.ABORTED),
-                     f"cannot abort in state {self._state.name}")
+            require(self._state not in (SequencerState.COMPLETE, SequencerState.ABORTED),
+                    f"cannot abort in state {self._state.name}")
         return self._handle(now, check, lambda: self._abort(f"operator: {reason or 'abort'}"))
 
     def fired(self, actuator_id: str) -> bool:
         """Whether this sequence ever FIREd the actuator (this core or, by the journal, an earlier
         life) or counted it released: only then may it plausibly report its hairpin out."""
-        return actuator_id in self._fired or actuator_id in self._fired_before or actuator_id in self._released
+        return self._rounds.fired(actuator_id)
 
     def snapshot(self, now: Now | float) -> SequencerSnapshot:
         """The state to publish as SequenceState (and RunDeployment feedback/result): stamped
@@ -318,6 +250,15 @@ class SequencerCore:
             elapsed_s=clock - self._run_started_at if self._run_started_at is not None else 0.0,
             steps_completed=self._cursor)
 
+    def start_problem(self, now: Now | float) -> str:
+        """Why a start at `now` would be held at once ("" when it would not); changes nothing. A
+        start waits for "" as for every node to be heard: a monitor verdict an ARM could go out
+        on, about the step the sequence begins at. (A monitor that has not seen measurements yet
+        is STALE; after a restart, the predictor and monitor judge the previous sequencer's step
+        until they hear this one, and the plant moving on would look FATAL to them.)"""
+        step = self._sequence.steps[min(self._cursor, len(self._sequence.steps) - 1)]
+        return self._interlock.start_problem(max(self._now, steady_of(now)), self._run_started_at, step.index)
+
     # ------------------------------------------------------- input plumbing
 
     def _handle(self, now: Now | float, check, apply) -> Outputs:
@@ -326,25 +267,25 @@ class SequencerCore:
         self._commands_out, self._events_out = [], []
         steady, stamp = readings(now)
         try:
-            _require(all(_is_number(t) and math.isfinite(t) for t in (steady, stamp)),
-                     f"time {now!r} is not a finite number")
-            _require(steady >= self._now, f"time {steady} is before the previous input's {self._now}: "
-                                          f"the core needs a monotonic (steady) clock")
-        except _Rejected as rejection:
+            require(all(is_number(t) and math.isfinite(t) for t in (steady, stamp)),
+                    f"time {now!r} is not a finite number")
+            require(steady >= self._now, f"time {steady} is before the previous input's {self._now}: "
+                                         f"the core needs a monotonic (steady) clock")
+        except Rejected as rejection:
             return self._rejected(rejection)
         self._now, self._stamp = float(steady), float(stamp)
         try:
             self._check_deadlines()
             try:
                 check()
-            except _Rejected as rejection:
+            except Rejected as rejection:
                 return self._rejected(rejection)
             apply()
         except JournalError as error:
             self._journal_failed(error)
         return Outputs(tuple(self._commands_out), tuple(self._events_out))
 
-    def _rejected(self, rejection: _Rejected) -> Outputs:
+    def _rejected(self, rejection: Rejected) -> Outputs:
         """Outputs of a refused input: what time already did, plus an INPUT_REJECTED event."""
         self._event(Severity.WARN, EventCode.INPUT_REJECTED, str(rejection))
         return Outputs(tuple(self._commands_out), tuple(self._events_out), accepted=False, message=str(rejection))
@@ -377,41 +318,17 @@ class SequencerCore:
     def _step(self) -> Step:
         return self._sequence.steps[self._cursor]
 
-    # ------------------------------------------------------------ restore
-
-    def _restore(self, history) -> None:
-        """Take over progress from the journal; refuse one that does not fit this sequence."""
-        sets = self._sequence.actuator_sets
-        known = {a for members in sets.values() for a in members}
-        misfits = ([f"released set {s!r}" for s in history.released_sets if s not in sets]
-                   + [f"actuator {a!r}" for a in sorted(history.fired_actuators | history.released_actuators)
-                      if a not in known])
-        if len(history.completed_steps) > len(self._sequence.steps) or misfits:
-            raise JournalError(f"journal {self._journal.path} does not fit sequence {self._sequence.id!r}: "
-                               f"{', '.join(misfits) or 'more steps done than the sequence has'}")
-        if history.torn_tail:
-            self._event(Severity.WARN, EventCode.JOURNAL_TORN_TAIL, history.torn_tail)
-        self._cursor = len(history.completed_steps)
-        if history.record_count:
-            aborted = f"; the previous run aborted: {history.last_run_abort_reason}" \
-                if history.last_run_abort_reason else ""
-            self._event(Severity.INFO, EventCode.JOURNAL_RESTORED,
-                        f"{self._cursor} of {len(self._sequence.steps)} steps done, released sets: "
-                        f"{', '.join(self._released_sets) or 'none'}, next command id "
-                        f"{self._next_command_id}{aborted}")
-        if history.complete:
-            self._transition("open", SequencerState.COMPLETE)
+    def _open(self, restored) -> None:
+        """Take over what the journal shows done (restore): IDLE to READY, SAFE_HOLD or COMPLETE."""
+        if restored.torn_tail:
+            self._event(Severity.WARN, EventCode.JOURNAL_TORN_TAIL, restored.torn_tail)
+        self._cursor = restored.cursor
+        for severity, code, detail in restored.notes:
+            self._event(severity, code, detail)
+        self._transition("open", restored.state)
+        self._reason = restored.reason
+        if restored.state is SequencerState.COMPLETE:
             self._stopped_at = self._now
-        elif self._unconfirmed:
-            fires = ", ".join(f"{f.actuator_id} (command {f.command_id}, step {f.step_index})"
-                              for f in self._unconfirmed.values())
-            self._transition("open", SequencerState.SAFE_HOLD)
-            self._reason = (f"the journal shows FIRE with no acknowledgement of release: {fires}; check those "
-                            f"actuators' status, then resume (to ARM and FIRE them again; a released hairpin "
-                            f"answers ALREADY_RELEASED) or abort")
-            self._event(Severity.ERROR, EventCode.SAFE_HOLD, self._reason)
-        else:
-            self._transition("open", SequencerState.READY)
 
     # ------------------------------------------------------------- steps
 
@@ -437,81 +354,56 @@ class SequencerCore:
         """Send the current step's first commands (on begin, and on resume after a hold made it safe)."""
         step = self._step
         if step.kind != RELEASE:
-            self._send_coil_step_command()
+            self._coil_command_id = self._send_coil(CoilAction.UNCOIL if step.kind == UNCOIL
+                                                    else CoilAction.TENSION_CORDS)
+            self._progress, self._deadline = StepProgress.COIL_COMMANDED, self._now + step.ack_timeout_s
             return
         self._note_set_released(step.set_id, step.index)
-        if not self._arm_targets():
+        members = self._sequence.actuator_sets[step.set_id]
+        if not self._rounds.arm_targets(members):
             self._start_settling()
             return
-        problem = self._interlock_problem()
+        problem = self._interlock.problem(self._now, self._run_started_at)
         if problem:
             self._progress = StepProgress.SAFED
             self._hold(f"not arming {step.set_id}: {problem}")
             return
-        targets = self._arm_targets()
-        self._tokens = {actuator: _new_arm_token() for actuator in targets}
-        self._round, self._arm_sent, self._armed = {}, [], set()
+        targets = self._rounds.arm_targets(members)
+        self._rounds.begin_arming(targets)
         self._progress, self._deadline = StepProgress.ARMING, self._now + step.ack_timeout_s
         for actuator in targets:
-            self._round[actuator] = self._send_release(actuator, ReleaseAction.ARM)
-            self._arm_sent.append(actuator)
-
-    def _arm_targets(self) -> list[str]:
-        """The current set's actuators still to release: none this core fired, none known released."""
-        members = self._sequence.actuator_sets[self._step.set_id]
-        return [a for a in members if a not in self._released and a not in self._fired]
+            self._send_release(actuator, ReleaseAction.ARM)
 
     def _fire_armed(self) -> None:
         """Every target answered its ARM: FIRE those armed and not reported out, unless the interlock says no."""
-        members = self._sequence.actuator_sets[self._step.set_id]
-        targets = [a for a in members if a in self._armed and a not in self._released]
+        targets = self._rounds.fire_targets(self._sequence.actuator_sets[self._step.set_id])
         if not targets:
             self._start_settling()
             return
-        problem = self._interlock_problem()
+        problem = self._interlock.problem(self._now, self._run_started_at)
         if problem:
             self._hold(f"not firing {self._step.set_id}: {problem}")
             return
-        self._round, self._progress = {}, StepProgress.FIRING
-        self._deadline = self._now + self._step.ack_timeout_s
+        self._rounds.begin_firing()
+        self._progress, self._deadline = StepProgress.FIRING, self._now + self._step.ack_timeout_s
         for actuator in targets:
-            self._round[actuator] = self._send_release(actuator, ReleaseAction.FIRE)
+            self._send_release(actuator, ReleaseAction.FIRE)
 
-    def _send_release(self, actuator: str, action: ReleaseAction) -> int:
-        """Journal, then hand out, one release command of the current step; returns its command id."""
+    def _send_release(self, actuator: str, action: ReleaseAction) -> None:
+        """Journal, then hand out, one release command of the current step."""
         step = self._step
-        if action is ReleaseAction.FIRE and (actuator in self._fired or actuator in self._released
-                                             or actuator in self._unconfirmed):
-            raise RuntimeError(f"sequencer bug: refusing a second FIRE to {actuator}")
-        command = ReleaseCommand(
-            stamp_s=self._stamp, expires_s=self._stamp + step.ack_timeout_s, actuator_id=actuator,
-            set_id=step.set_id, step_index=step.index, action=action, command_id=self._next_command_id,
-            arm_token=self._tokens.get(actuator, 0) if action is not ReleaseAction.DISARM else 0)
+        command = self._rounds.command(step, actuator, action, self._next_command_id, self._stamp)
         self._record(f"{action.name}_SENT", step_index=step.index, set_id=step.set_id, actuator_id=actuator,
                      command_id=command.command_id)
         self._next_command_id += 1
-        self._sent[command.command_id] = command
-        if action is ReleaseAction.FIRE:
-            self._fired.add(actuator)
+        self._rounds.sent(command)
         self._commands_out.append(command)
         self._event(Severity.INFO, EventCode[f"{action.name}_SENT"], f"command {command.command_id}", actuator)
-        return command.command_id
-
-    def _send_coil_step_command(self) -> None:
-        step = self._step
-        action = CoilAction.UNCOIL if step.kind == UNCOIL else CoilAction.TENSION_CORDS
-        self._coil_command_id = self._send_coil(action)
-        self._progress, self._deadline = StepProgress.COIL_COMMANDED, self._now + step.ack_timeout_s
 
     def _send_coil(self, action: CoilAction) -> int:
         """Journal, then hand out, one coil command; returns its command id."""
         step = self._step
-        command = CoilCommand(
-            stamp_s=self._stamp, expires_s=self._stamp + step.ack_timeout_s, command_id=self._next_command_id,
-            step_index=step.index, action=action,
-            rate_rad_s=step.rate_rad_s if action is CoilAction.UNCOIL else 0.0,
-            target_extension=FULL_EXTENSION if action is CoilAction.UNCOIL else 0.0,
-            tension_n=step.tension_n if action is CoilAction.TENSION_CORDS else 0.0)
+        command = coil_command(step, action, self._next_command_id, self._stamp)
         self._record("COIL_SENT", step_index=step.index, action=int(action), command_id=command.command_id)
         self._next_command_id += 1
         self._commands_out.append(command)
@@ -520,8 +412,7 @@ class SequencerCore:
 
     def _note_set_released(self, set_id: str, step_index: int) -> None:
         """Record a set as released once every one of its actuators has acknowledged its release."""
-        members = self._sequence.actuator_sets[set_id]
-        if set_id not in self._released_sets and all(a in self._released for a in members):
+        if set_id not in self._released_sets and self._rounds.all_released(self._sequence.actuator_sets[set_id]):
             self._record("SET_RELEASED", step_index=step_index, set_id=set_id)
             self._released_sets.append(set_id)
             self._event(Severity.INFO, EventCode.SET_RELEASED, f"set {set_id} released")
@@ -536,10 +427,7 @@ class SequencerCore:
 
     def _check_settled(self) -> None:
         """A release step is done when a fresh report made during it says the step has settled."""
-        report = self._report
-        if (report is not None and report.step_settled and report.step_index == self._cursor
-                and self._report_received_at >= self._step_started_at
-                and self._monitor_condition() in (DivergenceLevel.OK, DivergenceLevel.WARN)):
+        if self._interlock.settled(self._cursor, self._step_started_at, self._now, self._run_started_at):
             self._finish_step()
 
     def _finish_step(self) -> None:
@@ -548,7 +436,7 @@ class SequencerCore:
         self._event(Severity.INFO, EventCode.SETTLED, f"step {step.id!r} done")
         self._cursor += 1
         self._progress, self._deadline, self._coil_command_id = StepProgress.NOT_STARTED, None, None
-        self._round, self._tokens, self._arm_sent, self._armed = {}, {}, [], set()
+        self._rounds.end_step()
         self._enter_step()
 
     def _complete(self) -> None:
@@ -559,28 +447,9 @@ class SequencerCore:
 
     # ------------------------------------------------------ acknowledgements
 
-    def _check_ack(self, ack: ActuatorAck) -> None:
-        _require(isinstance(ack, ActuatorAck), f"not an ActuatorAck: {ack!r}")
-        _require(_is_number(ack.stamp_s) and math.isfinite(ack.stamp_s), f"ack stamp {ack.stamp_s!r} is not finite")
-        for name in ("command_id", "action", "result"):
-            _require(_is_integer(getattr(ack, name)), f"ack {name} {getattr(ack, name)!r} is not an integer")
-        command = self._sent.get(ack.command_id)
-        _require(command is not None, f"ack of unknown command id {ack.command_id} from {ack.actuator_id!r}"
-                                      + (f" ({_result_name(ack.result)}: {ack.reason})" if ack.reason else ""))
-        self._check_stamp("ack", ack.stamp_s, oldest=command.stamp_s - self._future_tolerance_s)
-        _require(ack.actuator_id == command.actuator_id,
-                 f"ack of command {ack.command_id} from {ack.actuator_id!r}, but it went to {command.actuator_id}")
-        _require(ack.action == command.action,
-                 f"ack of command {ack.command_id} says action {ack.action!r}, but it was {command.action.name}")
-        _require(ack.result in VALID_RESULTS[command.action],
-                 f"ack result {ack.result!r} is not an answer to {command.action.name}")
-        _require(ack.command_id not in self._acked, f"duplicate ack of command {ack.command_id}")
-        _require(isinstance(ack.reason, str), f"ack reason {ack.reason!r} is not a string")
-
     def _apply_ack(self, ack: ActuatorAck) -> None:
-        command = self._sent[ack.command_id]
+        command = self._rounds.acknowledged(ack)
         result = AckResult(ack.result)
-        self._acked.add(ack.command_id)
         self._record("ACK", step_index=command.step_index, actuator_id=ack.actuator_id, command_id=ack.command_id,
                      action=int(command.action), result=int(result), reason=ack.reason)
         failed = result in (AckResult.REJECTED, AckResult.FAILED)
@@ -589,8 +458,7 @@ class SequencerCore:
                     + (f" ({ack.reason})" if ack.reason else ""), ack.actuator_id)
         if result in RELEASED_RESULTS:
             self._accept_release(ack.actuator_id, command, result)
-        in_round = self._state in ACTIVE and self._round.get(ack.actuator_id) == ack.command_id
-        if not in_round:
+        if not (self._state in ACTIVE and self._rounds.in_round(ack.actuator_id, ack.command_id)):
             if failed and command.action is ReleaseAction.DISARM:
                 self._event(Severity.WARN, EventCode.NACK, "DISARM not done: the actuator stays armed until "
                             "its arm window expires", ack.actuator_id)
@@ -599,56 +467,23 @@ class SequencerCore:
             self._abort(f"{ack.actuator_id} answered {command.action.name} with {result.name}"
                         + (f": {ack.reason}" if ack.reason else ""))
             return
-        del self._round[ack.actuator_id]
-        if result is AckResult.ACCEPTED:
-            self._armed.add(ack.actuator_id)
-        if not self._round:
+        self._rounds.answered(ack.actuator_id, armed=result is AckResult.ACCEPTED)
+        if self._rounds.round_done:
             self._fire_armed() if self._progress is StepProgress.ARMING else self._start_settling()
 
     def _accept_release(self, actuator: str, command: ReleaseCommand, result: AckResult) -> None:
         """An actuator reports its hairpin out: count it released; say so when we never fired it."""
-        if result is AckResult.ALREADY_RELEASED and actuator not in self._fired_before and actuator not in self._fired:
+        if result is AckResult.ALREADY_RELEASED and self._rounds.unexpected_release(actuator):
             self._event(Severity.WARN, EventCode.UNEXPECTED_RELEASE,
                         f"answered {command.action.name} with ALREADY_RELEASED though it was never fired; "
                         f"counted as released", actuator)
-        self._released.add(actuator)
+        self._rounds.released.add(actuator)
         self._note_set_released(command.set_id, command.step_index)
 
     # ---------------------------------------------------------------- coil
 
-    def _check_coil_state(self, coil: CoilState) -> None:
-        _require(isinstance(coil, CoilState), f"not a CoilState: {coil!r}")
-        _require(_is_integer(coil.state) and coil.state in tuple(CoilStatus), f"coil state {coil.state!r} is not a CoilState state")
-        for name in ("stamp_s", "drum_angle_rad", "extension", "rate_rad_s", "cord_tension_n"):
-            value = getattr(coil, name)
-            _require(_is_number(value) and math.isfinite(value), f"coil {name} {value!r} is not finite")
-        for name in ("last_command_id", "last_rejected_command_id"):
-            value = getattr(coil, name)
-            _require(_is_integer(value) and value >= 0,
-                     f"coil {name} {value!r} is not a non-negative integer")
-        _require(isinstance(coil.brake_engaged, bool) and isinstance(coil.fault, str), "coil brake/fault mistyped")
-        self._check_stamp("coil state", coil.stamp_s, oldest=self._stamp - self._monitor_timeout_s,
-                          previous=None if self._coil is None else self._coil.stamp_s)
-        self._check_drum_motion(coil)
-
-    def _check_drum_motion(self, coil: CoilState) -> None:
-        """Refuse a coil state the drum cannot be in: turned faster than any uncoil rate allows
-        since the last state, or an extension that does not go with its drum angle."""
-        if self._coil is not None:
-            elapsed, turned = coil.stamp_s - self._coil.stamp_s, abs(coil.drum_angle_rad - self._coil.drum_angle_rad)
-            limit = DRUM_RATE_MARGIN * self._max_drum_rate * elapsed + DRUM_ANGLE_SLACK_RAD
-            _require(turned <= limit, f"implausible coil state: drum turned {turned:.3f} rad in {elapsed:.3f} s "
-                                      f"(at most {limit:.3f} rad at {DRUM_RATE_MARGIN:g} x {self._max_drum_rate:g} rad/s)")
-        if self._extension_per_rad is not None:
-            expected = self._extension_per_rad * coil.drum_angle_rad
-            _require(abs(coil.extension - expected) <= EXTENSION_SLACK,
-                     f"implausible coil state: extension {coil.extension:.3f} at drum angle "
-                     f"{coil.drum_angle_rad:.3f} rad, where the drum has shown {expected:.3f}")
-
     def _apply_coil_state(self, coil: CoilState) -> None:
-        self._coil = coil
-        if self._extension_per_rad is None and coil.drum_angle_rad >= 1.0:
-            self._extension_per_rad = coil.extension / coil.drum_angle_rad
+        self._coil.accept(coil)
         if self._state not in ACTIVE:
             return
         if coil.state == CoilStatus.JAMMED:
@@ -672,102 +507,28 @@ class SequencerCore:
 
     # -------------------------------------------------------------- monitor
 
-    def _check_report(self, report: DivergenceReport) -> None:
-        _require(isinstance(report, DivergenceReport), f"not a DivergenceReport: {report!r}")
-        _require(_is_number(report.stamp_s) and math.isfinite(report.stamp_s),
-                 f"report stamp {report.stamp_s!r} is not finite")
-        _require(_is_integer(report.level) and report.level in tuple(DivergenceLevel), f"report level {report.level!r} is not a level")
-        _require(_is_integer(report.step_index) and report.step_index >= 0, f"report step_index {report.step_index!r} is not a step index")
-        _require(isinstance(report.step_settled, bool), f"report step_settled {report.step_settled!r} is not a bool")
-        _require(_is_number(report.measurement_age_s) and math.isfinite(report.measurement_age_s)
-                 and report.measurement_age_s >= 0,
-                 f"report measurement_age_s {report.measurement_age_s!r} is not a finite age")
-        _require(isinstance(report.summary, str), "report summary is not a string")
-        self._check_stamp("report", report.stamp_s, oldest=self._stamp - self._monitor_timeout_s,
-                          previous=None if self._report is None else self._report.stamp_s)
-
-    def _check_stamp(self, what: str, stamp_s: float, oldest: float, previous: float | None = None) -> None:
-        """Refuse an input stamped in the future (beyond the tolerance), before `oldest`, or not after
-        `previous`: against the stamp reading, the clock the sender stamped on."""
-        _require(stamp_s <= self._stamp + self._future_tolerance_s,
-                 f"{what} stamped {stamp_s - self._stamp:.3f} s in the future (tolerance {self._future_tolerance_s:g} s)")
-        _require(stamp_s >= oldest, f"{what} stamp {stamp_s:.3f} is stale (older than {oldest:.3f})")
-        _require(previous is None or stamp_s > previous,
-                 f"{what} stamp {stamp_s:.6f} is not after the last accepted {previous!r:.20} "
-                 f"(repeated or out of order)")
-
     def _apply_report(self, report: DivergenceReport) -> None:
-        self._report, self._report_received_at = report, self._now
+        self._interlock.accept(report, self._now)
         self._react_to_monitor()
         if (self._state is SequencerState.RUNNING and self._progress is StepProgress.SETTLING
                 and self._step.kind == RELEASE):
             self._check_settled()
 
-    def _monitor_condition(self, at: float | None = None) -> DivergenceLevel:
-        """The monitor's verdict as the sequencer sees it now (or at steady time `at`): STALE also
-        when silent or measurements old."""
-        now = self._now if at is None else at
-        received = self._report_received_at
-        if received is None:
-            since = self._run_started_at if self._run_started_at is not None else now
-            return DivergenceLevel.STALE if now - since > self._monitor_timeout_s else DivergenceLevel.OK
-        if (now - received > self._monitor_timeout_s
-                or self._report.measurement_age_s > self._monitor_timeout_s):
-            return DivergenceLevel.STALE
-        return DivergenceLevel(self._report.level)
-
-    def _monitor_description(self, at: float | None = None) -> str:
-        """Why the monitor's verdict is what it is (now, or at steady time `at`), for hold and abort reasons."""
-        if self._report_received_at is None:
-            return "no monitor report received"
-        age = (self._now if at is None else at) - self._report_received_at
-        if age > self._monitor_timeout_s:
-            return f"monitor silent for {age:.3g} s (timeout {self._monitor_timeout_s:g} s)"
-        if self._report.measurement_age_s > self._monitor_timeout_s:
-            return (f"newest measurement {self._report.measurement_age_s:.3g} s old "
-                    f"(timeout {self._monitor_timeout_s:g} s)")
-        level = DivergenceLevel(self._report.level).name
-        return f"monitor {level}" + (f": {self._report.summary}" if self._report.summary else "")
-
-    def _interlock_problem(self, at: float | None = None) -> str:
-        """Why ARM/FIRE may not go out now, or at steady time `at` ("" when they may): the monitor
-        must be live, fresh, not STALE/FATAL."""
-        if self._report_received_at is None:
-            return "no monitor report received"
-        if self._monitor_condition(at) in (DivergenceLevel.STALE, DivergenceLevel.FATAL):
-            return self._monitor_description(at)
-        return ""
-
-    def start_problem(self, now: Now | float) -> str:
-        """Why a start at `now` would be held at once ("" when it would not); changes nothing. A
-        start waits for "" as for every node to be heard: a monitor verdict an ARM could go out
-        on, about the step the sequence begins at. (A monitor that has not seen measurements yet
-        is STALE; after a restart, the predictor and monitor judge the previous sequencer's step
-        until they hear this one, and the plant moving on would look FATAL to them.)"""
-        problem = self._interlock_problem(max(self._now, steady_of(now)))
-        if problem:
-            return problem
-        step = self._sequence.steps[min(self._cursor, len(self._sequence.steps) - 1)]
-        if self._report.step_index != step.index:
-            return f"the monitor judges step {self._report.step_index}; the sequence begins at step {step.index}"
-        return ""
-
     def _react_to_monitor(self) -> None:
         """Apply the policy to the monitor's verdict; events only when the verdict changes."""
-        condition = self._monitor_condition()
-        if condition != self._reported_condition:
-            self._reported_condition = condition
-            code = EventCode.MONITOR_STALE if condition is DivergenceLevel.STALE else EventCode.DIVERGENCE
-            self._event(Severity.INFO if condition is DivergenceLevel.OK else Severity.WARN, code,
-                        self._monitor_description())
+        changed = self._interlock.changed(self._now, self._run_started_at)
+        if changed is not None:
+            code = EventCode.MONITOR_STALE if changed is DivergenceLevel.STALE else EventCode.DIVERGENCE
+            self._event(Severity.INFO if changed is DivergenceLevel.OK else Severity.WARN, code,
+                        self._interlock.description(self._now))
+        condition = self._interlock.condition(self._now, self._run_started_at)
         if condition is DivergenceLevel.OK or self._state not in ACTIVE:
             return
-        reaction = {DivergenceLevel.WARN: self._policy.warn, DivergenceLevel.FATAL: self._policy.fatal,
-                    DivergenceLevel.STALE: self._policy.stale}[condition]
+        reaction = self._policy.to_verdict(condition)
         if reaction is Reaction.ABORT:
-            self._abort(self._monitor_description())
+            self._abort(self._interlock.description(self._now))
         elif reaction is Reaction.HOLD and self._state is not SequencerState.HOLD:
-            self._hold(self._monitor_description())
+            self._hold(self._interlock.description(self._now))
 
     # --------------------------------------------------------------- time
 
@@ -782,7 +543,7 @@ class SequencerCore:
                 reason = f"step {step.id!r} did not settle within {step.settle_timeout_s:g} s"
                 self._abort(reason) if self._policy.settle_timeout is Reaction.ABORT else self._hold(reason)
             else:
-                waiting = ", ".join(sorted(self._round)) if self._step.kind == RELEASE else "coil mechanism"
+                waiting = ", ".join(self._rounds.waiting) if self._step.kind == RELEASE else "coil mechanism"
                 self._event(Severity.ERROR, EventCode.ACK_TIMEOUT, f"no acknowledgement within "
                             f"{step.ack_timeout_s:g} s from {waiting}")
                 self._abort(f"{self._progress.value}: no acknowledgement within {step.ack_timeout_s:g} s from {waiting}")
@@ -799,17 +560,17 @@ class SequencerCore:
         self._event(Severity.WARN, EventCode.HOLD, reason)
         self._make_safe()
         if self._progress is StepProgress.ARMING or self._coil_commanded():
-            self._progress, self._round, self._armed, self._coil_command_id = StepProgress.SAFED, {}, set(), None
+            self._progress, self._coil_command_id = StepProgress.SAFED, None
+            self._rounds.drop_round()
         if self._progress is not StepProgress.FIRING:
             self._deadline = None
 
     def _make_safe(self) -> None:
         """DISARM every actuator sent an ARM and no FIRE; STOP the coil if it is (commanded to be) moving."""
-        for actuator in [a for a in self._arm_sent if a not in self._fired and a not in self._released]:
+        for actuator in self._rounds.unfired_armed():
             self._send_release(actuator, ReleaseAction.DISARM)
-        self._arm_sent = [a for a in self._arm_sent if a in self._fired]
-        coil_moving = self._coil is not None and self._coil.state in COIL_MOVING
-        if self._coil_commanded() or (coil_moving and self._cursor < len(self._sequence.steps)):
+        self._rounds.forget_disarmed()
+        if self._coil_commanded() or (self._coil.moving and self._cursor < len(self._sequence.steps)):
             self._send_coil(CoilAction.STOP)
 
     def _coil_commanded(self) -> bool:
@@ -819,21 +580,18 @@ class SequencerCore:
 
     def _resume_refusal(self) -> str:
         """Why a HOLD may not be resumed now ("" when it may)."""
-        condition = self._monitor_condition()
-        policy = {DivergenceLevel.WARN: self._policy.warn, DivergenceLevel.FATAL: self._policy.fatal,
-                  DivergenceLevel.STALE: self._policy.stale}.get(condition, Reaction.CONTINUE)
-        if policy is not Reaction.CONTINUE:
-            return self._monitor_description()
+        if self._policy.to_verdict(self._interlock.condition(self._now, self._run_started_at)) is not Reaction.CONTINUE:
+            return self._interlock.description(self._now)
         if self._progress is StepProgress.SAFED and self._step.kind == RELEASE:
-            return self._interlock_problem()
+            return self._interlock.problem(self._now, self._run_started_at)
         return ""
 
     def _resume(self) -> None:
         step_index = min(self._cursor, len(self._sequence.steps) - 1)
         self._record("RESUME", step_index=step_index)
         if self._state is SequencerState.SAFE_HOLD:
-            fires = ", ".join(self._unconfirmed)
-            self._unconfirmed.clear()
+            fires = ", ".join(self._rounds.unconfirmed)
+            self._rounds.unconfirmed.clear()
             self._transition("resume", SequencerState.READY)
             self._reason = ""
             self._event(Severity.WARN, EventCode.RESUMED, f"operator decided on the unacknowledged fires of "
@@ -853,6 +611,7 @@ class SequencerCore:
         self._make_safe()
         self._transition("abort", SequencerState.ABORTED)
         self._reason, self._stopped_at = reason, self._now
-        self._progress, self._deadline, self._round, self._coil_command_id = StepProgress.NOT_STARTED, None, {}, None
+        self._progress, self._deadline, self._coil_command_id = StepProgress.NOT_STARTED, None, None
+        self._rounds.drop_round()
         self._record("ABORT", step_index=min(self._cursor, len(self._sequence.steps) - 1), reason=reason)
         self._event(Severity.ERROR, EventCode.ABORTED, reason)

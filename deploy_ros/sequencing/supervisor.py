@@ -22,7 +22,8 @@ from deploy_ros.planning.admissibility import release_order_problems
 from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.sequencing.journal import Journal, JournalError, JournalInUse, journal_name
 from deploy_ros.sequencing.liveness import COIL, LivenessWatch, describe_silent
-from deploy_ros.sequencing.machine import ACTIVE, Outputs, Reaction, ReactionPolicy, SequencerCore
+from deploy_ros.sequencing.machine import ACTIVE, Outputs, SequencerCore
+from deploy_ros.sequencing.policy import Reaction, ReactionPolicy
 from deploy_ros.sequencing.sequence import RELEASE, Sequence, SequenceError, load_sequence, parse_sequence, validated
 
 TERMINAL = (SequencerState.COMPLETE, SequencerState.ABORTED)
