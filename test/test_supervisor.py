@@ -8,7 +8,7 @@ import pytest
 from deploy_ros.kinematics.config import module_from_parameters, structure_section
 from deploy_ros.model.messages import (
     ActuatorState, ActuatorStatus, CoilAction, CoilCommand, CoilState, CoilStatus, EventCode, ReleaseAction,
-    SequencerState)
+    ReleaseCommand, SequencerState)
 from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.sequencing import Journal, load_sequence
 from deploy_ros.sequencing.journal import journal_name
@@ -89,7 +89,8 @@ def start(supervisor, plant, now=0.0) -> tuple[list, float]:
 
 
 def fired(plant) -> list[str]:
-    return [c.actuator_id for c in plant.log if getattr(c, "action", None) == ReleaseAction.FIRE]
+    """Every actuator the plant was sent a FIRE, in order."""
+    return [c.actuator_id for c in plant.log if isinstance(c, ReleaseCommand) and c.action == ReleaseAction.FIRE]
 
 
 def test_a_start_waits_for_every_node_to_be_heard(scratch):
@@ -213,8 +214,11 @@ def test_a_new_core_after_an_abort_with_a_fire_unacknowledged_waits_in_safe_hold
     _, now = start(supervisor, plant)
     _, now = drive(supervisor, plant, now, DT, settled_from=now + 10.0)  # set1 released
     assert supervisor.snapshot(now).released_sets == ("set1",)
-    unanswered = IdealPlant.answer  # set2's FIREs go out, their acks are lost
-    plant.answer = lambda command, now: [] if command.action == ReleaseAction.FIRE else unanswered(plant, command, now)
+    answer = plant.answer  # set2's FIREs go out, their acks are lost
+
+    def losing_fire_acks(command, now):
+        return [] if isinstance(command, ReleaseCommand) and command.action == ReleaseAction.FIRE else answer(command, now)
+    plant.answer = losing_fire_acks
     now += DT
     produced = deliver(supervisor, plant, supervisor.on_monitor(
         replace(plant.report(supervisor, now), step_settled=True), now), now)

@@ -70,3 +70,10 @@ def state_diagram() -> str:
     lines += [f"    {t.source.name} --> {t.target.name}: {t.trigger}" for t in TRANSITIONS]
     lines.append(f"    {ABORTED.name} --> [*]")
     return "\n".join(lines) + "\n"
+
+
+def transition_table() -> str:
+    """TRANSITIONS as a markdown table (from, trigger, to, when)."""
+    lines = ["| from | trigger | to | when |", "|---|---|---|---|"]
+    lines += [f"| {t.source.name} | `{t.trigger}` | {t.target.name} | {t.when} |" for t in TRANSITIONS]
+    return "\n".join(lines) + "\n"
