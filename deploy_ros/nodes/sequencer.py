@@ -299,8 +299,9 @@ class SequencerNode(Node):
                    interface=topics.ACTUATOR_ACK.name)
 
     def _on_status(self, message: ActuatorStatus) -> None:
-        self._emit(self._supervisor.on_status(translate.actuator_status(message), self._time.now()),
-                   interface=topics.ACTUATOR_STATUS.name)
+        outputs = self._supervisor.on_status(translate.actuator_status(message), self._time.now())
+        if not outputs.accepted:  # an accepted status changes nothing to publish
+            self._emit(outputs, interface=topics.ACTUATOR_STATUS.name)
 
     def _on_coil(self, message: CoilState) -> None:
         self._emit(self._supervisor.on_coil_state(translate.coil_state(message), self._time.now()),
@@ -318,7 +319,9 @@ class SequencerNode(Node):
         if self._run is not None and self._run.goal_handle.is_cancel_requested:
             self._emit(self._supervisor.cancel_run(now))
         self._emit(self._supervisor.tick(now))
-        self._emit(self._supervisor.check_liveness(now))
+        lost = self._supervisor.check_liveness(now)
+        if lost.events:
+            self._emit(lost)
 
     # ------------------------------------------------------------ services
 
@@ -401,26 +404,24 @@ class SequencerNode(Node):
     def _on_abort(self, request, response):
         return self._on_stop(request, response, "abort", topics.ABORT.name, self._supervisor.abort)
 
+    def _on_go_ahead(self, response, request, auth_tag, name: str, interface: str, action):
+        """Resume or confirm: the operator's only; their counter recorded once it is done."""
+        refusal = self._operator_refusal(request, auth_tag, name)
+        if refusal is not None:
+            return self._refused(response, refusal, interface)
+        response = self._answer(response, action(self._time.now()), name, interface)
+        if response.accepted:
+            self._operator_gate.admit(request)
+        return response
+
     def _on_resume(self, request, response):
         resume, auth_tag = translate.operator_command_request(request, "resume")
-        refusal = self._operator_refusal(resume, auth_tag, "resume")
-        if refusal is not None:
-            return self._refused(response, refusal, topics.RESUME.name)
-        response = self._answer(response, self._supervisor.resume(self._time.now()), "resume", topics.RESUME.name)
-        if response.accepted:
-            self._operator_gate.admit(resume)
-        return response
+        return self._on_go_ahead(response, resume, auth_tag, "resume", topics.RESUME.name, self._supervisor.resume)
 
     def _on_confirm(self, request, response):
         confirm, auth_tag = translate.confirm_step_request(request)
-        refusal = self._operator_refusal(confirm, auth_tag, "confirm")
-        if refusal is not None:
-            return self._refused(response, refusal, topics.CONFIRM_STEP.name)
-        response = self._answer(response, self._supervisor.confirm_step(confirm.step_index, self._time.now()),
-                                "confirm", topics.CONFIRM_STEP.name)
-        if response.accepted:
-            self._operator_gate.admit(confirm)
-        return response
+        return self._on_go_ahead(response, confirm, auth_tag, "confirm", topics.CONFIRM_STEP.name,
+                                 lambda now: self._supervisor.confirm_step(confirm.step_index, now))
 
     # ------------------------------------------------------------ the action
 
