@@ -1,7 +1,8 @@
 """Deployment sequencing, pure Python: the sequence file, the sequencer state machine, its journal.
 
 No ROS here: the sequencer node shell translates deploy_ros_msgs messages to and from the
-dataclasses of deploy_ros.model.messages and feeds a `SequencerCore`.
+dataclasses of deploy_ros.model.messages and feeds a `SequencerSupervisor` (supervisor.py), which
+runs a `SequencerCore` (machine.py); docs/sequencer.md describes both.
 """
 from deploy_ros.sequencing.journal import (
     Journal, JournalError, JournalInUse, JournalState, UnconfirmedFire, replay)
