@@ -248,7 +248,12 @@ def test_the_run_ends_once_with_its_outcome(scratch):
     assert outcome == RunOutcome(True, SequencerState.COMPLETE, 4, ("set1", "set2"), "")
     assert supervisor.run_end(now) is None  # once
     supervisor.close_run()
-    assert not supervisor.busy(now) and supervisor.open_run() is None
+    assert not supervisor.busy(now)
+    core, (sequence, errors) = supervisor.core, supervisor.check("")  # the loaded one, still admissible
+    assert sequence is supervisor.sequence and errors == []
+    assert supervisor.load(sequence, now).accepted and supervisor.core is core  # the same: no new core
+    assert supervisor.check("sequence: {}")[1] and supervisor.core is core  # refused contents change nothing
+    assert supervisor.open_run() is None
     refused = supervisor.prepare_run("", now)
     assert not refused.accepted and refused.message.startswith(
         "sequence 'sspp-1p7m-3sq-2step' is already complete (journal")
