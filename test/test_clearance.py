@@ -8,7 +8,7 @@ from deploy_ros.kinematics.clearance import (point_triangle_distance, segment_se
 from deploy_ros.kinematics.config import load_structure, structure_section
 from deploy_ros.model.structure import ARMS
 from deploy_ros.planning.placement import with_gap
-from deploy_ros.prediction.plan import DeploymentPlan, StepProgress
+from deploy_ros.prediction.timeline import DeploymentTimeline, StepProgress
 from deploy_ros.prediction.stream import PredictionStream
 from deploy_ros.sequencing.sequence import load_sequence
 
@@ -47,17 +47,17 @@ def test_distances_agree_with_dense_sampling_including_degenerate_shapes():
 
 def _streamed_margins(module):
     """Margins of every configuration the predictor streams for the default sequence, per step."""
-    plan = DeploymentPlan(module, STEPS, 2.0)
-    stream = PredictionStream(plan)
+    timeline = DeploymentTimeline(module, STEPS, 2.0)
+    stream = PredictionStream(timeline)
     margins = {}
-    for index, step in enumerate(plan.steps):
-        release = plan.release_of_step.get(index)
+    for index, step in enumerate(timeline.steps):
+        release = timeline.release_of_step.get(index)
         if release is None:
-            points = plan.sample(0.0, index, *plan.release_path(plan.releases_done_before(index), None,
+            points = timeline.sample(0.0, index, *timeline.release_path(timeline.releases_done_before(index), None,
                                                                 np.zeros(ARMS))).points
         else:
             points = np.concatenate([  # each arm at its own progress, as the stream allows
-                stream.sample(0.0, index, StepProgress(*plan.release_path(release, release, taus), 0.0, release,
+                stream.sample(0.0, index, StepProgress(*timeline.release_path(release, release, taus), 0.0, release,
                                                        taus)).points
                 for taus in TAU.reshape(-1, ARMS)])
         assert wedge_violation(points) < 1e-9  # the mirror images are then never closer

@@ -56,7 +56,7 @@ def test_input_error_names_the_parameter_and_exits_2(capsys):
     assert "/no/such/topic" in captured.err
 
 
-def test_interfaces_json_lists_the_whole_plan(capsys):
+def test_interfaces_json_lists_the_whole_topic_table(capsys):
     assert cli.main(["interfaces", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert [t["name"] for t in data["topics"]] == [t.name for t in topics.TOPICS]

@@ -13,7 +13,7 @@ from deploy_ros.dynamics.timing import dynamics_timing
 from deploy_ros.kinematics.config import load_structure
 from deploy_ros.kinematics.module import module_state
 from deploy_ros.kinematics.strip import POINT_NAMES
-from deploy_ros.prediction.plan import DeploymentPlan
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.sequencing.sequence import load_sequence
 
 MODULE, SCHEME = load_structure()
@@ -109,18 +109,18 @@ def test_properties_are_documented_and_bad_values_refused():
         build_step_model(MODULE, SCHEME, 2, PROTOTYPE)
 
 
-def test_plan_follows_the_dynamics_timing_when_chosen():
+def test_timeline_follows_the_dynamics_timing_when_chosen():
     steps = load_sequence(Path(__file__).resolve().parents[1] / "config" / "sequence_default.yaml").steps
-    plan = DeploymentPlan(MODULE, steps, 2.0, timing="dynamics")
-    first = plan.timing.histories[0]
+    timeline = DeploymentTimeline(MODULE, steps, 2.0, timing="dynamics")
+    first = timeline.timing.histories[0]
     latch = first.time_to_latch_s
-    mid = plan.progress(1, latch / 2)  # sequence step 1 is the first release
+    mid = timeline.progress(1, latch / 2)  # sequence step 1 is the first release
     assert np.all(mid.full[:, 0] == pytest.approx(float(first.progress(latch / 2)))) and np.all(mid.full[:, 1:] == 0)
     assert mid.step_progress == pytest.approx(0.5)
-    latched = plan.progress(1, latch + 1e-3)
+    latched = timeline.progress(1, latch + 1e-3)
     assert np.all(latched.full[:, 0] == 1.0) and latched.step_progress == 1.0
-    nominal = DeploymentPlan(MODULE, steps, 2.0)
+    nominal = DeploymentTimeline(MODULE, steps, 2.0)
     assert nominal.progress(1, 1.0).full[0, 0] == 0.5  # smoothstep(1 s / 2 s), unchanged default
     assert nominal.with_timing("dynamics").progress(1, latch / 2).full[0, 0] == mid.full[0, 0]
     with pytest.raises(ValueError, match="timing must be one of nominal, dynamics"):
-        DeploymentPlan(MODULE, steps, 2.0, timing="fast")
+        DeploymentTimeline(MODULE, steps, 2.0, timing="fast")

@@ -10,7 +10,7 @@ import pytest
 from deploy_ros.model.structure import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS
 from deploy_ros.prediction.envelope import (
     EnvelopeModel, EnvelopeSettings, ReleaseObserver, ScaledTiming, crossing_time_s)
-from deploy_ros.prediction.plan import NominalTiming
+from deploy_ros.prediction.timeline import NominalTiming
 from test_monitor_core import PATHS, SET1
 
 TIMING = NominalTiming(2.0)

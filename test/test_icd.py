@@ -126,7 +126,7 @@ def test_every_service_and_action_is_documented(title, items):
     assert not extra, f"{title.lower()}s documented but not in deploy_ros/model/topics.py: {extra}"
 
 
-def test_every_custom_type_in_the_plan_has_a_file():
+def test_every_custom_type_in_the_topic_table_has_a_file():
     files = _interface_files()
     for item in topics.TOPICS + topics.SERVICES + topics.ACTIONS:
         if item.type.startswith(PACKAGE + "/"):
@@ -147,7 +147,7 @@ def test_every_message_is_used_by_a_topic_or_nested():
 
 
 EXTERNAL = ("flight_software",)
-"""Publishers and subscribers of the plan that are not code of this package."""
+"""Publishers and subscribers of the topic table that are not code of this package."""
 
 
 def _node_class(executable: str):
@@ -208,4 +208,4 @@ def test_every_topics_publishers_and_subscribers_are_what_the_nodes_create(endpo
             if in_code != set(listed) - set(EXTERNAL):
                 wrong.append(f"{topic.name} {column}: the code has {sorted(in_code)}, "
                              f"deploy_ros/model/topics.py lists {sorted(set(listed) - set(EXTERNAL))}")
-    assert not wrong, "the interface plan is not what the nodes do:\n" + "\n".join(wrong)
+    assert not wrong, "the topic table is not what the nodes do:\n" + "\n".join(wrong)

@@ -17,13 +17,13 @@ from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig, Moni
 from deploy_ros.monitoring.progress import ProgressLimits
 from deploy_ros.prediction.envelope import EnvelopeModel
 from deploy_ros.prediction.path import AdmissiblePaths
-from deploy_ros.prediction.plan import DeploymentPlan, smoothstep
+from deploy_ros.prediction.timeline import DeploymentTimeline, smoothstep
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
 OK, WARN, FATAL, STALE = DivergenceLevel.OK, DivergenceLevel.WARN, DivergenceLevel.FATAL, DivergenceLevel.STALE
-PLAN = DeploymentPlan(load_structure(DEFAULT_STRUCTURE)[0], load_validated(DEFAULT_SEQUENCE).steps, 2.0)
-PATHS = AdmissiblePaths(PLAN)
-SQUARES = PLAN.module.n
+TIMELINE = DeploymentTimeline(load_structure(DEFAULT_STRUCTURE)[0], load_validated(DEFAULT_SEQUENCE).steps, 2.0)
+PATHS = AdmissiblePaths(TIMELINE)
+SQUARES = TIMELINE.module.n
 UNCOIL, SET1 = 0, 1
 PERIOD = 0.02
 OUTER = CHANNELS.index("outer_fold_deg")
@@ -35,13 +35,13 @@ THRESHOLD_ONLY = MonitorConfig(detectors=("threshold",), stale_timeout_s=0.5)
 class Scene:
     """The predictor's stream and a measured structure through one step, sampled every PERIOD
     (measurements 0.01 s behind the stream): in a release, arm a's progress is
-    smoothstep((t - release[a]) / duration[a]) with the plan's 2 s prediction and envelope."""
+    smoothstep((t - release[a]) / duration[a]) with the timeline's 2 s prediction and envelope."""
 
     def __init__(self, monitor=None, step=SET1, duration=(2.0,) * ARMS, release=(0.0,) * ARMS, start=-0.5):
         self.monitor = monitor or DivergenceMonitor(PATHS, THRESHOLD_ONLY)
         self.step_index = step
         self.duration, self.release = np.array(duration, dtype=float), np.array(release, dtype=float)
-        self.envelopes = EnvelopeModel(PLAN.timing, len(PLAN.scheme))
+        self.envelopes = EnvelopeModel(TIMELINE.timing, len(TIMELINE.scheme))
         self.stop_at = np.full(ARMS, math.inf)
         self.t = start
         self._stream(self.t)
@@ -54,7 +54,7 @@ class Scene:
         return PATHS.step(self.step_index).at(self.tau(t))
 
     def _stream(self, t):
-        release = PLAN.release_of_step.get(self.step_index)
+        release = TIMELINE.release_of_step.get(self.step_index)
         stamps = np.where(t >= self.release, self.release, np.nan)
         point = ExpectedPoint(t, self.step_index, 0.5, self.envelopes.envelope(release, stamps))
         assert self.monitor.add_expected(point, now=t) is None
@@ -256,7 +256,7 @@ def test_invalid_measurements_are_rejected_and_change_nothing(make_sample, reaso
 
 @pytest.mark.parametrize("change, reason", [
     (dict(step_progress=math.nan), "step_progress"), (dict(step_index=-1), "step_index"),
-    (dict(step_index=len(PLAN.steps) + 1), "step_index"),
+    (dict(step_index=len(TIMELINE.steps) + 1), "step_index"),
     (dict(envelope=ReleaseEnvelope(np.full(ARMS, np.nan), latest_start_s=5.0, latest_latch_s=1.0)), "out of order"),
     (dict(envelope=ReleaseEnvelope(np.full(ARMS, np.nan), latest_start_s=math.nan)), "envelope limits"),
     (dict(envelope=ReleaseEnvelope(np.full(ARMS, math.inf))), "release stamps"),

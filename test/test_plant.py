@@ -9,13 +9,13 @@ from deploy_ros.dynamics.timing import dynamics_timing
 from deploy_ros.kinematics.config import load_structure
 from deploy_ros.mock.structure import PlantSpec, StructureSimulator
 from deploy_ros.model.structure import ARMS, CHANNELS, SENSOR_BIAS_SPEC
-from deploy_ros.prediction.plan import DeploymentPlan
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.sequencing.sequence import load_sequence
 
 MODULE, _ = load_structure()
 SEQUENCE = load_sequence("config/sequence_default.yaml")
-PLAN = DeploymentPlan(MODULE, SEQUENCE.steps, 2.0)
-SCHEME = PLAN.scheme
+TIMELINE = DeploymentTimeline(MODULE, SEQUENCE.steps, 2.0)
+SCHEME = TIMELINE.scheme
 
 
 @pytest.fixture(scope="module")
@@ -33,15 +33,15 @@ def durations(plant):
 
 
 def simulator(plant, set_id="set1", at_s=0.0):
-    sim = StructureSimulator(PLAN, SEQUENCE.actuator_sets, plant, noise_fold_deg=0.0, noise_size=0.0)
+    sim = StructureSimulator(TIMELINE, SEQUENCE.actuator_sets, plant, noise_fold_deg=0.0, noise_size=0.0)
     for actuator in SEQUENCE.actuator_sets[set_id]:
         sim.on_released(actuator, at_s)
     return sim
 
 
-def test_a_slower_plant_latches_after_the_plan_predicts():
+def test_a_slower_plant_latches_after_the_timeline_predicts():
     sim = simulator(draw(PlantSpec(release_duration_s=2.3, arm_spread=0.0, bias_fraction=0.0)))
-    predicted = PLAN.progress(1, 2.0).full[:, 0]
+    predicted = TIMELINE.progress(1, 2.0).full[:, 0]
     _, full = sim.fold_progress(np.array([2.0, 2.3]))
     assert np.all(predicted == 1.0)
     assert np.all(full[0, :, 0] < 0.99) and np.all(full[1, :, 0] == 1.0)
@@ -128,10 +128,10 @@ def test_a_spec_out_of_range_is_refused(field, value):
 
 
 def test_a_plant_drawn_for_another_module_is_refused():
-    three_releases = DeploymentPlan(MODULE, SEQUENCE.steps, 2.0).scheme * 2
+    three_releases = DeploymentTimeline(MODULE, SEQUENCE.steps, 2.0).scheme * 2
     plant = PlantSpec().draw(MODULE, three_releases, np.random.default_rng())
     with pytest.raises(ValueError, match="does not fit"):
-        StructureSimulator(PLAN, SEQUENCE.actuator_sets, plant)
+        StructureSimulator(TIMELINE, SEQUENCE.actuator_sets, plant)
 
 
 NODE = [sys.executable, "-m", "deploy_ros.nodes.structure_simulator", "--ros-args"]

@@ -1,4 +1,4 @@
-"""Predictor plan and mock plant cores: nominal timing, faults, and agreement with each other."""
+"""Predictor timeline and mock plant cores: nominal timing, faults, and agreement with each other."""
 import numpy as np
 import pytest
 
@@ -6,7 +6,7 @@ from deploy_ros.kinematics.config import load_structure
 from deploy_ros.kinematics.strip import GeometryError
 from deploy_ros.mock.structure import Plant, StructureFaults, StructureSimulator
 from deploy_ros.model.structure import CHANNELS, DEPLOYED, FOLDED, FULL
-from deploy_ros.prediction.plan import DeploymentPlan, smoothstep
+from deploy_ros.prediction.timeline import DeploymentTimeline, smoothstep
 from deploy_ros.sequencing.sequence import load_sequence
 
 MODULE, _ = load_structure()
@@ -16,8 +16,8 @@ SIZE = CHANNELS.index("deployed_size")
 
 
 @pytest.fixture
-def plan():
-    return DeploymentPlan(MODULE, SEQUENCE.steps, T)
+def timeline():
+    return DeploymentTimeline(MODULE, SEQUENCE.steps, T)
 
 
 def released(sim, set_id, t, skip=()):
@@ -33,42 +33,42 @@ def test_nominal_profile_starts_and_latches_at_rest():
     assert p[1] < 1e-11 and 1 - p[3] < 1e-11  # zero rate at both ends
 
 
-def test_plan_follows_the_sequence_steps(plan):
+def test_timeline_follows_the_sequence_steps(timeline):
     release1, release2 = 1, 2  # uncoil is step 0
-    before = plan.progress(release1, None)
+    before = timeline.progress(release1, None)
     assert before.step_progress == 0 and np.all(before.full == 0)
-    mid = plan.progress(release1, T / 2)
+    mid = timeline.progress(release1, T / 2)
     assert mid.step_progress == 0.5 and np.all(mid.full[:, 0] == 0.5) and np.all(mid.full[:, 1:] == 0)
-    second = plan.progress(release2, 10.0)
+    second = timeline.progress(release2, 10.0)
     assert second.step_progress == 1.0 and np.all(second.full == 1)
-    done = plan.progress(3, None, complete=True)
-    flat = plan.sample(0.0, 3, done.partial, done.full)
+    done = timeline.progress(3, None, complete=True)
+    flat = timeline.sample(0.0, 3, done.partial, done.full)
     assert np.allclose(flat.channel("deployed_size"), 1.0) and np.all(flat.phases == DEPLOYED)
 
 
-def test_plan_refuses_a_sequence_that_does_not_fit_the_module():
+def test_timeline_refuses_a_sequence_that_does_not_fit_the_module():
     steps = [s for s in SEQUENCE.steps if s.id != "release_set2"]
     with pytest.raises(GeometryError, match="never released"):
-        DeploymentPlan(MODULE, steps, T)
+        DeploymentTimeline(MODULE, steps, T)
     with pytest.raises(GeometryError, match="release_duration_s"):
-        DeploymentPlan(MODULE, SEQUENCE.steps, float("nan"))
+        DeploymentTimeline(MODULE, SEQUENCE.steps, float("nan"))
 
 
 @pytest.mark.parametrize("timing", ["nominal", "dynamics"])
-def test_noise_free_plant_matches_the_prediction(plan, timing):
-    plan = plan.with_timing(timing)
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan), noise_fold_deg=0.0, noise_size=0.0)
+def test_noise_free_plant_matches_the_prediction(timeline, timing):
+    timeline = timeline.with_timing(timing)
+    sim = StructureSimulator(timeline, SEQUENCE.actuator_sets, Plant.as_predicted(timeline), noise_fold_deg=0.0, noise_size=0.0)
     released(sim, "set1", 10.0)
     for t in (10.0, 10.2, 10.7, 12.5):
-        expected = plan.progress(1, t - 10.0)
-        want = plan.sample(t, 1, expected.partial, expected.full)
+        expected = timeline.progress(1, t - 10.0)
+        want = timeline.sample(t, 1, expected.partial, expected.full)
         got = sim.sample(t, 1)
         assert np.max(abs(got.values - want.values)) < 1e-12
         assert np.max(abs(got.points - want.points)) < 1e-12
 
 
-def test_noise_has_the_configured_spread(plan):
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan),
+def test_noise_has_the_configured_spread(timeline):
+    sim = StructureSimulator(timeline, SEQUENCE.actuator_sets, Plant.as_predicted(timeline),
                              noise_fold_deg=0.5, noise_size=0.01, seed=3)
     samples = np.array([sim.sample(float(i), 0).values for i in range(1, 400)])
     spread = samples.std(axis=0)
@@ -76,8 +76,8 @@ def test_noise_has_the_configured_spread(plan):
     assert spread[SIZE].mean() == pytest.approx(0.01, rel=0.1)
 
 
-def test_inner_square_incomplete_stalls_until_the_next_set_releases(plan):
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan), noise_fold_deg=0, noise_size=0,
+def test_inner_square_incomplete_stalls_until_the_next_set_releases(timeline):
+    sim = StructureSimulator(timeline, SEQUENCE.actuator_sets, Plant.as_predicted(timeline), noise_fold_deg=0, noise_size=0,
                              faults=StructureFaults(inner_square_incomplete=True))
     released(sim, "set1", 0.0)
     stalled = sim.true_sample(5.0, 1)
@@ -88,8 +88,8 @@ def test_inner_square_incomplete_stalls_until_the_next_set_releases(plan):
     assert np.all(sim.true_sample(6.0 + T, 2).phases == DEPLOYED)
 
 
-def test_lagging_arm_and_stuck_hairpin_affect_only_their_arm(plan):
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan), noise_fold_deg=0, noise_size=0,
+def test_lagging_arm_and_stuck_hairpin_affect_only_their_arm(timeline):
+    sim = StructureSimulator(timeline, SEQUENCE.actuator_sets, Plant.as_predicted(timeline), noise_fold_deg=0, noise_size=0,
                              faults=StructureFaults(lagging_arm=2, lag_s=0.5, stuck_hairpin="set1_arm3"))
     released(sim, "set1", 0.0)
     size = sim.true_sample(1.0, 1).channel("deployed_size")[:, 0]
@@ -97,8 +97,8 @@ def test_lagging_arm_and_stuck_hairpin_affect_only_their_arm(plan):
     assert sim.true_sample(9.0, 1).phases[3, 0] == FOLDED
 
 
-def test_dropout_gives_no_measurement_and_unknown_actuators_are_reported(plan):
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan),
+def test_dropout_gives_no_measurement_and_unknown_actuators_are_reported(timeline):
+    sim = StructureSimulator(timeline, SEQUENCE.actuator_sets, Plant.as_predicted(timeline),
                              faults=StructureFaults(dropout=True))
     assert sim.sample(1.0, 0) is None
     assert not sim.on_released("set9_arm0", 1.0)
@@ -106,8 +106,8 @@ def test_dropout_gives_no_measurement_and_unknown_actuators_are_reported(plan):
     assert sim.sample(1.0, 0) is not None
 
 
-def test_a_snagged_arm_stops_where_it_was_and_fold_progress_covers_a_time_series(plan):
-    sim = StructureSimulator(plan, SEQUENCE.actuator_sets, Plant.as_predicted(plan), noise_fold_deg=0, noise_size=0,
+def test_a_snagged_arm_stops_where_it_was_and_fold_progress_covers_a_time_series(timeline):
+    sim = StructureSimulator(timeline, SEQUENCE.actuator_sets, Plant.as_predicted(timeline), noise_fold_deg=0, noise_size=0,
                              faults=StructureFaults(snag_arm=1, snag_at_s=0.8))
     released(sim, "set1", 0.0)
     released(sim, "set2", 3.0)
@@ -115,15 +115,15 @@ def test_a_snagged_arm_stops_where_it_was_and_fold_progress_covers_a_time_series
     partial, full = sim.fold_progress(times)
     assert full.shape == (4, 4, MODULE.n)
     for t, partial_at_t, full_at_t in zip(times, partial, full):
-        assert np.array_equal(sim.true_sample(t, 1).values, plan.sample(t, 1, partial_at_t, full_at_t).values)
+        assert np.array_equal(sim.true_sample(t, 1).values, timeline.sample(t, 1, partial_at_t, full_at_t).values)
     snagged = float(smoothstep(0.8 / T))
     assert np.allclose(full[1:, 1, 0], snagged) and np.all(full[1:, 1, 1:] == 0)  # held through set 2
     assert np.all(full[-1, [0, 2, 3]] == 1)
 
 
-def test_each_arm_runs_on_its_own_release_instant(plan):
+def test_each_arm_runs_on_its_own_release_instant(timeline):
     elapsed = np.array([T / 2, T, np.nan, 0.0])  # arm 2 not released yet
-    progress = plan.progress(1, elapsed)
+    progress = timeline.progress(1, elapsed)
     assert progress.full[:, 0].tolist() == [0.5, 1.0, 0.0, 0.0]
     assert progress.step_progress == 0.0  # the step ends when every arm has reached its end
-    assert plan.progress(1, np.full(4, 3 * T)).step_progress == 1.0
+    assert timeline.progress(1, np.full(4, 3 * T)).step_progress == 1.0

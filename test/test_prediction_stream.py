@@ -5,60 +5,60 @@ import numpy as np
 import pytest
 
 from deploy_ros.kinematics.config import load_structure
-from deploy_ros.prediction.plan import DeploymentPlan
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.prediction.stream import PredictionStream, ReleaseTable
 from deploy_ros.sequencing.sequence import load_sequence
 
 MODULE, _ = load_structure()
 SEQUENCE = load_sequence("config/sequence_default.yaml")
-PLAN = DeploymentPlan(MODULE, SEQUENCE.steps, 2.0)
-STREAM = PredictionStream(PLAN)
+TIMELINE = DeploymentTimeline(MODULE, SEQUENCE.steps, 2.0)
+STREAM = PredictionStream(TIMELINE)
 
 
-def assert_matches_exact(stream, plan, step_index, progress, points_m, values):
+def assert_matches_exact(stream, timeline, step_index, progress, points_m, values):
     got = stream.sample(12.5, step_index, progress)
-    exact = plan.sample(12.5, step_index, progress.partial, progress.full)
+    exact = timeline.sample(12.5, step_index, progress.partial, progress.full)
     assert got.stamp_s == 12.5 and got.step_index == step_index
     np.testing.assert_array_equal(got.phases, exact.phases)
     assert np.abs(got.points - exact.points).max() <= points_m
     assert np.abs(got.values - exact.values).max() <= values
 
 
-@pytest.mark.parametrize("step_index", sorted(PLAN.release_of_step))
+@pytest.mark.parametrize("step_index", sorted(TIMELINE.release_of_step))
 def test_a_release_sampled_from_its_table_is_the_exact_model_to_1e_10_m(step_index):
     rng = np.random.default_rng(step_index)
     for _ in range(200):  # arms released at different instants, before, during and after the snap
-        progress = PLAN.progress(step_index, rng.uniform(-0.2, 2.2, 4))
-        assert_matches_exact(STREAM, PLAN, step_index, progress, 1e-10, 1e-8)
+        progress = TIMELINE.progress(step_index, rng.uniform(-0.2, 2.2, 4))
+        assert_matches_exact(STREAM, TIMELINE, step_index, progress, 1e-10, 1e-8)
 
 
 def test_phases_switch_exactly_at_release_and_latch():
-    step = min(PLAN.release_of_step)
-    edges = PLAN.progress(step, np.array([np.nan, 0.0, 1e-9, 10.0]))  # not released, at release, moving, latched
-    assert_matches_exact(STREAM, PLAN, step, edges, 1e-10, 1e-8)
+    step = min(TIMELINE.release_of_step)
+    edges = TIMELINE.progress(step, np.array([np.nan, 0.0, 1e-9, 10.0]))  # not released, at release, moving, latched
+    assert_matches_exact(STREAM, TIMELINE, step, edges, 1e-10, 1e-8)
     phases = STREAM.sample(0.0, step, edges).phases
     assert (phases[0] == phases[1]).all() and (phases[1] != phases[2]).any() and (phases[2] != phases[3]).any()
 
 
 def test_held_configurations_are_exact_and_reused():
-    for step_index in range(len(PLAN.steps)):
-        if step_index not in PLAN.release_of_step:
-            progress = PLAN.progress(step_index, None)
-            assert_matches_exact(STREAM, PLAN, step_index, progress, 0.0, 0.0)
+    for step_index in range(len(TIMELINE.steps)):
+        if step_index not in TIMELINE.release_of_step:
+            progress = TIMELINE.progress(step_index, None)
+            assert_matches_exact(STREAM, TIMELINE, step_index, progress, 0.0, 0.0)
             assert STREAM.sample(1.0, step_index, progress).points is STREAM.sample(2.0, step_index, progress).points
-    done = PLAN.progress(len(PLAN.steps) - 1, None, complete=True)
-    assert_matches_exact(STREAM, PLAN, len(PLAN.steps) - 1, done, 0.0, 0.0)
+    done = TIMELINE.progress(len(TIMELINE.steps) - 1, None, complete=True)
+    assert_matches_exact(STREAM, TIMELINE, len(TIMELINE.steps) - 1, done, 0.0, 0.0)
 
 
 def test_tables_follow_another_geometry_and_timing():
     moved = replace(MODULE, squares=tuple(replace(sq, d_outer=0.8 * sq.d_outer) for sq in MODULE.squares))
-    plan = DeploymentPlan(moved, SEQUENCE.steps, 2.0).with_timing("dynamics")
-    stream = PredictionStream(plan, entries=129)
-    step = max(plan.release_of_step)
+    timeline = DeploymentTimeline(moved, SEQUENCE.steps, 2.0).with_timing("dynamics")
+    stream = PredictionStream(timeline, entries=129)
+    step = max(timeline.release_of_step)
     for elapsed in (0.05, 0.2, 0.3):
-        assert_matches_exact(stream, plan, step, plan.progress(step, elapsed), 1e-8, 1e-6)
+        assert_matches_exact(stream, timeline, step, timeline.progress(step, elapsed), 1e-8, 1e-6)
 
 
 def test_a_table_needs_a_grid():
     with pytest.raises(ValueError, match="at least 4 entries"):
-        ReleaseTable.build(PLAN, 0, entries=3)
+        ReleaseTable.build(TIMELINE, 0, entries=3)

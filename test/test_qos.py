@@ -1,4 +1,4 @@
-"""deploy_ros.model.topics QoS plan -> rclpy QoSProfile (deploy_ros.nodes.qos)."""
+"""deploy_ros.model.topics topic table QoS -> rclpy QoSProfile (deploy_ros.nodes.qos)."""
 
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
@@ -8,7 +8,7 @@ from deploy_ros.nodes.qos import qos_profile, topic_qos
 
 
 @pytest.mark.parametrize("topic", topics.TOPICS, ids=lambda t: t.name)
-def test_every_topic_profile_matches_the_plan(topic):
+def test_every_topic_profile_matches_the_topic_table(topic):
     profile = topic_qos(topic)
     assert profile.history == HistoryPolicy.KEEP_LAST
     assert profile.depth == topic.qos.depth

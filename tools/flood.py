@@ -55,7 +55,7 @@ def flood(topic: str, rate: float, stop: threading.Event, out: dict) -> None:
 
     types = {TOPICS["status"]: ActuatorStatus, TOPICS["measured"]: StructureConfiguration,
              TOPICS["divergence"]: DivergenceReport}
-    plan = {t.name: t for t in topics.TOPICS}
+    by_name = {t.name: t for t in topics.TOPICS}
     rclpy.init()
     node = rclpy.create_node("flooder")
     counts = {"states": 0, "verdicts": 0}
@@ -65,7 +65,7 @@ def flood(topic: str, rate: float, stop: threading.Event, out: dict) -> None:
     node.create_subscription(DivergenceReport, topics.DIVERGENCE.name,
                              lambda m: counts.__setitem__("verdicts", counts["verdicts"] + 1),
                              topic_qos(topics.DIVERGENCE), raw=True)
-    publisher = node.create_publisher(types[topic], topic, topic_qos(plan[topic]))
+    publisher = node.create_publisher(types[topic], topic, topic_qos(by_name[topic]))
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     started, sent = time.monotonic(), 0

@@ -37,7 +37,7 @@ from deploy_ros.model import topics
 from deploy_ros.model.structure import ARMS
 from deploy_ros.nodes.convert import ConfigurationEncoder, to_message
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.prediction.plan import DeploymentPlan
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.prediction.stream import PredictionStream
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
@@ -112,20 +112,20 @@ def measure(scenario: str, rate_hz: float, seconds: float, domain_id: int) -> di
 def tick_costs(ticks: int = 2000) -> dict:
     """Microseconds per tick of a release (four arms at their own progress), both paths."""
     sequence = load_validated(DEFAULT_SEQUENCE)
-    plan = DeploymentPlan(load_structure()[0], sequence.steps, 2.0)
-    step = min(plan.release_of_step)
-    stream, encoder = PredictionStream(plan), ConfigurationEncoder(ARMS, plan.module.n, plan.steps[step].id)
+    timeline = DeploymentTimeline(load_structure()[0], sequence.steps, 2.0)
+    step = min(timeline.release_of_step)
+    stream, encoder = PredictionStream(timeline), ConfigurationEncoder(ARMS, timeline.module.n, timeline.steps[step].id)
     elapsed = np.linspace(0.0, 2.0, ticks)
 
     def exact():
         for t in elapsed:
-            progress = plan.progress(step, t + np.array([0.0, 0.01, 0.02, 0.03]))
-            sample = plan.sample(t, step, progress.partial, progress.full)
-            serialize_message(to_message(sample, plan.steps[step].id, progress.step_progress))
+            progress = timeline.progress(step, t + np.array([0.0, 0.01, 0.02, 0.03]))
+            sample = timeline.sample(t, step, progress.partial, progress.full)
+            serialize_message(to_message(sample, timeline.steps[step].id, progress.step_progress))
 
     def streamed():
         for t in elapsed:
-            progress = plan.progress(step, t + np.array([0.0, 0.01, 0.02, 0.03]))
+            progress = timeline.progress(step, t + np.array([0.0, 0.01, 0.02, 0.03]))
             encoder.fill(stream.sample(t, step, progress), progress.step_progress)
             encoder.stamped(t)
     exact_us, stream_us = (best_time(path) / ticks * 1e6 for path in (exact, streamed))

@@ -1,7 +1,7 @@
 """Model no more than a scene needs: pick the cheapest fidelity level that meets its accuracy.
 
 The levels differ in physics, each adding one effect to the one before: "nominal-path" (the
-kinematic path at the plan's smoothstep timing), "one-dof" (the released squares share one
+kinematic path at the timeline's smoothstep timing), "one-dof" (the released squares share one
 fold progress, dynamics of dynamics.model), "dof-per-square" (each released square its own
 progress, coupled by the z-stacking and the tension-only cords, dynamics.coupled),
 "cord-tension" (plus the cord retractor's pull) and "per-arm" (plus each of the four arms with its own properties, drawn
@@ -29,11 +29,11 @@ from ..dynamics.properties import PROTOTYPE, PrototypeProperties
 from ..kinematics.module import Module, module_from_progress, scheme_progress
 from ..model.files import config_path
 from ..model.structure import ARMS
-from ..prediction.plan import smoothstep
+from ..prediction.timeline import smoothstep
 
 DEFAULT_SCENES = config_path("scenes.yaml")
 NOMINAL_RELEASE_S = 2.0
-"""The plan's nominal release duration (the predictor's release_duration_s default)."""
+"""The timeline's nominal release duration (the predictor's release_duration_s default)."""
 PATH_SAMPLES = 101
 """Mean-progress values a path-only scene compares configurations at, per release step."""
 

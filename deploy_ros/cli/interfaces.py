@@ -1,4 +1,4 @@
-"""`deploy-ros interfaces`: print the interface plan (topics, services, action, QoS)."""
+"""`deploy-ros interfaces`: print the topic table (topics, services, action, QoS)."""
 
 import json
 from dataclasses import asdict
@@ -12,7 +12,7 @@ KINDS = ("topics", "services", "actions")
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "interfaces", help="print every topic, service and action with type and QoS",
-        description="Print the interface plan of deploy_ros (docs/interfaces.md has the "
+        description="Print the topic table of deploy_ros (docs/interfaces.md has the "
                     "rationale and the message definitions).")
     parser.add_argument("--kind", choices=KINDS, action="append",
                         help="only this kind (repeatable); default: all")

@@ -1,4 +1,4 @@
-"""Release timing from the dynamics: the profile DeploymentPlan follows with timing="dynamics"."""
+"""Release timing from the dynamics: the profile DeploymentTimeline follows with timing="dynamics"."""
 from __future__ import annotations
 
 from dataclasses import dataclass

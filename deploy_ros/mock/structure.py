@@ -19,7 +19,7 @@ import numpy as np
 from ..model.structure import ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, StructureSample
 from ..dynamics.properties import PROPERTY_RANGES, PROTOTYPE, PrototypeProperties, draw_properties
 from ..kinematics.module import Module
-from ..prediction.plan import TIMINGS, DeploymentPlan, NominalTiming
+from ..prediction.timeline import TIMINGS, DeploymentTimeline, NominalTiming
 
 INCOMPLETE_PROGRESS = 0.8
 """Where the inner square stalls in its own step under the flange-interference fault."""
@@ -105,10 +105,10 @@ class Plant:
         object.__setattr__(self, "bias", bias)
 
     @classmethod
-    def as_predicted(cls, plan: DeploymentPlan) -> "Plant":
-        """The structure `plan` predicts: its timing on every arm, unbiased sensors."""
-        return cls(PlantTiming(plan.timing, np.ones((len(plan.scheme), ARMS))),
-                   np.zeros((len(CHANNELS), ARMS, plan.module.n)))
+    def as_predicted(cls, timeline: DeploymentTimeline) -> "Plant":
+        """The structure `timeline` predicts: its timing on every arm, unbiased sensors."""
+        return cls(PlantTiming(timeline.timing, np.ones((len(timeline.scheme), ARMS))),
+                   np.zeros((len(CHANNELS), ARMS, timeline.module.n)))
 
     def describe(self) -> str:
         """One line for a log: per release each arm's duration, the largest bias per channel as a
@@ -186,17 +186,17 @@ class PlantSpec:
 class StructureSimulator:
     """Per-arm deployment driven by actuator releases; call on_released, then sample(t)."""
 
-    def __init__(self, plan: DeploymentPlan, actuator_sets, plant: Plant,
+    def __init__(self, timeline: DeploymentTimeline, actuator_sets, plant: Plant,
                  noise_fold_deg: float = float(SENSOR_NOISE_SPEC[0]),
                  noise_size: float = float(SENSOR_NOISE_SPEC[CHANNELS.index("deployed_size")]),
                  seed=0, faults: StructureFaults | None = None):
-        """`plan`: the module and the sequence's release steps (its timing is the predictor's, not
+        """`timeline`: the module and the sequence's release steps (its timing is the predictor's, not
         used here); `actuator_sets`: set id -> actuator ids in arm order (the sequence's
         `actuators`); `plant`: how this structure moves and its sensors' bias; `seed`: of the
         sensor noise (anything numpy.random.default_rng takes)."""
-        if plant.timing.arm_scale.shape[0] != len(plan.scheme) or plant.bias.shape[2] != plan.module.n:
-            raise ValueError("the plant does not fit the plan: drawn for another module or scheme")
-        self.plan = plan
+        if plant.timing.arm_scale.shape[0] != len(timeline.scheme) or plant.bias.shape[2] != timeline.module.n:
+            raise ValueError("the plant does not fit the timeline: drawn for another module or scheme")
+        self.timeline = timeline
         self.plant = plant
         self.faults = faults or StructureFaults()
         self.noise = np.array([noise_fold_deg, noise_fold_deg, noise_fold_deg, noise_size])
@@ -209,8 +209,8 @@ class StructureSimulator:
                 raise ValueError(f"set {set_id} has {len(members)} actuators, expected one per arm ({ARMS})")
             for arm, actuator in enumerate(members):
                 self._arm_of[actuator] = (set_id, arm)
-        self._release_index = {plan.steps[i].set_id: j for i, j in plan.release_of_step.items()}
-        self._released_at = np.full((len(plan.scheme), ARMS), np.nan)
+        self._release_index = {timeline.steps[i].set_id: j for i, j in timeline.release_of_step.items()}
+        self._released_at = np.full((len(timeline.scheme), ARMS), np.nan)
 
     def on_released(self, actuator_id: str, t: float) -> bool:
         """Record a hairpin release (first report counts); False for an actuator it does not know."""
@@ -234,7 +234,7 @@ class StructureSimulator:
         t = np.asarray(t, dtype=float)[..., None]
         arm_time = np.where(np.arange(ARMS) == f.snag_arm, np.minimum(t, f.snag_at_s), t)
         elapsed = np.where(np.isnan(start), 0.0, np.maximum(arm_time[..., None, :] - start, 0.0))
-        progress = np.stack([self.plant.timing.progress(j, elapsed[..., j, :]) for j in range(len(self.plan.scheme))],
+        progress = np.stack([self.plant.timing.progress(j, elapsed[..., j, :]) for j in range(len(self.timeline.scheme))],
                             axis=-2)
         return np.where(np.isnan(start), 0.0, progress)
 
@@ -242,12 +242,12 @@ class StructureSimulator:
         """Noise-free (partial, full) fold progress, shaped np.shape(t) + (arms, squares), at
         time(s) t: one call covers a whole time series."""
         progress = self._release_progress(t)
-        shape = np.shape(t) + (ARMS, self.plan.module.n)
+        shape = np.shape(t) + (ARMS, self.timeline.module.n)
         partial, full = np.zeros(shape), np.zeros(shape)
-        for j, release in enumerate(self.plan.scheme):
+        for j, release in enumerate(self.timeline.scheme):
             p = progress[..., j, :]
             if self.faults.inner_square_incomplete and j == 0:
-                later = progress[..., 1, :] if len(self.plan.scheme) > 1 else 0.0
+                later = progress[..., 1, :] if len(self.timeline.scheme) > 1 else 0.0
                 p = np.minimum(p, INCOMPLETE_PROGRESS) + (1 - INCOMPLETE_PROGRESS) * later * (p >= 1)
             for sq in release.full:
                 full[..., sq - 1] = p
@@ -257,7 +257,7 @@ class StructureSimulator:
 
     def true_sample(self, t: float, step_index: int) -> StructureSample:
         """The noise-free configuration at time t."""
-        return self.plan.sample(t, step_index, *self.fold_progress(t))
+        return self.timeline.sample(t, step_index, *self.fold_progress(t))
 
     def sample(self, t: float, step_index: int) -> StructureSample | None:
         """What the sensors report at time t (truth + bias + noise), or None while they drop out."""

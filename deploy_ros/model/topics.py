@@ -1,8 +1,8 @@
-"""The interface plan of deploy_ros as plain data: every topic, service and action, with its
+"""The topic table of deploy_ros as plain data: every topic, service and action, with its
 type, QoS, rate, publishers and subscribers.
 
 No rclpy here, so pure code and tests can use it; deploy_ros.nodes.qos turns a QosSpec into an
-rclpy QoSProfile. docs/interfaces.md documents the same plan, and test/test_icd.py checks that
+rclpy QoSProfile. docs/interfaces.md documents the same table, and test/test_icd.py checks that
 the two agree.
 
 Node names used in publishers/subscribers: the nodes of this package (sequencer,

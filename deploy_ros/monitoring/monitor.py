@@ -257,7 +257,7 @@ class DivergenceMonitor:
     def __init__(self, paths: AdmissiblePaths, config: MonitorConfig = MonitorConfig(),
                  detectors: Sequence[Detector] | None = None):
         """`detectors`: the shape detectors, if not those config.detectors names."""
-        n_squares = paths.plan.module.n
+        n_squares = paths.timeline.module.n
         if not 1 <= n_squares <= MAX_SQUARES:
             raise ValueError(f"{n_squares} squares: StructureConfiguration carries 1..{MAX_SQUARES} per arm")
         self.config = config
@@ -265,8 +265,8 @@ class DivergenceMonitor:
         shape = ShapeJudge(paths, list(detectors) if detectors is not None else build_detectors(config), config.scale,
                            config.channel_phases, config.settle_tolerances)
         self._judge = StructureJudge(shape, config.progress)
-        plan = paths.plan
-        self._released_square = {step: min(plan.scheme[release].squares) for step, release in plan.release_of_step.items()}
+        timeline = paths.timeline
+        self._released_square = {step: min(timeline.scheme[release].squares) for step, release in timeline.release_of_step.items()}
         self._history = ExpectedHistory(config.history_s, config.align_tolerance_s)
         self._newest_measured_s: float | None = None
         self._newest_judged_s: float | None = None
@@ -352,7 +352,7 @@ class DivergenceMonitor:
         """Why a measured sample is refused (its stamp aside), or None."""
         if not isinstance(sample, StructureSample):
             return f"not a StructureSample but {type(sample).__name__}"
-        shape = (len(CHANNELS), ARMS, self.paths.plan.module.n)
+        shape = (len(CHANNELS), ARMS, self.paths.timeline.module.n)
         if sample.values.shape != shape:
             return f"values shape {sample.values.shape} is not {shape} (channels, arms, squares)"
         if not np.issubdtype(sample.values.dtype, np.number):

@@ -20,7 +20,7 @@ from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription
 from deploy_ros.nodes.structure_params import declare_structure
 from deploy_ros.prediction.path import AdmissiblePaths
-from deploy_ros.prediction.plan import DeploymentPlan
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.security.keys import MONITOR, PREDICTOR, SENSOR, SEQUENCER
 from deploy_ros.sequencing.follower import SequenceStateFilter
 
@@ -119,7 +119,7 @@ class MonitorNode(Node):
         self._time = NodeClock(self)
         module, sequence = declare_structure(self)
         self._n_squares = module.n
-        self._core = DivergenceMonitor(AdmissiblePaths(DeploymentPlan(module, sequence.steps, 1.0)),
+        self._core = DivergenceMonitor(AdmissiblePaths(DeploymentTimeline(module, sequence.steps, 1.0)),
                                        monitor_config(self))
         rate = finite_positive("rate_hz", declare(self, "rate_hz", 10.0, "DivergenceReport rate, Hz"))
         diagnostics_rate = finite_positive("diagnostics_rate_hz", declare(

@@ -16,7 +16,7 @@ from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration
 from deploy_ros.nodes.pacing import PacedLoop
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
-from deploy_ros.nodes.structure_params import declare_plan
+from deploy_ros.nodes.structure_params import declare_timeline
 from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings, ReleaseObserver, ScaledTiming
 from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.stream import PredictionStream
@@ -54,7 +54,7 @@ class PredictorNode(Node):
     Each arm's clock in a release step starts at the stamp of its hairpin's RELEASED status (the
     instant the structure starts to move), or, for an arm whose status has not arrived, when the
     step's stage becomes SETTLING (every hairpin acknowledged released); the fold progress then
-    follows deploy_ros.prediction.plan's timing profile. Its times are all stamps (ROS clock):
+    follows deploy_ros.prediction.timeline's timing profile. Its times are all stamps (ROS clock):
     the prediction is matched with measurements by stamp, from release instants that are stamps;
     only the pacing runs on the steady clock.
     Cost (docs/performance.md): the stream comes from deploy_ros.prediction.stream (a release
@@ -69,13 +69,13 @@ class PredictorNode(Node):
         rate = self.declare_parameter("rate_hz", 50.0).value
         if not (math.isfinite(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
-        self.plan, self.sequence = declare_plan(self)
-        self._model_timing = self.plan.timing
+        self.timeline, self.sequence = declare_timeline(self)
+        self._model_timing = self.timeline.timing
         settings = EnvelopeSettings(**{name: declare(self, f"envelope.{name}", default, "see EnvelopeSettings")
                                        for name, default in vars(EnvelopeSettings()).items()})
-        self._envelopes = EnvelopeModel(self.plan.timing, len(self.plan.scheme), settings)
+        self._envelopes = EnvelopeModel(self.timeline.timing, len(self.timeline.scheme), settings)
         self._learn = declare(self, "learn", True, "learn the time scale from the releases seen")
-        self._paths = AdmissiblePaths(self.plan)
+        self._paths = AdmissiblePaths(self.timeline)
         self._observer = ReleaseObserver(np.hypot(SENSOR_NOISE_SPEC, SENSOR_BIAS_SPEC))
         self._states = SequenceStateFilter(self.sequence.checksum)
         self._rejections = InputRejections(self)
@@ -86,9 +86,9 @@ class PredictorNode(Node):
         self._lock = threading.Lock()
         self._filled = None  # what the configuration in the encoders was computed from
         self._latched = None  # what a configuration that no longer changes depends on: only restamped
-        self._stream = PredictionStream(self.plan)
-        self._encoders = {step_id: ConfigurationEncoder(ARMS, self.plan.module.n, step_id)
-                          for step_id in {"", *(step.id for step in self.plan.steps)}}
+        self._stream = PredictionStream(self.timeline)
+        self._encoders = {step_id: ConfigurationEncoder(ARMS, self.timeline.module.n, step_id)
+                          for step_id in {"", *(step.id for step in self.timeline.steps)}}
         keystore = declare_keystore(self, (PREDICTOR,))
         self._pub = SignedPublisher(self, StructureConfiguration, topics.EXPECTED_CONFIGURATION, keystore,
                                     PREDICTOR)
@@ -117,7 +117,7 @@ class PredictorNode(Node):
 
     def _arm_release_times(self):
         """Per arm, when the current release step's hairpin released (NaN: not yet), or None."""
-        step = self.plan.steps[self._step_index] if self._step_index < len(self.plan.steps) else None
+        step = self.timeline.steps[self._step_index] if self._step_index < len(self.timeline.steps) else None
         if step is None or step.kind != "release":
             return None
         fallback = np.nan if self._released_at is None else self._released_at
@@ -131,12 +131,12 @@ class PredictorNode(Node):
         if released is None or not np.isfinite(released).all() or self._observer.done:
             return  # nothing to learn from: not a release with every arm released, or learned
         try:
-            sample = decode_configuration(raw, self.plan.module.n)[0]
+            sample = decode_configuration(raw, self.timeline.module.n)[0]
         except ValueError as error:
             self._rejections.reject(topics.MEASURED_CONFIGURATION.name, str(error))
             return
         with self._lock:
-            release = self.plan.release_of_step[step_index]
+            release = self.timeline.release_of_step[step_index]
             if step_index != self._step_index or sample.stamp_s < released.max():
                 return
             latched = self._observer.observe(self._paths.step(step_index), sample.stamp_s, sample.values)
@@ -147,7 +147,7 @@ class PredictorNode(Node):
             except ValueError as error:
                 self._rejections.reject(topics.MEASURED_CONFIGURATION.name, f"not learned from: {error}")
                 return
-            self.plan = self.plan.with_timing(ScaledTiming(self._model_timing, learned.time_scale))
+            self.timeline = self.timeline.with_timing(ScaledTiming(self._model_timing, learned.time_scale))
             self._latched = None
         self.get_logger().info(f"learned from release {release + 1}: time scale {learned.time_scale:.3f} "
                                f"of the model, arm spread {learned.arm_spread:.1%}")
@@ -171,17 +171,17 @@ class PredictorNode(Node):
         with self._lock:
             now = self._time.stamp()
             step_index, complete, released = self._step_index, self._complete, self._arm_release_times()
-            plan = self.plan
-            envelope = self._envelopes.envelope(None if complete else plan.release_of_step.get(step_index),
+            timeline = self.timeline
+            envelope = self._envelopes.envelope(None if complete else timeline.release_of_step.get(step_index),
                                                 np.full(ARMS, np.nan) if released is None else released)
-        steps = plan.steps
+        steps = timeline.steps
         encoder = self._encoders[steps[step_index].id if step_index < len(steps) else ""]
         encoder.fill_envelope(envelope)
         # What the configuration depends on: a held step's is fixed; a release's moves with time
         # from its arms' release instants until every arm has latched (tau = 1), then is fixed.
         depends_on = (step_index, complete, None if released is None else released.tobytes())
         if depends_on != self._latched:
-            progress = plan.progress(step_index, None if released is None else now - released, complete=complete)
+            progress = timeline.progress(step_index, None if released is None else now - released, complete=complete)
             filled = (depends_on, None if progress.tau is None else progress.tau.tobytes())
             if filled != self._filled:  # also unchanged while no arm has released (tau = 0)
                 encoder.fill(self._stream.sample(now, step_index, progress), progress.step_progress)

@@ -1,4 +1,4 @@
-"""rclpy QoS profiles for the interface plan of deploy_ros.model.topics."""
+"""rclpy QoS profiles for the topic table of deploy_ros.model.topics."""
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 

@@ -1,4 +1,4 @@
-"""Recorder node: every topic of the interface plan, as received, into an MCAP file of the run."""
+"""Recorder node: every topic of the topic table, as received, into an MCAP file of the run."""
 from __future__ import annotations
 
 import functools

@@ -1,5 +1,5 @@
 """Declare the shared `structure.*`, `planning.*` and `sequence_file` parameters, and the
-predictor's plan from them."""
+predictor's timeline from them."""
 from __future__ import annotations
 
 from dataclasses import fields
@@ -9,7 +9,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, module_from_parameters, structure_section
 from deploy_ros.kinematics.module import Module
 from deploy_ros.planning.limits import PlanningLimits
-from deploy_ros.prediction.plan import DeploymentPlan
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
 
@@ -44,12 +44,12 @@ def declare_structure(node):
     return module, load_validated(sequence_file)
 
 
-def declare_plan(node, release_duration_default: float = 2.0):
-    """The predictor's (plan, sequence): declare_structure's, plus release_duration_s (float,
+def declare_timeline(node, release_duration_default: float = 2.0):
+    """The predictor's (timeline, sequence): declare_structure's, plus release_duration_s (float,
     nominal duration of a release's snap) and timing (string, "nominal": smoothstep over
     release_duration_s; "dynamics": the reduced-order dynamics of deploy_ros.dynamics, nominal
     material properties)."""
     module, sequence = declare_structure(node)
     duration = node.declare_parameter("release_duration_s", release_duration_default).value
     timing = node.declare_parameter("timing", "nominal").value
-    return DeploymentPlan(module, sequence.steps, duration, timing), sequence
+    return DeploymentTimeline(module, sequence.steps, duration, timing), sequence

@@ -17,7 +17,7 @@ from deploy_ros.nodes.convert import to_message
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
 from deploy_ros.nodes.structure_params import declare_structure
-from deploy_ros.prediction.plan import DeploymentPlan
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.security.keys import SENSOR, SEQUENCER
 from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.liveness import ReleaseInstants
@@ -74,12 +74,12 @@ class StructureSimulatorNode(Node):
                             for name in ("release_duration_s", "timing", "arm_spread", "bias_fraction")})
         faults = StructureFaults(**{field: self.declare_parameter(name, default).value
                                     for name, (field, default) in FAULT_PARAMETERS.items()})
-        plan = DeploymentPlan(module, sequence.steps, spec.release_duration_s)  # geometry and steps only
+        timeline = DeploymentTimeline(module, sequence.steps, spec.release_duration_s)  # geometry and steps only
         plant_seed, noise_seed = np.random.SeedSequence(self.declare_parameter("seed", 0).value).spawn(2)
-        plant = spec.draw(module, plan.scheme, np.random.default_rng(plant_seed))
+        plant = spec.draw(module, timeline.scheme, np.random.default_rng(plant_seed))
         self.get_logger().info(f"simulated structure ({spec.timing}): {plant.describe()}")
         self.sim = StructureSimulator(
-            plan, sequence.actuator_sets, plant,
+            timeline, sequence.actuator_sets, plant,
             noise_fold_deg=self.declare_parameter("noise_fold_deg", 0.2).value,
             noise_size=self.declare_parameter("noise_size", 0.002).value,
             seed=noise_seed, faults=faults)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..kinematics.module import module_from_progress
-from .plan import DeploymentPlan, channel_values
+from .timeline import DeploymentTimeline, channel_values
 
 PATH_ENTRIES = 65
 """Grid points in tau per release path: linear interpolation between them is within 0.02 deg
@@ -78,24 +78,24 @@ class StepPath:
 
 
 class AdmissiblePaths:
-    """Every step's StepPath for a plan: a release's path of its folds, a held step's one configuration."""
+    """Every step's StepPath for a timeline: a release's path of its folds, a held step's one configuration."""
 
-    def __init__(self, plan: DeploymentPlan, entries: int = PATH_ENTRIES):
+    def __init__(self, timeline: DeploymentTimeline, entries: int = PATH_ENTRIES):
         if entries < 3:
             raise ValueError(f"a path needs at least 3 entries, got {entries}")
-        self.plan = plan
+        self.timeline = timeline
         grid = np.linspace(0.0, 1.0, entries)
         self._paths = []
-        for index in range(len(plan.steps)):
-            release = plan.release_of_step.get(index)
+        for index in range(len(timeline.steps)):
+            release = timeline.release_of_step.get(index)
             if release is None:
-                progress = plan.release_path(plan.releases_done_before(index), None, np.zeros(1))
+                progress = timeline.release_path(timeline.releases_done_before(index), None, np.zeros(1))
             else:
-                progress = plan.release_path(release, release, grid)
-            state = module_from_progress(plan.module, *progress)
+                progress = timeline.release_path(release, release, grid)
+            state = module_from_progress(timeline.module, *progress)
             self._paths.append(StepPath(np.ascontiguousarray(channel_values(state).transpose(1, 0, 2)),
                                         state.phases.astype(np.uint8)))
-        flat = module_from_progress(plan.module, *plan.release_path(len(plan.scheme), None, np.zeros(1)))
+        flat = module_from_progress(timeline.module, *timeline.release_path(len(timeline.scheme), None, np.zeros(1)))
         self._complete = StepPath(np.ascontiguousarray(channel_values(flat).transpose(1, 0, 2)),
                                   flat.phases.astype(np.uint8))
 

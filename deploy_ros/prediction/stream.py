@@ -1,4 +1,4 @@
-"""The plan's expected configuration at stream rate: microseconds per sample instead of ~0.25 ms.
+"""The timeline's expected configuration at stream rate: microseconds per sample instead of ~0.25 ms.
 
 During a release every arm's configuration is a function of one number, the progress tau of the
 released folds on that arm. ReleaseTable evaluates the exact model once on a grid of tau and
@@ -16,7 +16,7 @@ from scipy.interpolate import CubicSpline
 
 from ..model.structure import CHANNELS, StructureSample
 from ..kinematics.module import module_from_progress
-from .plan import DeploymentPlan, StepProgress, channel_values
+from .timeline import DeploymentTimeline, StepProgress, channel_values
 
 DEFAULT_ENTRIES = 257
 """Grid points in tau per release table (2 ms to build for the 3-square module)."""
@@ -36,11 +36,11 @@ class ReleaseTable:
     phase_latched: np.ndarray
 
     @classmethod
-    def build(cls, plan: DeploymentPlan, release_index: int, entries: int = DEFAULT_ENTRIES) -> "ReleaseTable":
+    def build(cls, timeline: DeploymentTimeline, release_index: int, entries: int = DEFAULT_ENTRIES) -> "ReleaseTable":
         if entries < 4:
             raise ValueError(f"a release table needs at least 4 entries, got {entries}")
         grid = np.linspace(0.0, 1.0, entries)
-        state = module_from_progress(plan.module, *plan.release_path(release_index, release_index, grid))
+        state = module_from_progress(timeline.module, *timeline.release_path(release_index, release_index, grid))
         rows = np.concatenate([channel_values(state).transpose(1, 0, 2).reshape(entries, -1),
                                state.points.reshape(entries, -1)], axis=1)
         phases = state.phases.astype(np.uint8)
@@ -60,19 +60,19 @@ class ReleaseTable:
 
 
 class PredictionStream:
-    """Samples of a plan for a stream: a release from its table, a held configuration exact and cached."""
+    """Samples of a timeline for a stream: a release from its table, a held configuration exact and cached."""
 
-    def __init__(self, plan: DeploymentPlan, entries: int = DEFAULT_ENTRIES):
-        self.plan = plan
-        self._tables = [ReleaseTable.build(plan, release, entries) for release in range(len(plan.scheme))]
+    def __init__(self, timeline: DeploymentTimeline, entries: int = DEFAULT_ENTRIES):
+        self.timeline = timeline
+        self._tables = [ReleaseTable.build(timeline, release, entries) for release in range(len(timeline.scheme))]
         self._held: dict[tuple[int, bytes], StructureSample] = {}
 
     def sample(self, stamp_s: float, step_index: int, progress: StepProgress) -> StructureSample:
-        """The expected sample at `stamp_s` for the plan's `progress` of step `step_index`."""
+        """The expected sample at `stamp_s` for the timeline's `progress` of step `step_index`."""
         if progress.release_index is not None:
             return self._tables[progress.release_index].sample(stamp_s, step_index, progress.tau)
         key = (step_index, progress.full.tobytes() + progress.partial.tobytes())
         held = self._held.get(key)
         if held is None:
-            held = self._held[key] = self.plan.sample(stamp_s, step_index, progress.partial, progress.full)
+            held = self._held[key] = self.timeline.sample(stamp_s, step_index, progress.partial, progress.full)
         return StructureSample(float(stamp_s), held.step_index, held.values, held.phases, held.points)

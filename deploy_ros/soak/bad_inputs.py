@@ -59,7 +59,7 @@ _forged_ids = itertools.count(FORGED_COMMAND_ID)
 
 
 def message_type(topic: topics.Topic):
-    """The message class of a topic of the interface plan."""
+    """The message class of a topic of the topic table."""
     package, kind, name = topic.type.split("/")
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
 

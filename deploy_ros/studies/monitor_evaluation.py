@@ -30,7 +30,7 @@ from deploy_ros.monitoring.monitor import MonitorConfig, build_shape_judge
 from deploy_ros.monitoring.progress import ProgressJudge
 from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings, crossing_time_s
 from deploy_ros.prediction.path import AdmissiblePaths
-from deploy_ros.prediction.plan import DeploymentPlan
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
 _WARN = int(DivergenceLevel.WARN)
@@ -123,9 +123,9 @@ class Deployment:
         self.files = (Path(structure_file), Path(sequence_file))
         module, _ = load_structure(structure_file)
         self.sequence = load_validated(sequence_file)
-        nominal = DeploymentPlan(module, self.sequence.steps, scenario.release_duration_s)
+        nominal = DeploymentTimeline(module, self.sequence.steps, scenario.release_duration_s)
         self.predictors = {"nominal": nominal.timing, "dynamics": nominal.with_timing("dynamics").timing}
-        self.plan = nominal
+        self.timeline = nominal
         self.paths = AdmissiblePaths(nominal)
         self.release_steps = sorted(nominal.release_of_step)
         self._library = None
@@ -135,7 +135,7 @@ class Deployment:
         """The dynamics plants to draw from, integrated on first use."""
         if self._library is None:
             spec = PlantSpec(timing="dynamics")
-            self._library = spec.dynamics_library(self.plan.module, self.plan.scheme, self.scenario.dynamics_plants)
+            self._library = spec.dynamics_library(self.timeline.module, self.timeline.scheme, self.scenario.dynamics_plants)
         return self._library
 
     def draw_plant(self, plant_class: PlantClass, rng: np.random.Generator) -> Plant:
@@ -144,14 +144,14 @@ class Deployment:
         s = self.scenario
         if plant_class.plant_timing == "dynamics":
             spec = PlantSpec(timing="dynamics", arm_spread=s.arm_spread, bias_fraction=s.bias_fraction)
-            return spec.draw(self.plan.module, self.plan.scheme, rng, library=self.library)
+            return spec.draw(self.timeline.module, self.timeline.scheme, rng, library=self.library)
         low, high = plant_class.scale
         factor = math.exp(rng.uniform(math.log(low), math.log(high)))
         predictor = self.predictors[plant_class.predictor_timing]
         latch = np.mean([crossing_time_s(predictor, j, LATCHED_PROGRESS) for j in range(len(self.release_steps))])
         spec = PlantSpec(release_duration_s=factor * latch / NOMINAL_LATCH_FRACTION, arm_spread=s.arm_spread,
                          bias_fraction=s.bias_fraction)
-        return spec.draw(self.plan.module, self.plan.scheme, rng)
+        return spec.draw(self.timeline.module, self.timeline.scheme, rng)
 
 
 def run_generator(seed: int, plant_class: int, run: int, stream: str) -> np.random.Generator:

@@ -45,7 +45,7 @@ class StepProgress:
 
     During a release step, `release_index` is its index in the scheme and `tau` (arms,) the
     progress of its folds on each arm; both are None when nothing moves (the configuration then
-    depends only on `partial` and `full`, which are the plan's `release_path` at `tau`).
+    depends only on `partial` and `full`, which are the timeline's `release_path` at `tau`).
     """
 
     partial: np.ndarray
@@ -55,7 +55,7 @@ class StepProgress:
     tau: np.ndarray | None = None
 
 
-class DeploymentPlan:
+class DeploymentTimeline:
     """A sequence (uncoil, release steps, tension) mapped onto a module's release scheme."""
 
     def __init__(self, module: Module, steps, release_duration_s: float, timing="nominal"):
@@ -85,9 +85,9 @@ class DeploymentPlan:
             timing = dynamics_timing(module, self.scheme)
         self.timing = timing
 
-    def with_timing(self, timing) -> "DeploymentPlan":
-        """The same plan with another timing profile (see __init__)."""
-        return DeploymentPlan(self.module, self.steps, self.release_duration_s, timing)
+    def with_timing(self, timing) -> "DeploymentTimeline":
+        """The same timeline with another timing profile (see __init__)."""
+        return DeploymentTimeline(self.module, self.steps, self.release_duration_s, timing)
 
     def releases_done_before(self, step_index: int) -> int:
         """How many release steps precede sequence step `step_index`."""
