@@ -5,7 +5,7 @@ import pytest
 from deploy_ros.kinematics.clearance import (point_triangle_distance, segment_segment_distance,
                                              segment_triangle_distance, sequence_clearance,
                                              square_pair_distances, wedge_violation)
-from deploy_ros.kinematics.config import load_structure, structure_section
+from deploy_ros.kinematics.structure_file import load_structure, structure_section
 from deploy_ros.model.structure import ARMS
 from deploy_ros.planning.placement import with_gap
 from deploy_ros.prediction.timeline import DeploymentTimeline, StepProgress

@@ -9,7 +9,7 @@ from deploy_ros.dynamics.coupled import build_coupled_model, integrate_coupled
 from deploy_ros.dynamics.model import build_step_model, longeron_folds, square_folds
 from deploy_ros.dynamics.properties import PROTOTYPE
 from deploy_ros.kinematics.analysis import with_fold_location
-from deploy_ros.kinematics.config import load_structure
+from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.kinematics.module import connectors, module_from_progress, scheme_progress
 
 MODULE, SCHEME = load_structure()

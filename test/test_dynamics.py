@@ -10,7 +10,7 @@ from deploy_ros.dynamics import integrate as di
 from deploy_ros.dynamics.model import BATTENS, LONGERON_SEGMENTS, build_step_model
 from deploy_ros.dynamics.properties import PROTOTYPE, PrototypeProperties, property_table
 from deploy_ros.dynamics.timing import dynamics_timing
-from deploy_ros.kinematics.config import load_structure
+from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.kinematics.module import module_state
 from deploy_ros.kinematics.strip import POINT_NAMES
 from deploy_ros.prediction.timeline import DeploymentTimeline

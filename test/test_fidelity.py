@@ -4,7 +4,7 @@ import pytest
 
 from deploy_ros.benchmark import fidelity as fd
 from deploy_ros.dynamics.properties import PROTOTYPE
-from deploy_ros.kinematics.config import load_structure
+from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.kinematics.module import module_from_progress, scheme_progress
 
 MODULE, SCHEME = load_structure()

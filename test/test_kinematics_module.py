@@ -6,7 +6,7 @@ import pytest
 
 from deploy_ros.kinematics.analysis import (attachment_trace, joint_excess, max_height_ratio,
                                             with_fold_location)
-from deploy_ros.kinematics.config import load_structure, parse_scheme
+from deploy_ros.kinematics.structure_file import load_structure, parse_scheme
 from deploy_ros.kinematics.constraints import invariant_residuals
 from deploy_ros.kinematics.module import (Module, ReleaseStep, SquareLoop, cord_lengths, module_state,
                                           scheme_from_groups)

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, load_structure
+from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, load_structure
 from deploy_ros.model.messages import DivergenceLevel, DivergenceReport
 from deploy_ros.model.structure import ARMS, CHANNELS, LATCHED_PROGRESS, ReleaseEnvelope, StructureSample
 from deploy_ros.monitoring.alignment import ExpectedHistory, ExpectedPoint

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, module_from_parameters, structure_section
+from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, module_from_parameters, structure_section
 from deploy_ros.model.messages import (
     ConfirmStepRequest, OperatorCommandRequest, RunDeploymentGoal, ValidateSequenceRequest)
 from deploy_ros.planning.admissibility import release_order_problems

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from deploy_ros.cli.main import main
-from deploy_ros.kinematics.config import module_from_parameters, structure_section
+from deploy_ros.kinematics.structure_file import module_from_parameters, structure_section
 from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.planning.placement import flange_clearance, gap_of, search_placement, tip_placement, with_gap
 from deploy_ros.planning.schemes import classify_schemes, evaluate_scheme, ordered_partitions

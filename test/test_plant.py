@@ -6,7 +6,7 @@ import pytest
 
 from deploy_ros.dynamics.properties import PROPERTY_RANGES, PROTOTYPE, draw_properties
 from deploy_ros.dynamics.timing import dynamics_timing
-from deploy_ros.kinematics.config import load_structure
+from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.mock.structure import PlantSpec, StructureSimulator
 from deploy_ros.model.structure import ARMS, CHANNELS, SENSOR_BIAS_SPEC
 from deploy_ros.prediction.timeline import DeploymentTimeline

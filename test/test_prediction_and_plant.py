@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from deploy_ros.kinematics.config import load_structure
+from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.kinematics.strip import GeometryError
 from deploy_ros.mock.structure import Plant, StructureFaults, StructureSimulator
 from deploy_ros.model.structure import CHANNELS, DEPLOYED, FOLDED, FULL

@@ -4,7 +4,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from deploy_ros.kinematics.config import load_structure
+from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.prediction.stream import PredictionStream, ReleaseTable
 from deploy_ros.sequencing.sequence import load_sequence

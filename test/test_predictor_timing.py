@@ -3,7 +3,7 @@ the dynamics' time to latch; an unknown timing is refused at start."""
 import sys
 
 from deploy_ros.dynamics.timing import dynamics_timing
-from deploy_ros.kinematics.config import load_structure
+from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.model import topics
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.translate import from_time

@@ -5,7 +5,7 @@ import pytest
 
 from deploy_ros.benchmark import stability as st
 from deploy_ros.kinematics import methods as km
-from deploy_ros.kinematics.config import load_structure
+from deploy_ros.kinematics.structure_file import load_structure
 
 MODULE, SCHEME = load_structure()
 OUTER = MODULE.squares[-1]

@@ -32,7 +32,7 @@ from deploy_ros_msgs.msg import SequenceState, StructureConfiguration
 from rclpy.serialization import serialize_message
 
 from deploy_ros.benchmark.speed_accuracy import best_time
-from deploy_ros.kinematics.config import load_structure
+from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.model import topics
 from deploy_ros.model.structure import ARMS
 from deploy_ros.nodes.convert import ConfigurationEncoder, to_message

@@ -20,7 +20,7 @@ import numpy as np
 from .fidelity import LEVELS, predict
 from ..dynamics.properties import LOG_UNIFORM_RATIO, PROPERTY_GUESSES, PROTOTYPE, PrototypeProperties
 from ..kinematics.analysis import max_height_ratio, with_fold_location
-from ..kinematics.config import module_from_parameters, parse_scheme
+from ..kinematics.structure_file import module_from_parameters, parse_scheme
 from ..kinematics.module import Module
 from ..planning.limits import PlanningLimits
 from ..planning.placement import flange_clearance, tip_placement

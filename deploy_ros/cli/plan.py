@@ -5,7 +5,7 @@ import json
 from pathlib import Path
 
 from deploy_ros.cli import InputError
-from deploy_ros.kinematics.config import module_from_parameters, parse_scheme, structure_section
+from deploy_ros.kinematics.structure_file import module_from_parameters, parse_scheme, structure_section
 from deploy_ros.kinematics.strip import GeometryError
 from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.planning.placement import flange_clearance, search_placement, tip_placement

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from deploy_ros.cli import InputError
-from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, structure_section
+from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, structure_section
 from deploy_ros.kinematics.strip import GeometryError
 
 

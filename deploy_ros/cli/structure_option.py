@@ -4,7 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from deploy_ros.cli import InputError
-from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, load_structure
+from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, load_structure
 from deploy_ros.kinematics.strip import GeometryError
 
 

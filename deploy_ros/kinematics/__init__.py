@@ -1,2 +1,3 @@
 """Kinematic model of the structure: half-strip phases (strip), constraint equations and a
-Newton solver on them (constraints), and multi-square modules under a release scheme (module)."""
+Newton solver on them (constraints), multi-square modules under a release scheme (module), and
+the structure parameter files that describe them (structure_file)."""

@@ -6,7 +6,7 @@ from dataclasses import fields
 
 from rcl_interfaces.msg import ParameterDescriptor
 
-from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, module_from_parameters, structure_section
+from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, module_from_parameters, structure_section
 from deploy_ros.kinematics.module import Module
 from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.prediction.timeline import DeploymentTimeline

@@ -10,7 +10,7 @@ import numpy as np
 from ..kinematics import strip as ks
 from ..kinematics.analysis import (attachment_trace, joint_excess, max_height_ratio,
                                    scheme_points, with_fold_location)
-from ..kinematics.config import parse_scheme
+from ..kinematics.structure_file import parse_scheme
 from ..kinematics.module import Module, module_state
 from .structure3d import draw_module
 

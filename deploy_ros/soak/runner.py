@@ -22,7 +22,7 @@ from pathlib import Path
 
 import yaml
 
-from deploy_ros.kinematics.config import DEFAULT_STRUCTURE
+from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE
 from deploy_ros.launcher.config import DEFAULT_CONFIG
 from deploy_ros.launcher.processes import die_with_parent
 from deploy_ros.launcher.progress import name_of

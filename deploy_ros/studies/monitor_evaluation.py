@@ -21,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, load_structure
+from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, load_structure
 from deploy_ros.mock.structure import INCOMPLETE_PROGRESS, Plant, PlantSpec
 from deploy_ros.model.messages import DivergenceLevel
 from deploy_ros.model.structure import ARMS, LATCHED_PROGRESS, SENSOR_NOISE_SPEC
