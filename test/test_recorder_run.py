@@ -24,7 +24,7 @@ from deploy_ros.nodes.recorder import ROSOUT, message_class
 from deploy_ros.nodes.translate import to_time
 from deploy_ros.recording.schema import message_definition
 from deploy_ros.recording.writer import (
-    CONFIGURATION_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA)
+    LAUNCH_CONFIG_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA)
 
 RELEASE_S = 0.5  # nominal snap of a release in the predictor and the plant, so a step settles in ~1 s
 PLAYED = (topics.SEQUENCE_STATE, topics.SEQUENCE_EVENTS, topics.RELEASE_COMMAND,
@@ -197,7 +197,7 @@ def check_recording(path, player, started_ns):
 
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
         assert metadata[RUN_METADATA]["run_name"] == "test-run"
-        for name, file in ((CONFIGURATION_METADATA, "deploy_ros.yaml"), (STRUCTURE_METADATA, "prototype_1p7m.yaml"),
+        for name, file in ((LAUNCH_CONFIG_METADATA, "deploy_ros.yaml"), (STRUCTURE_METADATA, "prototype_1p7m.yaml"),
                            (SEQUENCE_METADATA, "sequence_default.yaml")):
             assert metadata[name]["content"] == config_path(file).read_text(encoding="utf-8")
         assert not [key for key, value in metadata[RECORDING_METADATA].items() if key.startswith("dropped:")]

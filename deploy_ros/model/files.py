@@ -1,4 +1,4 @@
-"""Where the package's run-time files are (structure, sequence, scenes, launch configuration):
+"""Where the package's run-time files are (structure, sequence, scenes, launch config):
 the one lookup every default path is built with.
 
 The files are found next to the code that runs, so code and data always come from the same

@@ -1,4 +1,4 @@
-"""Checks of configuration values shared by the pure cores: one rule and one wording for every
+"""Value checks shared by the pure cores: one rule and one wording for every
 "must be finite and > 0" (or ">= 0") refusal of a dataclass field or setting.
 
 No ROS here, so the mock hardware, the monitor and its evaluation use it as well as the node

@@ -21,7 +21,7 @@ from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.recording.schema import split_type_name
 from deploy_ros.recording.writer import (
-    CONFIGURATION_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA, RunWriter,
+    LAUNCH_CONFIG_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA, RunWriter,
     run_file_path)
 
 ROSOUT = topics.Topic(
@@ -34,7 +34,7 @@ WAKE_PERIOD_S = 0.2
 """run_node's SIGTERM handler is a Python one, which runs only when the executor wakes: a timer
 wakes it even when no message arrives, so SIGTERM closes the file within this period."""
 EMBEDDED_FILES = (
-    (CONFIGURATION_METADATA, "config_file", "deploy_ros.yaml", "launch configuration"),
+    (LAUNCH_CONFIG_METADATA, "config_file", "deploy_ros.yaml", "launch configuration"),
     (STRUCTURE_METADATA, "structure_file", "prototype_1p7m.yaml", "structure parameter file"),
     (SEQUENCE_METADATA, "sequence_file", "sequence_default.yaml", "sequence file"),
 )

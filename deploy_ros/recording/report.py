@@ -14,10 +14,10 @@ from deploy_ros.recording import run_charts
 from deploy_ros.recording import analysis
 from deploy_ros.recording.run_record import RunRecord
 from deploy_ros.recording.writer import (
-    CONFIGURATION_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA)
+    LAUNCH_CONFIG_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA)
 
 REPORT_FILE = "index.html"
-EMBEDDED_FILES = ((CONFIGURATION_METADATA, "launch configuration"), (STRUCTURE_METADATA, "structure parameters"),
+EMBEDDED_FILES = ((LAUNCH_CONFIG_METADATA, "launch config"), (STRUCTURE_METADATA, "structure parameters"),
                   (SEQUENCE_METADATA, "sequence file"))
 STEP_HEADERS = ("#", "step", "kind", "start [s]", "duration [s]", "outcome", "worst monitor level",
                 "peak |Δ| inner fold [deg]", "peak |Δ| outer fold [deg]", "peak |Δ| rotation [deg]",

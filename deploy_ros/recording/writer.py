@@ -22,11 +22,11 @@ from mcap.writer import CompressionType, Writer
 from deploy_ros.recording.schema import SCHEMA_ENCODING, message_definition
 
 RUN_METADATA = "deploy_ros.run"
-CONFIGURATION_METADATA = "deploy_ros.configuration"
+LAUNCH_CONFIG_METADATA = "deploy_ros.configuration"  # the record name recorded runs carry
 STRUCTURE_METADATA = "deploy_ros.structure"
 SEQUENCE_METADATA = "deploy_ros.sequence"
 RECORDING_METADATA = "deploy_ros.recording"
-"""Names of the metadata records: run identity; the embedded launch configuration, structure
+"""Names of the metadata records: run identity; the embedded launch config, structure
 parameter and sequence files ({"path", "content"}); the recorder's statistics (written at close)."""
 
 LIBRARY = "deploy_ros recorder"
