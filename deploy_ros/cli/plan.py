@@ -119,7 +119,7 @@ def run(args) -> int:
 def _search(module, groups, limits, charts) -> dict:
     search = search_placement(module, groups, limits)
     fix = search.smallest_fix()
-    result = {"release_set": search.release_set, "gaps_m": search.gaps_m.tolist(),
+    result = {"hairpin_set": search.hairpin_set, "gaps_m": search.gaps_m.tolist(),
               "fractions": search.fractions.tolist(), "margin_m": search.margin_m.tolist(),
               "cords_ok": search.cords_ok.tolist(), "cord_spare_m": search.cord_spare_m.tolist(),
               "least_fraction": [search.least_fraction(g) for g in range(search.gaps_m.size)],
@@ -135,7 +135,7 @@ def _search(module, groups, limits, charts) -> dict:
 
 
 def _print_search(search: dict) -> None:
-    print(f"search of hairpin set {search['release_set']}'s fold location (of L2/2) and the gap between squares:")
+    print(f"search of hairpin set {search['hairpin_set']}'s fold location (of L2/2) and the gap between squares:")
     for gap, least in zip(search["gaps_m"], search["least_fraction"]):
         region = f"fold location >= {least:.2f}" if least is not None else "no admissible placement"
         print(f"  gap {gap * 1000:5.1f} mm: {region}")

@@ -74,7 +74,7 @@ class PlacementSearch:
     """
 
     groups: tuple[tuple[int, ...], ...]
-    release_set: int
+    hairpin_set: int
     gaps_m: np.ndarray
     fractions: np.ndarray
     step_margin_m: np.ndarray
@@ -107,13 +107,13 @@ class PlacementSearch:
         return float(self.gaps_m[g]), float(self.fractions[f]), float(self.margin_m[g, f])
 
 
-def search_placement(module: Module, groups, limits: PlanningLimits, release_set: int = 2,
+def search_placement(module: Module, groups, limits: PlanningLimits, hairpin_set: int = 2,
                      fractions=DEFAULT_FRACTIONS, gaps_m=DEFAULT_GAPS_M,
                      samples_per_step: int = SEARCH_SAMPLES_PER_STEP) -> PlacementSearch:
-    """Search the fold location of hairpin set `release_set` (1-based) and the gap between squares."""
+    """Search the fold location of the hairpin set numbered `hairpin_set` (from 1) and the gap between squares."""
     groups = tuple(tuple(sorted(g)) for g in groups)
-    if not 1 <= release_set <= len(groups):
-        raise ValueError(f"release_set must be in 1..{len(groups)}, got {release_set}")
+    if not 1 <= hairpin_set <= len(groups):
+        raise ValueError(f"hairpin_set must be in 1..{len(groups)}, got {hairpin_set}")
     scheme = scheme_from_groups(groups)
     fractions, gaps_m = np.asarray(fractions, dtype=float), np.asarray(gaps_m, dtype=float)
     margin = np.empty((gaps_m.size, fractions.size, len(groups)))
@@ -121,13 +121,13 @@ def search_placement(module: Module, groups, limits: PlanningLimits, release_set
     spare = np.empty_like(margin[..., 0])
     for g, gap in enumerate(gaps_m):
         for f, fraction in enumerate(fractions):
-            trial = with_set_fold(with_gap(module, gap), groups[release_set - 1], fraction)
+            trial = with_set_fold(with_gap(module, gap), groups[hairpin_set - 1], fraction)
             clearance = sequence_clearance(trial, scheme, limits.flange_width_m, samples_per_step)
             margin[g, f] = [clearance.step_least(j) for j in range(len(groups))]
             report = evaluate_scheme(trial, groups, limits)
             cords_ok[g, f] = not report.violations
             spare[g, f] = report.cord_spare_m
-    return PlacementSearch(groups, release_set, gaps_m, fractions, margin, cords_ok, spare, limits.flange_width_m)
+    return PlacementSearch(groups, hairpin_set, gaps_m, fractions, margin, cords_ok, spare, limits.flange_width_m)
 
 
 @dataclass(frozen=True)

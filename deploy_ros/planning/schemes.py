@@ -120,7 +120,7 @@ def evaluate_scheme(module: Module, groups, limits: PlanningLimits) -> SchemeRep
 
 
 def rank_key(report: SchemeReport, limits: PlanningLimits):
-    """Admissible first; then fewer release sets (a simpler mechanism); then the larger smallest
+    """Admissible first; then fewer hairpin sets (a simpler mechanism); then the larger smallest
     margin (cords and envelope, relative to the cord tolerance) — the documented trade-off."""
     margin = min(report.od_margin_m, report.jd_margin_m, limits.envelope_height_m - report.max_height_m)
     return (not report.admissible, len(report.groups), -margin)

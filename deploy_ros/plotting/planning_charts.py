@@ -38,11 +38,11 @@ def placement_chart(search: PlacementSearch, path: Path, current: tuple[float, f
         ax.plot(current[1], current[0] * 1000, "ms", ms=9, mec="k", label="configured geometry")
     ax.plot([], [], "k-", label="margin = 0 (black)")
     ax.plot([], [], "b--", label="cord tolerance / envelope limit (blue)")
-    squares = ",".join(str(s) for s in search.groups[search.release_set - 1])
-    ax.set_xlabel(f"fold location of hairpin set {search.release_set} (squares {squares}): 0 = centre, 1 = L2 tip")
+    squares = ",".join(str(s) for s in search.groups[search.hairpin_set - 1])
+    ax.set_xlabel(f"fold location of hairpin set {search.hairpin_set} (squares {squares}): 0 = centre, 1 = L2 tip")
     ax.set_ylabel("gap between neighbouring squares [mm]")
     scheme = "|".join(",".join(str(s) for s in g) for g in search.groups)
-    ax.set_title(f"Scheme {scheme}: where set {search.release_set}'s hairpins clear the flanges\n"
+    ax.set_title(f"Scheme {scheme}: where set {search.hairpin_set}'s hairpins clear the flanges\n"
                  + _GUESS.format(w=w), fontsize=8)
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
@@ -77,7 +77,7 @@ def clearance_chart(cases: dict[str, SequenceClearance], path: Path) -> None:
 def write_search_charts(module: Module, search: PlacementSearch, limits: PlanningLimits, outdir: Path) -> list[Path]:
     """The search chart and the margin along the sequence, configured and at the smallest fix."""
     outdir.mkdir(parents=True, exist_ok=True)
-    held = search.groups[search.release_set - 1]
+    held = search.groups[search.hairpin_set - 1]
     current = (float(gap_of(module).min()), fold_fraction(module.squares[held[0] - 1]))
     placement_chart(search, outdir / "placement_search.png", current)
     scheme = scheme_from_groups(search.groups)
@@ -85,7 +85,7 @@ def write_search_charts(module: Module, search: PlacementSearch, limits: Plannin
     fix = search.smallest_fix()
     if fix is not None:
         fixed = with_set_fold(with_gap(module, fix[0]), held, fix[1])
-        cases[f"gap {fix[0] * 1000:.0f} mm, set {search.release_set} at {fix[1]:.2f}"] = \
+        cases[f"gap {fix[0] * 1000:.0f} mm, set {search.hairpin_set} at {fix[1]:.2f}"] = \
             sequence_clearance(fixed, scheme, limits.flange_width_m)
     clearance_chart(cases, outdir / "clearance_along_sequence.png")
     return [outdir / "placement_search.png", outdir / "clearance_along_sequence.png"]
