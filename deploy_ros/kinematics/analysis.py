@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .module import (Module, cord_attachment, cord_lengths, joint_distances, module_height, module_state,
-                     scheme_envelope)
+                     scheme_extremes)
 from .strip import POINT_NAMES
 
 _D = POINT_NAMES.index("D")
@@ -20,8 +20,8 @@ def with_fold_location(module: Module, fraction: float, joint_spacing: float | N
 
 
 def max_height_ratio(module: Module, scheme, samples: int = 201) -> float:
-    """Largest envelope height over the scheme, divided by the folded height."""
-    return max(e.max_height for e in scheme_envelope(module, scheme, samples)) / module.folded_height
+    """Largest height over the scheme's nominal paths, divided by the folded height."""
+    return max(e.max_height for e in scheme_extremes(module, scheme, samples)) / module.folded_height
 
 
 def joint_excess(module: Module, scheme, samples: int = 201) -> float:
@@ -29,7 +29,7 @@ def joint_excess(module: Module, scheme, samples: int = 201) -> float:
     _, cords = cord_lengths(module)
     if not cords.size:
         return 0.0
-    return float(max(np.max(e.max_joint_distance - cords) for e in scheme_envelope(module, scheme, samples)))
+    return float(max(np.max(e.max_joint_distance - cords) for e in scheme_extremes(module, scheme, samples)))
 
 
 @dataclass(frozen=True)

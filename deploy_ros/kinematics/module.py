@@ -267,7 +267,7 @@ def attachment_distance(module: Module, points: np.ndarray) -> np.ndarray:
 
 
 def module_height(points: np.ndarray) -> np.ndarray:
-    """Envelope height of the module (max z - min z over all its strips)."""
+    """Deployment envelope height of the module (max z - min z over all its strips)."""
     z = points[..., 2]
     return z.max(axis=(-1, -2)) - z.min(axis=(-1, -2))
 
@@ -279,7 +279,7 @@ def cord_lengths(module: Module) -> tuple[float, np.ndarray]:
 
 
 @dataclass(frozen=True)
-class StepEnvelope:
+class StepExtremes:
     """Extremes of one release step over its nominal path."""
 
     max_height: float
@@ -287,14 +287,14 @@ class StepEnvelope:
     max_joint_distance: np.ndarray  # per adjacent pair, (N-1,)
 
 
-def scheme_envelope(module: Module, scheme, samples: int = 201) -> list[StepEnvelope]:
+def scheme_extremes(module: Module, scheme, samples: int = 201) -> list[StepExtremes]:
     """Height, OD and joint-distance extremes of every release step of a scheme."""
     tau = np.linspace(0.0, 1.0, samples)
     result = []
     for step in range(len(scheme)):
         points = module_state(module, scheme, step, tau).points
         jd = joint_distances(module, points)
-        result.append(StepEnvelope(float(module_height(points).max()),
+        result.append(StepExtremes(float(module_height(points).max()),
                                    float(attachment_distance(module, points).max()),
                                    jd.max(axis=0) if jd.size else np.zeros(0)))
     return result

@@ -2,12 +2,12 @@
 
 Placement: each square's constrained fold as far from the strip centre as the admissible region
 allows (d = L2/2, the tip of the shorter longeron: beyond it the fold would bend the diagonal
-batten), which minimizes the envelope and connector distances.
+batten), which minimizes the deployment envelope and connector distances.
 
 Clearance: the kinematic model treats the shells as surfaces; a TRAC longeron's flanges of width
 w need room (deploy_ros.kinematics.clearance). The search moves one hairpin set's fold location
 and the gap between neighbouring squares (free where the inner squares' sizes are nominal) and
-measures, over every step's path, the least margin and whether the cords and envelope still pass:
+measures, over every step's path, the least margin and whether the cords and deployment envelope still pass:
 the paper's iterative move of set 2's hairpins, done on the model.
 """
 from __future__ import annotations
@@ -70,7 +70,7 @@ class PlacementSearch:
     """Clearance and cords over (gap, fold location of one hairpin set) for a release scheme.
 
     step_margin_m[g, f, j]: least flange margin of release step j (m); cords_ok[g, f]: no cord,
-    envelope or centre-attachment violation; cord_spare_m: tolerance less the worst cord stretch.
+    deployment envelope or centre-attachment violation; cord_spare_m: tolerance less the worst cord stretch.
     """
 
     groups: tuple[tuple[int, ...], ...]

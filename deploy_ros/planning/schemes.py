@@ -2,7 +2,7 @@
 
 A scheme is admissible when, over every step's nominal path: OD never exceeds its cord, the
 centre cord stays taut from the end of the first release on (a fixed attachment point), no
-connector distance j_d exceeds its cord, the envelope stays within the mechanism's clearance
+connector distance j_d exceeds its cord, the deployment envelope stays within the mechanism's clearance
 (physical reasons, from the model's numbers), and no release frees more squares than the design
 policy allows (a choice, kept apart). Nothing here knows the paper's rule; it comes out of these
 numbers.
@@ -25,7 +25,7 @@ ATTACHMENT_HEIGHTS_HB = np.linspace(0.0, 2.0, 81)
 
 @dataclass(frozen=True)
 class SchemeReport:
-    """Classification of one scheme; margins are cord/envelope minus the worst value (m).
+    """Classification of one scheme; margins are cord/deployment envelope minus the worst value (m).
 
     violations: physical reasons from the model; policy: design limits exceeded (choices).
     cord_spare_m: the cord tolerance less the worst stretch of any cord (< 0: rejected).
@@ -111,7 +111,7 @@ def evaluate_scheme(module: Module, groups, limits: PlanningLimits) -> SchemeRep
             policy.append(f"step {step + 1} frees {len(group)} squares at once (design policy "
                           f"max_squares_per_release = {limits.max_squares_per_release}, not a model result)")
     if height > limits.envelope_height_m:
-        violations.append(f"envelope height {height * 1000:.1f} mm exceeds the mechanism clearance by "
+        violations.append(f"deployment envelope height {height * 1000:.1f} mm exceeds the mechanism clearance by "
                           f"{(height - limits.envelope_height_m) * 1000:.1f} mm")
     jd_margin = float(-jd_worst) if np.isfinite(jd_worst) else float("inf")
     spare = tol - max(float(excess[worst]), float(jd_worst))
@@ -121,7 +121,7 @@ def evaluate_scheme(module: Module, groups, limits: PlanningLimits) -> SchemeRep
 
 def rank_key(report: SchemeReport, limits: PlanningLimits):
     """Admissible first; then fewer hairpin sets (a simpler mechanism); then the larger smallest
-    margin (cords and envelope, relative to the cord tolerance) — the documented trade-off."""
+    margin (cords and deployment envelope, relative to the cord tolerance) — the documented trade-off."""
     margin = min(report.od_margin_m, report.jd_margin_m, limits.envelope_height_m - report.max_height_m)
     return (not report.admissible, len(report.groups), -margin)
 

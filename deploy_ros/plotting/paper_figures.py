@@ -96,7 +96,7 @@ def fig10_attachment(module: Module, path: Path, heights=(0.0, 0.25, 0.5, 0.75, 
 
 
 def fig11b_height(module: Module, scheme, path: Path) -> None:
-    """Maximum envelope height during unfolding against fold location."""
+    """Maximum deployment envelope height during unfolding against fold location."""
     fractions = np.linspace(0.0, 1.0, 41)
     ratios = [max_height_ratio(with_fold_location(module, f), scheme, samples=101) for f in fractions]
     fig, ax = plt.subplots(figsize=(6, 4))

@@ -37,7 +37,7 @@ def placement_chart(search: PlacementSearch, path: Path, current: tuple[float, f
     if current is not None:
         ax.plot(current[1], current[0] * 1000, "ms", ms=9, mec="k", label="configured geometry")
     ax.plot([], [], "k-", label="margin = 0 (black)")
-    ax.plot([], [], "b--", label="cord tolerance / envelope limit (blue)")
+    ax.plot([], [], "b--", label="cord tolerance / deployment envelope limit (blue)")
     squares = ",".join(str(s) for s in search.groups[search.hairpin_set - 1])
     ax.set_xlabel(f"fold location of hairpin set {search.hairpin_set} (squares {squares}): 0 = centre, 1 = L2 tip")
     ax.set_ylabel("gap between neighbouring squares [mm]")
