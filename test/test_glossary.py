@@ -1,0 +1,64 @@
+"""The glossary of docs/architecture.md holds: retired names stay gone, the files it names exist,
+and nothing refers to issue numbers."""
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SEARCHED = ("deploy_ros", "docs", "test", "tools", "launch", "config", "msg_defs", "README.md", "setup.py",
+            "setup.cfg", "Makefile", "package.xml")
+SUFFIXES = {".py", ".md", ".yaml", ".cfg", ".msg", ".srv", ".action", ".xml", ""}
+
+RETIRED = {
+    r"\bDeploymentPlan\b": "DeploymentTimeline",
+    r"prediction[./]plan\b": "prediction.timeline",
+    r"\bdeclare_plan\b": "declare_timeline",
+    r"kinematics[./]config\b": "kinematics.structure_file",
+    r"\bCONFIGURATION_METADATA\b": "LAUNCH_CONFIG_METADATA",
+    r"\bStepEnvelope\b|\bscheme_envelope\b": "StepExtremes, scheme_extremes",
+    r"\binterface plan\b|\btopic plan\b": "the topic table",
+    r"\brelease_set\b(?!\{)": "hairpin_set",
+}
+"""Retired name (regex) -> the name that replaced it."""
+
+RETIRED_FILES = ("deploy_ros/prediction/plan.py", "deploy_ros/kinematics/config.py")
+
+
+def searched_files():
+    for name in SEARCHED:
+        path = ROOT / name
+        for file in ([path] if path.is_file() else sorted(path.rglob("*"))):
+            if file.is_file() and file.suffix in SUFFIXES and file != Path(__file__).resolve() \
+                    and "__pycache__" not in file.parts:
+                yield file
+
+
+def occurrences(pattern: str, flags: int = 0) -> list[str]:
+    found = []
+    for file in searched_files():
+        for number, line in enumerate(file.read_text(errors="replace").splitlines(), 1):
+            if re.search(pattern, line, flags):
+                found.append(f"{file.relative_to(ROOT)}:{number}: {line.strip()}")
+    return found
+
+
+@pytest.mark.parametrize("pattern", RETIRED)
+def test_a_retired_name_is_gone(pattern):
+    assert not occurrences(pattern), f"say {RETIRED[pattern]}:\n" + "\n".join(occurrences(pattern))
+
+
+def test_retired_files_are_gone():
+    assert [name for name in RETIRED_FILES if (ROOT / name).exists()] == []
+
+
+def test_every_file_the_glossary_names_exists():
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    glossary = text[text.index("## Glossary"):]
+    named = re.findall(r"`((?:deploy_ros|docs|config|msg_defs)/[^`]*)`", glossary)
+    assert len(named) > 20
+    assert [name for name in named if not (ROOT / name).exists()] == []
+
+
+def test_nothing_refers_to_an_issue_number():
+    assert not occurrences(r"issue ?#?[0-9]+", re.IGNORECASE)
