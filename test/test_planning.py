@@ -93,7 +93,7 @@ def test_plan_cli_writes_the_default_sequence(tmp_path, capsys):
         [(s.kind, s.squares, s.ack_timeout_s, s.settle_timeout_s) for s in default.steps]
 
 
-def test_a_tampered_plan_is_refused_by_its_checksum(tmp_path, capsys):
+def test_a_tampered_sequence_file_is_refused_by_its_checksum(tmp_path, capsys):
     out = tmp_path / "seq.yaml"
     assert main(["plan", str(CONFIG), "--out", str(out)]) == 0
     out.write_text(out.read_text().replace("squares: [1]", "squares: [2]"))
