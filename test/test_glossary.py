@@ -19,6 +19,7 @@ RETIRED = {
     r"\bStepEnvelope\b|\bscheme_envelope\b": "StepExtremes, scheme_extremes",
     r"\binterface plan\b|\btopic plan\b": "the topic table",
     r"\brelease_set\b(?!\{)": "hairpin_set",
+    r"\btimeline_chart\b|\bTIMELINE_LANES\b|\btimeline\.png\b": "chronology_chart, CHRONOLOGY_LANES, chronology.png",
 }
 """Retired name (regex) -> the name that replaced it."""
 

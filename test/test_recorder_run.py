@@ -31,7 +31,7 @@ PLAYED = (topics.SEQUENCE_STATE, topics.SEQUENCE_EVENTS, topics.RELEASE_COMMAND,
           topics.ACTUATOR_ACK, topics.ACTUATOR_STATUS, topics.COIL_COMMAND, topics.DIVERGENCE)
 SETS = {"set1": [f"set1_arm{a}" for a in range(4)], "set2": [f"set2_arm{a}" for a in range(4)]}
 STEPS = (("uncoil", "uncoil", None), ("release_set1", "release", "set1"), ("release_set2", "release", "set2"))
-CHARTS = ("timeline", "inner_fold_deg", "outer_fold_deg", "strip_rotation_deg", "deployed_size",
+CHARTS = ("chronology", "inner_fold_deg", "outer_fold_deg", "strip_rotation_deg", "deployed_size",
           "structure_at_step_ends")
 
 

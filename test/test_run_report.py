@@ -139,7 +139,7 @@ def test_two_runs_compared_side_by_side_have_every_chart_each(tmp_path):
     assert deploy_ros_main(["report", str(first), "--compare", str(second), "--out", str(out)]) == 0
     page = (out / "index.html").read_text(encoding="utf-8")
     for run in ("runa_", "runb_"):
-        for chart in ("timeline", "inner_fold_deg", "outer_fold_deg", "strip_rotation_deg", "deployed_size",
+        for chart in ("chronology", "inner_fold_deg", "outer_fold_deg", "strip_rotation_deg", "deployed_size",
                       "structure_at_step_ends"):
             assert f'<img src="{run}{chart}.png"' in page and (out / f"{run}{chart}.png").is_file()
     assert '<img src="comparison.png"' in page

@@ -11,7 +11,7 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "report", help="write the HTML report (with PNG charts) of a recorded run, or compare two",
         description="Read a run recorded by the recorder node (MCAP, ROS 2 profile) and write an offline "
-                    "HTML report: timeline of steps, commands, acknowledgements and events; measured vs "
+                    "HTML report: chronology of steps, commands, acknowledgements and events; measured vs "
                     "expected fold angles and deployed size per arm and square loop with divergence periods "
                     "shaded; the structure in 3-D at every step end; step durations, peak divergence and "
                     "the verdict. With --compare, two runs side by side.")

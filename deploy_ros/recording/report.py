@@ -78,9 +78,9 @@ def write_report(records: list[RunRecord], out_dir: str | Path) -> Path:
 def _charts(record: RunRecord, out: Path, prefix: str, label: str) -> RunReport:
     steps = analysis.step_spans(record)
     periods = analysis.divergence_periods(record)
-    charts = [Chart(run_charts.timeline_chart(record, steps, analysis.hold_periods(record),
-                                              out / f"{prefix}timeline.png").name,
-                    "Timeline: steps (from the sequencer's events), sequencer state, coil and release commands "
+    charts = [Chart(run_charts.chronology_chart(record, steps, analysis.hold_periods(record),
+                                              out / f"{prefix}chronology.png").name,
+                    "Chronology: steps (from the sequencer's events), sequencer state, coil and release commands "
                     "(ARM, FIRE per actuator, one row offset per arm), acknowledgements by result, sequencer "
                     "events by severity, and the monitor's verdict; HOLD periods shaded.")]
     for channel in CHANNELS:
@@ -90,7 +90,7 @@ def _charts(record: RunRecord, out: Path, prefix: str, label: str) -> RunReport:
                                   "square loop; periods the monitor flagged this channel (or its arm symmetry) are "
                                   "shaded by level, STALE (no verdict) on every panel; dotted lines are step starts. "
                                   "From 1 s before the first release step when one ran (the folds hold while the "
-                                  "arms uncoil; the timeline shows the whole run)."))
+                                  "arms uncoil; the chronology shows the whole run)."))
     charts.append(Chart(run_charts.snapshot_chart(record, steps, out / f"{prefix}structure_at_step_ends.png").name,
                         "The whole structure in 3-D (every arm from its own key points) at the end of each step "
                         "that ran: measured configuration (top) and expected (bottom)."))

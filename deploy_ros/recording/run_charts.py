@@ -1,4 +1,4 @@
-"""PNG charts of a recorded run (deploy-ros report): timeline, measured vs expected per strip,
+"""PNG charts of a recorded run (deploy-ros report): chronology, measured vs expected per strip,
 3-D structure at every step end, and two runs compared. Figures are drawn without pyplot."""
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ RELEASE_MARKERS = {ReleaseAction.ARM: "^", ReleaseAction.FIRE: "*", ReleaseActio
 COIL_MARKERS = {CoilAction.UNCOIL: ">", CoilAction.STOP: "s", CoilAction.TENSION_CORDS: "D",
                 CoilAction.RELEASE_BRAKE: "o"}
 HOLD_COLOR = "#fd8d3c"
-TIMELINE_LANES = ("steps", "sequencer state", "coil commands", "release commands", "acknowledgements",
+CHRONOLOGY_LANES = ("steps", "sequencer state", "coil commands", "release commands", "acknowledgements",
                   "sequencer events", "monitor verdict")
 
 
@@ -76,12 +76,12 @@ def _step_lines(ax, spans: list[StepSpan]) -> None:
             ax.axvline(span.start, color="0.4", linestyle=":", linewidth=0.8)
 
 
-def timeline_chart(record: RunRecord, spans: list[StepSpan], holds: list[Period], path: Path) -> Path:
+def chronology_chart(record: RunRecord, spans: list[StepSpan], holds: list[Period], path: Path) -> Path:
     """Steps, sequencer state, coil and release commands, acknowledgements, events and monitor
     verdict on one time axis; HOLD periods shaded."""
     fig = Figure(figsize=(12, 5.2))
     ax = fig.add_subplot()
-    lane = {name: len(TIMELINE_LANES) - 1 - i for i, name in enumerate(TIMELINE_LANES)}
+    lane = {name: len(CHRONOLOGY_LANES) - 1 - i for i, name in enumerate(CHRONOLOGY_LANES)}
     for i, span in enumerate(s for s in spans if s.start is not None):
         y = lane["steps"]
         ax.broken_barh([(span.start, span.end - span.start)], (y - 0.35, 0.7), color=f"C{i % 10}", alpha=0.6)
@@ -108,11 +108,11 @@ def timeline_chart(record: RunRecord, spans: list[StepSpan], holds: list[Period]
                 color=SEVERITY_COLORS.get(msg.severity, "k"))
     for hold in holds:
         ax.axvspan(hold.start, hold.end, color=HOLD_COLOR, alpha=0.15)
-    ax.set_yticks([lane[name] for name in TIMELINE_LANES], TIMELINE_LANES, fontsize=8)
-    ax.set_ylim(-0.7, len(TIMELINE_LANES) - 0.3)
+    ax.set_yticks([lane[name] for name in CHRONOLOGY_LANES], CHRONOLOGY_LANES, fontsize=8)
+    ax.set_ylim(-0.7, len(CHRONOLOGY_LANES) - 0.3)
     ax.set_xlabel(_time_label(record))
     ax.grid(axis="x", alpha=0.3)
-    ax.set_title(f"Timeline of {record.path.name}", fontsize=10)
+    ax.set_title(f"Chronology of {record.path.name}", fontsize=10)
     handles = (
         [Patch(color=STATE_COLORS[s], label=f"state {s.name}") for s in STATE_COLORS]
         + [Patch(color=LEVEL_COLORS[v], label=f"monitor {v.name}") for v in LEVEL_COLORS]
