@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from deploy_ros.kinematics import strip as ks
-from deploy_ros.kinematics.constraints import invariant_residuals, max_invariant_error, solve_full_newton
+from deploy_ros.kinematics.constraints import invariant_residuals, solve_full_newton
 
 TOL = 1e-12
 

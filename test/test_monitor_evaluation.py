@@ -2,7 +2,6 @@
 faults depart from the healthy plant at their onset, the plant classes lie inside the envelope,
 and a handful of runs give the stable JSON keys with sane values."""
 import json
-import math
 
 import numpy as np
 import pytest

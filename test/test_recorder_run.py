@@ -10,7 +10,6 @@ import signal
 import sys
 import time
 from collections import Counter
-from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader

@@ -109,7 +109,6 @@ def _full_system(geom: StripGeometry, phi: np.ndarray, x: np.ndarray, equations:
     bcx, bcy, bcz = xc - xa, xc - d2, zc
     edx, edy, edz = xd - xa + b * cf, xd - d2, zd - b * sf
     zeros = np.zeros_like(xa)
-    ones = np.ones_like(xa)
     g = [
         -cf * bcx + sf * bcz,  # BE . BC / b
         -cf * edx + sf * edz,  # BE . ED / b
