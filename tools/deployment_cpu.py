@@ -93,7 +93,7 @@ def summarize(runs: list[dict]) -> dict:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("config", nargs="?", help="launch configuration (default: deploy-ros launch's)")
+    parser.add_argument("config", nargs="?", help="launch config (default: deploy-ros launch's)")
     parser.add_argument("--runs", type=int, default=3, help="deployments to measure (default 3)")
     parser.add_argument("--json", action="store_true", help="print JSON")
     args = parser.parse_args()

@@ -34,7 +34,7 @@ WAKE_PERIOD_S = 0.2
 """run_node's SIGTERM handler is a Python one, which runs only when the executor wakes: a timer
 wakes it even when no message arrives, so SIGTERM closes the file within this period."""
 EMBEDDED_FILES = (
-    (LAUNCH_CONFIG_METADATA, "config_file", "deploy_ros.yaml", "launch configuration"),
+    (LAUNCH_CONFIG_METADATA, "config_file", "deploy_ros.yaml", "launch config"),
     (STRUCTURE_METADATA, "structure_file", "prototype_1p7m.yaml", "structure parameter file"),
     (SEQUENCE_METADATA, "sequence_file", "sequence_default.yaml", "sequence file"),
 )
