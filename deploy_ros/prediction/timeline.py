@@ -56,7 +56,8 @@ class StepProgress:
 
 
 class DeploymentTimeline:
-    """A sequence (uncoil, release steps, tension) mapped onto a module's release scheme."""
+    """A sequence (uncoil, release steps, tension) mapped onto a module's release scheme, and by a
+    timing profile onto time."""
 
     def __init__(self, module: Module, steps, release_duration_s: float, timing="nominal"):
         """`steps`: objects with `kind` and, for releases, `squares` (deploy_ros.sequencing Step).
