@@ -10,7 +10,6 @@ import signal
 import sys
 import time
 from collections import Counter
-from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
@@ -24,14 +23,14 @@ from deploy_ros.nodes.recorder import ROSOUT, message_class
 from deploy_ros.nodes.translate import to_time
 from deploy_ros.recording.schema import message_definition
 from deploy_ros.recording.writer import (
-    CONFIGURATION_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA)
+    LAUNCH_CONFIG_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA)
 
 RELEASE_S = 0.5  # nominal snap of a release in the predictor and the plant, so a step settles in ~1 s
 PLAYED = (topics.SEQUENCE_STATE, topics.SEQUENCE_EVENTS, topics.RELEASE_COMMAND,
           topics.ACTUATOR_ACK, topics.ACTUATOR_STATUS, topics.COIL_COMMAND, topics.DIVERGENCE)
 SETS = {"set1": [f"set1_arm{a}" for a in range(4)], "set2": [f"set2_arm{a}" for a in range(4)]}
 STEPS = (("uncoil", "uncoil", None), ("release_set1", "release", "set1"), ("release_set2", "release", "set2"))
-CHARTS = ("timeline", "inner_fold_deg", "outer_fold_deg", "strip_rotation_deg", "deployed_size",
+CHARTS = ("chronology", "inner_fold_deg", "outer_fold_deg", "strip_rotation_deg", "deployed_size",
           "structure_at_step_ends")
 
 
@@ -197,7 +196,7 @@ def check_recording(path, player, started_ns):
 
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
         assert metadata[RUN_METADATA]["run_name"] == "test-run"
-        for name, file in ((CONFIGURATION_METADATA, "deploy_ros.yaml"), (STRUCTURE_METADATA, "prototype_1p7m.yaml"),
+        for name, file in ((LAUNCH_CONFIG_METADATA, "deploy_ros.yaml"), (STRUCTURE_METADATA, "prototype_1p7m.yaml"),
                            (SEQUENCE_METADATA, "sequence_default.yaml")):
             assert metadata[name]["content"] == config_path(file).read_text(encoding="utf-8")
         assert not [key for key, value in metadata[RECORDING_METADATA].items() if key.startswith("dropped:")]

@@ -2,12 +2,12 @@
 
 Placement: each square's constrained fold as far from the strip centre as the admissible region
 allows (d = L2/2, the tip of the shorter longeron: beyond it the fold would bend the diagonal
-batten), which minimizes the envelope and connector distances.
+batten), which minimizes the deployment envelope and connector distances.
 
 Clearance: the kinematic model treats the shells as surfaces; a TRAC longeron's flanges of width
 w need room (deploy_ros.kinematics.clearance). The search moves one hairpin set's fold location
 and the gap between neighbouring squares (free where the inner squares' sizes are nominal) and
-measures, over every step's path, the least margin and whether the cords and envelope still pass:
+measures, over every step's path, the least margin and whether the cords and deployment envelope still pass:
 the paper's iterative move of set 2's hairpins, done on the model.
 """
 from __future__ import annotations
@@ -70,11 +70,11 @@ class PlacementSearch:
     """Clearance and cords over (gap, fold location of one hairpin set) for a release scheme.
 
     step_margin_m[g, f, j]: least flange margin of release step j (m); cords_ok[g, f]: no cord,
-    envelope or centre-attachment violation; cord_spare_m: tolerance less the worst cord stretch.
+    deployment envelope or centre-attachment violation; cord_spare_m: tolerance less the worst cord stretch.
     """
 
     groups: tuple[tuple[int, ...], ...]
-    release_set: int
+    hairpin_set: int
     gaps_m: np.ndarray
     fractions: np.ndarray
     step_margin_m: np.ndarray
@@ -107,13 +107,13 @@ class PlacementSearch:
         return float(self.gaps_m[g]), float(self.fractions[f]), float(self.margin_m[g, f])
 
 
-def search_placement(module: Module, groups, limits: PlanningLimits, release_set: int = 2,
+def search_placement(module: Module, groups, limits: PlanningLimits, hairpin_set: int = 2,
                      fractions=DEFAULT_FRACTIONS, gaps_m=DEFAULT_GAPS_M,
                      samples_per_step: int = SEARCH_SAMPLES_PER_STEP) -> PlacementSearch:
-    """Search the fold location of hairpin set `release_set` (1-based) and the gap between squares."""
+    """Search the fold location of the hairpin set numbered `hairpin_set` (from 1) and the gap between squares."""
     groups = tuple(tuple(sorted(g)) for g in groups)
-    if not 1 <= release_set <= len(groups):
-        raise ValueError(f"release_set must be in 1..{len(groups)}, got {release_set}")
+    if not 1 <= hairpin_set <= len(groups):
+        raise ValueError(f"hairpin_set must be in 1..{len(groups)}, got {hairpin_set}")
     scheme = scheme_from_groups(groups)
     fractions, gaps_m = np.asarray(fractions, dtype=float), np.asarray(gaps_m, dtype=float)
     margin = np.empty((gaps_m.size, fractions.size, len(groups)))
@@ -121,13 +121,13 @@ def search_placement(module: Module, groups, limits: PlanningLimits, release_set
     spare = np.empty_like(margin[..., 0])
     for g, gap in enumerate(gaps_m):
         for f, fraction in enumerate(fractions):
-            trial = with_set_fold(with_gap(module, gap), groups[release_set - 1], fraction)
+            trial = with_set_fold(with_gap(module, gap), groups[hairpin_set - 1], fraction)
             clearance = sequence_clearance(trial, scheme, limits.flange_width_m, samples_per_step)
             margin[g, f] = [clearance.step_least(j) for j in range(len(groups))]
             report = evaluate_scheme(trial, groups, limits)
             cords_ok[g, f] = not report.violations
             spare[g, f] = report.cord_spare_m
-    return PlacementSearch(groups, release_set, gaps_m, fractions, margin, cords_ok, spare, limits.flange_width_m)
+    return PlacementSearch(groups, hairpin_set, gaps_m, fractions, margin, cords_ok, spare, limits.flange_width_m)
 
 
 @dataclass(frozen=True)
