@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from deploy_ros.kinematics.config import module_from_parameters, structure_section
+from deploy_ros.kinematics.structure_file import module_from_parameters, structure_section
 from deploy_ros.model.messages import (
     ActuatorState, ActuatorStatus, CoilAction, CoilCommand, CoilState, CoilStatus, EventCode, ReleaseAction,
     ReleaseCommand, SequencerState)
