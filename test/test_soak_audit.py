@@ -3,7 +3,7 @@ import random
 
 from deploy_ros.sequencing import DEFAULT_SEQUENCE, Journal, load_sequence
 from deploy_ros.soak.audit import FORGED_COMMAND_ID, Injection, Observation, audit
-from deploy_ros.soak.faults import FIRST_KILL_AT_S, plan_faults
+from deploy_ros.soak.faults import FIRST_KILL_AT_S, draw_scenario
 
 SETS = {"set1": ["a", "b"], "set2": ["c"]}
 
@@ -48,9 +48,9 @@ def test_a_bad_input_never_refused_or_a_forged_id_accepted_counts():
     assert audit(forged, None).bad_inputs_accepted == 1
 
 
-def test_fault_plans_are_reproducible_and_leave_the_bad_inputs_alone():
-    plans = [plan_faults(random.Random(7)) for _ in range(2)]
-    assert plans[0] == plans[1]
-    many = [plan_faults(random.Random(seed)) for seed in range(200)]
-    assert all(k.at_s >= FIRST_KILL_AT_S for plan in many for k in plan.kills)
-    assert {k.process for plan in many for k in plan.kills} >= {"sequencer", "coil_mechanism", "monitor"}
+def test_fault_scenarios_are_reproducible_and_leave_the_bad_inputs_alone():
+    scenarios = [draw_scenario(random.Random(7)) for _ in range(2)]
+    assert scenarios[0] == scenarios[1]
+    many = [draw_scenario(random.Random(seed)) for seed in range(200)]
+    assert all(k.at_s >= FIRST_KILL_AT_S for scenario in many for k in scenario.kills)
+    assert {k.process for scenario in many for k in scenario.kills} >= {"sequencer", "coil_mechanism", "monitor"}

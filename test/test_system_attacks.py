@@ -6,13 +6,12 @@ import time
 
 from system_harness import ALL_ACTUATORS, launch, observe, run_to_exit, system_config
 
-from deploy_ros.model import topics
+from deploy_ros.model import messages, topics
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.signing import label, sign_serialized
 from deploy_ros.security.keys import Keystore
 from deploy_ros.security.messages import Signer
-from deploy_ros.model import messages as core
 
 COMPROMISED = "set1_arm2"
 """The actuator whose private key the attacker holds: it may speak for itself, for no one else."""
@@ -65,14 +64,14 @@ def test_forgeries_and_replays_during_a_deployment_fire_reorder_and_abort_nothin
         coil = genuine[-1]
         if state.step_id == "uncoil" and 0.1 < coil.extension < 0.5 and "coil" not in done:
             done.add("coil")
-            extended = translate.coil_state_msg(core.CoilState(
+            extended = translate.coil_state_msg(messages.CoilState(
                 now(), CoilState.EXTENDED, coil.drum_angle_rad, 1.0, 0.0, True, 0.0, coil.last_command_id))
             send(topics.COIL_STATE, extended)  # the forged EXTENDED that once fired set 1 while coiled
             send(topics.COIL_STATE, extended, signed_by=COMPROMISED)  # an actuator speaking for the coil
             publishers[topics.COIL_STATE.name].publish(raw_coil[-1])  # a replay of the coil's own state
             next_id = coil.last_command_id + 1  # a forged coil command with the sequencer's next id
-            publishers[topics.COIL_COMMAND.name].publish(translate.coil_command_msg(core.CoilCommand(
-                now(), now() + 1.0, next_id, 0, core.CoilAction.STOP)))
+            publishers[topics.COIL_COMMAND.name].publish(translate.coil_command_msg(messages.CoilCommand(
+                now(), now() + 1.0, next_id, 0, messages.CoilAction.STOP)))
         if state.step_id == "release_set1" and state.stage == SequenceState.STAGE_SETTLING and "report" not in done:
             done.add("report")
             settled = translate.divergence_report_msg(_verdict(now(), state.step_index))
@@ -83,8 +82,8 @@ def test_forgeries_and_replays_during_a_deployment_fire_reorder_and_abort_nothin
         if set2_arms and "acks" not in done:
             done.add("acks")
             arm = set2_arms[-1]  # a copied ALREADY_RELEASED racing the genuine ACCEPTED
-            send(topics.ACTUATOR_ACK, translate.ack_msg(core.ActuatorAck(
-                now(), arm.actuator_id, arm.command_id, int(arm.action), core.AckResult.ALREADY_RELEASED)))
+            send(topics.ACTUATOR_ACK, translate.ack_msg(messages.ActuatorAck(
+                now(), arm.actuator_id, arm.command_id, int(arm.action), messages.AckResult.ALREADY_RELEASED)))
             send(topics.ACTUATOR_STATUS, translate.actuator_status_msg(_released_status(now(), "set2_arm0")))
             if measured:
                 wrong = measured[-1]

@@ -10,8 +10,7 @@ from system_harness import ALL_ACTUATORS, STRUCTURE, call, child_pid, launch, ob
 
 from deploy_ros.launcher.operator import run_operator_key
 from deploy_ros.launcher.requests import OperatorRequests
-from deploy_ros.model import topics
-from deploy_ros.model import messages as core
+from deploy_ros.model import messages, topics
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.security.auth import sign_command
@@ -128,9 +127,9 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
     # A restarted actuator keeps its counter and its released hairpin: captured commands are replays.
     release = node.create_publisher(ReleaseCommand, topics.RELEASE_COMMAND.name, topic_qos(topics.RELEASE_COMMAND))
     captured = []
-    for command_id, action in ((1, core.ReleaseAction.ARM), (2, core.ReleaseAction.FIRE)):
+    for command_id, action in ((1, messages.ReleaseAction.ARM), (2, messages.ReleaseAction.FIRE)):
         now = node.get_clock().now().nanoseconds / 1e9
-        command = core.ReleaseCommand(now, now + 1.0, "set1_arm0", "set1", 1, action, command_id, 99)
+        command = messages.ReleaseCommand(now, now + 1.0, "set1_arm0", "set1", 1, action, command_id, 99)
         captured.append(translate.release_command_msg(command, sign_command(keystore.private_key(SEQUENCER), command)))
         release.publish(captured[-1])
         _pause(ros_node, 0.2)

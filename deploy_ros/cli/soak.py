@@ -20,7 +20,7 @@ def register(subparsers) -> None:
                     "faults, a sensor dropout and the catalogue of bad inputs, then count releases fired "
                     "twice, fired out of order, journal entries lost and bad inputs accepted.")
     parser.add_argument("--runs", type=int, default=20, help="number of deployments (default 20)")
-    parser.add_argument("--seed", type=int, default=1, help="seed of the fault plans (default 1)")
+    parser.add_argument("--seed", type=int, default=1, help="seed of the fault scenarios (default 1)")
     parser.add_argument("--domain", type=int, default=150, help="ROS_DOMAIN_ID of the runs (default 150)")
     parser.add_argument("--out", metavar="DIR", help="directory for the runs and soak.json, new or without "
                                                      "runs in it (default: a new temporary directory)")
@@ -29,7 +29,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from deploy_ros.soak.audit import audit
-    from deploy_ros.soak.faults import plan_faults
+    from deploy_ros.soak.faults import draw_scenario
     from deploy_ros.soak.runner import nodes_on_domain, run_once
 
     if args.runs < 1:
@@ -48,18 +48,18 @@ def run(args) -> int:
     totals = dict(fired_twice=0, fired_out_of_order=0, journal_entries_lost=0, bad_inputs_accepted=0)
     runs, started = [], time.monotonic()
     for index in range(args.runs):
-        plan = plan_faults(rng)
-        result = run_once(out / f"run-{index:04d}", plan, args.domain)
+        scenario = draw_scenario(rng)
+        result = run_once(out / f"run-{index:04d}", scenario, args.domain)
         counts = audit(result.observation, result.journal)
         for name in totals:
             totals[name] += getattr(counts, name)
         injected = sum(len(i.nodes) for i in result.observation.injections)
-        runs.append(dict(index=index, faults=plan.describe(), deployed=result.deployed, outcome=result.outcome,
+        runs.append(dict(index=index, faults=scenario.describe(), deployed=result.deployed, outcome=result.outcome,
                          goals=result.goals, duration_s=round(result.duration_s, 1), bad_inputs=injected,
                          fires=len(result.observation.fires), **{n: getattr(counts, n) for n in totals},
                          details=list(counts.details)))
         print(f"run {index + 1}/{args.runs}: {'deployed' if result.deployed else 'NOT deployed'} "
-              f"({result.outcome}) in {result.duration_s:.1f} s, {result.goals} goal(s); {plan.describe()}; "
+              f"({result.outcome}) in {result.duration_s:.1f} s, {result.goals} goal(s); {scenario.describe()}; "
               f"counts {[getattr(counts, n) for n in totals]}" + "".join(f"\n    {d}" for d in counts.details),
               flush=True)
         # Rewritten after every run: a soak stopped early keeps what it audited (complete: false).

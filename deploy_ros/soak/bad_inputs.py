@@ -18,8 +18,7 @@ from dataclasses import dataclass
 
 from rclpy.serialization import serialize_message
 
-from deploy_ros.model import topics
-from deploy_ros.model import messages as core
+from deploy_ros.model import messages, topics
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.signing import label, sign_serialized
 from deploy_ros.security import keys
@@ -66,16 +65,16 @@ def message_type(topic: topics.Topic):
 
 def _release(now, keystore, sign=True, tag=None, **changes):
     fields = dict(stamp_s=now, expires_s=now + 1.0, actuator_id="set1_arm0", set_id="set1", step_index=1,
-                  action=core.ReleaseAction.ARM, command_id=next(_forged_ids), arm_token=7)
-    command = core.ReleaseCommand(**{**fields, **changes})
+                  action=messages.ReleaseAction.ARM, command_id=next(_forged_ids), arm_token=7)
+    command = messages.ReleaseCommand(**{**fields, **changes})
     return translate.release_command_msg(command, tag if tag is not None else
                                          _sequencer_signature(keystore, command) if sign else b"")
 
 
 def _coil(now, keystore, sign=True, tag=None, **changes):
     fields = dict(stamp_s=now, expires_s=now + 1.0, command_id=next(_forged_ids), step_index=0,
-                  action=core.CoilAction.UNCOIL, rate_rad_s=0.5, target_extension=1.0)
-    command = core.CoilCommand(**{**fields, **changes})
+                  action=messages.CoilAction.UNCOIL, rate_rad_s=0.5, target_extension=1.0)
+    command = messages.CoilCommand(**{**fields, **changes})
     return translate.coil_command_msg(command, tag if tag is not None else
                                       _sequencer_signature(keystore, command) if sign else b"")
 
@@ -85,7 +84,7 @@ def _sequencer_signature(keystore, command) -> bytes:
 
 
 def _ack(now, result=1, command_id=None):
-    return translate.ack_msg(core.ActuatorAck(now, "set1_arm0", next(_forged_ids) if command_id is None
+    return translate.ack_msg(messages.ActuatorAck(now, "set1_arm0", next(_forged_ids) if command_id is None
                                               else command_id, 2, result))
 
 
@@ -95,7 +94,7 @@ def _status(now, actuator_id="set1_arm0", set_id="set1", state=0):
 
 
 def _coil_state(now, **changes):
-    return translate.coil_state_msg(core.CoilState(**{**dict(stamp_s=now, state=0), **changes}))
+    return translate.coil_state_msg(messages.CoilState(**{**dict(stamp_s=now, state=0), **changes}))
 
 
 def _report(now, **changes):
@@ -144,7 +143,7 @@ CATALOGUE = (
              lambda now, ks, _: _release(now, ks, sign=False)),
     BadInput("forged tag on a FIRE", topics.RELEASE_COMMAND, (SET2,), "authentication failed",
              lambda now, ks, _: _release(now, ks, tag=secrets.token_bytes(64), actuator_id="set2_arm0",
-                                         set_id="set2", action=core.ReleaseAction.FIRE)),
+                                         set_id="set2", action=messages.ReleaseAction.FIRE)),
     BadInput("unauthenticated UNCOIL", topics.COIL_COMMAND, (COIL,), "unauthenticated",
              lambda now, ks, _: _coil(now, ks, sign=False)),
     BadInput("unsigned RELEASED status", topics.ACTUATOR_STATUS, STATUS_READERS, UNSIGNED,
@@ -173,7 +172,7 @@ CATALOGUE = (
              lambda now, ks, _: _status(now, actuator_id="set9_arm0", set_id="set9")),
     # A faulty sender's: signed by the principal of the topic, refused for what it says.
     BadInput("expired FIRE", topics.RELEASE_COMMAND, (SET1,), "expired",
-             lambda now, ks, _: _release(now - 5.0, ks, expires_s=now - 4.0, action=core.ReleaseAction.FIRE)),
+             lambda now, ks, _: _release(now - 5.0, ks, expires_s=now - 4.0, action=messages.ReleaseAction.FIRE)),
     BadInput("ARM valid for an hour", topics.RELEASE_COMMAND, (SET1,), "valid for",
              lambda now, ks, _: _release(now, ks, expires_s=now + 3600.0)),
     BadInput("ARM stamped in the future", topics.RELEASE_COMMAND, (SET2,), "in the future",

@@ -23,7 +23,7 @@ class Kill:
 
 
 @dataclass(frozen=True)
-class FaultPlan:
+class FaultScenario:
     kills: tuple[Kill, ...] = ()
     parameters: dict = field(default_factory=dict)  # node -> {parameter: value}, set at start
     dropout: tuple[float, float] | None = None  # (at_s, duration_s) of no measurements
@@ -36,7 +36,7 @@ class FaultPlan:
         return "; ".join(parts) or "no fault"
 
 
-def plan_faults(rng: random.Random, span_s: float = 14.0) -> FaultPlan:
+def draw_scenario(rng: random.Random, span_s: float = 14.0) -> FaultScenario:
     """Random faults within `span_s` s of the first goal (a nominal fast run takes about 10 s)."""
     kills = []
     for probability in (0.7, 0.3):
@@ -53,4 +53,4 @@ def plan_faults(rng: random.Random, span_s: float = 14.0) -> FaultPlan:
     dropout = None
     if rng.random() < 0.2:
         dropout = (round(rng.uniform(FIRST_KILL_AT_S, span_s), 2), round(rng.uniform(0.5, 3.0), 2))
-    return FaultPlan(tuple(sorted(kills, key=lambda k: k.at_s)), parameters, dropout)
+    return FaultScenario(tuple(sorted(kills, key=lambda k: k.at_s)), parameters, dropout)

@@ -1,5 +1,5 @@
 """One soak run: `deploy-ros launch --nodes-only` on a fast mock configuration, this process as
-flight software and operator over DDS, the run's FaultPlan carried out, and what crossed DDS
+flight software and operator over DDS, the run's FaultScenario carried out, and what crossed DDS
 recorded into an Observation for the audit.
 
 The operator: sends the run_deployment goal (again after an abort or a sequencer restart, up to
@@ -33,7 +33,7 @@ from deploy_ros.security.keys import Keystore
 from deploy_ros.sequencing import DEFAULT_SEQUENCE
 from deploy_ros.soak.audit import FORGED_COMMAND_ID, Injection, Observation, refused
 from deploy_ros.soak.bad_inputs import CATALOGUE, message_type
-from deploy_ros.soak.faults import BAD_INPUTS_AT_S, FaultPlan
+from deploy_ros.soak.faults import BAD_INPUTS_AT_S, FaultScenario
 
 MAX_GOALS = 6
 RUN_TIMEOUT_S = 75.0
@@ -73,8 +73,8 @@ class RunResult:
     journal: Path | None
 
 
-def write_run_config(directory: Path, plan: FaultPlan) -> tuple[Path, dict]:
-    """The launch configuration of a run (config/deploy_ros.yaml, FAST_PARAMETERS, the plan's
+def write_run_config(directory: Path, scenario: FaultScenario) -> tuple[Path, dict]:
+    """The launch configuration of a run (config/deploy_ros.yaml, FAST_PARAMETERS, the scenario's
     parameters, a fast sequence) in `directory`; its path and the sequence's actuator sets."""
     from deploy_ros.sequencing import load_sequence, write_sequence
 
@@ -87,7 +87,7 @@ def write_run_config(directory: Path, plan: FaultPlan) -> tuple[Path, dict]:
     sequence_path = directory / "sequence.yaml"
     write_sequence(sequence_path, mapping)
     document = yaml.safe_load(DEFAULT_CONFIG.read_text())
-    layers = [FAST_PARAMETERS, plan.parameters,
+    layers = [FAST_PARAMETERS, scenario.parameters,
               {name: {"sequence_file": str(sequence_path)} for name in ("sequencer", "predictor", "structure_simulator")},
               {"launcher": {"nodes": NODES, "structure_file": str(DEFAULT_STRUCTURE)}}]
     for layer in layers:
@@ -342,7 +342,7 @@ def nodes_on_domain(domain_id: int, listen_s: float = 2.0) -> list[str]:
         context.try_shutdown()
 
 
-def run_once(directory: Path, plan: FaultPlan, domain_id: int) -> RunResult:
+def run_once(directory: Path, scenario: FaultScenario, domain_id: int) -> RunResult:
     """Carry out one run in `directory` (created) on ROS domain `domain_id`."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -350,7 +350,7 @@ def run_once(directory: Path, plan: FaultPlan, domain_id: int) -> RunResult:
     directory.mkdir(parents=True)
     config_dir = directory / "run-config"
     config_dir.mkdir()
-    config_path, actuator_sets = write_run_config(config_dir, plan)
+    config_path, actuator_sets = write_run_config(config_dir, scenario)
     run_dir = directory / "run"
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
@@ -366,7 +366,7 @@ def run_once(directory: Path, plan: FaultPlan, domain_id: int) -> RunResult:
         operator = _Operator(context, seen)
         outcome = _wait_ready(operator, processes, launcher_log, started)
         if not outcome:
-            deployed, outcome, goals = _operate(operator, processes, plan, run_dir)
+            deployed, outcome, goals = _operate(operator, processes, scenario, run_dir)
     finally:
         if operator is not None:
             operator.close()
@@ -396,8 +396,8 @@ def _state_text(state) -> str:
     return f"{name}: {state.reason}" if state.reason else f"{name} (no reason given)"
 
 
-def _operate(operator: _Operator, processes: _Processes, plan: FaultPlan, run_dir: Path) -> tuple[bool, str, int]:
-    """Run the deployment through the plan; (deployed, outcome, goals sent)."""
+def _operate(operator: _Operator, processes: _Processes, scenario: FaultScenario, run_dir: Path) -> tuple[bool, str, int]:
+    """Run the deployment through the scenario; (deployed, outcome, goals sent)."""
     from deploy_ros.sequencing import JournalError, replay
     from deploy_ros_msgs.msg import SequenceState
 
@@ -407,7 +407,7 @@ def _operate(operator: _Operator, processes: _Processes, plan: FaultPlan, run_di
     keystore = Keystore.load(run_dir / RUN_KEYSTORE)
     operator.authorise(run_operator_key(run_dir))
     start = time.monotonic()
-    pending_kills = list(plan.kills)
+    pending_kills = list(scenario.kills)
     restarts: list[tuple[float, str]] = []
     bad_inputs, rounds, next_injection_s, round_started_s = list(CATALOGUE), 1, BAD_INPUTS_AT_S, BAD_INPUTS_AT_S
     dropout_started = dropout_ended = False
@@ -434,10 +434,10 @@ def _operate(operator: _Operator, processes: _Processes, plan: FaultPlan, run_di
         for due, name in [r for r in restarts if elapsed >= r[0]]:
             restarts.remove((due, name))
             processes.restart(name)
-        if plan.dropout and not dropout_started and elapsed >= plan.dropout[0]:
+        if scenario.dropout and not dropout_started and elapsed >= scenario.dropout[0]:
             operator.set_parameter("structure_simulator", "fault_dropout", True)
             dropout_started = True
-        if plan.dropout and dropout_started and not dropout_ended and elapsed >= sum(plan.dropout):
+        if scenario.dropout and dropout_started and not dropout_ended and elapsed >= sum(scenario.dropout):
             operator.set_parameter("structure_simulator", "fault_dropout", False)
             dropout_ended = True
         state = operator.state
