@@ -14,10 +14,11 @@ so no traffic leaves loopback and concurrent tests or runs do not see each other
 * ``ros_domain_id -> int``: this test's domain id; also set in os.environ for the test's
   duration, so rclpy contexts created in-process use it too.
 * ``ros_environ -> dict``: ``ros_env(ros_domain_id)``.
-* ``spawn(cmd, env=None, name=None, cwd=None) -> Child``: starts a process in its own process
-  group (stdout+stderr to a log file); on teardown the whole group gets SIGTERM, then SIGKILL
-  after a grace period. Children are also killed if the test process dies (PR_SET_PDEATHSIG;
-  call spawn from the test's main thread), so none is orphaned. The logs of every child are printed when a test fails.
+* ``spawn(cmd, env=None, name=None, cwd=None) -> Child``: starts a process with the launcher's
+  supervisor (deploy_ros.launcher.processes.Child: its own process group, stdout+stderr to a log
+  file); on teardown the whole group gets SIGTERM, then SIGKILL after a grace period. Children
+  are also killed if the test process dies (PR_SET_PDEATHSIG; call spawn from the test's main
+  thread), so none is orphaned. The logs of every child are printed when a test fails.
 * ``ros_node -> RosNode``: an rclpy node in a context of its own on ``ros_domain_id`` with an
   executor; ``spin_until(predicate, timeout, what)`` and ``wait_future(future, timeout, what)``.
 """
@@ -25,14 +26,12 @@ so no traffic leaves loopback and concurrent tests or runs do not see each other
 import itertools
 import os
 import re
-import signal
-import subprocess
 import sys
 import time
 
 import pytest
 
-from deploy_ros.launcher.processes import die_with_parent
+from deploy_ros.launcher import processes
 
 LOCALHOST_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
@@ -43,8 +42,6 @@ _domain_counter = itertools.count()
 # within one run ids are distinct for DOMAIN_COUNT consecutive tests. Suites run side by side on
 # purpose (one per work tree) set DEPLOY_ROS_TEST_DOMAIN_OFFSET to keep to ranges of their own.
 _domain_offset = int(os.environ.get("DEPLOY_ROS_TEST_DOMAIN_OFFSET", os.getpid() * 7919)) % DOMAIN_COUNT
-
-TERMINATE_GRACE_S = 5.0
 
 
 def next_domain_id() -> int:
@@ -77,28 +74,9 @@ def ros_environ(ros_domain_id) -> dict:
     return ros_env(ros_domain_id)
 
 
-class Child:
-    """A process started by ``spawn``; its stdout and stderr go to ``log_path``."""
-
-    def __init__(self, cmd, env, name, log_path, cwd=None):
-        self.cmd = list(map(str, cmd))
-        self.name = name
-        self.log_path = log_path
-        with open(log_path, "wb") as log:
-            self.process = subprocess.Popen(
-                self.cmd, env=env, cwd=cwd, stdin=subprocess.DEVNULL, stdout=log,
-                stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=die_with_parent)
-
-    @property
-    def pid(self) -> int:
-        return self.process.pid
-
-    def poll(self):
-        return self.process.poll()
-
-    def output(self) -> str:
-        with open(self.log_path, "rb") as log:
-            return log.read().decode("utf-8", "replace")
+class Child(processes.Child):
+    """A process started by ``spawn`` (the launcher's Child: own process group, dies with the
+    test process), with a wait for what it prints."""
 
     def wait_for_output(self, pattern: str, timeout: float) -> re.Match:
         """Wait until the output matches regex `pattern`; fail early if the child exits."""
@@ -117,32 +95,6 @@ class Child:
                     f"{self.name} did not print {pattern!r} within {timeout} s:\n{self.output()}")
             time.sleep(0.05)
 
-    def wait(self, timeout: float) -> int:
-        return self.process.wait(timeout)
-
-    def signal(self, signum) -> None:
-        """Send `signum` to the child's whole process group."""
-        if self.poll() is None:
-            try:
-                os.killpg(self.process.pid, signum)
-            except ProcessLookupError:
-                pass
-
-    def stop(self, grace: float = TERMINATE_GRACE_S) -> int:
-        """SIGTERM the process group, SIGKILL it after `grace` s; return the exit code."""
-        self.signal(signal.SIGTERM)
-        try:
-            return self.process.wait(grace)
-        except subprocess.TimeoutExpired:
-            self.signal(signal.SIGKILL)
-            return self.process.wait()
-        finally:
-            # Grandchildren that outlived the leader are still in its group.
-            try:
-                os.killpg(self.process.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
-
 
 @pytest.fixture
 def spawn(request, tmp_path, ros_environ):
@@ -152,7 +104,7 @@ def spawn(request, tmp_path, ros_environ):
         name = name or os.path.basename(str(cmd[1] if len(cmd) > 1 else cmd[0]))
         index = len(children)
         log_path = tmp_path / f"child{index}-{re.sub(r'[^A-Za-z0-9_.-]', '_', name)}.log"
-        child = Child(cmd, ros_environ if env is None else env, name, log_path, cwd)
+        child = Child.start(name, cmd, ros_environ if env is None else env, log_path, cwd=cwd)
         children.append(child)
         return child
 
@@ -163,7 +115,7 @@ def spawn(request, tmp_path, ros_environ):
     report = getattr(request.node, "rep_call", None)
     if report is not None and report.failed:
         for child in children:
-            sys.stderr.write(f"\n----- {child.name} (exit {child.poll()}): {' '.join(child.cmd)}\n")
+            sys.stderr.write(f"\n----- {child.name} (exit {child.poll()}): {' '.join(child.command)}\n")
             sys.stderr.write(child.output())
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import copy
 import os
-import re
 import sys
 import time
 from collections import Counter
@@ -18,6 +17,7 @@ from pathlib import Path
 
 import yaml
 
+from deploy_ros.launcher.processes import read_process_table
 from deploy_ros.model import topics
 from deploy_ros.model.timebase import from_sec_nanosec
 from deploy_ros.nodes.qos import topic_qos
@@ -70,7 +70,8 @@ def running(seen) -> bool:
 
 
 def started_pids(launcher) -> dict:
-    return {m[1]: int(m[2]) for m in re.finditer(r"^started (\w+) \(\w+\) pid (\d+)$", launcher.output(), re.M)}
+    """The pids of the node processes of `deploy-ros launch`, by name, from its run's node table."""
+    return {name: entry.pid for name, entry in read_process_table(launcher.run_dir).items()}
 
 
 # The test machine (2 cores) runs eight processes per test, often beside other work: allow a
@@ -142,13 +143,11 @@ def operator_requests(ros_node, launcher):
     return OperatorRequests(ros_node.node, run_operator_key(launcher.run_dir))
 
 
-def restart_node(spawn, run_dir: Path, name: str, executable: str | None = None):
-    """Start node `name` of a `deploy-ros launch --run-dir RUN_DIR` again as the launcher started
-    it: its module, the structure file, then RUN_DIR/parameters.yaml (the same journal_dir,
-    state_dir and key). `executable` defaults to `name`."""
-    return spawn([sys.executable, "-m", f"deploy_ros.nodes.{executable or name}", "--ros-args",
-                  "-r", f"__node:={name}", "--params-file", str(STRUCTURE),
-                  "--params-file", str(Path(run_dir) / "parameters.yaml")], name=f"{name} again")
+def restart_node(spawn, run_dir: Path, name: str):
+    """Start node `name` of a `deploy-ros launch --run-dir RUN_DIR` again with the command the
+    launcher started it with (its node table's): the same parameter files, journal_dir, state_dir
+    and key."""
+    return spawn(list(read_process_table(run_dir)[name].command), name=f"{name} again")
 
 
 def first_answer(ros_node, send, timeout: float, what: str, answer_within: float = 5.0):
@@ -174,8 +173,14 @@ def first_answer(ros_node, send, timeout: float, what: str, answer_within: float
 
 
 def child_pid(launcher, name: str, timeout: float = 30.0) -> int:
-    """The pid of a node process of `deploy-ros launch`, from its 'started NAME (...) pid N' line."""
-    return int(launcher.wait_for_output(rf"^started {re.escape(name)} \(\w+\) pid (\d+)$", timeout)[1])
+    """The pid of node process `name` of `deploy-ros launch`, once its run's node table lists it."""
+    deadline = time.monotonic() + timeout
+    while name not in started_pids(launcher):
+        if launcher.poll() is not None or time.monotonic() > deadline:
+            raise AssertionError(f"no process {name} in the node table of deploy-ros launch "
+                                 f"(exit {launcher.poll()}):\n{launcher.output()}")
+        time.sleep(0.05)
+    return started_pids(launcher)[name]
 
 
 def wait_exit(launcher, timeout: float) -> int:

@@ -186,7 +186,7 @@ def endpoints_in_code(ros_domain_id, tmp_path):
             nodes.append(_node_class(executable)())
         session = DeploymentSession(get_default_context(), Display(io.StringIO(), is_tty=False))
         yield {node.get_name(): ({p.topic_name for p in node.publishers}, {s.topic_name for s in node.subscriptions})
-               for node in nodes + [session.node]}
+               for node in nodes + [session.client.node]}
     finally:
         if session is not None:
             session.close()

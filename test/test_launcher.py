@@ -21,7 +21,7 @@ from system_harness import alive
 from deploy_ros.launcher import config as launch_config
 from deploy_ros.launcher.config import LaunchConfigError, NodeSpec, load_launch_config
 from deploy_ros.launcher.operator import StaleHoldResumer
-from deploy_ros.launcher.processes import ProcessGroup
+from deploy_ros.launcher.processes import Child, ProcessGroup, read_process_table
 from deploy_ros.launcher.progress import (
     Display, Outcome, Progress, event_line, mean_folds, status_line, step_label, summary, worse_level)
 from deploy_ros.security.keys import Keystore
@@ -140,12 +140,12 @@ def test_node_command_runs_the_module_with_its_name_and_parameter_files():
 # ------------------------------------------------------------------ processes
 
 def test_stop_all_escalates_and_leaves_no_grandchild(tmp_path):
-    group = ProcessGroup(tmp_path)
+    group = ProcessGroup(tmp_path, dict(os.environ))
     # Its own SIGINT handler, as every node's (run_node): a child started from a background job
     # inherits SIGINT ignored, and Python then installs none (seen in a fresh-clone run under nohup).
     polite = group.start("polite", [sys.executable, "-c", "import signal, time; "
                                     "signal.signal(signal.SIGINT, signal.default_int_handler); "
-                                    "print('up', flush=True); time.sleep(60)"], dict(os.environ))
+                                    "print('up', flush=True); time.sleep(60)"])
     stubborn_script = textwrap.dedent("""
         import signal, subprocess, sys, time
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -154,7 +154,7 @@ def test_stop_all_escalates_and_leaves_no_grandchild(tmp_path):
         print("grandchild", child.pid, flush=True)
         time.sleep(60)
     """)
-    stubborn = group.start("stubborn", [sys.executable, "-c", stubborn_script], dict(os.environ))
+    stubborn = group.start("stubborn", [sys.executable, "-c", stubborn_script])
     deadline = time.monotonic() + 20
     while "grandchild" not in stubborn.log_path.read_text() and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -193,12 +193,60 @@ def test_a_child_that_ignores_sigterm_still_dies_with_its_launcher(tmp_path):
 
 
 def test_newly_exited_reports_each_exit_once(tmp_path):
-    group = ProcessGroup(tmp_path)
-    child = group.start("quick", [sys.executable, "-c", "raise SystemExit(3)"], dict(os.environ))
+    group = ProcessGroup(tmp_path, dict(os.environ))
+    child = group.start("quick", [sys.executable, "-c", "raise SystemExit(3)"])
     child.process.wait(20)
     assert [c.name for c in group.newly_exited()] == ["quick"]
     assert group.newly_exited() == []
     assert group.get("quick").poll() == 3 and group.get("other") is None
+
+
+def _wait_output(child, text: str, count: int) -> None:
+    deadline = time.monotonic() + 20
+    while child.output().count(text) < count and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert child.output().count(text) == count, child.output()
+
+
+def test_the_node_table_lists_every_start_and_restart_and_another_supervisor_kills_by_it(tmp_path):
+    sleeper = [sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"]
+    group = ProcessGroup(tmp_path, dict(os.environ), table_dir=tmp_path)
+    other = ProcessGroup(tmp_path, dict(os.environ), table_dir=tmp_path, log_prefix="other-")
+    try:
+        first = group.start("a", sleeper, "monitor")
+        group.start("b", sleeper)
+        table = read_process_table(tmp_path)
+        assert list(table) == ["a", "b"]
+        assert (table["a"].pid, table["a"].executable, table["a"].command) == (first.pid, "monitor", tuple(sleeper))
+        assert table["a"].log_path == tmp_path / "a.log" and table["a"].started_at.endswith("+00:00")
+        with pytest.raises(ValueError, match="running already"):
+            group.start("a", sleeper)
+        _wait_output(first, "up", 1)
+        again = group.restart("a")  # stops the running one first
+        assert first.poll() is not None and read_process_table(tmp_path)["a"].pid == again.pid != first.pid
+        other.kill("b")  # not its child: found in the table
+        group.get("b").wait(10)
+        assert group.get("b").poll() == -signal.SIGKILL
+        restarted = other.restart("b")  # the table's command, this group's log; the table keeps "a"
+        table = read_process_table(tmp_path)
+        assert table["b"].pid == restarted.pid and table["b"].log_path == tmp_path / "other-b.log"
+        assert table["a"].pid == again.pid
+        with pytest.raises(KeyError, match="no process c"):
+            other.kill("c")
+        _wait_output(again, "up", 2)  # a restart appends to the log
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []  # no scratch left
+    finally:
+        group.stop_all(grace_s=0.5)
+        other.stop_all(grace_s=0.5)
+    assert read_process_table(tmp_path / "none") == {}
+
+
+def test_child_stop_terminates_then_kills(tmp_path):
+    child = Child.start("stubborn", [sys.executable, "-c", "import signal, time; "
+                                     "signal.signal(signal.SIGTERM, signal.SIG_IGN); print('up', flush=True); "
+                                     "time.sleep(60)"], dict(os.environ), tmp_path / "stubborn.log")
+    _wait_output(child, "up", 1)
+    assert child.stop(grace_s=0.3) == -signal.SIGKILL
 
 
 # ------------------------------------------------------------------ progress
@@ -404,13 +452,13 @@ def test_the_live_display_shows_only_sequence_states_it_accepts(ros_node, ros_do
 
         for forged in (state(step_index=78), state(sequence_checksum="sha256:other", step_index=2)):
             publisher.publish(forged)
-            before = session.states_refused
-            ros_node.spin_until(lambda: (session.spin(0.01), session.states_refused > before)[1], 10,
+            before = session.client.states_refused
+            ros_node.spin_until(lambda: (session.spin(0.01), session.client.states_refused > before)[1], 10,
                                 "the forged state refused")
         assert session.progress.step_index is None or session.progress.step_index != 78
         publisher.publish(state())
         ros_node.spin_until(lambda: (session.spin(0.01), session.progress.step_index == 1)[1], 10, "a valid state shown")
-        assert session.states_refused == 2
+        assert session.client.states_refused == 2
     finally:
         session.close()
         rclpy.try_shutdown(context=context)

@@ -162,7 +162,7 @@ def record_run(spawn, ros_node, tmp_path):
     player.play()
     end = time.monotonic() + 0.3
     ros_node.spin_until(lambda: time.monotonic() >= end, timeout=2, what="0.3 s")
-    recorder.signal(signal.SIGINT)
+    recorder.signal_group(signal.SIGINT)
     assert recorder.wait(20) == 0, recorder.output()
     assert re.search(r"recorder: closed .*: \d+ messages written, 0 dropped, 0 lost in DDS", recorder.output())
     return path, player, started_ns
@@ -235,7 +235,7 @@ def test_sigterm_closes_an_idle_recording_into_a_valid_indexed_file(spawn, tmp_p
                       f"output_path:={path}", "-p", "record_rosout:=false"], name="recorder")
     recorder.wait_for_output(f"recording {len(topics.TOPICS)} topics to", timeout=30)
     stopped = time.monotonic()
-    recorder.signal(signal.SIGTERM)
+    recorder.signal_group(signal.SIGTERM)
     assert recorder.wait(5) == 0, recorder.output()
     assert time.monotonic() - stopped < 2.0
     with open(path, "rb") as stream:

@@ -58,7 +58,7 @@ def test_stop_kills_the_whole_process_group(spawn):
     child = spawn([sys.executable, "-c", script], name="stubborn")
     grandchild = int(child.wait_for_output(r"^GRANDCHILD (\d+)$", timeout=30)[1])
     start = time.monotonic()
-    child.stop(grace=1.0)
+    child.stop(grace_s=1.0)
     assert time.monotonic() - start < 10
     deadline = time.monotonic() + 10
     while _alive(grandchild) and time.monotonic() < deadline:
@@ -73,8 +73,8 @@ def test_children_die_with_the_test_process(tmp_path):
         import sys, time
         sys.path.insert(0, {os.path.dirname(conftest.__file__)!r})
         import conftest
-        child = conftest.Child([sys.executable, "-c", "import time; time.sleep(600)"],
-                               None, "sleeper", {str(tmp_path / "sleeper.log")!r})
+        child = conftest.Child.start("sleeper", [sys.executable, "-c", "import time; time.sleep(600)"],
+                                     None, {str(tmp_path / "sleeper.log")!r})
         print(child.pid, flush=True)
         time.sleep(600)
     """)

@@ -25,27 +25,25 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     import rclpy
-    from deploy_ros_msgs.action import RunDeployment
-    from rclpy.action import ActionClient
+    from rclpy.utilities import get_default_context
 
+    from deploy_ros.launcher.client import OperatorClient
     from deploy_ros.launcher.operator import run_operator_key
-    from deploy_ros.launcher.requests import OperatorRequests
     from deploy_ros.model import topics
 
     rclpy.init()
-    node = rclpy.create_node(NODE_NAME)
+    client = OperatorClient(get_default_context(), NODE_NAME, operator_key=run_operator_key(args.run_dir))
     try:
-        client = ActionClient(node, RunDeployment, topics.RUN_DEPLOYMENT.name)
         deadline = time.monotonic() + args.timeout
 
         def spin_until(done) -> bool:
             while not done():
                 if time.monotonic() > deadline:
                     return False
-                rclpy.spin_once(node, timeout_sec=0.1)
+                client.spin(0.1)
             return True
 
-        if not spin_until(client.server_is_ready):
+        if not spin_until(client.action.server_is_ready):
             print(f"no action server {topics.RUN_DEPLOYMENT.name} within {args.timeout:g} s", file=sys.stderr)
             return 1
         step = [None]
@@ -56,12 +54,11 @@ def main(argv=None) -> int:
                 step[0] = feedback.step_index
                 print(f"step {feedback.step_index + 1}/{feedback.step_count} {feedback.step_id}", flush=True)
 
-        sent = client.send_goal_async(OperatorRequests(node, run_operator_key(args.run_dir)).goal(),
-                                      feedback_callback=on_feedback)
+        sent = client.send_goal(feedback_callback=on_feedback)
         if not spin_until(sent.done) or not sent.result().accepted:
             print("the goal was not accepted", file=sys.stderr)
             return 1
-        result_future = sent.result().get_result_async()
+        result_future = client.goal_result()
         if not spin_until(result_future.done):
             print(f"no result within {args.timeout:g} s", file=sys.stderr)
             return 1
@@ -70,7 +67,7 @@ def main(argv=None) -> int:
               + (f"; reason: {result.reason}" if result.reason else ""), flush=True)
         return 0 if result.success else 1
     finally:
-        node.destroy_node()
+        client.close()
         rclpy.try_shutdown()
 
 

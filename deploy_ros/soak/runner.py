@@ -12,9 +12,7 @@ from __future__ import annotations
 
 import copy
 import os
-import re
 import signal
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -23,12 +21,12 @@ from pathlib import Path
 import yaml
 
 from deploy_ros.kinematics.config import DEFAULT_STRUCTURE
-from deploy_ros.launcher.config import DEFAULT_CONFIG
-from deploy_ros.launcher.processes import die_with_parent
+from deploy_ros.launcher.config import DEFAULT_CONFIG, RUN_KEYSTORE
+from deploy_ros.launcher.operator import run_operator_key
+from deploy_ros.launcher.processes import Child, ProcessGroup, read_process_table, signal_group, stop_processes
 from deploy_ros.launcher.progress import name_of
 from deploy_ros.model import topics
 from deploy_ros.model.messages import ActuatorState, SequencerState
-from deploy_ros.model.timebase import nanoseconds_to_seconds
 from deploy_ros.security.keys import Keystore
 from deploy_ros.sequencing import DEFAULT_SEQUENCE
 from deploy_ros.soak.audit import FORGED_COMMAND_ID, Injection, Observation, refused
@@ -46,9 +44,6 @@ INJECTION_ROUND_S = 1.0
 """At least this long between the starts of two rounds, for a refusal to come back."""
 SAFE_HOLD_PATIENCE_S = 6.0
 """How long the operator waits for an unacknowledged fire's actuator to report RELEASED."""
-GOAL_ANSWER_S = 5.0
-"""A goal not answered (accepted or refused) this long after it was sent is taken as lost and sent
-again: one sent to a restarted sequencer before DDS matched its action server never arrives."""
 
 FAST_PARAMETERS = {
     "sequencer": {"actuator_timeout_s": 1.5, "monitor_timeout_s": 1.5, "reaction_actuator_lost": "hold",
@@ -99,114 +94,39 @@ def write_run_config(directory: Path, scenario: FaultScenario) -> tuple[Path, di
     return path, load_sequence(sequence_path).actuator_sets
 
 
-class _Processes:
-    """The launcher and the node processes the soak restarted, all stopped at the end."""
-
-    def __init__(self, run_dir: Path, config_path: Path, env: dict):
-        self.run_dir, self.config_path, self.env = run_dir, config_path, env
-        self.children: list[subprocess.Popen] = []
-        self.pids: dict[str, int] = {}
-        self.commands: dict[str, list[str]] = {}
-
-    def start(self, command: list[str], log_name: str) -> subprocess.Popen:
-        with open(self.run_dir.parent / f"soak-{log_name}.log", "ab") as log:
-            child = subprocess.Popen(command, env=self.env, stdin=subprocess.DEVNULL, stdout=log,
-                                     stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=die_with_parent)
-        self.children.append(child)
-        return child
-
-    def learn_pids(self, launcher_log: Path) -> None:
-        """The launcher's 'started NAME (EXECUTABLE) pid N' lines."""
-        from deploy_ros.launcher.config import load_launch_config, node_command
-        text = launcher_log.read_text(errors="replace")
-        for name, pid in re.findall(r"^started (\w+) \(\w+\) pid (\d+)$", text, re.M):
-            self.pids.setdefault(name, int(pid))
-        if not self.commands and (self.run_dir / "parameters.yaml").exists():
-            config = load_launch_config(self.config_path)
-            for spec in config.nodes:
-                self.commands[spec.name] = node_command(
-                    spec, [config.structure_file, self.run_dir / "parameters.yaml"], sys.executable)
-
-    def kill(self, name: str) -> None:
-        try:
-            os.killpg(self.pids[name], signal.SIGKILL)
-        except (KeyError, ProcessLookupError, PermissionError):
-            pass
-
-    def restart(self, name: str) -> None:
-        self.pids[name] = self.start(self.commands[name], name).pid
-
-    def stop_all(self) -> None:
-        for child in reversed(self.children):
-            if child.poll() is None:
-                os.killpg(child.pid, signal.SIGINT)
-        deadline = time.monotonic() + 10.0
-        for child in self.children:
-            try:
-                child.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                pass
-        for pid in [c.pid for c in self.children] + list(self.pids.values()):
-            try:
-                os.killpg(pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
-        for child in self.children:
-            child.wait()
-
-
 class _Operator:
-    """The soak's rclpy node: records what crosses DDS, runs goals, resumes, publishes bad inputs."""
+    """The soak's operator: an OperatorClient that runs goals and resumes, and on its node the
+    soak's own observation of what crosses DDS (commands, acks, statuses, refusals, measured
+    configurations, taken as they come) and the publishers of the bad inputs."""
 
-    def __init__(self, context, seen: Observation):
-        import rclpy
-        from deploy_ros_msgs.action import RunDeployment
+    def __init__(self, context, seen: Observation, keystore: Keystore | None, operator_key):
         from deploy_ros_msgs.msg import (
             ActuatorAck, ActuatorStatus, CoilCommand, CoilState, InputRejection, ReleaseCommand, SequenceEvent,
-            SequenceState, StructureConfiguration)
-        from deploy_ros_msgs.srv import OperatorCommand
-        from rclpy.action import ActionClient
-        from rclpy.executors import SingleThreadedExecutor
+            StructureConfiguration)
 
-        from deploy_ros.launcher.requests import OperatorRequests
+        from deploy_ros.launcher.client import OperatorClient
         from deploy_ros.nodes.qos import topic_qos
 
-        self.node = rclpy.create_node("soak_operator", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
+        self.client = OperatorClient(context, "soak_operator", keystore, operator_key)
+        self.node = self.client.node
         self.seen = seen
-        self.state: SequenceState | None = None
-        self.status: dict[str, int] = {}
         self.template: StructureConfiguration | None = None
-        node = self.node
         handlers = ((ReleaseCommand, topics.RELEASE_COMMAND, self._on_release),
                     (CoilCommand, topics.COIL_COMMAND, self._on_coil_command),
                     (ActuatorStatus, topics.ACTUATOR_STATUS, self._on_status),
                     (ActuatorAck, topics.ACTUATOR_ACK, self._on_ack),
                     (CoilState, topics.COIL_STATE, self._on_coil_state),
-                    (SequenceState, topics.SEQUENCE_STATE, self._on_state),
                     (SequenceEvent, topics.SEQUENCE_EVENTS, self._on_event),
                     (InputRejection, topics.INPUT_REJECTIONS, self._on_rejection),
                     (StructureConfiguration, topics.MEASURED_CONFIGURATION, self._on_measured))
         for type_, topic, handler in handlers:
-            node.create_subscription(type_, topic.name, handler, topic_qos(topic))
+            self.node.create_subscription(type_, topic.name, handler, topic_qos(topic))
         self.publishers = {}
         for bad in CATALOGUE:
             if bad.topic.name not in self.publishers:
-                self.publishers[bad.topic.name] = node.create_publisher(
+                self.publishers[bad.topic.name] = self.node.create_publisher(
                     message_type(bad.topic), bad.topic.name, topic_qos(bad.topic))
-        self.action = ActionClient(node, RunDeployment, topics.RUN_DEPLOYMENT.name)
-        self.resume_client = node.create_client(OperatorCommand, topics.RESUME.name)
-        self.requests = OperatorRequests(node, None)
         self.parameter_clients = {}
-        self.goal_response = self.goal_result = None
-        self.goal_sent_at = 0.0
-
-    def now(self) -> float:
-        return nanoseconds_to_seconds(self.node.get_clock().now().nanoseconds)
-
-    def spin(self, seconds: float = 0.05) -> None:
-        self.executor.spin_once(timeout_sec=seconds)
 
     # ---------------------------------------------------------------- recording
 
@@ -222,7 +142,6 @@ class _Operator:
             self.seen.command_ids.add(message.command_id)
 
     def _on_status(self, message) -> None:
-        self.status[message.actuator_id] = message.state
         self._note_accepted(message.actuator_id, message.last_command_id)
         if message.state == message.RELEASED:
             self.seen.released_at.setdefault(message.actuator_id, time.monotonic())
@@ -237,9 +156,6 @@ class _Operator:
     def _note_accepted(self, source: str, command_id: int) -> None:
         self.seen.highest_accepted_id[source] = max(command_id, self.seen.highest_accepted_id.get(source, 0))
 
-    def _on_state(self, message) -> None:
-        self.state = message
-
     def _on_event(self, message) -> None:
         if message.code == "SET_RELEASED":
             self.seen.set_released_events.append(message.detail.split()[1])
@@ -251,41 +167,6 @@ class _Operator:
         self.template = message
 
     # ---------------------------------------------------------------- acting
-
-    def authorise(self, operator_key) -> None:
-        """Sign goals and resumes from now on with the run's operator key (the launcher makes it)."""
-        from deploy_ros.launcher.requests import OperatorRequests
-
-        self.requests = OperatorRequests(self.node, operator_key)
-
-    def send_goal(self) -> None:
-        self.goal_response = self.action.send_goal_async(self.requests.goal())
-        self.goal_result = None
-        self.goal_sent_at = time.monotonic()
-
-        def accepted(done):
-            handle = done.result()
-            self.goal_result = handle.get_result_async() if handle.accepted else None
-        self.goal_response.add_done_callback(accepted)
-
-    def goal_over(self) -> bool:
-        """No goal of this operator is waiting for its answer or running."""
-        if self.goal_response is None or not self.goal_response.done():
-            return self.goal_response is None
-        return self.goal_result is None or self.goal_result.done()
-
-    def forget_goal(self) -> None:
-        """The sequencer died, or the goal was lost on the way: it will never answer."""
-        self.goal_response = self.goal_result = None
-
-    def goal_lost(self) -> bool:
-        """The last goal has had no answer for GOAL_ANSWER_S."""
-        return (self.goal_response is not None and not self.goal_response.done()
-                and time.monotonic() - self.goal_sent_at > GOAL_ANSWER_S)
-
-    def resume(self) -> None:
-        if self.resume_client.service_is_ready():
-            self.resume_client.call_async(self.requests.command("resume", "soak operator"))
 
     def set_parameter(self, node_name: str, name: str, value) -> None:
         """Set one parameter of a running node (asynchronously)."""
@@ -311,12 +192,10 @@ class _Operator:
     def inject(self, bad, keystore) -> None:
         """Publish one bad input of the catalogue and note what must refuse it."""
         self.seen.injections.append(Injection(time.monotonic(), bad.name, bad.topic.name, bad.nodes, bad.reason))
-        self.publishers[bad.topic.name].publish(bad.wire(self.now(), keystore, self.template))
+        self.publishers[bad.topic.name].publish(bad.wire(self.client.now(), keystore, self.template))
 
     def close(self) -> None:
-        self.executor.shutdown()
-        self.action.destroy()
-        self.node.destroy_node()
+        self.client.close()
 
 
 def nodes_on_domain(domain_id: int, listen_s: float = 2.0) -> list[str]:
@@ -354,38 +233,56 @@ def run_once(directory: Path, scenario: FaultScenario, domain_id: int) -> RunRes
     run_dir = directory / "run"
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
-    processes = _Processes(run_dir, config_path, env)
-    launcher_log = directory / "soak-launcher.log"
+    restarts = ProcessGroup(directory, env, table_dir=run_dir, log_prefix="soak-")
     deploy_ros = str(Path(sys.executable).parent / "deploy-ros")
-    processes.start([deploy_ros, "launch", str(config_path), "--run-dir", str(run_dir), "--nodes-only"], "launcher")
+    launcher = Child.start("launcher", [deploy_ros, "launch", str(config_path), "--run-dir", str(run_dir),
+                                        "--nodes-only"], env, directory / "soak-launcher.log")
     seen = Observation(actuator_sets=dict(actuator_sets), set_order=list(actuator_sets))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-    started, goals, outcome, deployed, operator = time.monotonic(), 0, "", False, None
+    started, goals, deployed, operator = time.monotonic(), 0, False, None
     try:
-        operator = _Operator(context, seen)
-        outcome = _wait_ready(operator, processes, launcher_log, started)
+        outcome = _wait_started(launcher, run_dir, started)
         if not outcome:
-            deployed, outcome, goals = _operate(operator, processes, scenario, run_dir)
+            operator = _Operator(context, seen, Keystore.load(run_dir / RUN_KEYSTORE), run_operator_key(run_dir))
+            outcome = _wait_ready(operator, [a for members in actuator_sets.values() for a in members], started)
+        if not outcome:
+            deployed, outcome, goals = _operate(operator, restarts, scenario, run_dir)
     finally:
         if operator is not None:
             operator.close()
         context.try_shutdown()
-        processes.stop_all()
+        stop_processes([launcher, *restarts.children], ((signal.SIGINT, 10.0), (signal.SIGTERM, 2.0),
+                                                        (signal.SIGKILL, 5.0)))
+        for entry in read_process_table(run_dir).values():  # nodes the launcher could not stop
+            signal_group(entry.pid, signal.SIGKILL)
     journals = sorted((run_dir / "journal").glob("*.jsonl"))
     return RunResult(deployed, outcome, goals, time.monotonic() - started, seen, journals[0] if journals else None)
 
 
-def _wait_ready(operator: _Operator, processes: _Processes, launcher_log: Path, started: float) -> str:
-    """Spin until the sequencer is READY with its action server and a measured sample arrived; "" or the problem."""
-    while time.monotonic() - started < STARTUP_TIMEOUT_S:
-        operator.spin()
-        processes.learn_pids(launcher_log)
-        state = operator.state
-        if (state is not None and state.state == state.READY and operator.action.server_is_ready()
-                and operator.template is not None and len(processes.commands) == len(NODES)):
-            return ""
-    return f"not ready within {STARTUP_TIMEOUT_S:g} s"
+def _wait_started(launcher: Child, run_dir: Path, started: float) -> str:
+    """Wait until the launcher has started every node (its node table lists them all, so the
+    run's keystore is there too); "" or the problem."""
+    while len(read_process_table(run_dir)) < len(NODES):
+        if launcher.poll() is not None:
+            return f"the launcher exited with code {launcher.poll()}: {launcher.log_tail(3)}"
+        if time.monotonic() - started > STARTUP_TIMEOUT_S:
+            return f"the nodes were not started within {STARTUP_TIMEOUT_S:g} s"
+        time.sleep(0.1)
+    return ""
+
+
+def _wait_ready(operator: _Operator, actuator_ids: list[str], started: float) -> str:
+    """The run's readiness wait (launcher.readiness), then a measured configuration to corrupt; "" or the problem."""
+    from deploy_ros.launcher.readiness import wait_ready
+
+    timeout_s = STARTUP_TIMEOUT_S - (time.monotonic() - started)
+    problem = wait_ready(operator.client, actuator_ids, timeout_s, operator.client.spin, lambda: None)
+    while not problem and operator.template is None:
+        if time.monotonic() - started > STARTUP_TIMEOUT_S:
+            return f"no measured configuration within {STARTUP_TIMEOUT_S:g} s"
+        operator.client.spin()
+    return problem or ""
 
 
 def _state_text(state) -> str:
@@ -396,26 +293,26 @@ def _state_text(state) -> str:
     return f"{name}: {state.reason}" if state.reason else f"{name} (no reason given)"
 
 
-def _operate(operator: _Operator, processes: _Processes, scenario: FaultScenario, run_dir: Path) -> tuple[bool, str, int]:
-    """Run the deployment through the scenario; (deployed, outcome, goals sent)."""
-    from deploy_ros.sequencing import JournalError, replay
+def _operate(operator: _Operator, nodes: ProcessGroup, scenario: FaultScenario,
+             run_dir: Path) -> tuple[bool, str, int]:
+    """Run the deployment through the scenario, killing and restarting nodes with `nodes`;
+    (deployed, outcome, goals sent)."""
     from deploy_ros_msgs.msg import SequenceState
 
-    from deploy_ros.launcher.config import RUN_KEYSTORE
-    from deploy_ros.launcher.operator import run_operator_key
+    from deploy_ros.sequencing import JournalError, replay
 
-    keystore = Keystore.load(run_dir / RUN_KEYSTORE)
-    operator.authorise(run_operator_key(run_dir))
+    client = operator.client
+    keystore = client.keystore
     start = time.monotonic()
     pending_kills = list(scenario.kills)
     restarts: list[tuple[float, str]] = []
     bad_inputs, rounds, next_injection_s, round_started_s = list(CATALOGUE), 1, BAD_INPUTS_AT_S, BAD_INPUTS_AT_S
     dropout_started = dropout_ended = False
     goals, last_resume, safe_hold_since = 0, 0.0, None
-    operator.send_goal()
+    client.send_goal()
     goals += 1
     while True:
-        operator.spin()
+        client.spin()
         elapsed = time.monotonic() - start
         if bad_inputs and elapsed >= next_injection_s and operator.heard_by_all(bad_inputs[0]):
             operator.inject(bad_inputs.pop(0), keystore)
@@ -426,38 +323,38 @@ def _operate(operator: _Operator, processes: _Processes, scenario: FaultScenario
                 round_started_s = next_injection_s = max(next_injection_s, round_started_s + INJECTION_ROUND_S)
         while pending_kills and elapsed >= pending_kills[0].at_s:
             kill = pending_kills.pop(0)
-            processes.kill(kill.process)
+            nodes.kill(kill.process)
             restarts.append((elapsed + kill.restart_after_s, kill.process))
             if kill.process == "sequencer":
-                operator.state = None  # wait for the restarted one's state
-                operator.forget_goal()
+                client.forget_state()  # wait for the restarted one's state
+                client.forget_goal()
         for due, name in [r for r in restarts if elapsed >= r[0]]:
             restarts.remove((due, name))
-            processes.restart(name)
+            nodes.restart(name)
         if scenario.dropout and not dropout_started and elapsed >= scenario.dropout[0]:
             operator.set_parameter("structure_simulator", "fault_dropout", True)
             dropout_started = True
         if scenario.dropout and dropout_started and not dropout_ended and elapsed >= sum(scenario.dropout):
             operator.set_parameter("structure_simulator", "fault_dropout", False)
             dropout_ended = True
-        state = operator.state
+        state = client.state
         if elapsed > RUN_TIMEOUT_S:
             return False, f"gave up after {RUN_TIMEOUT_S:g} s in state {_state_text(state)}", goals
         if state is None:
             continue
         if state.state == SequenceState.COMPLETE:
             return True, "deployed", goals
-        if operator.goal_lost():
-            operator.forget_goal()
-        if state.state in (SequenceState.READY, SequenceState.ABORTED) and operator.goal_over() and not restarts:
+        if client.goal_lost():
+            client.forget_goal()
+        if state.state in (SequenceState.READY, SequenceState.ABORTED) and client.goal_over() and not restarts:
             if goals >= MAX_GOALS:
                 return False, f"not deployed after {goals} goals, state {_state_text(state)}", goals
             if time.monotonic() - last_resume > 1.0:
-                operator.send_goal()
+                client.send_goal()
                 goals += 1
                 last_resume = time.monotonic()
         elif state.state == SequenceState.HOLD and time.monotonic() - last_resume > 1.0 and not restarts:
-            operator.resume()
+            client.command("resume", "soak operator")
             last_resume = time.monotonic()
         elif state.state == SequenceState.SAFE_HOLD:
             safe_hold_since = safe_hold_since or time.monotonic()
@@ -466,9 +363,10 @@ def _operate(operator: _Operator, processes: _Processes, scenario: FaultScenario
                 unconfirmed = [f.actuator_id for f in replay(journal).unconfirmed_fires]
             except (IndexError, JournalError) as error:
                 return False, f"journal unreadable in SAFE_HOLD: {error}", goals
-            if all(operator.status.get(a) == ActuatorState.RELEASED for a in unconfirmed):
+            if all(a in client.actuators and client.actuators[a].state == ActuatorState.RELEASED
+                   for a in unconfirmed):
                 if time.monotonic() - last_resume > 1.0:
-                    operator.resume()
+                    client.command("resume", "soak operator")
                     last_resume = time.monotonic()
             elif time.monotonic() - safe_hold_since > SAFE_HOLD_PATIENCE_S:
                 return False, f"SAFE_HOLD: {', '.join(unconfirmed)} not released; operator gives up", goals
