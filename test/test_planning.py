@@ -122,3 +122,17 @@ def test_n_that_does_not_match_the_geometry_exits_2(tmp_path, capsys):
     assert main(["plan", str(bad), "--out", str(tmp_path / "x.yaml")]) == 2
     assert "does not match the geometry" in capsys.readouterr().err
     assert not (tmp_path / "x.yaml").exists()  # bad input changes nothing
+
+
+def test_the_sequence_of_a_scheme_has_a_release_step_per_set_and_names_a_missing_setting():
+    from deploy_ros.planning.sequence_file import PlanningSettingMissing, sequence_mapping
+
+    planning = {"sequence_id": "p", "tension_n": 5.0, **{f"{kind}_{what}_timeout_s": 1.0
+                for kind in ("uncoil", "release", "tension") for what in ("ack", "settle")},
+                "uncoil_rate_rad_s": 0.5}
+    mapping = sequence_mapping(((1,), (2, 3)), planning)
+    assert mapping["id"] == "p-1-23" and list(mapping["actuators"]) == ["set1", "set2"]
+    assert [(s["id"], s.get("squares")) for s in mapping["steps"]] == [
+        ("uncoil", None), ("release_set1", [1]), ("release_set2", [2, 3]), ("tension", None)]
+    with pytest.raises(PlanningSettingMissing, match="planning.uncoil_rate_rad_s is missing"):
+        sequence_mapping(((1,),), {})

@@ -39,7 +39,7 @@ def _resume_and_finish(ros_node, seen, launcher, since: float):
 
 
 def test_sensor_dropout_is_stale_not_diverged_and_nothing_fires_while_stale(tmp_path, spawn, ros_node):
-    from deploy_ros_msgs.msg import DivergenceReport, SequenceState
+    from deploy_ros_msgs.msg import DivergenceReport
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
     seen = observe(ros_node)
@@ -68,8 +68,6 @@ def test_sensor_dropout_is_stale_not_diverged_and_nothing_fires_while_stale(tmp_
 
 def test_nothing_fires_while_the_monitor_is_silent_and_a_restarted_monitor_lets_it_go_on(tmp_path, spawn,
                                                                                          ros_node):
-    from deploy_ros_msgs.msg import SequenceState
-
     seen = observe(ros_node)
     run_dir = tmp_path / "run"
     launcher = launch(spawn, system_config(tmp_path, CONTINUE_ON_STALE, uncoil_rate=1.0), run_dir)

@@ -10,6 +10,7 @@ from deploy_ros.kinematics.strip import GeometryError
 from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.planning.placement import flange_clearance, search_placement, tip_placement
 from deploy_ros.planning.schemes import classify_schemes, evaluate_scheme
+from deploy_ros.planning.sequence_file import PlanningSettingMissing, sequence_mapping
 from deploy_ros.sequencing.sequence import SequenceError, write_sequence
 
 EXIT_INADMISSIBLE = 1
@@ -41,27 +42,6 @@ def _load(path: Path):
     except GeometryError as error:
         raise InputError("CONFIG", str(error)) from None
     return module, limits, params.get("planning", {})
-
-
-def _sequence_mapping(groups, planning: dict) -> dict:
-    def get(key):
-        if key not in planning:
-            raise InputError("CONFIG", f"planning.{key} is missing (needed for the sequence file)")
-        return planning[key]
-
-    actuators = {f"set{j + 1}": [f"set{j + 1}_arm{arm}" for arm in range(4)] for j in range(len(groups))}
-    steps = [{"id": "uncoil", "kind": "uncoil", "rate_rad_s": get("uncoil_rate_rad_s"),
-              "ack_timeout_s": get("uncoil_ack_timeout_s"), "settle_timeout_s": get("uncoil_settle_timeout_s")}]
-    for j, group in enumerate(groups):
-        steps.append({"id": f"release_set{j + 1}", "kind": "release", "set": f"set{j + 1}", "squares": list(group),
-                      "ack_timeout_s": get("release_ack_timeout_s"),
-                      "settle_timeout_s": get("release_settle_timeout_s")})
-    steps.append({"id": "tension", "kind": "tension", "tension_n": get("tension_n"),
-                  "ack_timeout_s": get("tension_ack_timeout_s"), "settle_timeout_s": get("tension_settle_timeout_s")})
-    scheme_text = "|".join(",".join(str(s) for s in g) for g in groups)
-    return {"id": f"{get('sequence_id')}-{scheme_text.replace('|', '-').replace(',', '')}",
-            "description": f"written by deploy-ros plan: release scheme {scheme_text}",
-            "actuators": actuators, "steps": steps}
 
 
 def _clearance_json(module, groups, limits) -> list[dict]:
@@ -96,7 +76,11 @@ def run(args) -> int:
         result["search"] = _search(module, chosen.groups, limits, args.charts)
     if chosen:
         try:
-            write_sequence(args.out, _sequence_mapping(chosen.groups, planning))
+            mapping = sequence_mapping(chosen.groups, planning)
+        except PlanningSettingMissing as error:
+            raise InputError("CONFIG", str(error)) from None
+        try:
+            write_sequence(args.out, mapping)
         except (SequenceError, OSError) as error:
             raise InputError("--out", str(error)) from None
         result["sequence_file"] = str(args.out)

@@ -52,7 +52,7 @@ def predict(args) -> dict:
         else:
             fn = k.partial_from_angle if args.phase == "partial" else k.full_from_angle
             state = fn(geom, np.radians(args.angle))
-    except k.GeometryError as error:
+    except k.GeometryError:
         param = "--size" if args.size is not None else "--angle"
         low, high = ((geom.star_size, geom.partial_end_size) if args.phase == "partial"
                      else (geom.partial_end_size, 1.0))

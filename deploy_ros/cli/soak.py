@@ -3,10 +3,7 @@ releases fired twice, fired out of order, journal entries lost and bad inputs ac
 be 0). Exit 0 when they are, 1 otherwise. docs/reliability.md has the figures and how to rerun."""
 from __future__ import annotations
 
-import json
-import random
 import tempfile
-import time
 from pathlib import Path
 
 from deploy_ros.cli import InputError
@@ -28,50 +25,32 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from deploy_ros.soak.audit import audit
-    from deploy_ros.soak.faults import draw_scenario
-    from deploy_ros.soak.runner import nodes_on_domain, run_once
+    from deploy_ros.soak.campaign import COUNTS, SUMMARY, run_soak
+    from deploy_ros.soak.runner import nodes_on_domain
 
     if args.runs < 1:
         raise InputError("--runs", f"{args.runs} must be at least 1")
     if not 1 <= args.domain <= 232:
         raise InputError("--domain", f"{args.domain} is outside 1..232")
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="deploy-ros-soak-"))
-    if out.exists() and (not out.is_dir() or any(out.glob("run-*")) or (out / "soak.json").exists()):
+    if out.exists() and (not out.is_dir() or any(out.glob("run-*")) or (out / SUMMARY).exists()):
         raise InputError("--out", f"{out} already holds a soak (or is not a directory): pick a new directory")
     running = nodes_on_domain(args.domain)
     if running:
         raise InputError("--domain", f"ROS domain {args.domain} already has nodes running ({', '.join(running)}): "
                                      f"stop them (a stopped soak's leftovers?) or pick another domain")
     out.mkdir(parents=True, exist_ok=True)
-    rng = random.Random(args.seed)
-    totals = dict(fired_twice=0, fired_out_of_order=0, journal_entries_lost=0, bad_inputs_accepted=0)
-    runs, started = [], time.monotonic()
-    for index in range(args.runs):
-        scenario = draw_scenario(rng)
-        result = run_once(out / f"run-{index:04d}", scenario, args.domain)
-        counts = audit(result.observation, result.journal)
-        for name in totals:
-            totals[name] += getattr(counts, name)
-        injected = sum(len(i.nodes) for i in result.observation.injections)
-        runs.append(dict(index=index, faults=scenario.describe(), deployed=result.deployed, outcome=result.outcome,
-                         goals=result.goals, duration_s=round(result.duration_s, 1), bad_inputs=injected,
-                         fires=len(result.observation.fires), **{n: getattr(counts, n) for n in totals},
-                         details=list(counts.details)))
+
+    def show(index, scenario, result, counts) -> None:
         print(f"run {index + 1}/{args.runs}: {'deployed' if result.deployed else 'NOT deployed'} "
               f"({result.outcome}) in {result.duration_s:.1f} s, {result.goals} goal(s); {scenario.describe()}; "
-              f"counts {[getattr(counts, n) for n in totals]}" + "".join(f"\n    {d}" for d in counts.details),
+              f"counts {[getattr(counts, n) for n in COUNTS]}" + "".join(f"\n    {d}" for d in counts.details),
               flush=True)
-        # Rewritten after every run: a soak stopped early keeps what it audited (complete: false).
-        summary = dict(runs=args.runs, runs_audited=len(runs), complete=len(runs) == args.runs, seed=args.seed,
-                       deployed=sum(r["deployed"] for r in runs),
-                       bad_inputs_refusals_asked=sum(r["bad_inputs"] for r in runs),
-                       fires=sum(r["fires"] for r in runs), wall_time_s=round(time.monotonic() - started, 1),
-                       **totals, per_run=runs)
-        (out / "soak.json").write_text(json.dumps(summary, indent=2))
+
+    summary = run_soak(out, args.runs, args.seed, args.domain, show)
     print(f"soak: {args.runs} runs in {summary['wall_time_s']:.0f} s, {summary['deployed']} deployed, "
           f"{summary['fires']} FIRE commands, {summary['bad_inputs_refusals_asked']} refusals of bad input asked; "
-          f"fired twice {totals['fired_twice']}, fired out of order {totals['fired_out_of_order']}, journal "
-          f"entries lost {totals['journal_entries_lost']}, bad inputs accepted {totals['bad_inputs_accepted']} "
-          f"({out / 'soak.json'})", flush=True)
-    return 0 if not any(totals.values()) else 1
+          f"fired twice {summary['fired_twice']}, fired out of order {summary['fired_out_of_order']}, journal "
+          f"entries lost {summary['journal_entries_lost']}, bad inputs accepted {summary['bad_inputs_accepted']} "
+          f"({out / SUMMARY})", flush=True)
+    return 0 if not any(summary[n] for n in COUNTS) else 1
