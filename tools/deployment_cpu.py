@@ -3,7 +3,7 @@ every node's user + system time read from /proc/<pid>/stat while it runs.
 
     .venv/bin/python tools/deployment_cpu.py [--runs 3] [--json] [CONFIG]
 
-The launcher prints "started NAME (EXECUTABLE) pid PID" for each node; each pid is read every
+The run directory's node table (deploy_ros.launcher.processes) gives every node's pid; each is read every
 0.2 s, and the last reading before the process ends is its CPU (a node idles at the end, so at
 most a few ms are missed). The reading when the launcher says "every node is up" splits it into
 start-up (imports, DDS discovery, waiting for the others) and the deployment itself. Prints per process the median and range over the runs, the flight nodes
@@ -15,16 +15,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
 
+from deploy_ros.launcher.processes import read_process_table
+
 DEPLOY_ROS = Path(sys.executable).with_name("deploy-ros")
-STARTED = re.compile(r"^started (\w+) \((\w+)\) pid (\d+)$")
 READY = "every node is up"
 """What the launcher prints once every node answers: the end of start-up."""
 FLIGHT = ("sequencer", "predictor", "monitor", "hairpin_actuator", "coil_mechanism")
@@ -46,23 +47,26 @@ def one_run(config: list[str]) -> dict:
     (start-up), its wall time and exit code."""
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     started = time.monotonic()
-    launcher = subprocess.Popen([str(DEPLOY_ROS), "launch", *config], stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, env=env)
+    run_dir = Path(tempfile.mkdtemp(prefix="deployment-cpu-"))
+    launcher = subprocess.Popen([str(DEPLOY_ROS), "launch", *config, "--run-dir", str(run_dir)],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     pids = {"launcher": ("launcher", launcher.pid)}
     last: dict[str, float] = {}
     startup: dict[str, float] = {}
 
+    def note_nodes():
+        pids.update({name: (entry.executable, entry.pid) for name, entry in read_process_table(run_dir).items()})
+
     def read_output():
         for line in launcher.stdout:
-            match = STARTED.match(line.strip())
-            if match:
-                pids[match[1]] = (match[2], int(match[3]))
-            elif READY in line and not startup:
+            if READY in line and not startup:
+                note_nodes()
                 startup.update({name: cpu_s(pid) or 0.0 for name, (_, pid) in list(pids.items())})
 
     reader = threading.Thread(target=read_output, daemon=True)
     reader.start()
     while launcher.poll() is None:
+        note_nodes()
         for name, (_, pid) in list(pids.items()):
             value = cpu_s(pid)
             if value is not None:
