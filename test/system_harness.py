@@ -129,18 +129,55 @@ def system_config(tmp_path: Path, overrides: dict | None = None, uncoil_rate: fl
 
 
 def launch(spawn, config: Path, run_dir: Path, *extra: str):
-    """`deploy-ros launch CONFIG --run-dir RUN_DIR` as a child of the test (its `run_dir` noted)."""
+    """`deploy-ros launch CONFIG --run-dir RUN_DIR` as a child of the test (its `config` and `run_dir` noted)."""
     process = spawn([str(DEPLOY_ROS), "launch", str(config), "--run-dir", str(run_dir), *extra],
                     name="deploy-ros launch")
-    process.run_dir = Path(run_dir)
+    process.config, process.run_dir = Path(config), Path(run_dir)
     return process
 
 
+def wait_ready(ros_node, launcher, timeout: float = 60.0) -> None:
+    """Wait, spinning the test's node too, with the launcher's readiness wait (what `deploy-ros
+    launch` waits for before its goal) on an OperatorClient of the run (its keystore, its sequence);
+    fail with what is missing, or at once if `deploy-ros launch` exits."""
+    from deploy_ros.launcher.client import OperatorClient
+    from deploy_ros.launcher.config import RUN_KEYSTORE, load_launch_config
+    from deploy_ros.launcher.deployment import sequencer_sequence
+    from deploy_ros.launcher.readiness import wait_ready as run_ready
+    from deploy_ros.security.keys import Keystore
+
+    wait_prepared(launcher)
+    config = load_launch_config(launcher.config)
+    sequence = sequencer_sequence(config)
+    client = OperatorClient(ros_node.context, "test_readiness", Keystore.load(launcher.run_dir / RUN_KEYSTORE),
+                            sequence_checksum=sequence.checksum)
+    try:
+        problem = run_ready(client, [a for members in sequence.actuator_sets.values() for a in members], timeout,
+                            lambda: (client.spin(0.02), ros_node.executor.spin_once(timeout_sec=0.02)),
+                            lambda: f"deploy-ros launch exited ({launcher.poll()})" if launcher.poll() is not None
+                            else None, [spec.name for spec in config.nodes_of("recorder")])
+    finally:
+        client.close()
+    assert problem is None, f"{problem}:\n{launcher.output()}"
+
+
 def operator_requests(ros_node, launcher):
-    """The test as the operator of the launcher's run: requests signed with the run's operator key."""
+    """The test as the operator of the launcher's run: requests signed with the run's operator key
+    (the operator client's requests), once the launcher has made it."""
     from deploy_ros.launcher.operator import run_operator_key
     from deploy_ros.launcher.requests import OperatorRequests
+    wait_prepared(launcher)
     return OperatorRequests(ros_node.node, run_operator_key(launcher.run_dir))
+
+
+def wait_prepared(launcher, timeout: float = 30.0) -> None:
+    """Wait until `deploy-ros launch` has prepared its run directory (parameters, keystore) and
+    started a node: its node table lists one."""
+    deadline = time.monotonic() + timeout
+    while not started_pids(launcher):
+        if launcher.poll() is not None or time.monotonic() > deadline:
+            raise AssertionError(f"deploy-ros launch started no node (exit {launcher.poll()}):\n{launcher.output()}")
+        time.sleep(0.05)
 
 
 def restart_node(spawn, run_dir: Path, name: str):

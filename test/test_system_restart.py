@@ -25,7 +25,7 @@ from pathlib import Path
 
 from system_harness import (
     ALL_ACTUATORS, FAST, alive, child_pid, first_answer, launch, observe, operator_requests, restart_node,
-    set_parameters, stamp_s, system_config, until)
+    set_parameters, stamp_s, system_config, until, wait_ready)
 
 from deploy_ros.model import topics
 from deploy_ros.nodes.qos import topic_qos
@@ -73,9 +73,9 @@ def _journal(ros_node, launcher, run_dir: Path) -> Path:
 
 
 def _start(ros_node, launcher, seen, client, since: float):
-    """Wait for a sequencer life started after `since` (system time, s: a state stamped after it),
-    its action server, and a monitor verdict OK on fresh measurements (what `deploy-ros launch`
-    waits for before its goal); the first state that life reported."""
+    """Wait for a restarted sequencer's life, started after `since` (system time, s: a state stamped
+    after it), its action server, and a monitor verdict OK on fresh measurements (the restarted
+    sequencer starts only once the monitor judges its step); the first state that life reported."""
     from deploy_ros_msgs.msg import DivergenceReport
 
     def state():
@@ -259,7 +259,7 @@ def test_sequencer_killed_after_set1_resumes_from_its_journal_and_fires_every_ha
     launcher = launch(spawn, system_config(tmp_path, RESTARTABLE, nodes=NODES), run_dir, "--nodes-only")
     operator = _Operator(ros_node, launcher, seen)
     first = child_pid(launcher, "sequencer")
-    assert _start(ros_node, launcher, seen, client, since=0.0).state == SequenceState.READY
+    wait_ready(ros_node, launcher)  # the sequencer READY, every node reporting, the monitor's verdict
     _send_goal(ros_node, launcher, client)
     journal = _journal(ros_node, launcher, run_dir)
 
@@ -312,7 +312,7 @@ def test_fire_with_a_lost_release_ack_restarts_in_safe_hold_and_that_hairpin_is_
     launcher = launch(spawn, config, run_dir, "--nodes-only")
     operator = _Operator(ros_node, launcher, seen)
     first = child_pid(launcher, "sequencer")
-    assert _start(ros_node, launcher, seen, client, since=0.0).state == SequenceState.READY
+    wait_ready(ros_node, launcher)  # the sequencer READY, every node reporting, the monitor's verdict
     _send_goal(ros_node, launcher, client)
     journal = _journal(ros_node, launcher, run_dir)
 
