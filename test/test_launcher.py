@@ -462,3 +462,62 @@ def test_the_live_display_shows_only_sequence_states_it_accepts(ros_node, ros_do
     finally:
         session.close()
         rclpy.try_shutdown(context=context)
+
+
+# ------------------------------------------------------------------ readiness and the run directory
+
+def _client(state=None, server=True, actuators=(), coil=True, level=None, subscribers=()):
+    """What readiness reads of an OperatorClient."""
+    return types.SimpleNamespace(
+        state=None if state is None else types.SimpleNamespace(state=state, reason="no sequence"),
+        action=types.SimpleNamespace(server_is_ready=lambda: server),
+        actuators=dict.fromkeys(actuators), coil=object() if coil else None,
+        report=None if level is None else types.SimpleNamespace(level=level, summary="STALE: no measurement"),
+        node=types.SimpleNamespace(get_subscriptions_info_by_topic=lambda topic: [
+            types.SimpleNamespace(node_name=name) for name in subscribers]))
+
+
+def test_readiness_names_everything_missing_and_nothing_once_every_node_reports():
+    from deploy_ros.launcher.readiness import missing
+
+    READY, STALE, OK = 1, 3, 0
+    assert missing(_client(server=False, coil=False), ["a", "b"], ["recorder"]) == [
+        "recorder recorder subscribed", "sequencer state READY", "the run_deployment action server",
+        "status of actuators a, b", "coil mechanism state", "a monitor report"]
+    assert missing(_client(READY, actuators=["a"], level=STALE), ["a"]) == [
+        "a monitor verdict other than STALE (STALE: no measurement)"]
+    assert missing(_client(READY, actuators=["a", "b"], level=OK, subscribers=["recorder"]), ["a"], ["recorder"]) == []
+
+
+def test_the_readiness_wait_gives_up_on_a_problem_a_refused_state_or_the_timeout():
+    from deploy_ros.launcher.readiness import wait_ready
+
+    READY, IDLE, OK = 1, 0, 0
+    times = iter(range(100))
+
+    def clock() -> int:  # one second per look
+        return next(times)
+
+    ready = _client(READY, actuators=["a"], level=OK)
+    assert wait_ready(ready, ["a"], 5.0, lambda: None, lambda: None, clock=clock) is None
+    assert wait_ready(ready, ["a"], 5.0, lambda: None, lambda: "the monitor exited", clock=clock) == "the monitor exited"
+    assert wait_ready(_client(IDLE), ["a"], 5.0, lambda: None, lambda: None,
+                      clock=clock) == "sequencer is IDLE, not READY: no sequence"
+    late = wait_ready(_client(READY, level=OK), ["a"], 2.0, lambda: None, lambda: None, clock=clock)
+    assert late == "not ready after 2 s: waiting for status of actuators a"
+
+
+def test_a_run_directory_must_be_new_or_empty_and_is_prepared_before_anything_starts(tmp_path):
+    from deploy_ros.launcher.deployment import RunDirectoryError, prepare_run
+
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "journal").mkdir()
+    with pytest.raises(RunDirectoryError, match="is not empty"):
+        prepare_run(DEFAULT_CONFIG, tmp_path / "used")
+    run = prepare_run(DEFAULT_CONFIG, tmp_path / "new")
+    assert run.parameters == tmp_path / "new" / "parameters.yaml" and run.keystore == tmp_path / "new" / "keys"
+    assert run.recording.parent == tmp_path / "new" and run.recording.suffix == ".mcap"
+    assert list(run.sequence.actuator_sets) == ["set1", "set2"]
+    path = write_config(tmp_path, {"nodes": ["sequencer", "recorder"]}, {"recorder": {"run_name": "a/b"}})
+    with pytest.raises(LaunchConfigError, match="recorder.run_name"):
+        prepare_run(path, tmp_path / "other")
