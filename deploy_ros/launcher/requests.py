@@ -1,6 +1,7 @@
 """The operator's requests as deploy_ros_msgs messages: stamped on the client node's ROS clock,
 counted and signed with the operator key (deploy_ros.security.operator); unsigned without a key.
-For every client that acts as the operator: the launcher's session, the soak, tests."""
+The OperatorClient's (deploy_ros.launcher.client) requests; tests that call a service themselves
+sign with it too."""
 from __future__ import annotations
 
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
