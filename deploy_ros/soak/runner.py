@@ -96,13 +96,12 @@ def write_run_config(directory: Path, scenario: FaultScenario) -> tuple[Path, di
 
 class _Operator:
     """The soak's operator: an OperatorClient that runs goals and resumes, and on its node the
-    soak's own observation of what crosses DDS (commands, acks, statuses, refusals, measured
-    configurations, taken as they come) and the publishers of the bad inputs."""
+    soak's own observation of what crosses DDS (the client's events; commands, acks, statuses,
+    refusals and measured configurations taken as they come) and the publishers of the bad inputs."""
 
     def __init__(self, context, seen: Observation, keystore: Keystore | None, operator_key):
         from deploy_ros_msgs.msg import (
-            ActuatorAck, ActuatorStatus, CoilCommand, CoilState, InputRejection, ReleaseCommand, SequenceEvent,
-            StructureConfiguration)
+            ActuatorAck, ActuatorStatus, CoilCommand, CoilState, InputRejection, ReleaseCommand, StructureConfiguration)
 
         from deploy_ros.launcher.client import OperatorClient
         from deploy_ros.nodes.qos import topic_qos
@@ -116,11 +115,11 @@ class _Operator:
                     (ActuatorStatus, topics.ACTUATOR_STATUS, self._on_status),
                     (ActuatorAck, topics.ACTUATOR_ACK, self._on_ack),
                     (CoilState, topics.COIL_STATE, self._on_coil_state),
-                    (SequenceEvent, topics.SEQUENCE_EVENTS, self._on_event),
                     (InputRejection, topics.INPUT_REJECTIONS, self._on_rejection),
                     (StructureConfiguration, topics.MEASURED_CONFIGURATION, self._on_measured))
         for type_, topic, handler in handlers:
             self.node.create_subscription(type_, topic.name, handler, topic_qos(topic))
+        self.client.follow(topics.SEQUENCE_EVENTS, self._on_event)
         self.publishers = {}
         for bad in CATALOGUE:
             if bad.topic.name not in self.publishers:
