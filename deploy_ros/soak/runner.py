@@ -244,7 +244,7 @@ def run_once(directory: Path, scenario: FaultScenario, domain_id: int) -> RunRes
         outcome = _wait_started(launcher, run_dir, started)
         if not outcome:
             operator = _Operator(context, seen, Keystore.load(run_dir / RUN_KEYSTORE), run_operator_key(run_dir))
-            outcome = _wait_ready(operator, [a for members in actuator_sets.values() for a in members], started)
+            outcome = _wait_ready(operator, [a for members in actuator_sets.values() for a in members])
         if not outcome:
             deployed, outcome, goals = _operate(operator, restarts, scenario, run_dir)
     finally:
@@ -271,12 +271,13 @@ def _wait_started(launcher: Child, run_dir: Path, started: float) -> str:
     return ""
 
 
-def _wait_ready(operator: _Operator, actuator_ids: list[str], started: float) -> str:
-    """The run's readiness wait (launcher.readiness), then a measured configuration to corrupt; "" or the problem."""
+def _wait_ready(operator: _Operator, actuator_ids: list[str]) -> str:
+    """The run's readiness wait (launcher.readiness), then a measured configuration to corrupt,
+    within STARTUP_TIMEOUT_S of the nodes' start (as the launcher's startup_timeout_s); "" or the problem."""
     from deploy_ros.launcher.readiness import wait_ready
 
-    timeout_s = STARTUP_TIMEOUT_S - (time.monotonic() - started)
-    problem = wait_ready(operator.client, actuator_ids, timeout_s, operator.client.spin, lambda: None)
+    started = time.monotonic()
+    problem = wait_ready(operator.client, actuator_ids, STARTUP_TIMEOUT_S, operator.client.spin, lambda: None)
     while not problem and operator.template is None:
         if time.monotonic() - started > STARTUP_TIMEOUT_S:
             return f"no measured configuration within {STARTUP_TIMEOUT_S:g} s"
