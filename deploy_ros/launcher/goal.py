@@ -4,9 +4,11 @@
 
     python -m deploy_ros.launcher.goal --run-dir RUN_DIR [--timeout S]
 
-The goal is signed with the operator key of RUN_DIR's keystore (unsigned when the run has none).
-Prints the feedback's step changes and the result; exit 0 when the deployment completed, 1 when
-it did not or no action server answered within the timeout, 2 on bad arguments.
+The goal is signed with the operator key of RUN_DIR's keystore (unsigned when the run has none)
+and sent once the system is ready, by the readiness wait of `deploy-ros launch` (every actuator
+is not checked: the sequence is the sequencer's). Prints the feedback's step changes and the
+result; exit 0 when the deployment completed, 1 when it did not or the system was not ready
+within the timeout, 2 on bad arguments.
 """
 from __future__ import annotations
 
@@ -28,11 +30,15 @@ def main(argv=None) -> int:
     from rclpy.utilities import get_default_context
 
     from deploy_ros.launcher.client import OperatorClient
+    from deploy_ros.launcher.config import RUN_KEYSTORE
     from deploy_ros.launcher.operator import run_operator_key
-    from deploy_ros.model import topics
+    from deploy_ros.launcher.readiness import wait_ready
+    from deploy_ros.security.keys import Keystore
 
+    keystore = args.run_dir / RUN_KEYSTORE
     rclpy.init()
-    client = OperatorClient(get_default_context(), NODE_NAME, operator_key=run_operator_key(args.run_dir))
+    client = OperatorClient(get_default_context(), NODE_NAME, Keystore.load(keystore) if keystore.exists() else None,
+                            run_operator_key(args.run_dir))
     try:
         deadline = time.monotonic() + args.timeout
 
@@ -43,8 +49,9 @@ def main(argv=None) -> int:
                 client.spin(0.1)
             return True
 
-        if not spin_until(client.action.server_is_ready):
-            print(f"no action server {topics.RUN_DEPLOYMENT.name} within {args.timeout:g} s", file=sys.stderr)
+        problem = wait_ready(client, [], args.timeout, lambda: client.spin(0.1), lambda: None)
+        if problem:
+            print(problem, file=sys.stderr)
             return 1
         step = [None]
 
