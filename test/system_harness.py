@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import copy
 import os
-import re
 import sys
 import time
 from collections import Counter
@@ -18,6 +17,7 @@ from pathlib import Path
 
 import yaml
 
+from deploy_ros.launcher.processes import read_process_table
 from deploy_ros.model import topics
 from deploy_ros.model.timebase import from_sec_nanosec
 from deploy_ros.nodes.qos import topic_qos
@@ -70,7 +70,8 @@ def running(seen) -> bool:
 
 
 def started_pids(launcher) -> dict:
-    return {m[1]: int(m[2]) for m in re.finditer(r"^started (\w+) \(\w+\) pid (\d+)$", launcher.output(), re.M)}
+    """The pids of the node processes of `deploy-ros launch`, by name, from its run's node table."""
+    return {name: entry.pid for name, entry in read_process_table(launcher.run_dir).items()}
 
 
 # The test machine (2 cores) runs eight processes per test, often beside other work: allow a
@@ -128,27 +129,62 @@ def system_config(tmp_path: Path, overrides: dict | None = None, uncoil_rate: fl
 
 
 def launch(spawn, config: Path, run_dir: Path, *extra: str):
-    """`deploy-ros launch CONFIG --run-dir RUN_DIR` as a child of the test (its `run_dir` noted)."""
+    """`deploy-ros launch CONFIG --run-dir RUN_DIR` as a child of the test (its `config` and `run_dir` noted)."""
     process = spawn([str(DEPLOY_ROS), "launch", str(config), "--run-dir", str(run_dir), *extra],
                     name="deploy-ros launch")
-    process.run_dir = Path(run_dir)
+    process.config, process.run_dir = Path(config), Path(run_dir)
     return process
 
 
+def wait_ready(ros_node, launcher, timeout: float = 60.0) -> None:
+    """Wait, spinning the test's node too, with the launcher's readiness wait (what `deploy-ros
+    launch` waits for before its goal) on an OperatorClient of the run (its keystore, its sequence);
+    fail with what is missing, or at once if `deploy-ros launch` exits."""
+    from deploy_ros.launcher.client import OperatorClient
+    from deploy_ros.launcher.config import RUN_KEYSTORE, load_launch_config
+    from deploy_ros.launcher.deployment import sequencer_sequence
+    from deploy_ros.launcher.readiness import wait_ready as run_ready
+    from deploy_ros.security.keys import Keystore
+
+    wait_prepared(launcher)
+    config = load_launch_config(launcher.config)
+    sequence = sequencer_sequence(config)
+    client = OperatorClient(ros_node.context, "test_readiness", Keystore.load(launcher.run_dir / RUN_KEYSTORE),
+                            sequence_checksum=sequence.checksum)
+    try:
+        problem = run_ready(client, [a for members in sequence.actuator_sets.values() for a in members], timeout,
+                            lambda: (client.spin(0.02), ros_node.executor.spin_once(timeout_sec=0.02)),
+                            lambda: f"deploy-ros launch exited ({launcher.poll()})" if launcher.poll() is not None
+                            else None, [spec.name for spec in config.nodes_of("recorder")])
+    finally:
+        client.close()
+    assert problem is None, f"{problem}:\n{launcher.output()}"
+
+
 def operator_requests(ros_node, launcher):
-    """The test as the operator of the launcher's run: requests signed with the run's operator key."""
+    """The test as the operator of the launcher's run: requests signed with the run's operator key
+    (the operator client's requests), once the launcher has made it."""
     from deploy_ros.launcher.operator import run_operator_key
     from deploy_ros.launcher.requests import OperatorRequests
+    wait_prepared(launcher)
     return OperatorRequests(ros_node.node, run_operator_key(launcher.run_dir))
 
 
-def restart_node(spawn, run_dir: Path, name: str, executable: str | None = None):
-    """Start node `name` of a `deploy-ros launch --run-dir RUN_DIR` again as the launcher started
-    it: its module, the structure file, then RUN_DIR/parameters.yaml (the same journal_dir,
-    state_dir and key). `executable` defaults to `name`."""
-    return spawn([sys.executable, "-m", f"deploy_ros.nodes.{executable or name}", "--ros-args",
-                  "-r", f"__node:={name}", "--params-file", str(STRUCTURE),
-                  "--params-file", str(Path(run_dir) / "parameters.yaml")], name=f"{name} again")
+def wait_prepared(launcher, timeout: float = 30.0) -> None:
+    """Wait until `deploy-ros launch` has prepared its run directory (parameters, keystore) and
+    started a node: its node table lists one."""
+    deadline = time.monotonic() + timeout
+    while not started_pids(launcher):
+        if launcher.poll() is not None or time.monotonic() > deadline:
+            raise AssertionError(f"deploy-ros launch started no node (exit {launcher.poll()}):\n{launcher.output()}")
+        time.sleep(0.05)
+
+
+def restart_node(spawn, run_dir: Path, name: str):
+    """Start node `name` of a `deploy-ros launch --run-dir RUN_DIR` again with the command the
+    launcher started it with (its node table's): the same parameter files, journal_dir, state_dir
+    and key."""
+    return spawn(list(read_process_table(run_dir)[name].command), name=f"{name} again")
 
 
 def first_answer(ros_node, send, timeout: float, what: str, answer_within: float = 5.0):
@@ -174,8 +210,14 @@ def first_answer(ros_node, send, timeout: float, what: str, answer_within: float
 
 
 def child_pid(launcher, name: str, timeout: float = 30.0) -> int:
-    """The pid of a node process of `deploy-ros launch`, from its 'started NAME (...) pid N' line."""
-    return int(launcher.wait_for_output(rf"^started {re.escape(name)} \(\w+\) pid (\d+)$", timeout)[1])
+    """The pid of node process `name` of `deploy-ros launch`, once its run's node table lists it."""
+    deadline = time.monotonic() + timeout
+    while name not in started_pids(launcher):
+        if launcher.poll() is not None or time.monotonic() > deadline:
+            raise AssertionError(f"no process {name} in the node table of deploy-ros launch "
+                                 f"(exit {launcher.poll()}):\n{launcher.output()}")
+        time.sleep(0.05)
+    return started_pids(launcher)[name]
 
 
 def wait_exit(launcher, timeout: float) -> int:

@@ -4,9 +4,11 @@
 
     python -m deploy_ros.launcher.goal --run-dir RUN_DIR [--timeout S]
 
-The goal is signed with the operator key of RUN_DIR's keystore (unsigned when the run has none).
-Prints the feedback's step changes and the result; exit 0 when the deployment completed, 1 when
-it did not or no action server answered within the timeout, 2 on bad arguments.
+The goal is signed with the operator key of RUN_DIR's keystore (unsigned when the run has none)
+and sent once the system is ready, by the readiness wait of `deploy-ros launch` (every actuator
+is not checked: the sequence is the sequencer's). Prints the feedback's step changes and the
+result; exit 0 when the deployment completed, 1 when it did not or the system was not ready
+within the timeout, 2 on bad arguments.
 """
 from __future__ import annotations
 
@@ -25,28 +27,31 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     import rclpy
-    from deploy_ros_msgs.action import RunDeployment
-    from rclpy.action import ActionClient
+    from rclpy.utilities import get_default_context
 
+    from deploy_ros.launcher.client import OperatorClient
+    from deploy_ros.launcher.config import RUN_KEYSTORE
     from deploy_ros.launcher.operator import run_operator_key
-    from deploy_ros.launcher.requests import OperatorRequests
-    from deploy_ros.model import topics
+    from deploy_ros.launcher.readiness import wait_ready
+    from deploy_ros.security.keys import Keystore
 
+    keystore = args.run_dir / RUN_KEYSTORE
     rclpy.init()
-    node = rclpy.create_node(NODE_NAME)
+    client = OperatorClient(get_default_context(), NODE_NAME, Keystore.load(keystore) if keystore.exists() else None,
+                            run_operator_key(args.run_dir))
     try:
-        client = ActionClient(node, RunDeployment, topics.RUN_DEPLOYMENT.name)
         deadline = time.monotonic() + args.timeout
 
         def spin_until(done) -> bool:
             while not done():
                 if time.monotonic() > deadline:
                     return False
-                rclpy.spin_once(node, timeout_sec=0.1)
+                client.spin(0.1)
             return True
 
-        if not spin_until(client.server_is_ready):
-            print(f"no action server {topics.RUN_DEPLOYMENT.name} within {args.timeout:g} s", file=sys.stderr)
+        problem = wait_ready(client, [], args.timeout, lambda: client.spin(0.1), lambda: None)
+        if problem:
+            print(problem, file=sys.stderr)
             return 1
         step = [None]
 
@@ -56,12 +61,11 @@ def main(argv=None) -> int:
                 step[0] = feedback.step_index
                 print(f"step {feedback.step_index + 1}/{feedback.step_count} {feedback.step_id}", flush=True)
 
-        sent = client.send_goal_async(OperatorRequests(node, run_operator_key(args.run_dir)).goal(),
-                                      feedback_callback=on_feedback)
+        sent = client.send_goal(feedback_callback=on_feedback)
         if not spin_until(sent.done) or not sent.result().accepted:
             print("the goal was not accepted", file=sys.stderr)
             return 1
-        result_future = sent.result().get_result_async()
+        result_future = client.goal_result()
         if not spin_until(result_future.done):
             print(f"no result within {args.timeout:g} s", file=sys.stderr)
             return 1
@@ -70,7 +74,7 @@ def main(argv=None) -> int:
               + (f"; reason: {result.reason}" if result.reason else ""), flush=True)
         return 0 if result.success else 1
     finally:
-        node.destroy_node()
+        client.close()
         rclpy.try_shutdown()
 
 
