@@ -5,13 +5,13 @@ import math
 
 from deploy_ros_msgs.msg import CoilCommand, CoilState
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 
 from deploy_ros.mock.coil import CoilConfig, CoilMechanismCore
 from deploy_ros.model import topics
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
-    InputRejections, NodeClock, declare, declare_keystore, finite_positive, state_file)
+    InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, finite_positive, load_keystore, state_file,
+    value)
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher
@@ -36,7 +36,7 @@ def jam_extension(value: float) -> float | None:
     return None if value < 0 else float(value)
 
 
-class CoilMechanismNode(Node):
+class CoilMechanismNode(ManagedNode):
     """Mock coil mechanism: uncoils at the commanded drum rate (acceleration limited) up to the
     commanded extension, brakes, then tensions the diagonal cords; a jam can be injected.
 
@@ -68,16 +68,22 @@ class CoilMechanismNode(Node):
         super().__init__("coil_mechanism")
         self._time = NodeClock(self)
         defaults = CoilConfig()
-        config = CoilConfig(**{name: finite_positive(name, declare(self, name, getattr(defaults, name), text))
-                               for name, text in CONFIG_DESCRIPTIONS.items()})
-        keystore = declare_keystore(self, (COIL_MECHANISM,))
-        state_dir = declare(self, "state_dir", "", "directory of the state file; empty = not kept", read_only=True)
-        rate = finite_positive("rate_hz", declare(self, "rate_hz", 20.0, "state rate, Hz"))
-        jam = jam_extension(declare(self, "fault_jam_at_extension", -1.0,
-                                    "jam when uncoiling reaches this extension; < 0 = none"))
+        for name, text in CONFIG_DESCRIPTIONS.items():
+            declare(self, name, getattr(defaults, name), text)
+        declare_key_dir(self)
+        declare(self, "state_dir", "", "directory of the state file; empty = not kept", read_only=True)
+        declare(self, "rate_hz", 20.0, "state rate, Hz")
+        declare(self, "fault_jam_at_extension", -1.0, "jam when uncoiling reaches this extension; < 0 = none")
+
+    def configure(self) -> None:
+        config = CoilConfig(**{name: finite_positive(name, value(self, name)) for name in CONFIG_DESCRIPTIONS})
+        keystore = load_keystore(self, (COIL_MECHANISM,))
+        state_dir = value(self, "state_dir")
+        rate = finite_positive("rate_hz", value(self, "rate_hz"))
+        jam = jam_extension(value(self, "fault_jam_at_extension"))
         self._core = CoilMechanismCore(config, keystore and keystore.public_key(SEQUENCER), jam, state_file(state_dir, self.get_name()))
         self._rejections = InputRejections(self)
-        self.add_on_set_parameters_callback(self._on_parameters)
+        self.watch_parameters(self._on_parameters)
         self._pub = SignedPublisher(self, CoilState, topics.COIL_STATE, keystore, COIL_MECHANISM)
         self.create_subscription(CoilCommand, topics.COIL_COMMAND.name, self._on_command,
                                  topic_qos(topics.COIL_COMMAND))

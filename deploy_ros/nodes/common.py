@@ -1,11 +1,13 @@
-"""Helpers shared by the node shells: declared parameters, the two clock readings, id lists,
-the keystore, durable state files and the report of refused inputs.
+"""Helpers shared by the node shells: the managed-node pattern (ManagedNode), declared
+parameters, the two clock readings, id lists, the keystore, durable state files and the report
+of refused inputs.
 
 Process start and shutdown are deploy_ros.nodes.runner's `run_node`; message translation of
 the sequencing and mock-hardware dataclasses is deploy_ros.nodes.translate.
 """
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from collections import Counter
@@ -15,22 +17,157 @@ from deploy_ros_msgs.msg import InputRejection
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
+from rclpy.lifecycle import Node as LifecycleNode
+from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
 
 from deploy_ros.model import topics
 from deploy_ros.model.timebase import Now, nanoseconds_to_seconds
-from deploy_ros.nodes.qos import topic_qos
+from deploy_ros.nodes.qos import create_topic_publisher
 from deploy_ros.security.keys import KeyFileError, Keystore
 from deploy_ros.sequencing.durable import StateFile
 
-def declare(node, name: str, default, description: str, read_only: bool = False):
-    """Declare one parameter with its default (or a Parameter.Type: no default) and description;
-    return its value (None for a typed parameter left unset)."""
+def declare(node, name: str, default, description: str, read_only: bool = False) -> None:
+    """Declare one parameter with its default (or a Parameter.Type: no default) and description:
+    the one way every node declares its parameters, in its __init__ (read in configure)."""
     node.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=read_only))
+
+
+def value(node, name: str):
+    """A declared parameter's value now (None for a typed parameter left unset)."""
     try:
         return node.get_parameter(name).value
     except ParameterUninitializedException:
         return None
+
+
+class ManagedNode(LifecycleNode):
+    """A lifecycle node (rclpy.lifecycle) with the one pattern of every deploy_ros node.
+
+    __init__ declares the parameters (declare()). on_configure runs `configure()`, which reads
+    and checks them, reads its files and creates the node's entities; a ValueError or OSError
+    there is FAILURE with the reason logged, and whatever it had created is destroyed again.
+    Timers run, subscriptions deliver and the publishers of create_topic_publisher publish only
+    while ACTIVE (`activate()` / `deactivate()`: a node's own extras); cleanup, shutdown and
+    destroy_node call `release()` (files, journals) and destroy every entity configure created.
+    Services and action servers answer from configure on.
+    """
+
+    def __init__(self, name: str):
+        self.active = False
+        self._made: list = []  # entities created by configure(), destroyed by _release()
+        self._parameter_callbacks: list = []
+        super().__init__(name)
+
+    def configure(self) -> None:
+        """Read and check the parameters and files, build the cores, create the entities."""
+        raise NotImplementedError
+
+    def activate(self) -> None:
+        """What the node starts on activation beyond its timers (default: nothing)."""
+
+    def deactivate(self) -> None:
+        """What the node stops on deactivation beyond its timers (default: nothing)."""
+
+    def release(self) -> None:
+        """Close what configure() opened beyond its entities (default: nothing)."""
+
+    def watch_parameters(self, callback) -> None:
+        """An on-set-parameters callback for as long as the node stays configured."""
+        self.add_on_set_parameters_callback(callback)
+        self._parameter_callbacks.append(callback)
+
+    def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
+        """A subscription whose callback runs only while ACTIVE (messages before are dropped)."""
+        return super().create_subscription(msg_type, topic, self._while_active(callback), qos_profile, **kwargs)
+
+    def _while_active(self, callback):
+        """`callback`, run only while ACTIVE, with the arity rclpy reads from it (message, info)."""
+        try:
+            inspect.signature(callback).bind(object())
+        except TypeError:
+            return lambda message, info: callback(message, info) if self.active else None
+        return lambda message: callback(message) if self.active else None
+
+    def _entities(self) -> list:
+        return [*self.publishers, *self.subscriptions, *self.clients, *self.services, *self.timers, *self.guards,
+                *self.waitables]
+
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        before = {id(entity) for entity in self._entities()}
+        try:
+            self.configure()
+        except (ValueError, OSError) as error:
+            self.get_logger().error(f"configure failed: {error}")
+            self._made = [entity for entity in self._entities() if id(entity) not in before]
+            self._release()
+            return TransitionCallbackReturn.FAILURE
+        self._made = [entity for entity in self._entities() if id(entity) not in before]
+        for timer in self._timers_made():
+            timer.cancel()
+        return super().on_configure(state)
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        result = super().on_activate(state)  # the lifecycle publishers first: activate() may publish
+        self.active = True
+        for timer in self._timers_made():
+            timer.reset()
+        self.activate()
+        return result
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self._stop()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        self._release()
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        self._stop()
+        self._release()
+        return super().on_shutdown(state)
+
+    def on_error(self, state) -> TransitionCallbackReturn:
+        self._stop()
+        self._release()
+        return super().on_error(state)
+
+    def destroy_node(self):
+        self._stop()
+        self._release()
+        return super().destroy_node()
+
+    def _timers_made(self) -> list:
+        timers = {id(timer) for timer in self.timers}
+        return [entity for entity in self._made if id(entity) in timers]
+
+    def _stop(self) -> None:
+        if self.active:
+            self.active = False
+            self.deactivate()
+            for timer in self._timers_made():
+                timer.cancel()
+
+    def _release(self) -> None:
+        if not self._made and not self._parameter_callbacks:
+            return
+        self.release()
+        for callback in self._parameter_callbacks:
+            self.remove_on_set_parameters_callback(callback)
+        self._parameter_callbacks = []
+        made, self._made = self._made, []
+        for kind, destroy in ((self.publishers, self.destroy_publisher),
+                              (self.subscriptions, self.destroy_subscription), (self.clients, self.destroy_client),
+                              (self.services, self.destroy_service), (self.timers, self.destroy_timer),
+                              (self.guards, self.destroy_guard_condition)):
+            mine = {id(entity) for entity in made}
+            for entity in [e for e in kind if id(e) in mine]:
+                destroy(entity)
+        waitables = {id(entity) for entity in self.waitables}
+        for entity in made:
+            if id(entity) in waitables:
+                entity.destroy()
 
 
 def string_list(value) -> list[str]:
@@ -49,11 +186,16 @@ def finite_positive(name: str, value: float, allow_zero: bool = False) -> float:
     return float(value)
 
 
-def declare_keystore(node, principals: tuple[str, ...] = ()) -> Keystore | None:
-    """The keystore of the read-only `key_dir` parameter ("" = authentication off), with the
-    private keys of `principals` checked loadable now; ValueError with the reason."""
-    path = declare(node, "key_dir", "", "keystore directory (public keys, this node's private keys); "
-                   "empty = authentication off", read_only=True)
+def declare_key_dir(node) -> None:
+    """Declare the read-only `key_dir` parameter (the keystore; "" = authentication off)."""
+    declare(node, "key_dir", "", "keystore directory (public keys, this node's private keys); "
+            "empty = authentication off", read_only=True)
+
+
+def load_keystore(node, principals: tuple[str, ...] = ()) -> Keystore | None:
+    """The keystore of the `key_dir` parameter (None when ""), with the private keys of
+    `principals` checked loadable now; ValueError with the reason."""
+    path = value(node, "key_dir")
     if not path:
         return None
     try:
@@ -78,8 +220,7 @@ class InputRejections:
 
     def __init__(self, node, log_period_s: float = 2.0, rate_hz: float = 20.0, burst: int = 20):
         self._node = node
-        self._publisher = node.create_publisher(InputRejection, topics.INPUT_REJECTIONS.name,
-                                                topic_qos(topics.INPUT_REJECTIONS))
+        self._publisher = create_topic_publisher(node, InputRejection, topics.INPUT_REJECTIONS)
         self._log_period_s, self._rate_hz, self._burst = log_period_s, rate_hz, burst
         self._count = 0
         self._logged_at: dict[str, float] = {}
@@ -148,10 +289,11 @@ class NodeClock:
     def now(self) -> Now:
         return Now(steady=self.steady(), stamp=self.stamp())
 
-    def create_timer(self, period_s: float, callback):
+    def create_timer(self, period_s: float, callback, callback_group=None):
         """A timer of the node that runs on the steady base (the ROS clock under sim time)."""
-        return self._node.create_timer(period_s, callback, clock=None if self.sim_time else self._steady)
+        return self._node.create_timer(period_s, callback, callback_group=callback_group,
+                                       clock=None if self.sim_time else self._steady)
 
 
-__all__ = ["InputRejections", "NodeClock", "Parameter", "declare", "declare_keystore", "finite_positive",
-           "state_file", "string_list"]
+__all__ = ["InputRejections", "ManagedNode", "NodeClock", "Parameter", "TransitionCallbackReturn", "declare",
+           "declare_key_dir", "finite_positive", "load_keystore", "state_file", "string_list", "value"]

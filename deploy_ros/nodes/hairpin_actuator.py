@@ -3,14 +3,14 @@ from __future__ import annotations
 
 from deploy_ros_msgs.msg import ActuatorAck, ActuatorStatus, ReleaseCommand
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 
 from deploy_ros.mock.hairpin import DEFAULT_ACTUATORS, HairpinActuatorCore, HairpinConfig, HairpinFaults
 from deploy_ros.model import topics
 from deploy_ros.model.messages import AckResult
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
-    InputRejections, NodeClock, Parameter, declare, declare_keystore, finite_positive, state_file, string_list)
+    InputRejections, ManagedNode, NodeClock, Parameter, declare, declare_key_dir, finite_positive, load_keystore,
+    state_file, string_list, value)
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher
@@ -48,7 +48,7 @@ def faults_by_actuator(actuator_ids, stuck: str, late: str, late_s: float, nack:
         for actuator in actuator_ids}
 
 
-class HairpinActuatorNode(Node):
+class HairpinActuatorNode(ManagedNode):
     """Mock hairpin release actuators: release only on a valid ARM then FIRE (same arm_token,
     inside the arm window, authenticated when a key is set), after a latency.
 
@@ -91,9 +91,28 @@ class HairpinActuatorNode(Node):
     def __init__(self):
         super().__init__("hairpin_actuator")
         self._time = NodeClock(self)
-        ids = string_list(declare(self, "actuator_ids", DEFAULT_ACTUATORS, "actuators hosted by this node"))
-        sets = declare(self, "set_ids", Parameter.Type.STRING_ARRAY,
-                       "hairpin set of each actuator (default: set<k> of set<k>_arm<a>)")
+        declare(self, "actuator_ids", DEFAULT_ACTUATORS, "actuators hosted by this node")
+        declare(self, "set_ids", Parameter.Type.STRING_ARRAY, "hairpin set of each actuator (default: set<k> of set<k>_arm<a>)")
+        declare(self, "arm_window_s", 2.0, "ARM validity, s")
+        declare(self, "release_latency_s", 0.1, "FIRE to hairpin out, s")
+        declare(self, "future_tolerance_s", 0.5, "command stamp ahead of this clock allowed, s")
+        declare(self, "max_command_lifetime_s", MAX_COMMAND_LIFETIME_S, "longest expires - stamp of a command, s")
+        declare_key_dir(self)
+        declare(self, "state_dir", "", "directory of the actuators' state files; empty = not kept", read_only=True)
+        declare(self, "status_rate_hz", 2.0, "status rate, Hz")
+        declare(self, "tick_rate_hz", 50.0, "core tick rate, Hz")
+        for name, default, text in (
+                ("fault_stuck", "", "comma-separated ids: FIRE accepted, never released"),
+                ("fault_late", "", "comma-separated ids released fault_late_s late"),
+                ("fault_late_s", 1.0, "extra release latency of fault_late ids, s"),
+                ("fault_nack", "", "comma-separated ids answering FIRE with a NACK"),
+                ("fault_nack_result", "FAILED", "FAILED or REJECTED"),
+                ("fault_lose_ack", "", "comma-separated ids whose acks are lost")):
+            declare(self, name, default, text)
+
+    def configure(self) -> None:
+        ids = string_list(value(self, "actuator_ids"))
+        sets = value(self, "set_ids")
         sets = string_list(sets) if sets is not None else [i.split("_arm")[0] for i in ids]
         if not ids:
             raise ValueError("parameter actuator_ids is empty: this node would host no actuator")
@@ -101,43 +120,31 @@ class HairpinActuatorNode(Node):
             raise ValueError(f"parameter actuator_ids lists an id twice: {ids}")
         if len(sets) != len(ids):
             raise ValueError(f"parameter set_ids has {len(sets)} entries for {len(ids)} actuator_ids")
-        window = finite_positive("arm_window_s", declare(self, "arm_window_s", 2.0, "ARM validity, s"))
-        latency = finite_positive("release_latency_s", declare(
-            self, "release_latency_s", 0.1, "FIRE to hairpin out, s"), allow_zero=True)
-        future = finite_positive("future_tolerance_s", declare(
-            self, "future_tolerance_s", 0.5, "command stamp ahead of this clock allowed, s"), allow_zero=True)
-        lifetime = finite_positive("max_command_lifetime_s", declare(
-            self, "max_command_lifetime_s", MAX_COMMAND_LIFETIME_S, "longest expires - stamp of a command, s"))
-        keystore = declare_keystore(self, tuple(ids))
+        window = finite_positive("arm_window_s", value(self, "arm_window_s"))
+        latency = finite_positive("release_latency_s", value(self, "release_latency_s"), allow_zero=True)
+        future = finite_positive("future_tolerance_s", value(self, "future_tolerance_s"), allow_zero=True)
+        lifetime = finite_positive("max_command_lifetime_s", value(self, "max_command_lifetime_s"))
+        keystore = load_keystore(self, tuple(ids))
         key = keystore and keystore.public_key(SEQUENCER)
-        state_dir = declare(self, "state_dir", "", "directory of the actuators' state files; empty = not kept",
-                            read_only=True)
-        status_rate = finite_positive("status_rate_hz", declare(self, "status_rate_hz", 2.0, "status rate, Hz"))
-        tick_rate = finite_positive("tick_rate_hz", declare(self, "tick_rate_hz", 50.0, "core tick rate, Hz"))
-        fault_values = {
-            "fault_stuck": declare(self, "fault_stuck", "", "comma-separated ids: FIRE accepted, never released"),
-            "fault_late": declare(self, "fault_late", "", "comma-separated ids released fault_late_s late"),
-            "fault_late_s": declare(self, "fault_late_s", 1.0, "extra release latency of fault_late ids, s"),
-            "fault_nack": declare(self, "fault_nack", "", "comma-separated ids answering FIRE with a NACK"),
-            "fault_nack_result": declare(self, "fault_nack_result", "FAILED", "FAILED or REJECTED"),
-            "fault_lose_ack": declare(self, "fault_lose_ack", "", "comma-separated ids whose acks are lost"),
-        }
-        self._fault_values = fault_values
+        state_dir = value(self, "state_dir")
+        status_rate = finite_positive("status_rate_hz", value(self, "status_rate_hz"))
+        tick_rate = finite_positive("tick_rate_hz", value(self, "tick_rate_hz"))
+        fault_values = {name: value(self, name) for name in FAULT_PARAMETERS}
         faults = faults_by_actuator(ids, **{name.removeprefix("fault_"): fault_values[name] for name in CORE_FAULTS})
         self._acks_lost = hosted_ids("fault_lose_ack", fault_values["fault_lose_ack"], ids)
+        self._fault_values = fault_values
         self._cores = {i: HairpinActuatorCore(HairpinConfig(i, s, window, latency, future, lifetime), key, faults[i],
                                               state_file(state_dir, i))
                        for i, s in zip(ids, sets)}
         self._last_state = {}
         self._rejections = InputRejections(self)
-        self.add_on_set_parameters_callback(self._on_parameters)
+        self.watch_parameters(self._on_parameters)
         self._ack_pub = SignedPublisher(self, ActuatorAck, topics.ACTUATOR_ACK, keystore, *ids)
         self._status_pub = SignedPublisher(self, ActuatorStatus, topics.ACTUATOR_STATUS, keystore, *ids)
         self.create_subscription(ReleaseCommand, topics.RELEASE_COMMAND.name, self._on_command,
                                  topic_qos(topics.RELEASE_COMMAND))
         self._time.create_timer(1.0 / tick_rate, self._tick)
         self._time.create_timer(1.0 / status_rate, self._publish_all_status)
-        self._publish_all_status()
         self.get_logger().info(f"hosting {', '.join(f'{i} ({s})' for i, s in zip(ids, sets))}; "
                                f"authentication {'on' if key else 'off'}")
         for actuator, core in self._cores.items():
@@ -146,6 +153,9 @@ class HairpinActuatorNode(Node):
         if not state_dir:
             self.get_logger().warn("state_dir is empty: a restart forgets released hairpins and the command "
                                    "counter (old commands could be replayed)")
+
+    def activate(self) -> None:
+        self._publish_all_status()
 
     def _on_parameters(self, params) -> SetParametersResult:
         updates = {p.name: p.value for p in params if p.name in FAULT_PARAMETERS}

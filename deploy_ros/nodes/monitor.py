@@ -6,19 +6,19 @@ from collections.abc import Mapping
 
 from deploy_ros_msgs.msg import DivergenceReport, SequenceState, StructureConfiguration
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
 
 from deploy_ros.model import topics
 from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.diagnostics import diagnostic_statuses
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
 from deploy_ros.nodes import translate
-from deploy_ros.nodes.common import InputRejections, NodeClock, declare, declare_keystore, finite_positive
+from deploy_ros.nodes.common import (
+    InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, finite_positive, load_keystore, value)
 from deploy_ros.nodes.convert import decode_configuration, decode_stream_head
-from deploy_ros.nodes.qos import topic_qos
+from deploy_ros.nodes.qos import create_topic_publisher
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription
-from deploy_ros.nodes.structure_params import declare_structure
+from deploy_ros.nodes.structure_params import declare_structure, read_structure
 from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.plan import DeploymentPlan
 from deploy_ros.security.keys import MONITOR, PREDICTOR, SENSOR, SEQUENCER
@@ -51,19 +51,24 @@ def config_parameters(defaults: MonitorConfig) -> dict[str, object]:
 def nest(flat: Mapping[str, object]) -> dict:
     """Dotted names back into the nested plain data MonitorConfig.from_mapping takes."""
     nested: dict = {}
-    for name, value in flat.items():
+    for name, item in flat.items():
         *path, leaf = name.split(".")
         level = nested
         for key in path:
             level = level.setdefault(key, {})
-        level[leaf] = value
+        level[leaf] = item
     return nested
 
 
-def monitor_config(node) -> MonitorConfig:
-    """Declare every monitor parameter (defaults: MonitorConfig's) and build the config."""
-    values = {name: declare(node, name, default, "see deploy_ros.monitoring.monitor.MonitorConfig")
-              for name, default in config_parameters(MonitorConfig()).items()}
+def declare_monitor_config(node) -> None:
+    """Declare every monitor parameter (defaults: MonitorConfig's)."""
+    for name, default in config_parameters(MonitorConfig()).items():
+        declare(node, name, default, "see deploy_ros.monitoring.monitor.MonitorConfig")
+
+
+def read_monitor_config(node) -> MonitorConfig:
+    """The MonitorConfig of the node's parameters; ValueError with the reason."""
+    values = {name: value(node, name) for name in config_parameters(MonitorConfig())}
     try:
         return MonitorConfig.from_mapping(nest(values))
     except (TypeError, ValueError) as error:
@@ -77,7 +82,7 @@ def gate_settled(verdict, sequence_step: int | None):
     return verdict
 
 
-class MonitorNode(Node):
+class MonitorNode(ManagedNode):
     """Judges each measured configuration against the admissible paths of the step the predictor
     streams: shape, arm symmetry, stalls and the predictor's timing envelope; STALE when data
     stops; step settling when every arm is seen latched.
@@ -117,22 +122,28 @@ class MonitorNode(Node):
     def __init__(self):
         super().__init__("monitor")
         self._time = NodeClock(self)
-        module, sequence = declare_structure(self)
+        declare_structure(self)
+        declare_monitor_config(self)
+        declare(self, "rate_hz", 10.0, "DivergenceReport rate, Hz")
+        declare(self, "diagnostics_rate_hz", 1.0, "/diagnostics rate, Hz")
+        declare(self, "hardware_id", "", "hardware_id of the diagnostic statuses")
+        declare_key_dir(self)
+
+    def configure(self) -> None:
+        module, sequence = read_structure(self)
         self._n_squares = module.n
         self._core = DivergenceMonitor(AdmissiblePaths(DeploymentPlan(module, sequence.steps, 1.0)),
-                                       monitor_config(self))
-        rate = finite_positive("rate_hz", declare(self, "rate_hz", 10.0, "DivergenceReport rate, Hz"))
-        diagnostics_rate = finite_positive("diagnostics_rate_hz", declare(
-            self, "diagnostics_rate_hz", 1.0, "/diagnostics rate, Hz"))
-        self._hardware_id = declare(self, "hardware_id", "", "hardware_id of the diagnostic statuses")
+                                       read_monitor_config(self))
+        rate = finite_positive("rate_hz", value(self, "rate_hz"))
+        diagnostics_rate = finite_positive("diagnostics_rate_hz", value(self, "diagnostics_rate_hz"))
+        self._hardware_id = value(self, "hardware_id")
         self._sequence_step: int | None = None
         self._states = SequenceStateFilter(future_tolerance_s=self._core.config.future_tolerance_s)
         self._rejections = InputRejections(self)
         self._verdict = None
-        keystore = declare_keystore(self, (MONITOR,))
+        keystore = load_keystore(self, (MONITOR,))
         self._report_pub = SignedPublisher(self, DivergenceReport, topics.DIVERGENCE, keystore, MONITOR)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
-                                                      topic_qos(topics.DIAGNOSTICS))
+        self._diagnostics_pub = create_topic_publisher(self, DiagnosticArray, topics.DIAGNOSTICS)
         future = self._core.config.future_tolerance_s
         for message_type, topic, callback, sender, raw in (
                 (StructureConfiguration, topics.EXPECTED_CONFIGURATION, self._on_expected, PREDICTOR, True),

@@ -24,7 +24,7 @@ class PacedLoop:
         self._context = node.context
         self._stopping = threading.Event()
         self._error: BaseException | None = None
-        self._report = node.create_guard_condition(self._raise_error)
+        self.report = node.create_guard_condition(self._raise_error)  # the node's: destroyed by its owner
         self._thread = threading.Thread(target=self._run, name=f"{node.get_name()}_paced_loop", daemon=True)
         self._thread.start()
 
@@ -36,7 +36,7 @@ class PacedLoop:
             except Exception as error:  # noqa: BLE001 - handed to the executor's thread
                 if self._context.ok() and not self._stopping.is_set():
                     self._error = error
-                    self._report.trigger()
+                    self.report.trigger()
                 return
             deadline += self._period_s
             now = time.monotonic()

@@ -6,17 +6,16 @@ import threading
 
 import numpy as np
 from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfiguration
-from rclpy.node import Node
 
 from deploy_ros.model import topics
 from deploy_ros.model.structure import ARMS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC
 from deploy_ros.nodes import translate
-from deploy_ros.nodes.common import InputRejections, NodeClock, declare, declare_keystore
+from deploy_ros.nodes.common import InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, load_keystore, value
 from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration
 from deploy_ros.nodes.pacing import PacedLoop
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
-from deploy_ros.nodes.structure_params import declare_plan
+from deploy_ros.nodes.structure_params import declare_plan, read_plan
 from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings, ReleaseObserver, ScaledTiming
 from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.stream import PredictionStream
@@ -25,7 +24,7 @@ from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.liveness import ReleaseInstants
 
 
-class PredictorNode(Node):
+class PredictorNode(ManagedNode):
     """Expected configuration along the running sequence, from the kinematics core.
 
     Subscribes: /deploy/sequence_state (deploy_ros_msgs/SequenceState): step, stage, state;
@@ -66,15 +65,24 @@ class PredictorNode(Node):
     def __init__(self):
         super().__init__("predictor")
         self._time = NodeClock(self)
-        rate = self.declare_parameter("rate_hz", 50.0).value
+        declare(self, "rate_hz", 50.0, "expected configuration rate, Hz (up to 1000)")
+        declare_plan(self)
+        for name, default in vars(EnvelopeSettings()).items():
+            declare(self, f"envelope.{name}", default, "see EnvelopeSettings")
+        declare(self, "learn", True, "learn the time scale from the releases seen")
+        declare_key_dir(self)
+        self._loop: PacedLoop | None = None
+
+    def configure(self) -> None:
+        rate = value(self, "rate_hz")
         if not (math.isfinite(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
-        self.plan, self.sequence = declare_plan(self)
+        self._rate_hz = rate
+        self.plan, self.sequence = read_plan(self)
         self._model_timing = self.plan.timing
-        settings = EnvelopeSettings(**{name: declare(self, f"envelope.{name}", default, "see EnvelopeSettings")
-                                       for name, default in vars(EnvelopeSettings()).items()})
+        settings = EnvelopeSettings(**{name: value(self, f"envelope.{name}") for name in vars(EnvelopeSettings())})
         self._envelopes = EnvelopeModel(self.plan.timing, len(self.plan.scheme), settings)
-        self._learn = declare(self, "learn", True, "learn the time scale from the releases seen")
+        self._learn = value(self, "learn")
         self._paths = AdmissiblePaths(self.plan)
         self._observer = ReleaseObserver(np.hypot(SENSOR_NOISE_SPEC, SENSOR_BIAS_SPEC))
         self._states = SequenceStateFilter(self.sequence.checksum)
@@ -89,7 +97,7 @@ class PredictorNode(Node):
         self._stream = PredictionStream(self.plan)
         self._encoders = {step_id: ConfigurationEncoder(ARMS, self.plan.module.n, step_id)
                           for step_id in {"", *(step.id for step in self.plan.steps)}}
-        keystore = declare_keystore(self, (PREDICTOR,))
+        keystore = load_keystore(self, (PREDICTOR,))
         self._pub = SignedPublisher(self, StructureConfiguration, topics.EXPECTED_CONFIGURATION, keystore,
                                     PREDICTOR)
         SignedSubscription(self, SequenceState, topics.SEQUENCE_STATE, self._on_state, keystore, SEQUENCER,
@@ -101,13 +109,16 @@ class PredictorNode(Node):
                                keystore, SENSOR, self._time.stamp, self._rejections, deliver_raw=True)
         if self._time.sim_time:
             self._time.create_timer(1.0 / rate, self._publish)
-        else:
-            self._loop = PacedLoop(self, rate, self._publish)
 
-    def destroy_node(self):
-        if hasattr(self, "_loop"):
+    def activate(self) -> None:
+        if not self._time.sim_time:
+            self._loop = PacedLoop(self, self._rate_hz, self._publish)
+
+    def deactivate(self) -> None:
+        if self._loop is not None:
             self._loop.stop()
-        super().destroy_node()
+            self.destroy_guard_condition(self._loop.report)
+            self._loop = None
 
     def _on_status(self, msg: ActuatorStatus) -> None:
         with self._lock:

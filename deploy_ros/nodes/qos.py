@@ -1,4 +1,4 @@
-"""rclpy QoS profiles for the interface plan of deploy_ros.model.topics."""
+"""rclpy QoS profiles for the interface plan of deploy_ros.model.topics, and its publishers."""
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -27,3 +27,10 @@ def qos_profile(spec: QosSpec) -> QoSProfile:
 def topic_qos(topic) -> QoSProfile:
     """The QoSProfile of a deploy_ros.model.topics.Topic, e.g. topic_qos(topics.COIL_STATE)."""
     return qos_profile(topic.qos)
+
+
+def create_topic_publisher(node, message_type, topic):
+    """A publisher of `topic` with its QoS: a lifecycle publisher (silent unless ACTIVE) on a
+    lifecycle node, a plain one on another (a test's or the soak's node)."""
+    create = getattr(node, "create_lifecycle_publisher", node.create_publisher)
+    return create(message_type, topic.name, topic_qos(topic))

@@ -10,13 +10,11 @@ from collections import Counter
 from datetime import datetime, timezone
 from pathlib import Path
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.node import Node
 
 from deploy_ros.model import topics
 from deploy_ros.model.files import config_path
-from deploy_ros.nodes.common import NodeClock
+from deploy_ros.nodes.common import ManagedNode, NodeClock, declare, value
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.recording.schema import split_type_name
@@ -50,7 +48,7 @@ def message_class(type_name: str):
         raise ValueError(f"message type {type_name} is not installed (rebuild the interfaces: make setup)") from None
 
 
-class RecorderNode(Node):
+class RecorderNode(ManagedNode):
     """Records raw CDR of every topic of deploy_ros.model.topics.TOPICS with the topic's QoS (and
     /rosout) into an MCAP file; the launch configuration, structure and sequence files are
     embedded as metadata.
@@ -69,20 +67,28 @@ class RecorderNode(Node):
 
     def __init__(self):
         super().__init__("recorder")
-        niceness = self._declare("niceness", 10, "added to the nice value: the control nodes come first")
+        declare(self, "niceness", 10, "added to the nice value: the control nodes come first")
+        declare(self, "run_name", "run", "names the run in the file name and metadata")
+        declare(self, "output_path", "", f"MCAP file; empty = {DEFAULT_DIRECTORY}/<run_name>-<UTC start>.mcap")
+        for _, name, default, what in EMBEDDED_FILES:
+            declare(self, name, str(config_path(default)), f"{what}, embedded in the recording")
+        declare(self, "record_rosout", True, "record /rosout")
+        self._writer: RunWriter | None = None
+        self._reniced = False
+
+    def configure(self) -> None:
+        niceness = value(self, "niceness")
         if isinstance(niceness, bool) or not isinstance(niceness, int) or not 0 <= niceness <= 19:
             raise ValueError(f"parameter niceness = {niceness!r} must be an integer in 0..19")
-        os.nice(niceness)
         started = datetime.now(timezone.utc)
-        run_name = self._declare("run_name", "run", "names the run in the file name and metadata")
-        output = self._declare("output_path", "", f"MCAP file; empty = {DEFAULT_DIRECTORY}/<run_name>-<UTC start>.mcap")
-        embedded = {}
-        for metadata, name, default, what in EMBEDDED_FILES:
-            path = self._declare(name, str(config_path(default)), f"{what}, embedded in the recording")
-            embedded[metadata] = _file_metadata(name, path)
-        recorded = topics.TOPICS + ((ROSOUT,) if self._declare("record_rosout", True, "record /rosout") else ())
+        run_name, output = value(self, "run_name"), value(self, "output_path")
+        embedded = {metadata: _file_metadata(name, value(self, name)) for metadata, name, _, _ in EMBEDDED_FILES}
+        recorded = topics.TOPICS + ((ROSOUT,) if value(self, "record_rosout") else ())
         path = Path(output) if output else run_file_path(DEFAULT_DIRECTORY, run_name, started)
         classes = {topic.name: message_class(topic.type) for topic in recorded}
+        if not self._reniced:  # once per process: a nice value only goes up
+            os.nice(niceness)
+            self._reniced = True
 
         self._received: Counter = Counter()
         self._lost: Counter = Counter()
@@ -103,9 +109,6 @@ class RecorderNode(Node):
         NodeClock(self).create_timer(WAKE_PERIOD_S, lambda: None)  # steady: a clock step does not stop it
         self.get_logger().info(f"recording {len(recorded)} topics to {path}")
 
-    def _declare(self, name: str, default, description: str):
-        return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
-
     def _on_message(self, topic: str, data: bytes, info: dict) -> None:
         self._received[topic] += 1
         received = info["received_timestamp"]
@@ -115,7 +118,7 @@ class RecorderNode(Node):
     def _on_lost(self, topic: str, status) -> None:
         self._lost[topic] += status.total_count_change
 
-    def destroy_node(self):
+    def release(self) -> None:
         """Write the recorder's statistics, drain the queue and close the file (summary included)."""
         if self._writer is not None:
             writer, self._writer = self._writer, None
@@ -131,7 +134,6 @@ class RecorderNode(Node):
                 f"recorder: closed {writer.path}: {sum(writer.stats.written.values())} messages written, "
                 f"{sum(dropped.values())} dropped, {sum(self._lost.values())} lost in DDS; "
                 f"CPU {cpu_s:.2f} s over {wall_s:.1f} s ({100 * cpu_s / max(wall_s, 1e-9):.1f} %)", flush=True)
-        super().destroy_node()
 
 
 def _file_metadata(parameter: str, path: str) -> dict[str, str]:

@@ -9,9 +9,10 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 
 
-def run_node(node_class, args=None) -> None:
-    """Construct node_class() and spin it until Ctrl-C or SIGTERM. A bad configuration at
-    construction exits 2 with the reason; an error inside a callback surfaces with its traceback.
+def run_node(node_class, args=None, executor_class=None) -> None:
+    """Construct node_class() and spin it (on an executor_class(), default a single thread) until Ctrl-C
+    or SIGTERM. A managed node waits UNCONFIGURED for its lifecycle manager (nodes/lifecycle_manager.py);
+    an error at construction exits 2 with the reason; one inside a callback surfaces with its traceback.
 
     Python-level handlers that only take note are installed before rclpy.init, whose own handlers
     (which end the spin) chain to them: Python's default SIGINT handler would otherwise raise
@@ -28,7 +29,7 @@ def run_node(node_class, args=None) -> None:
         rclpy.try_shutdown()
         sys.exit(2)
     try:
-        rclpy.spin(node)
+        rclpy.spin(node, executor=executor_class() if executor_class else None)
     except ExternalShutdownException:
         pass
     except RuntimeError:

@@ -11,7 +11,6 @@ from deploy_ros_msgs.msg import (
     SequenceState)
 from deploy_ros_msgs.srv import ConfirmStep, OperatorCommand, ValidateSequence
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.node import Node
 from rclpy.task import Future
 
 from deploy_ros.model import topics
@@ -20,11 +19,12 @@ from deploy_ros.model.messages import EventCode, SequencerState, Severity
 from deploy_ros.model.timebase import Now
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
-    InputRejections, NodeClock, Parameter, declare, declare_keystore, finite_positive, string_list)
-from deploy_ros.nodes.qos import topic_qos
+    InputRejections, ManagedNode, NodeClock, Parameter, declare, declare_key_dir, finite_positive, load_keystore,
+    string_list, value)
+from deploy_ros.nodes.qos import create_topic_publisher
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
-from deploy_ros.nodes.structure_params import declare_limits, declare_module
+from deploy_ros.nodes.structure_params import declare_limits, declare_module, read_limits, read_module
 from deploy_ros.planning.admissibility import release_order_problems
 from deploy_ros.security.auth import sign_command
 from deploy_ros.security.keys import COIL_MECHANISM, MONITOR, OPERATOR, SEQUENCER
@@ -38,6 +38,9 @@ from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, RELEASE
 ACTIVE = (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM, SequencerState.HOLD)
 TERMINAL = (SequencerState.COMPLETE, SequencerState.ABORTED)
 REACTIONS = ("hold", "abort")
+REACTION_PARAMETERS = (("warn", "hold", " or continue"), ("fatal", "abort", ""), ("stale", "hold", " or continue"),
+                       ("settle_timeout", "abort", ""))
+"""The reaction_<name> parameters of the ReactionPolicy: name, default, what else it may be."""
 
 
 def attributed(outputs: Outputs, caller: str) -> Outputs:
@@ -60,7 +63,7 @@ class _Run:
     result: RunDeployment.Result | None = None
 
 
-class SequencerNode(Node):
+class SequencerNode(ManagedNode):
     """Runs a deployment sequence: validates it, then per step commands the coil mechanism or
     ARMs and FIREs every hairpin actuator of the set, waits for acknowledgements and for the
     monitor's step_settled, and goes to a safe state on any failure (SequencerCore).
@@ -128,44 +131,52 @@ class SequencerNode(Node):
     def __init__(self):
         super().__init__("sequencer")
         self._time = NodeClock(self)
-        self._sequence_file = declare(self, "sequence_file", str(DEFAULT_SEQUENCE),
-                                      "deployment sequence loaded at start")
-        known = declare(self, "known_actuators", Parameter.Type.STRING_ARRAY,
-                        "actuator inventory (unset = not checked)")
+        declare(self, "sequence_file", str(DEFAULT_SEQUENCE), "deployment sequence loaded at start")
+        declare(self, "known_actuators", Parameter.Type.STRING_ARRAY, "actuator inventory (unset = not checked)")
+        declare(self, "journal_dir", "", "journal directory; empty = new temporary directory", read_only=True)
+        declare_key_dir(self)
+        declare_module(self)
+        declare_limits(self)
+        for name, default, extra in REACTION_PARAMETERS:
+            declare(self, f"reaction_{name}", default, f"hold or abort{extra}")
+        declare(self, "monitor_timeout_s", 1.0, "monitor silent or measurements older than this = STALE, s")
+        declare(self, "future_tolerance_s", 0.5, "input stamp ahead of this clock allowed, s")
+        declare(self, "actuator_timeout_s", 2.0, "actuator status older than this = lost, s; 0 = off")
+        declare(self, "reaction_actuator_lost", "abort", "hold or abort")
+        declare(self, "start_timeout_s", 5.0, "a goal waits this long for actuators, coil and monitor to report, s")
+        declare(self, "tick_rate_hz", 20.0, "core tick rate, Hz")
+        declare(self, "state_rate_hz", 2.0, "state rate, Hz")
+        self._journal: Journal | None = None
+
+    def configure(self) -> None:
+        self._sequence_file = value(self, "sequence_file")
+        known = value(self, "known_actuators")
         self._known = None if known is None else string_list(known)
-        journal_dir = declare(self, "journal_dir", "", "journal directory; empty = new temporary directory",
-                              read_only=True)
+        journal_dir = value(self, "journal_dir")
         self._journal_dir = Path(journal_dir) if journal_dir else Path(tempfile.mkdtemp(prefix="deploy_ros_journal_"))
-        self._keystore = declare_keystore(self, (SEQUENCER,))
+        self._keystore = load_keystore(self, (SEQUENCER,))
         self._key = self._keystore and self._keystore.private_key(SEQUENCER)
-        self._module, self._limits = declare_module(self), declare_limits(self)
-        reactions = {name: declare(self, f"reaction_{name}", default, f"hold or abort{extra}")
-                     for name, default, extra in (("warn", "hold", " or continue"), ("fatal", "abort", ""),
-                                                  ("stale", "hold", " or continue"),
-                                                  ("settle_timeout", "abort", ""))}
+        self._module, self._limits = read_module(self), read_limits(self)
+        reactions = {name: value(self, f"reaction_{name}") for name, _, _ in REACTION_PARAMETERS}
         try:
             self._policy = ReactionPolicy(**reactions)
         except ValueError as error:
             raise ValueError(f"reaction parameters {reactions}: {error}") from None
-        self._monitor_timeout_s = finite_positive("monitor_timeout_s", declare(
-            self, "monitor_timeout_s", 1.0, "monitor silent or measurements older than this = STALE, s"))
-        self._future_tolerance_s = finite_positive("future_tolerance_s", declare(
-            self, "future_tolerance_s", 0.5, "input stamp ahead of this clock allowed, s"), allow_zero=True)
-        self._watch = LivenessWatch(finite_positive("actuator_timeout_s", declare(
-            self, "actuator_timeout_s", 2.0, "actuator status older than this = lost, s; 0 = off"),
-            allow_zero=True), self._future_tolerance_s)
-        self._actuator_reaction = declare(self, "reaction_actuator_lost", "abort", "hold or abort")
+        self._monitor_timeout_s = finite_positive("monitor_timeout_s", value(self, "monitor_timeout_s"))
+        self._future_tolerance_s = finite_positive("future_tolerance_s", value(self, "future_tolerance_s"),
+                                                   allow_zero=True)
+        self._watch = LivenessWatch(finite_positive("actuator_timeout_s", value(self, "actuator_timeout_s"),
+                                                    allow_zero=True), self._future_tolerance_s)
+        self._actuator_reaction = value(self, "reaction_actuator_lost")
         if self._actuator_reaction not in REACTIONS:
             raise ValueError(f"parameter reaction_actuator_lost = {self._actuator_reaction!r} must be hold or abort")
-        self._start_timeout_s = finite_positive("start_timeout_s", declare(
-            self, "start_timeout_s", 5.0, "a goal waits this long for actuators, coil and monitor to report, s"),
-            allow_zero=True)
+        self._start_timeout_s = finite_positive("start_timeout_s", value(self, "start_timeout_s"), allow_zero=True)
         self._operator_gate = OperatorGate(self._operator_key(), self._future_tolerance_s)
-        tick_rate = finite_positive("tick_rate_hz", declare(self, "tick_rate_hz", 20.0, "core tick rate, Hz"))
-        state_rate = finite_positive("state_rate_hz", declare(self, "state_rate_hz", 2.0, "state rate, Hz"))
+        tick_rate = finite_positive("tick_rate_hz", value(self, "tick_rate_hz"))
+        state_rate = finite_positive("state_rate_hz", value(self, "state_rate_hz"))
 
         self._sequence: Sequence | None = None
-        self._journal: Journal | None = None
+        self._journal = None
         self._core: SequencerCore | None = None
         self._refusal = "no sequence loaded"
         self._run: _Run | None = None
@@ -176,13 +187,10 @@ class SequencerNode(Node):
         self._monitor_heard_at: float | None = None
 
         self._rejections = InputRejections(self)
-        qos = topic_qos
-        self._release_pub = self.create_publisher(ReleaseCommand, topics.RELEASE_COMMAND.name,
-                                                  qos(topics.RELEASE_COMMAND))
-        self._coil_pub = self.create_publisher(CoilCommand, topics.COIL_COMMAND.name, qos(topics.COIL_COMMAND))
+        self._release_pub = create_topic_publisher(self, ReleaseCommand, topics.RELEASE_COMMAND)
+        self._coil_pub = create_topic_publisher(self, CoilCommand, topics.COIL_COMMAND)
         self._state_pub = SignedPublisher(self, SequenceState, topics.SEQUENCE_STATE, self._keystore, SEQUENCER)
-        self._event_pub = self.create_publisher(SequenceEvent, topics.SEQUENCE_EVENTS.name,
-                                                qos(topics.SEQUENCE_EVENTS))
+        self._event_pub = create_topic_publisher(self, SequenceEvent, topics.SEQUENCE_EVENTS)
         for message_type, topic, callback, sender in (
                 (ActuatorAck, topics.ACTUATOR_ACK, self._on_ack, actuator_principal),
                 (ActuatorStatus, topics.ACTUATOR_STATUS, self._on_status, actuator_principal),
@@ -198,13 +206,15 @@ class SequencerNode(Node):
         self._action = ActionServer(self, RunDeployment, topics.RUN_DEPLOYMENT.name, self._execute,
                                     goal_callback=lambda goal: GoalResponse.ACCEPT,
                                     cancel_callback=lambda goal_handle: CancelResponse.ACCEPT)
-        self._starting = True  # a journal in use at start is another sequencer's: exit (run_node), never serve
+        self._starting = True  # a journal in use at configure is another sequencer's: FAILURE, never serve
         errors = self._load(self._sequence_file, f"{self.get_name()}/sequence_file parameter")
         self._starting = False
         if errors:
             self.get_logger().error(f"sequence {self._sequence_file} refused: " + "; ".join(errors))
         self._time.create_timer(1.0 / tick_rate, self._tick)
         self._time.create_timer(1.0 / state_rate, self._publish_periodic)
+
+    def activate(self) -> None:
         self._publish_state(force=True)
 
     # ------------------------------------------------------------ loading
@@ -679,10 +689,10 @@ class SequencerNode(Node):
                                    f"released={list(run.result.released_sets)} {run.result.reason}")
             run.future.set_result(run.result)
 
-    def destroy_node(self):
+    def release(self) -> None:
         if self._journal is not None:
             self._journal.close()
-        return super().destroy_node()
+            self._journal = None
 
 
 def main(args=None):

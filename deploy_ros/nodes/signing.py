@@ -17,7 +17,7 @@ from typing import Callable
 from rclpy.serialization import deserialize_message, serialize_message
 
 from deploy_ros.model.timebase import from_sec_nanosec
-from deploy_ros.nodes.qos import topic_qos
+from deploy_ros.nodes.qos import create_topic_publisher, topic_qos
 from deploy_ros.security.keys import SIGNATURE_BYTES, Keystore
 from deploy_ros.security.messages import CheckBudget, Signer, Verifier
 
@@ -74,7 +74,7 @@ class SignedPublisher:
     unsigned when the keystore is None)."""
 
     def __init__(self, node, message_type, topic, keystore: Keystore | None, *principals: str):
-        self._publisher = node.create_publisher(message_type, topic.name, topic_qos(topic))
+        self._publisher = create_topic_publisher(node, message_type, topic)
         self._signers = ({} if keystore is None else
                          {p: Signer(keystore.private_key(p), label(message_type)) for p in principals})
         self._default = principals[0]

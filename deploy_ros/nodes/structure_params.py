@@ -1,55 +1,73 @@
-"""Declare the shared `structure.*`, `planning.*` and `sequence_file` parameters, and the
-predictor's plan from them."""
+"""The shared `structure.*`, `planning.*` and `sequence_file` parameters: declared in a node's
+__init__, read into the structure, limits, sequence and the predictor's plan in its configure."""
 from __future__ import annotations
 
 from dataclasses import fields
 
-from rcl_interfaces.msg import ParameterDescriptor
-
 from deploy_ros.kinematics.config import DEFAULT_STRUCTURE, module_from_parameters, structure_section
 from deploy_ros.kinematics.module import Module
+from deploy_ros.nodes.common import declare, value
 from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.prediction.plan import DeploymentPlan
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
-
-def _declare_section(node, section: str, names=None) -> dict:
-    """The node's `<section>.*` parameters (those in `names`, or all), defaults from config/prototype_1p7m.yaml."""
-    defaults = structure_section(DEFAULT_STRUCTURE)[section]
-    description = ParameterDescriptor(description="see config/prototype_1p7m.yaml")
-    return {key: node.declare_parameter(f"{section}.{key}", value, description).value
-            for key, value in defaults.items() if names is None or key in names}
+PLANNING_LIMITS = {f.name for f in fields(PlanningLimits)}
 
 
-def declare_module(node) -> Module:
+def _section_defaults(section: str, names=None) -> dict:
+    """The `<section>.*` defaults of config/prototype_1p7m.yaml (those in `names`, or all)."""
+    return {key: default for key, default in structure_section(DEFAULT_STRUCTURE)[section].items()
+            if names is None or key in names}
+
+
+def _read_section(node, section: str, names=None) -> dict:
+    return {key: value(node, f"{section}.{key}") for key in _section_defaults(section, names)}
+
+
+def declare_module(node) -> None:
+    """Declare structure.* (defaults from config/prototype_1p7m.yaml)."""
+    for key, default in _section_defaults("structure").items():
+        declare(node, f"structure.{key}", default, "see config/prototype_1p7m.yaml")
+
+
+def read_module(node) -> Module:
     """The structure of the node's structure.* parameters; GeometryError with the reason."""
-    return module_from_parameters(_declare_section(node, "structure"))
+    return module_from_parameters(_read_section(node, "structure"))
 
 
-def declare_limits(node) -> PlanningLimits:
-    """The design limits of the node's planning.* parameters (the ones a release scheme is judged
-    against, as `deploy-ros plan` does); GeometryError with the reason."""
-    return PlanningLimits.from_parameters(_declare_section(node, "planning", {f.name for f in fields(PlanningLimits)}))
+def declare_limits(node) -> None:
+    """Declare planning.* (the design limits a release scheme is judged against, as `deploy-ros plan` does)."""
+    for key, default in _section_defaults("planning", PLANNING_LIMITS).items():
+        declare(node, f"planning.{key}", default, "see config/prototype_1p7m.yaml")
 
 
-def declare_structure(node):
-    """(module, sequence) from the node's parameters; raises with the reason when they are invalid.
-
-    Parameters: structure.* (see config/prototype_1p7m.yaml; defaults from it), sequence_file
-    (string). The predictor and the mock plant declare the same ones, so that one parameter
-    file gives them the same geometry and sequence.
-    """
-    module = declare_module(node)
-    sequence_file = node.declare_parameter("sequence_file", str(DEFAULT_SEQUENCE)).value
-    return module, load_validated(sequence_file)
+def read_limits(node) -> PlanningLimits:
+    """The design limits of the node's planning.* parameters; GeometryError with the reason."""
+    return PlanningLimits.from_parameters(_read_section(node, "planning", PLANNING_LIMITS))
 
 
-def declare_plan(node, release_duration_default: float = 2.0):
-    """The predictor's (plan, sequence): declare_structure's, plus release_duration_s (float,
-    nominal duration of a release's snap) and timing (string, "nominal": smoothstep over
-    release_duration_s; "dynamics": the reduced-order dynamics of deploy_ros.dynamics, nominal
-    material properties)."""
-    module, sequence = declare_structure(node)
-    duration = node.declare_parameter("release_duration_s", release_duration_default).value
-    timing = node.declare_parameter("timing", "nominal").value
-    return DeploymentPlan(module, sequence.steps, duration, timing), sequence
+def declare_structure(node) -> None:
+    """Declare structure.* and sequence_file (string): the predictor, the monitor and the mock
+    plant declare the same ones, so that one parameter file gives them the same geometry and sequence."""
+    declare_module(node)
+    declare(node, "sequence_file", str(DEFAULT_SEQUENCE), "deployment sequence file")
+
+
+def read_structure(node):
+    """(module, sequence) from the node's parameters; raises with the reason when they are invalid."""
+    return read_module(node), load_validated(value(node, "sequence_file"))
+
+
+def declare_plan(node, release_duration_default: float = 2.0) -> None:
+    """declare_structure's, plus release_duration_s (float, nominal duration of a release's snap)
+    and timing (string, "nominal": smoothstep over release_duration_s; "dynamics": the
+    reduced-order dynamics of deploy_ros.dynamics, nominal material properties)."""
+    declare_structure(node)
+    declare(node, "release_duration_s", release_duration_default, "nominal duration of a release's snap, s")
+    declare(node, "timing", "nominal", "nominal (smoothstep) or dynamics")
+
+
+def read_plan(node):
+    """The predictor's (plan, sequence) from the parameters of declare_plan."""
+    module, sequence = read_structure(node)
+    return DeploymentPlan(module, sequence.steps, value(node, "release_duration_s"), value(node, "timing")), sequence

@@ -7,21 +7,27 @@ import math
 import numpy as np
 from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfiguration
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 
 from deploy_ros.mock.structure import PlantSpec, StructureFaults, StructureSimulator
 from deploy_ros.model import topics
 from deploy_ros.nodes import translate
-from deploy_ros.nodes.common import InputRejections, NodeClock, declare_keystore
+from deploy_ros.nodes.common import InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, load_keystore, value
 from deploy_ros.nodes.convert import to_message
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
-from deploy_ros.nodes.structure_params import declare_structure
+from deploy_ros.nodes.structure_params import declare_structure, read_structure
 from deploy_ros.prediction.plan import DeploymentPlan
 from deploy_ros.security.keys import SENSOR, SEQUENCER
 from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.liveness import ReleaseInstants
 
+PLANT_PARAMETERS = {
+    "release_duration_s": "each release's duration along smoothstep, s (timing nominal)",
+    "timing": "nominal or dynamics",
+    "arm_spread": "each arm's release duration within +-this fraction of its set's",
+    "bias_fraction": "constant sensor bias within +-this fraction of SENSOR_BIAS_SPEC",
+}
+"""The simulated structure's own truth (PlantSpec fields): parameter and description."""
 FAULT_PARAMETERS = {
     "fault_inner_square_incomplete": ("inner_square_incomplete", False),
     "fault_lagging_arm": ("lagging_arm", -1),
@@ -33,7 +39,7 @@ FAULT_PARAMETERS = {
 }
 
 
-class StructureSimulatorNode(Node):
+class StructureSimulatorNode(ManagedNode):
     """The mock plant: per-arm deployment driven by hairpin releases, with sensor bias and noise.
 
     Subscribes: /deploy/actuator_status (deploy_ros_msgs/ActuatorStatus): RELEASED starts that
@@ -66,30 +72,38 @@ class StructureSimulatorNode(Node):
     def __init__(self):
         super().__init__("structure_simulator")
         self._time = NodeClock(self)
-        rate = self.declare_parameter("rate_hz", 50.0).value
+        declare(self, "rate_hz", 50.0, "measured configuration rate, Hz (up to 1000)")
+        declare_structure(self)
+        for name, text in PLANT_PARAMETERS.items():
+            declare(self, name, getattr(PlantSpec, name), text)
+        for name, (_, default) in FAULT_PARAMETERS.items():
+            declare(self, name, default, "fault, settable at run time")
+        declare(self, "seed", 0, "draws the simulated structure and its sensor noise")
+        declare(self, "noise_fold_deg", 0.2, "sensor noise of the fold angles, deg")
+        declare(self, "noise_size", 0.002, "sensor noise of the sizes, m")
+        declare_key_dir(self)
+
+    def configure(self) -> None:
+        rate = value(self, "rate_hz")
         if not (math.isfinite(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
-        module, sequence = declare_structure(self)
-        spec = PlantSpec(**{name: self.declare_parameter(name, getattr(PlantSpec, name)).value
-                            for name in ("release_duration_s", "timing", "arm_spread", "bias_fraction")})
-        faults = StructureFaults(**{field: self.declare_parameter(name, default).value
-                                    for name, (field, default) in FAULT_PARAMETERS.items()})
+        module, sequence = read_structure(self)
+        spec = PlantSpec(**{name: value(self, name) for name in PLANT_PARAMETERS})
+        faults = StructureFaults(**{field: value(self, name) for name, (field, _) in FAULT_PARAMETERS.items()})
         plan = DeploymentPlan(module, sequence.steps, spec.release_duration_s)  # geometry and steps only
-        plant_seed, noise_seed = np.random.SeedSequence(self.declare_parameter("seed", 0).value).spawn(2)
+        plant_seed, noise_seed = np.random.SeedSequence(value(self, "seed")).spawn(2)
         plant = spec.draw(module, plan.scheme, np.random.default_rng(plant_seed))
         self.get_logger().info(f"simulated structure ({spec.timing}): {plant.describe()}")
         self.sim = StructureSimulator(
-            plan, sequence.actuator_sets, plant,
-            noise_fold_deg=self.declare_parameter("noise_fold_deg", 0.2).value,
-            noise_size=self.declare_parameter("noise_size", 0.002).value,
-            seed=noise_seed, faults=faults)
+            plan, sequence.actuator_sets, plant, noise_fold_deg=value(self, "noise_fold_deg"),
+            noise_size=value(self, "noise_size"), seed=noise_seed, faults=faults)
         self._actuator_sets = sequence.actuator_sets
         self._step_index = 0
         self._releases = ReleaseInstants(sequence.actuator_sets)
         self._states = SequenceStateFilter(sequence.checksum)
         self._rejections = InputRejections(self)
-        self.add_on_set_parameters_callback(self._on_parameters)
-        keystore = declare_keystore(self, (SENSOR,))
+        self.watch_parameters(self._on_parameters)
+        keystore = load_keystore(self, (SENSOR,))
         self._pub = SignedPublisher(self, StructureConfiguration, topics.MEASURED_CONFIGURATION, keystore, SENSOR)
         SignedSubscription(self, ActuatorStatus, topics.ACTUATOR_STATUS, self._on_status, keystore,
                            actuator_principal, self._time.stamp, self._rejections)

@@ -1,0 +1,241 @@
+"""Lifecycle manager node: brings the managed nodes up in order and is ACTIVE only while all are."""
+from __future__ import annotations
+
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rcl_interfaces.msg import Log
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from deploy_ros.model import topics
+from deploy_ros.nodes import translate
+from deploy_ros.nodes.common import (
+    ManagedNode, NodeClock, Parameter, TransitionCallbackReturn, declare, finite_positive, string_list, value)
+from deploy_ros.nodes.qos import topic_qos
+from deploy_ros.nodes.runner import run_node
+
+ROSOUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""/rosout as rcl publishes it (transient_local): a late subscription still gets a node's last logs."""
+LOG_ERROR = 40  # rcl_interfaces/Log ERROR
+REASON_WAIT_S = 1.0
+"""How long a failed configure's own logged reason is waited for on /rosout."""
+
+
+class LifecycleManagerNode(ManagedNode):
+    """Brings the managed nodes up in the order of node_names through their standard lifecycle
+    services (configure, then activate), and is ACTIVE only while every one of them is ACTIVE:
+    /<this node>/get_state (lifecycle_msgs/GetState) is the one readiness question of the system.
+
+    On activation it asks each node's /<node>/get_state and calls /<node>/change_state
+    (configure if UNCONFIGURED, then activate if INACTIVE), in order; the first node that fails
+    (no service within transition_timeout_s, a transition refused, a state it cannot leave)
+    ends the activation with FAILURE and the reason, naming the node and, for a refused
+    configure, the node's own logged reason. The nodes already brought up are left ACTIVE: the
+    manager never takes a node down (a node that stops would stop its own safing, e.g. the
+    sequencer's hold or the actuators' status). While ACTIVE it asks every node's get_state each
+    check_period_s; a node that is not ACTIVE or does not answer within transition_timeout_s
+    takes the manager out of ACTIVE (deactivate), with the reason. With autostart it
+    configures and activates itself at start and, whenever it is not ACTIVE, tries again every
+    retry_period_s (a node restarted by its supervisor comes up UNCONFIGURED and is brought up).
+
+    Services:
+        /<node>/change_state (lifecycle_msgs/ChangeState), /<node>/get_state
+            (lifecycle_msgs/GetState) of every managed node (clients); its own lifecycle services.
+    Subscribes:
+        /rosout (rcl_interfaces/Log), only after a refused configure: the node's logged reason.
+    Publishes:
+        /diagnostics (diagnostic_msgs/DiagnosticArray) after every bring-up attempt and check:
+            one status per managed node (its state, or why it is not ACTIVE) and one of the manager.
+    Parameters:
+        node_names (string[], unset): the managed nodes, in bring-up order (configure: not empty).
+        autostart (bool, false): bring the nodes up at start, and again whenever not ACTIVE.
+        transition_timeout_s (double, 30.0): how long a node's lifecycle service may take to be
+            found and to answer (a configure reads files).
+        check_period_s (double, 1.0): how often each node's state is asked while ACTIVE.
+        retry_period_s (double, 2.0): with autostart, how often a bring-up is tried again.
+    The lifecycle calls go through a client node of its own, spun while a call waits, so that
+    they can be made from inside a callback; the process spins on two threads so that get_state
+    of the manager answers while a bring-up waits.
+    """
+
+    def __init__(self):
+        super().__init__("lifecycle_manager")
+        declare(self, "node_names", Parameter.Type.STRING_ARRAY, "managed nodes, in bring-up order")
+        declare(self, "autostart", False, "bring the nodes up at start, and again whenever not ACTIVE", read_only=True)
+        declare(self, "transition_timeout_s", 30.0, "a node's lifecycle service found and answered within, s")
+        declare(self, "check_period_s", 1.0, "how often each node's state is asked while ACTIVE, s")
+        declare(self, "retry_period_s", 2.0, "with autostart, how often a bring-up is tried again, s")
+        self._time = NodeClock(self)
+        self._group = MutuallyExclusiveCallbackGroup()  # bring-up and checks, beside the lifecycle services
+        self._client_node = rclpy.create_node(f"{self.get_name()}_client", context=self.context,
+                                              start_parameter_services=False)
+        self._client_executor = SingleThreadedExecutor(context=self.context)
+        self._client_executor.add_node(self._client_node)
+        self._names: list[str] = []
+        self._states: dict[str, str] = {}  # node: its state label, or why it is not ACTIVE
+        self._reason = "not configured"
+        if value(self, "autostart"):  # read here: it decides whether this node configures itself
+            self._retry = self._time.create_timer(0.01, self._autostart, callback_group=self._group)
+
+    def configure(self) -> None:
+        names = string_list(value(self, "node_names"))
+        if not names:
+            raise ValueError("parameter node_names is empty: no node to manage")
+        if len(set(names)) != len(names):
+            raise ValueError(f"parameter node_names lists a node twice: {names}")
+        self._names = names
+        self._timeout_s = finite_positive("transition_timeout_s", value(self, "transition_timeout_s"))
+        check_period = finite_positive("check_period_s", value(self, "check_period_s"))
+        finite_positive("retry_period_s", value(self, "retry_period_s"))
+        self._change = {name: self._client_node.create_client(ChangeState, f"/{name}/change_state") for name in names}
+        self._get = {name: self._client_node.create_client(GetState, f"/{name}/get_state") for name in names}
+        self._states = {name: "not brought up yet" for name in names}
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
+                                                      topic_qos(topics.DIAGNOSTICS))
+        self._time.create_timer(check_period, self._check, callback_group=self._group)
+        self._reason = "not active"
+
+    def release(self) -> None:
+        for client in [*self._change.values(), *self._get.values()]:
+            self._client_node.destroy_client(client)
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        problem = self._bring_up()
+        if problem is not None and problem != self._reason:  # a retry that fails alike is not logged again
+            self.get_logger().error(f"not active: {problem}")
+        self._reason = problem or ""
+        self._publish_diagnostics()
+        if problem is not None:
+            return TransitionCallbackReturn.FAILURE
+        self.get_logger().info(f"active: {', '.join(self._names)} ACTIVE")
+        return super().on_activate(state)
+
+    def destroy_node(self):
+        result = super().destroy_node()
+        self._client_executor.shutdown()
+        self._client_node.destroy_node()
+        return result
+
+    # ------------------------------------------------------------ lifecycle calls
+
+    def _call(self, client, request):
+        """The response of a service of a managed node, or None after transition_timeout_s."""
+        deadline = time.monotonic() + self._timeout_s
+        while not client.service_is_ready():
+            if time.monotonic() > deadline:
+                return None
+            self._client_executor.spin_once(timeout_sec=0.05)
+        future = client.call_async(request)
+        self._client_executor.spin_until_future_complete(future, timeout_sec=max(0.0, deadline - time.monotonic()))
+        if not future.done():
+            client.remove_pending_request(future)
+            return None
+        return future.result()
+
+    def _state_of(self, name: str) -> State | None:
+        response = self._call(self._get[name], GetState.Request())
+        return None if response is None else response.current_state
+
+    def _bring_up(self) -> str | None:
+        """Every node configured and activated, in order; None, or why not (naming the node)."""
+        for name in self._names:
+            for _ in range(2):  # at most configure, then activate
+                state = self._state_of(name)
+                if state is None:
+                    return self._note(name, f"no answer from /{name}/get_state within {self._timeout_s:g} s")
+                self._states[name] = state.label
+                if state.id == State.PRIMARY_STATE_ACTIVE:
+                    break
+                transition = {State.PRIMARY_STATE_UNCONFIGURED: Transition(id=Transition.TRANSITION_CONFIGURE,
+                                                                           label="configure"),
+                              State.PRIMARY_STATE_INACTIVE: Transition(id=Transition.TRANSITION_ACTIVATE,
+                                                                       label="activate")}.get(state.id)
+                if transition is None:
+                    return self._note(name, f"in state {state.label}, which the manager cannot bring up")
+                since = self.get_clock().now()
+                response = self._call(self._change[name], ChangeState.Request(transition=transition))
+                if response is None:
+                    return self._note(name, f"{transition.label}: no answer within {self._timeout_s:g} s")
+                if not response.success:
+                    return self._note(name, self._logged_error(name, since) or f"{transition.label} failed (see its log)")
+            else:
+                return self._note(name, "not ACTIVE after configure and activate")
+            self._states[name] = "active"
+        return None
+
+    def _note(self, name: str, reason: str) -> str:
+        self._states[name] = reason
+        return f"{name}: {reason}"
+
+    def _logged_error(self, name: str, since) -> str:
+        """The node's newest error logged since `since`, from /rosout (transient_local); "" if none came."""
+        errors = []
+        stamp = since.nanoseconds
+
+        def on_log(log: Log) -> None:
+            logged = log.stamp.sec * 10**9 + log.stamp.nanosec
+            if log.name == name and log.level >= LOG_ERROR and logged >= stamp:
+                errors.append(log.msg)
+
+        subscription = self._client_node.create_subscription(Log, "/rosout", on_log, ROSOUT_QOS)
+        try:
+            deadline = time.monotonic() + REASON_WAIT_S
+            while not errors and time.monotonic() < deadline:
+                self._client_executor.spin_once(timeout_sec=0.05)
+        finally:
+            self._client_node.destroy_subscription(subscription)
+        return errors[-1] if errors else ""
+
+    # ------------------------------------------------------------ after bring-up
+
+    def _autostart(self) -> None:
+        """Configure, then activate this manager (and so the nodes) when it is not ACTIVE."""
+        self._retry.timer_period_ns = int(value(self, "retry_period_s") * 1e9)
+        state = self._state_machine.current_state[0]
+        if state == State.PRIMARY_STATE_UNCONFIGURED:
+            self.trigger_configure()
+            state = self._state_machine.current_state[0]
+        if state == State.PRIMARY_STATE_INACTIVE:
+            self.trigger_activate()
+
+    def _check(self) -> None:
+        """Every node still ACTIVE and answering, else this manager leaves ACTIVE with the reason."""
+        lost = None
+        for name in self._names:
+            state = self._state_of(name)
+            self._states[name] = "no answer to get_state" if state is None else state.label
+            if lost is None and (state is None or state.id != State.PRIMARY_STATE_ACTIVE):
+                lost = f"{name}: {self._states[name]}"
+        if lost is None:
+            self._publish_diagnostics()
+            return
+        self._reason = f"{lost} (was active)"
+        self.get_logger().error(f"leaving ACTIVE: {self._reason}")
+        self.trigger_deactivate()
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        ok, error = bytes([DiagnosticStatus.OK]), bytes([DiagnosticStatus.ERROR])
+        array = DiagnosticArray()
+        array.header.stamp = translate.to_time(self._time.stamp())
+        array.status = [DiagnosticStatus(level=ok if not self._reason else error, name=self.get_name(),
+                                         message=self._reason or "every managed node ACTIVE",
+                                         values=[KeyValue(key="nodes", value=",".join(self._names))])]
+        array.status += [DiagnosticStatus(level=ok if label == "active" else error, name=f"{self.get_name()}: {name}",
+                                          message=label, values=[KeyValue(key="state", value=label)])
+                         for name, label in self._states.items()]
+        self._diagnostics_pub.publish(array)
+
+
+def main(args=None):
+    run_node(LifecycleManagerNode, args, executor_class=lambda: MultiThreadedExecutor(num_threads=2))
+
+
+if __name__ == "__main__":
+    main()
