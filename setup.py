@@ -15,6 +15,7 @@ NODES = (
     "monitor",
     "structure_simulator",
     "recorder",
+    "lifecycle_manager",
 )
 
 setup(

@@ -9,8 +9,9 @@ launcher:
   ros__parameters:
     structure_file: prototype_1p7m.yaml   # structure.* for every node; passed before this file
     # Processes, in start order: a node name, or name=executable for a second node of one kind.
+    # Every node is a managed (lifecycle) node: lifecycle_manager configures and activates them.
     nodes: [recorder, sequencer, coil_mechanism, "hairpin_set1=hairpin_actuator", "hairpin_set2=hairpin_actuator",
-            predictor, structure_simulator, monitor]
+            predictor, structure_simulator, monitor, lifecycle_manager]
     startup_timeout_s: 30.0   # every node up, every actuator reporting, a monitor verdict, the recorder subscribed
     run_timeout_s: 300.0      # the whole deployment
     hold_timeout_s: 20.0      # a HOLD longer than this is aborted (0 = wait for an operator)
@@ -19,6 +20,17 @@ launcher:
                               # (its STOP carried out) before the nodes are stopped (0 = do not wait)
     step_mode: false
     authenticate: true        # a fresh HMAC-SHA256 key per run for sequencer, actuators and coil
+
+lifecycle_manager:
+  ros__parameters:
+    # Brings the nodes up in order (configure, then activate) and is ACTIVE only while every one
+    # is: `ros2 lifecycle get /lifecycle_manager` is the system's readiness.
+    # node_names: unset = every other node of launcher.nodes, in that order.
+    autostart: true
+    transition_timeout_s: 30.0  # a node's lifecycle service found and answered within
+    check_period_s: 1.0         # each node's state asked this often while ACTIVE
+    check_timeout_s: 2.0        # a node whose get_state is not answered within this is lost
+    retry_period_s: 2.0         # not ACTIVE: bring-up tried again this often (a restarted node)
 
 recorder:
   ros__parameters:

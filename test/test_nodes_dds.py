@@ -1,7 +1,9 @@
-"""Single nodes over real DDS, driven by the test's node: the hairpin actuator (signed ARM/FIRE,
-signed acks, no answer to a forged command, idempotent release, faults at run time), the coil mechanism (uncoil, jam), the
-sequencer's refusal of a bad sequence (IDLE with the reason, validate, a goal refused) and its
-exit when another sequencer holds its journal."""
+"""Single nodes over real DDS, driven by the test's node, which brings them up through their
+lifecycle services: the hairpin actuator (signed ARM/FIRE, signed acks, no answer to a forged
+command, idempotent release, faults at run time), the coil mechanism (uncoil, jam), the
+sequencer's refusal of a bad sequence (IDLE with the reason, validate, a goal refused), its
+refusal to configure while another sequencer holds its journal, and a node that refuses to
+configure on a bad parameter or file and publishes nothing."""
 import os
 import re
 import sys
@@ -10,9 +12,10 @@ import time
 import pytest
 import yaml
 
+from lifecycle_harness import bring_up, state, transition
 from system_harness import STRUCTURE, call, fast_sequence, set_parameters
 from deploy_ros.model import topics
-from deploy_ros.model import messages as core
+from deploy_ros.model import messages
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.signing import label, split_signed, stamp_of
@@ -23,6 +26,7 @@ from deploy_ros.sequencing import Journal, load_validated, write_sequence
 
 
 def _node(spawn, executable: str, name: str, params: dict, tmp_path):
+    """The node's process, UNCONFIGURED (its lifecycle services up)."""
     path = tmp_path / f"{name}.yaml"
     path.write_text(yaml.safe_dump({name: {"ros__parameters": params}}))
     return spawn([sys.executable, "-m", f"deploy_ros.nodes.{executable}", "--ros-args", "-r", f"__node:={name}",
@@ -41,6 +45,7 @@ def test_hairpin_actuator_releases_only_on_an_authentic_arm_then_fire(tmp_path, 
     key = keystore.private_key(SEQUENCER)
     _node(spawn, "hairpin_actuator", "hp", {"actuator_ids": ["a0", "a1"], "set_ids": ["s", "s"],
                                             "key_dir": str(keystore.directory), "release_latency_s": 0.05}, tmp_path)
+    bring_up(ros_node, "hp")
     acks, status, raw_acks, rejections = [], {}, [], []
     node = ros_node.node
 
@@ -62,18 +67,18 @@ def test_hairpin_actuator_releases_only_on_an_authentic_arm_then_fire(tmp_path, 
 
     def send(actuator, action, token, sign=True):
         now = _now(ros_node)
-        command = core.ReleaseCommand(now, now + 2.0, actuator, "s", 0, action, next(next_id), token)
+        command = messages.ReleaseCommand(now, now + 2.0, actuator, "s", 0, action, next(next_id), token)
         publisher.publish(translate.release_command_msg(command, sign_command(key, command) if sign else b""))
         ros_node.spin_until(lambda: any(a.command_id == command.command_id for a in acks)
                             or any(f"command {command.command_id} not answered" in r.reason for r in rejections)
-                            or action == core.ReleaseAction.FIRE, 10, "an ack or a refusal")
+                            or action == messages.ReleaseAction.FIRE, 10, "an ack or a refusal")
         return command
 
-    unsigned = send("a0", core.ReleaseAction.ARM, 77, sign=False)
-    send("a0", core.ReleaseAction.ARM, 77)
-    fire = send("a0", core.ReleaseAction.FIRE, 77)
+    unsigned = send("a0", messages.ReleaseAction.ARM, 77, sign=False)
+    send("a0", messages.ReleaseAction.ARM, 77)
+    fire = send("a0", messages.ReleaseAction.FIRE, 77)
     ros_node.spin_until(lambda: status.get("a0") == ActuatorStatus.RELEASED, 10, "a0 released")
-    again = send("a0", core.ReleaseAction.FIRE, 77)
+    again = send("a0", messages.ReleaseAction.FIRE, 77)
     ros_node.spin_until(lambda: any(a.command_id == again.command_id for a in acks), 10, "second FIRE's ack")
     result = {a.command_id: a for a in acks}
     assert unsigned.command_id not in result  # a forged command is refused, not answered for the sequencer
@@ -92,8 +97,8 @@ def test_hairpin_actuator_releases_only_on_an_authentic_arm_then_fire(tmp_path, 
 
     # Faults at run time: a1 answers FIRE with FAILED and goes to FAULT; an id not hosted is refused.
     set_parameters(ros_node, "hp", {"fault_nack": "a1"})
-    send("a1", core.ReleaseAction.ARM, 5)
-    failed = send("a1", core.ReleaseAction.FIRE, 5)
+    send("a1", messages.ReleaseAction.ARM, 5)
+    failed = send("a1", messages.ReleaseAction.FIRE, 5)
     ros_node.spin_until(lambda: any(a.command_id == failed.command_id for a in acks), 10, "a1's FIRE ack")
     assert {a.command_id: a for a in acks}[failed.command_id].result == ActuatorAck.FAILED
     ros_node.spin_until(lambda: status.get("a1") == ActuatorStatus.FAULT, 10, "a1 in FAULT")
@@ -108,6 +113,7 @@ def test_coil_mechanism_uncoils_and_jams_when_told(tmp_path, spawn, ros_node):
     from deploy_ros_msgs.msg import CoilCommand, CoilState
 
     _node(spawn, "coil_mechanism", "coil", {"arm_length_m": 0.6, "max_accel_rad_s2": 4.0}, tmp_path)
+    bring_up(ros_node, "coil")
     states = []
     ros_node.node.create_subscription(CoilState, topics.COIL_STATE.name, states.append,
                                       topic_qos(topics.COIL_STATE))
@@ -116,8 +122,8 @@ def test_coil_mechanism_uncoils_and_jams_when_told(tmp_path, spawn, ros_node):
     ros_node.spin_until(lambda: states and publisher.get_subscription_count() > 0, 30, "coil state")
     set_parameters(ros_node, "coil", {"fault_jam_at_extension": 0.3})
     now = _now(ros_node)
-    publisher.publish(translate.coil_command_msg(core.CoilCommand(
-        now, now + 2.0, 1, 0, core.CoilAction.UNCOIL, rate_rad_s=2.0, target_extension=1.0)))
+    publisher.publish(translate.coil_command_msg(messages.CoilCommand(
+        now, now + 2.0, 1, 0, messages.CoilAction.UNCOIL, rate_rad_s=2.0, target_extension=1.0)))
     ros_node.spin_until(lambda: states[-1].state == CoilState.JAMMED, 15, "the jam")
     jammed = states[-1]
     assert jammed.extension == 0.3 and jammed.brake_engaged and "jammed" in jammed.fault
@@ -140,6 +146,7 @@ def test_sequencer_refuses_a_bad_sequence_and_loads_a_valid_one(tmp_path, spawn,
     _node(spawn, "sequencer", "sequencer", {"sequence_file": str(bad), "journal_dir": str(tmp_path / "journal"),
                                             "known_actuators": [f"set1_arm{a}" for a in range(4)],
                                             "start_timeout_s": 0.5}, tmp_path)
+    bring_up(ros_node, "sequencer")
     states = []
     ros_node.node.create_subscription(SequenceState, topics.SEQUENCE_STATE.name, states.append,
                                       topic_qos(topics.SEQUENCE_STATE))
@@ -196,7 +203,7 @@ def test_sequencer_refuses_a_bad_sequence_and_loads_a_valid_one(tmp_path, spawn,
     assert states[-1].sequence_id == "set1-only"
 
 
-def test_a_sequencer_whose_journal_another_holds_exits_2_with_the_reason(tmp_path, spawn):
+def test_a_sequencer_whose_journal_another_holds_refuses_to_configure_with_the_reason(tmp_path, spawn, ros_node):
     sequence = load_validated(fast_sequence(tmp_path / "sequence.yaml"))
     journal_dir = tmp_path / "journal"
     journal_dir.mkdir()
@@ -205,19 +212,41 @@ def test_a_sequencer_whose_journal_another_holds_exits_2_with_the_reason(tmp_pat
     holder = Journal.open(path, sequence, 0.0)  # stands for a sequencer already running on this journal
     before = path.read_bytes()
     second = _node(spawn, "sequencer", "sequencer", params, tmp_path)
-    assert second.wait(60) == 2, second.output()
-    assert f"journal {path} is in use by another sequencer (pid {os.getpid()};" in second.output()
+    assert not transition(ros_node, "sequencer", "configure")
+    assert state(ros_node, "sequencer") == "unconfigured"
+    second.wait_for_output(rf"configure failed: journal {re.escape(str(path))} is in use by another sequencer "
+                           rf"\(pid {os.getpid()};", 10)
     assert path.read_bytes() == before
-    holder.close()  # the other sequencer has gone: this one takes the journal over
-    third = _node(spawn, "sequencer", "sequencer", params, tmp_path)
-    third.wait_for_output(rf"loaded from .*; journal {re.escape(str(path))}", 60)
+    holder.close()  # the other sequencer has gone: configured again, this one takes the journal over
+    bring_up(ros_node, "sequencer")
+    second.wait_for_output(rf"loaded from .*; journal {re.escape(str(path))}", 60)
 
 
-@pytest.mark.parametrize("executable", ["predictor", "structure_simulator", "monitor"])
-def test_a_node_given_a_bad_sequence_file_exits_2_with_the_reason_not_a_traceback(tmp_path, spawn, executable):
+@pytest.mark.parametrize("executable, params, reason", [
+    ("predictor", {"sequence_file": "BAD"}, "sequence"),
+    ("structure_simulator", {"sequence_file": "BAD"}, "sequence"),
+    ("monitor", {"sequence_file": "BAD"}, "sequence"),
+    ("hairpin_actuator", {"arm_window_s": -1.0}, "parameter arm_window_s = -1.0 must be"),
+    ("coil_mechanism", {"rate_hz": 0.0}, "parameter rate_hz = 0.0 must be"),
+    ("sequencer", {"reaction_actuator_lost": "panic"}, "reaction_actuator_lost = 'panic' must be hold or abort"),
+    ("recorder", {"niceness": 99}, "parameter niceness = 99 must be an integer in 0..19"),
+])
+def test_a_node_given_a_bad_parameter_refuses_to_configure_with_the_reason_and_publishes_nothing(
+        tmp_path, spawn, ros_node, executable, params, reason):
     bad = tmp_path / "sequence.yaml"
     bad.write_text("sequence:\n  id: broken\n  steps: []\nchecksum: sha256:0\n")
-    node = _node(spawn, executable, executable, {"sequence_file": str(bad)}, tmp_path)
-    assert node.wait(timeout=30) == 2
+    params = {key: str(bad) if value == "BAD" else value for key, value in params.items()}
+    node = _node(spawn, executable, executable, {"journal_dir": str(tmp_path / "journal"), **params}
+                 if executable == "sequencer" else params, tmp_path)
+    assert not transition(ros_node, executable, "configure")
+    assert state(ros_node, executable) == "unconfigured" and node.poll() is None
+    node.wait_for_output(r"configure failed: ", 10)
     output = node.output()
-    assert "sequence" in output and "Traceback" not in output, output
+    assert reason in output and "Traceback" not in output, output
+    own = {"/rosout", "/parameter_events", f"/{executable}/transition_event"}  # every lifecycle node's
+
+    def published() -> set:
+        return {name for name, _ in ros_node.node.get_topic_names_and_types()
+                if executable in {i.node_name for i in ros_node.node.get_publishers_info_by_topic(name)}} - own
+
+    ros_node.spin_until(lambda: not published(), 10, f"{executable} publishing nothing of its own")

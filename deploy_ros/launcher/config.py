@@ -6,7 +6,7 @@ plus a `launcher` section for `deploy-ros launch` and launch/deploy.launch.py:
     launcher:
       ros__parameters:
         structure_file: prototype_1p7m.yaml     # structure.* for every node (passed first)
-        nodes: [sequencer, "hairpin_set1=hairpin_actuator", ...]   # name or name=executable
+        nodes: [sequencer, "hairpin_set1=hairpin_actuator", ..., lifecycle_manager]   # name or name=executable
         startup_timeout_s: 30.0                  # every node up and reporting
         run_timeout_s: 300.0                     # the whole deployment
         hold_timeout_s: 20.0                     # a HOLD longer than this aborts (0 = wait)
@@ -18,7 +18,9 @@ plus a `launcher` section for `deploy-ros launch` and launch/deploy.launch.py:
         authenticate: true                       # a fresh keystore per run (key_dir of every node)
 
 Relative paths (`structure_file`, and every node parameter whose name ends in `_file` or `_dir`)
-are relative to the directory of the configuration file. Pure: no ROS, no processes.
+are relative to the directory of the configuration file. The nodes are managed (lifecycle)
+nodes: a `lifecycle_manager` among them brings the others up (its node_names default to every
+other node launched, in launch order). Pure: no ROS, no processes.
 """
 from __future__ import annotations
 
@@ -38,8 +40,10 @@ DEFAULT_CONFIG = config_path("deploy_ros.yaml")
 """The default launch configuration: the 1.7 m prototype with mock hardware."""
 
 NODE_EXECUTABLES = ("sequencer", "hairpin_actuator", "coil_mechanism", "predictor", "monitor",
-                    "structure_simulator", "recorder")
+                    "structure_simulator", "recorder", "lifecycle_manager")
 """Executables of deploy_ros (setup.py console scripts, modules deploy_ros.nodes.<name>)."""
+LIFECYCLE_MANAGER = "lifecycle_manager"
+"""The executable that brings the managed nodes up (deploy_ros.nodes.lifecycle_manager)."""
 
 LAUNCHER = "launcher"
 PARAMS = "ros__parameters"
@@ -166,6 +170,8 @@ def load_launch_config(path: str | Path) -> LaunchConfig:
         raise LaunchConfigError(f"launcher.nodes: node names used twice: {twice}")
     if "sequencer" not in [spec.executable for spec in nodes]:
         raise LaunchConfigError("launcher.nodes: a deployment needs a sequencer")
+    if LIFECYCLE_MANAGER not in [spec.executable for spec in nodes]:
+        raise LaunchConfigError(f"launcher.nodes: no {LIFECYCLE_MANAGER}: the managed nodes would stay unconfigured")
     for flag in ("step_mode", "authenticate"):
         if not isinstance(settings[flag], bool):
             raise LaunchConfigError(f"launcher.{flag} = {settings[flag]!r} must be true or false")
@@ -242,12 +248,16 @@ def run_parameters(config: LaunchConfig, run_dir: Path, keystore: Path | None, r
     """The parameter file content of one run: every launched node's section, with the run's
     journal directory for sequencers, its state directory for actuators and coil mechanisms
     (their state survives a restart of their process), the run's keystore for every node of
-    KEYED_EXECUTABLES, and
-    for recorders the files to embed (this configuration, its structure file, the sequencer's
-    sequence file) and the MCAP path `recording` (None: the recorder names it)."""
+    KEYED_EXECUTABLES, for
+    recorders the files to embed (this configuration, its structure file, the sequencer's
+    sequence file) and the MCAP path `recording` (None: the recorder names it), and for lifecycle
+    managers without node_names every other node launched, in launch order."""
     document = {}
+    managed = [spec.name for spec in config.nodes if spec.executable != LIFECYCLE_MANAGER]
     for spec in config.nodes:
         params = dict(config.parameters.get(spec.name, {}))
+        if spec.executable == LIFECYCLE_MANAGER and not params.get("node_names"):
+            params["node_names"] = managed
         if spec.executable == "sequencer" and not params.get("journal_dir"):
             params["journal_dir"] = str(run_dir / "journal")
         if spec.executable in ("hairpin_actuator", "coil_mechanism") and not params.get("state_dir"):

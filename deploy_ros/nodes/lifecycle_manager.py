@@ -39,7 +39,7 @@ class LifecycleManagerNode(ManagedNode):
     configure, the node's own logged reason. The nodes already brought up are left ACTIVE: the
     manager never takes a node down (a node that stops would stop its own safing, e.g. the
     sequencer's hold or the actuators' status). While ACTIVE it asks every node's get_state each
-    check_period_s; a node that is not ACTIVE or does not answer within transition_timeout_s
+    check_period_s; a node that is not ACTIVE or does not answer within check_timeout_s
     takes the manager out of ACTIVE (deactivate), with the reason. With autostart it
     configures and activates itself at start and, whenever it is not ACTIVE, tries again every
     retry_period_s (a node restarted by its supervisor comes up UNCONFIGURED and is brought up).
@@ -58,6 +58,8 @@ class LifecycleManagerNode(ManagedNode):
         transition_timeout_s (double, 30.0): how long a node's lifecycle service may take to be
             found and to answer (a configure reads files).
         check_period_s (double, 1.0): how often each node's state is asked while ACTIVE.
+        check_timeout_s (double, 2.0): a node whose get_state is not answered within this while
+            ACTIVE is lost (a killed process's service stays discovered for a while).
         retry_period_s (double, 2.0): with autostart, how often a bring-up is tried again.
     The lifecycle calls go through a client node of its own, spun while a call waits, so that
     they can be made from inside a callback; the process spins on two threads so that get_state
@@ -70,6 +72,7 @@ class LifecycleManagerNode(ManagedNode):
         declare(self, "autostart", False, "bring the nodes up at start, and again whenever not ACTIVE", read_only=True)
         declare(self, "transition_timeout_s", 30.0, "a node's lifecycle service found and answered within, s")
         declare(self, "check_period_s", 1.0, "how often each node's state is asked while ACTIVE, s")
+        declare(self, "check_timeout_s", 2.0, "a node whose get_state is not answered within this is lost, s")
         declare(self, "retry_period_s", 2.0, "with autostart, how often a bring-up is tried again, s")
         self._time = NodeClock(self)
         self._group = MutuallyExclusiveCallbackGroup()  # bring-up and checks, beside the lifecycle services
@@ -91,6 +94,7 @@ class LifecycleManagerNode(ManagedNode):
             raise ValueError(f"parameter node_names lists a node twice: {names}")
         self._names = names
         self._timeout_s = finite_positive("transition_timeout_s", value(self, "transition_timeout_s"))
+        self._check_timeout_s = finite_positive("check_timeout_s", value(self, "check_timeout_s"))
         check_period = finite_positive("check_period_s", value(self, "check_period_s"))
         finite_positive("retry_period_s", value(self, "retry_period_s"))
         self._change = {name: self._client_node.create_client(ChangeState, f"/{name}/change_state") for name in names}
@@ -124,9 +128,9 @@ class LifecycleManagerNode(ManagedNode):
 
     # ------------------------------------------------------------ lifecycle calls
 
-    def _call(self, client, request):
-        """The response of a service of a managed node, or None after transition_timeout_s."""
-        deadline = time.monotonic() + self._timeout_s
+    def _call(self, client, request, timeout_s: float):
+        """The response of a service of a managed node, or None after timeout_s."""
+        deadline = time.monotonic() + timeout_s
         while not client.service_is_ready():
             if time.monotonic() > deadline:
                 return None
@@ -138,15 +142,15 @@ class LifecycleManagerNode(ManagedNode):
             return None
         return future.result()
 
-    def _state_of(self, name: str) -> State | None:
-        response = self._call(self._get[name], GetState.Request())
+    def _state_of(self, name: str, timeout_s: float) -> State | None:
+        response = self._call(self._get[name], GetState.Request(), timeout_s)
         return None if response is None else response.current_state
 
     def _bring_up(self) -> str | None:
         """Every node configured and activated, in order; None, or why not (naming the node)."""
         for name in self._names:
             for _ in range(2):  # at most configure, then activate
-                state = self._state_of(name)
+                state = self._state_of(name, self._timeout_s)
                 if state is None:
                     return self._note(name, f"no answer from /{name}/get_state within {self._timeout_s:g} s")
                 self._states[name] = state.label
@@ -159,7 +163,7 @@ class LifecycleManagerNode(ManagedNode):
                 if transition is None:
                     return self._note(name, f"in state {state.label}, which the manager cannot bring up")
                 since = self.get_clock().now()
-                response = self._call(self._change[name], ChangeState.Request(transition=transition))
+                response = self._call(self._change[name], ChangeState.Request(transition=transition), self._timeout_s)
                 if response is None:
                     return self._note(name, f"{transition.label}: no answer within {self._timeout_s:g} s")
                 if not response.success:
@@ -208,7 +212,7 @@ class LifecycleManagerNode(ManagedNode):
         """Every node still ACTIVE and answering, else this manager leaves ACTIVE with the reason."""
         lost = None
         for name in self._names:
-            state = self._state_of(name)
+            state = self._state_of(name, self._check_timeout_s)
             self._states[name] = "no answer to get_state" if state is None else state.label
             if lost is None and (state is None or state.id != State.PRIMARY_STATE_ACTIVE):
                 lost = f"{name}: {self._states[name]}"
