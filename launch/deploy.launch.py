@@ -6,7 +6,9 @@ listed in the configuration's `launcher` section (default: the package's config/
 each given launcher.structure_file and then the run's parameter file (paths resolved, the
 sequencer's journal in <run_dir>/journal, and a fresh keystore <run_dir>/keys per run when
 launcher.authenticate is true), and use_sim_time. DDS stays on loopback
-(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
+(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). Every node is a managed (lifecycle) node: the
+configuration's lifecycle_manager configures and activates them in order, and is ACTIVE once all
+are (`ros2 lifecycle get /lifecycle_manager`).
 
 A node that exits ends the launch with a non-zero exit code, as `deploy-ros launch` stops when a
 node dies. (Jazzy's launch exits non-zero only on an error, so the handler raises one.)

@@ -69,6 +69,7 @@ def test_node_entries_name_or_name_equals_executable():
     ({"nodes": ["sequencer", "monitor", "monitor"]}, "used twice"),
     ({"nodes": ["monitor"]}, "needs a sequencer"),
     ({"nodes": []}, "non-empty list"),
+    ({"nodes": ["sequencer", "monitor"]}, "no lifecycle_manager: the managed nodes would stay unconfigured"),
     ({"run_timeout_s": -1.0}, "run_timeout_s"),
     ({"hold_timeout_s": float("nan")}, "hold_timeout_s"),
     ({"rest_timeout_s": -0.5}, "rest_timeout_s"),
@@ -91,7 +92,7 @@ SET2 = [f"set2_arm{a}" for a in range(4)]
      "hosted by no node: set2_arm1, set2_arm2, set2_arm3"),
 ], ids=["a section left out hosts every default id", "an actuator of the sequence hosted by none"])
 def test_a_launch_config_that_hosts_an_actuator_twice_or_not_at_all_is_refused(tmp_path, sections, message):
-    launcher = {"nodes": ["sequencer", "a=hairpin_actuator", "b=hairpin_actuator", "monitor"]}
+    launcher = {"nodes": ["sequencer", "a=hairpin_actuator", "b=hairpin_actuator", "monitor", "lifecycle_manager"]}
     path = write_config(tmp_path, launcher, {name: params for name, params in sections.items() if params})
     with pytest.raises(LaunchConfigError, match=message):
         load_launch_config(path)
@@ -109,14 +110,17 @@ def test_unreadable_or_malformed_config(tmp_path):
 
 
 def test_run_parameters_give_the_run_its_journal_state_and_keystore(tmp_path):
-    path = write_config(tmp_path, {"nodes": ["sequencer", "hp=hairpin_actuator", "monitor"]},
+    path = write_config(tmp_path, {"nodes": ["sequencer", "hp=hairpin_actuator", "monitor", "lifecycle_manager"]},
                         {"sequencer": {"sequence_file": "seq.yaml", "reaction_warn": "hold"},
                          "hp": {"actuator_ids": ["a"]}, "other": {"x": 1}})
     config = load_launch_config(path)
     assert config.extra_sections == {"other": {"x": 1}}
     keys = tmp_path / "run" / "keys"
     document = launch_config.run_parameters(config, tmp_path / "run", keys)
-    assert list(document) == ["sequencer", "hp", "monitor"]
+    assert list(document) == ["sequencer", "hp", "monitor", "lifecycle_manager"]
+    # the manager brings up every other node launched, in launch order, unless told otherwise
+    assert document["lifecycle_manager"]["ros__parameters"]["node_names"] == ["sequencer", "hp", "monitor"]
+    assert "key_dir" not in document["lifecycle_manager"]["ros__parameters"]
     sequencer = document["sequencer"]["ros__parameters"]
     assert sequencer["journal_dir"] == str(tmp_path / "run" / "journal")
     for name in ("sequencer", "hp", "monitor"):  # every node that signs or checks messages

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import yaml
 
+from lifecycle_harness import bring_up
 from system_harness import ALL_ACTUATORS, STRUCTURE, fast_sequence, launch, observe, system_config, until
 from deploy_ros.launcher.requests import OperatorRequests
 from deploy_ros.model import topics
@@ -38,11 +39,13 @@ def _peer(spawn, *requests) -> dict:
     return {line["request"]: line for line in lines}
 
 
-def _sequencer(spawn, tmp_path, params: dict):
+def _sequencer(spawn, ros_node, tmp_path, params: dict):
     path = tmp_path / "sequencer.yaml"
     path.write_text(yaml.safe_dump({"sequencer": {"ros__parameters": params}}))
-    return spawn([sys.executable, "-m", "deploy_ros.nodes.sequencer", "--ros-args", "--params-file", str(STRUCTURE),
-                  "--params-file", str(path)], name="sequencer")
+    child = spawn([sys.executable, "-m", "deploy_ros.nodes.sequencer", "--ros-args", "--params-file", str(STRUCTURE),
+                   "--params-file", str(path)], name="sequencer")
+    bring_up(ros_node, "sequencer")
+    return child
 
 
 def _operator(ros_node, keys: Path) -> OperatorRequests:
@@ -64,7 +67,7 @@ def test_without_the_operator_key_nothing_goes_ahead_but_anyone_may_abort(tmp_pa
     other = fast_sequence(tmp_path / "other.yaml", uncoil_rate=1.5)
     reordered = _reordered(tmp_path / "reordered.yaml", good)
     seen = observe(ros_node)
-    _sequencer(spawn, tmp_path, {"sequence_file": str(good), "journal_dir": str(tmp_path / "journal"),
+    _sequencer(spawn, ros_node, tmp_path, {"sequence_file": str(good), "journal_dir": str(tmp_path / "journal"),
                                  "key_dir": str(keys)})
     ros_node.spin_until(lambda: seen.state() is not None and seen.state().state == SequenceState.READY, 60,
                         "the sequencer READY")
@@ -123,7 +126,7 @@ def test_a_sequence_file_the_planner_refuses_is_not_loaded_at_start(tmp_path, sp
     states = []
     ros_node.node.create_subscription(SequenceState, topics.SEQUENCE_STATE.name, states.append,
                                       topic_qos(topics.SEQUENCE_STATE))
-    _sequencer(spawn, tmp_path, {"sequence_file": str(reordered), "journal_dir": str(tmp_path / "journal")})
+    _sequencer(spawn, ros_node, tmp_path, {"sequence_file": str(reordered), "journal_dir": str(tmp_path / "journal")})
     ros_node.spin_until(lambda: states, 60, "the latched sequence state")
     assert states[-1].state == SequenceState.IDLE and PLANNER_REASON in states[-1].reason, states[-1]
 

@@ -1,9 +1,11 @@
 """The mock plant's own truth: its timing, per-arm spread and sensor bias, apart from the predictor's."""
+import re
 import sys
 
 import numpy as np
 import pytest
 
+from lifecycle_harness import bring_up, transition
 from deploy_ros.dynamics.properties import PROPERTY_RANGES, PROTOTYPE, draw_properties
 from deploy_ros.dynamics.timing import dynamics_timing
 from deploy_ros.kinematics.config import load_structure
@@ -139,13 +141,14 @@ NODE = [sys.executable, "-m", "deploy_ros.nodes.structure_simulator", "--ros-arg
 
 @pytest.mark.parametrize("value, reason", [("arm_spread:=0.6", "arm_spread = 0.6 must be within [0, 0.5)"),
                                            ("bias_fraction:=.nan", "bias_fraction = nan must be within [0, 1]")])
-def test_the_node_refuses_a_bad_plant_at_start(spawn, value, reason):
+def test_the_node_refuses_a_bad_plant_at_configure(spawn, ros_node, value, reason):
     node = spawn(NODE + ["-p", value], name="bad_plant")
-    assert node.wait(timeout=30) == 2
-    assert reason in node.output()
+    assert not transition(ros_node, "structure_simulator", "configure")
+    node.wait_for_output(f"configure failed: .*{re.escape(reason)}", timeout=10)
 
 
-def test_the_node_logs_the_plant_it_simulates(spawn):
+def test_the_node_logs_the_plant_it_simulates(spawn, ros_node):
     node = spawn(NODE + ["-p", "release_duration_s:=2.3", "-p", "bias_fraction:=0.2"], name="plant")
+    bring_up(ros_node, "structure_simulator")
     line = node.wait_for_output(r"simulated structure \(nominal\): .*", timeout=30).group(0)
     assert "release 0: 2.2" in line or "release 0: 2.3" in line

@@ -7,6 +7,7 @@ import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
+from lifecycle_harness import bring_up
 from deploy_ros.model import topics
 from deploy_ros.nodes.convert import from_message
 from deploy_ros.nodes.qos import topic_qos
@@ -18,9 +19,10 @@ def spin_for(ros_node, seconds):
 
 
 @pytest.fixture
-def plant_and_predictor(spawn):
+def plant_and_predictor(spawn, ros_node):
     for name in ("predictor", "structure_simulator"):
         spawn([sys.executable, "-m", f"deploy_ros.nodes.{name}"], name=name)
+    bring_up(ros_node, "predictor", "structure_simulator")
 
 
 def test_both_stream_the_folded_star_at_their_rate(plant_and_predictor, ros_node):

@@ -2,6 +2,7 @@
 the dynamics' time to latch; an unknown timing is refused at start."""
 import sys
 
+from lifecycle_harness import bring_up, transition
 from deploy_ros.dynamics.timing import dynamics_timing
 from deploy_ros.kinematics.config import load_structure
 from deploy_ros.model import topics
@@ -17,6 +18,7 @@ def test_dynamics_timing_streams_the_release_and_latches_it_on_time(spawn, ros_n
     latch = dynamics_timing(module, scheme).duration_s(0)
     spawn([sys.executable, "-m", "deploy_ros.nodes.predictor", "--ros-args", "-p", "timing:=dynamics",
            "-p", "rate_hz:=200.0"], name="predictor")
+    bring_up(ros_node, "predictor")
     received = []
     ros_node.node.create_subscription(StructureConfiguration, topics.EXPECTED_CONFIGURATION.name,
                                       received.append, topic_qos(topics.EXPECTED_CONFIGURATION))
@@ -43,8 +45,8 @@ def test_dynamics_timing_streams_the_release_and_latches_it_on_time(spawn, ros_n
     assert all(abs(sq.deployed_size - 1.0) < 1e-9 for sq in inner)
 
 
-def test_an_unknown_timing_is_refused_at_start(spawn):
+def test_an_unknown_timing_is_refused_at_configure(spawn, ros_node):
     child = spawn([sys.executable, "-m", "deploy_ros.nodes.predictor", "--ros-args", "-p", "timing:=fast"],
                   name="predictor")
-    assert child.wait(timeout=30) == 2
-    assert "timing must be one of nominal, dynamics" in child.output()
+    assert not transition(ros_node, "predictor", "configure")
+    child.wait_for_output("configure failed: .*timing must be one of nominal, dynamics", timeout=10)

@@ -16,6 +16,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from lifecycle_harness import bring_up
 from deploy_ros.cli.main import main as deploy_ros_main
 from deploy_ros.model import topics
 from deploy_ros.model.files import config_path
@@ -151,6 +152,7 @@ def record_run(spawn, ros_node, tmp_path):
     recorder = spawn([sys.executable, "-m", "deploy_ros.nodes.recorder", "--ros-args", "-p", "run_name:=test-run",
                       "-p", f"output_path:={path}"], name="recorder")
     player = Player(ros_node)
+    bring_up(ros_node, "recorder", "predictor", "structure_simulator")
     recorder.wait_for_output(f"recording {len(topics.TOPICS) + 1} topics to", timeout=30)
     for topic in PLAYED:
         wait_matched(ros_node, player.publishers[topic.name], topic.name)
@@ -229,10 +231,11 @@ def check_report(path, out):
     assert "settled" in rows["release_set2"][2] and "<td>OK</td>" in rows["release_set2"][2]
 
 
-def test_sigterm_closes_an_idle_recording_into_a_valid_indexed_file(spawn, tmp_path):
+def test_sigterm_closes_an_idle_recording_into_a_valid_indexed_file(spawn, ros_node, tmp_path):
     path = tmp_path / "idle.mcap"
     recorder = spawn([sys.executable, "-m", "deploy_ros.nodes.recorder", "--ros-args", "-p",
                       f"output_path:={path}", "-p", "record_rosout:=false"], name="recorder")
+    bring_up(ros_node, "recorder")
     recorder.wait_for_output(f"recording {len(topics.TOPICS)} topics to", timeout=30)
     stopped = time.monotonic()
     recorder.signal(signal.SIGTERM)

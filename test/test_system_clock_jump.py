@@ -57,7 +57,7 @@ from deploy_ros.model import topics  # noqa: E402
 FAKETIME_SO = Path(libfaketime.__file__).resolve().parent / "vendor" / "libfaketime" / "src" / "libfaketime.so.1"
 HOUR = 3600.0
 NODES = ["sequencer", "coil_mechanism", "hairpin_set1=hairpin_actuator", "hairpin_set2=hairpin_actuator",
-         "predictor", "structure_simulator", "monitor"]
+         "predictor", "structure_simulator", "monitor", "lifecycle_manager"]
 # A goal to a (re)started sequencer waits up to start_timeout_s for every node to be heard.
 SETTINGS = {"sequencer": {"start_timeout_s": 20.0}}
 MONITOR_TIMEOUT_S, ACTUATOR_TIMEOUT_S = 1.5, 3.5  # system_harness.FAST

@@ -10,7 +10,7 @@ from system_harness import launch, observe, system_config
 
 PEER = Path(__file__).resolve().parent / "flight_software_peer.py"
 NODES = [n for n in ("sequencer", "coil_mechanism", "hairpin_set1=hairpin_actuator",
-                     "hairpin_set2=hairpin_actuator", "predictor", "monitor")]
+                     "hairpin_set2=hairpin_actuator", "predictor", "monitor", "lifecycle_manager")]
 
 
 def test_flight_software_runs_the_deployment_and_sees_the_divergence_it_injects(tmp_path, spawn, ros_node):

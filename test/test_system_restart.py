@@ -32,7 +32,7 @@ from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.sequencing import replay, write_sequence
 
 NODES = ["sequencer", "coil_mechanism", "hairpin_set1=hairpin_actuator", "hairpin_set2=hairpin_actuator",
-         "predictor", "structure_simulator", "monitor"]
+         "predictor", "structure_simulator", "monitor", "lifecycle_manager"]
 SET1, SET2 = ALL_ACTUATORS[:4], ALL_ACTUATORS[4:]
 # A goal to a freshly (re)started sequencer waits up to start_timeout_s for every node to be heard:
 # DDS discovery of a new process on a loaded 2-core machine can take longer than the default 5 s.

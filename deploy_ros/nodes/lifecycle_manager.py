@@ -128,22 +128,25 @@ class LifecycleManagerNode(ManagedNode):
 
     # ------------------------------------------------------------ lifecycle calls
 
-    def _call(self, client, request, timeout_s: float):
-        """The response of a service of a managed node, or None after timeout_s."""
+    def _call(self, client, request, timeout_s: float, resend_s: float | None = None):
+        """The response of a service of a managed node, or None after timeout_s. With resend_s the
+        request (an idempotent one) is sent again every resend_s: one sent while a restarted node's
+        new server had not matched yet is lost, and a killed one's still looks ready for a while."""
         deadline = time.monotonic() + timeout_s
-        while not client.service_is_ready():
-            if time.monotonic() > deadline:
-                return None
-            self._client_executor.spin_once(timeout_sec=0.05)
-        future = client.call_async(request)
-        self._client_executor.spin_until_future_complete(future, timeout_sec=max(0.0, deadline - time.monotonic()))
-        if not future.done():
+        while time.monotonic() < deadline:
+            if not client.service_is_ready():
+                self._client_executor.spin_once(timeout_sec=0.05)
+                continue
+            future = client.call_async(request)
+            wait_s = deadline - time.monotonic() if resend_s is None else min(resend_s, deadline - time.monotonic())
+            self._client_executor.spin_until_future_complete(future, timeout_sec=max(0.0, wait_s))
+            if future.done():
+                return future.result()
             client.remove_pending_request(future)
-            return None
-        return future.result()
+        return None
 
     def _state_of(self, name: str, timeout_s: float) -> State | None:
-        response = self._call(self._get[name], GetState.Request(), timeout_s)
+        response = self._call(self._get[name], GetState.Request(), timeout_s, resend_s=self._check_timeout_s)
         return None if response is None else response.current_state
 
     def _bring_up(self) -> str | None:

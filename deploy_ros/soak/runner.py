@@ -60,7 +60,7 @@ FAST_PARAMETERS = {
 }
 """A mock deployment of about 10 s: 6 rad of drum at 2 rad/s, 1 s snaps, quick tensioning."""
 NODES = ["sequencer", "coil_mechanism", "hairpin_set1=hairpin_actuator", "hairpin_set2=hairpin_actuator",
-         "predictor", "structure_simulator", "monitor"]
+         "predictor", "structure_simulator", "monitor", "lifecycle_manager"]
 
 
 @dataclass(frozen=True)
