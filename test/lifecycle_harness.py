@@ -6,6 +6,7 @@ standard lifecycle services (lifecycle_msgs), from the test's node, as the lifec
     assert transition(ros_node, "monitor", "deactivate") and state(ros_node, "monitor") == "inactive"
 """
 import sys
+import time
 
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -14,18 +15,29 @@ TRANSITIONS = {"configure": Transition.TRANSITION_CONFIGURE, "activate": Transit
                "deactivate": Transition.TRANSITION_DEACTIVATE, "cleanup": Transition.TRANSITION_CLEANUP}
 
 
-def _call(ros_node, service_type, name: str, request, timeout: float):
+def _call(ros_node, service_type, name: str, request, timeout: float, resend_s: float | None = None):
+    """The answer of service `name`; with resend_s an idempotent request is sent again every
+    resend_s (one sent to a restarted node before its new server matched is lost)."""
     client = ros_node.node.create_client(service_type, name)
     try:
         ros_node.spin_until(client.service_is_ready, timeout, f"{name} available")
-        return ros_node.wait_future(client.call_async(request), timeout, f"{name} answered")
+        if resend_s is None:
+            return ros_node.wait_future(client.call_async(request), timeout, f"{name} answered")
+        futures = []
+
+        def answered():
+            if not futures or time.monotonic() - futures[-1][0] > resend_s:
+                futures.append((time.monotonic(), client.call_async(request)))
+            return next((future.result() for _, future in futures if future.done()), None)
+        return ros_node.spin_until(answered, timeout, f"{name} answered")
     finally:
         ros_node.node.destroy_client(client)
 
 
 def state(ros_node, node: str, timeout: float = 30.0) -> str:
     """The label of the node's lifecycle state ("unconfigured", "inactive", "active", ...)."""
-    return _call(ros_node, GetState, f"/{node}/get_state", GetState.Request(), timeout).current_state.label
+    return _call(ros_node, GetState, f"/{node}/get_state", GetState.Request(), timeout,
+                 resend_s=2.0).current_state.label
 
 
 def transition(ros_node, node: str, name: str, timeout: float = 30.0) -> bool:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import inspect
 import math
 import time
+import traceback
 from collections import Counter
 from pathlib import Path
 
@@ -93,10 +94,21 @@ class ManagedNode(LifecycleNode):
         return [*self.publishers, *self.subscriptions, *self.clients, *self.services, *self.timers, *self.guards,
                 *self.waitables]
 
+    def _hook(self, hook) -> None:
+        """Run a hook; an unexpected error is logged with its traceback (rclpy would only turn it
+        into an ERROR transition, silently) and raised."""
+        try:
+            hook()
+        except (ValueError, OSError):
+            raise
+        except Exception:
+            self.get_logger().error(f"{hook.__name__}: {traceback.format_exc()}")
+            raise
+
     def on_configure(self, state) -> TransitionCallbackReturn:
         before = {id(entity) for entity in self._entities()}
         try:
-            self.configure()
+            self._hook(self.configure)
         except (ValueError, OSError) as error:
             self.get_logger().error(f"configure failed: {error}")
             self._made = [entity for entity in self._entities() if id(entity) not in before]
@@ -112,7 +124,7 @@ class ManagedNode(LifecycleNode):
         self.active = True
         for timer in self._timers_made():
             timer.reset()
-        self.activate()
+        self._hook(self.activate)
         return result
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
@@ -145,14 +157,14 @@ class ManagedNode(LifecycleNode):
     def _stop(self) -> None:
         if self.active:
             self.active = False
-            self.deactivate()
+            self._hook(self.deactivate)
             for timer in self._timers_made():
                 timer.cancel()
 
     def _release(self) -> None:
         if not self._made and not self._parameter_callbacks:
             return
-        self.release()
+        self._hook(self.release)
         for callback in self._parameter_callbacks:
             self.remove_on_set_parameters_callback(callback)
         self._parameter_callbacks = []

@@ -77,6 +77,7 @@ class LifecycleManagerNode(ManagedNode):
         self._time = NodeClock(self)
         self._group = MutuallyExclusiveCallbackGroup()  # bring-up and checks, beside the lifecycle services
         self._client_node = rclpy.create_node(f"{self.get_name()}_client", context=self.context,
+                                              use_global_arguments=False,  # not this node's __node:= remap
                                               start_parameter_services=False)
         self._client_executor = SingleThreadedExecutor(context=self.context)
         self._client_executor.add_node(self._client_node)
@@ -152,7 +153,7 @@ class LifecycleManagerNode(ManagedNode):
     def _bring_up(self) -> str | None:
         """Every node configured and activated, in order; None, or why not (naming the node)."""
         for name in self._names:
-            for _ in range(2):  # at most configure, then activate
+            for _ in range(3):  # at most configure, activate, and see it ACTIVE
                 state = self._state_of(name, self._timeout_s)
                 if state is None:
                     return self._note(name, f"no answer from /{name}/get_state within {self._timeout_s:g} s")
@@ -228,7 +229,7 @@ class LifecycleManagerNode(ManagedNode):
         self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
-        ok, error = bytes([DiagnosticStatus.OK]), bytes([DiagnosticStatus.ERROR])
+        ok, error = DiagnosticStatus.OK, DiagnosticStatus.ERROR
         array = DiagnosticArray()
         array.header.stamp = translate.to_time(self._time.stamp())
         array.status = [DiagnosticStatus(level=ok if not self._reason else error, name=self.get_name(),
