@@ -1,7 +1,7 @@
 """The node shells' own logic, without DDS: message translation (exact times, HMAC tags that
 survive the round trip), parameter helpers, hairpin fault parsing, the coil jam parameter, the
 sequencer's actuator watch, the monitor's parameters and settled gate; and that every node's
-docstring lists every parameter it declares."""
+docstring lists every parameter it declares and every topic and service it uses."""
 import math
 import re
 
@@ -10,7 +10,7 @@ import pytest
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from deploy_ros.model import messages as core
+from deploy_ros.model import messages
 from deploy_ros.model.messages import AckResult, CoilAction, ReleaseAction
 from deploy_ros.monitoring.monitor import MonitorConfig, MonitorVerdict
 from deploy_ros.nodes import translate
@@ -32,7 +32,7 @@ def test_time_round_trip_is_exact_to_the_nanosecond():
 
 def test_release_command_round_trip_keeps_its_signature_valid():
     key = derive_private_key(bytes(range(32)), SEQUENCER)
-    command = core.ReleaseCommand(stamp_s=1797170173.6775327, expires_s=1797170174.6775327, actuator_id="set1_arm0",
+    command = messages.ReleaseCommand(stamp_s=1797170173.6775327, expires_s=1797170174.6775327, actuator_id="set1_arm0",
                                   set_id="set1", step_index=1, action=ReleaseAction.FIRE, command_id=42,
                                   arm_token=2**63 + 5)
     message = translate.release_command_msg(command, sign_command(key, command))
@@ -45,14 +45,14 @@ def test_release_command_round_trip_keeps_its_signature_valid():
 
 def test_coil_command_ack_and_coil_state_round_trips():
     key = derive_private_key(bytes(range(32, 64)), SEQUENCER)
-    command = core.CoilCommand(stamp_s=10.25, expires_s=12.25, command_id=3, step_index=0, action=CoilAction.UNCOIL,
+    command = messages.CoilCommand(stamp_s=10.25, expires_s=12.25, command_id=3, step_index=0, action=CoilAction.UNCOIL,
                                rate_rad_s=0.5, target_extension=1.0)
     back, tag = translate.coil_command(translate.coil_command_msg(command, sign_command(key, command)))
     assert back == command and verify_command(key.public_key(), back, tag)
-    ack = core.ActuatorAck(stamp_s=3.5, actuator_id="a", command_id=7, action=2, result=int(AckResult.FAILED),
+    ack = messages.ActuatorAck(stamp_s=3.5, actuator_id="a", command_id=7, action=2, result=int(AckResult.FAILED),
                            reason="jammed")
     assert translate.ack(translate.ack_msg(ack)) == ack
-    state = core.CoilState(stamp_s=4.0, state=2, drum_angle_rad=12.0, extension=1.0, rate_rad_s=0.0,
+    state = messages.CoilState(stamp_s=4.0, state=2, drum_angle_rad=12.0, extension=1.0, rate_rad_s=0.0,
                            brake_engaged=True, cord_tension_n=0.5, last_command_id=3, last_rejected_command_id=1,
                            fault="")
     assert translate.coil_state(translate.coil_state_msg(state)) == state
@@ -65,7 +65,7 @@ def test_divergence_report_and_sequence_messages():
     assert message.measurement_age_s == 1e9  # never measured: a finite, huge age
     report = translate.divergence_report(message)
     assert (report.level, report.step_index, report.summary) == (2, 1, "FATAL: x")
-    event = core.SequenceEvent(1.0, core.Severity.WARN, core.EventCode.HOLD, 2, "release_set2", "", "why")
+    event = messages.SequenceEvent(1.0, messages.Severity.WARN, messages.EventCode.HOLD, 2, "release_set2", "", "why")
     out = translate.event_msg(event)
     assert (out.code, out.severity, out.step_id, out.detail) == ("HOLD", 1, "release_set2", "why")
 
@@ -116,40 +116,82 @@ def test_settled_only_for_the_sequencers_step():
     assert not gate_settled(verdict, 2).step_settled
 
 
-# ------------------------------------------------------------------ docstrings list every parameter
+# ------------------------------------------------------------------ docstrings list what each node has
 
 NODE_CLASSES = (
     ("deploy_ros.nodes.sequencer", "SequencerNode"),
     ("deploy_ros.nodes.hairpin_actuator", "HairpinActuatorNode"),
     ("deploy_ros.nodes.coil_mechanism", "CoilMechanismNode"),
     ("deploy_ros.nodes.monitor", "MonitorNode"),
+    ("deploy_ros.nodes.predictor", "PredictorNode"),
+    ("deploy_ros.nodes.structure_simulator", "StructureSimulatorNode"),
+    ("deploy_ros.nodes.recorder", "RecorderNode"),
+    ("deploy_ros.nodes.lifecycle_manager", "LifecycleManagerNode"),
 )
+
+
+def test_the_list_is_every_node_executable():
+    from deploy_ros.launcher.config import NODE_EXECUTABLES
+    assert sorted(module.rsplit(".", 1)[1] for module, _ in NODE_CLASSES) == sorted(NODE_EXECUTABLES)
 
 
 @pytest.fixture
 def rclpy_default_context(ros_domain_id, tmp_path):
-    rclpy.init(args=["--ros-args", "-p", f"journal_dir:={tmp_path}"], domain_id=ros_domain_id,
+    rclpy.init(args=["--ros-args", "-p", f"journal_dir:={tmp_path}", "-p", f"output_path:={tmp_path / 'run.mcap'}",
+                     "-p", "niceness:=0", "-p", "node_names:=[sequencer]"], domain_id=ros_domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     yield
     rclpy.try_shutdown()
 
 
-@pytest.mark.parametrize("module_name, class_name", NODE_CLASSES)
-def test_every_declared_parameter_is_in_the_class_docstring(rclpy_default_context, module_name, class_name):
+@pytest.fixture(params=NODE_CLASSES, ids=lambda entry: entry[1])
+def configured_node(request, rclpy_default_context):
+    """(class, node) of a node class, configured with its defaults: every entity it uses is made."""
     import importlib
 
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    module_name, class_name = request.param
     node_class = getattr(importlib.import_module(module_name), class_name)
     node = node_class()
     try:
-        undocumented = [name for name in node._parameters
-                         if name not in BUILT_IN and not _documented(name, node_class.__doc__)]
-        assert not undocumented, f"{class_name} docstring misses {undocumented}"
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        yield node_class, node
     finally:
         node.destroy_node()
 
 
+def test_every_declared_parameter_is_in_the_class_docstring(configured_node):
+    node_class, node = configured_node
+    undocumented = [name for name in node._parameters
+                    if name not in BUILT_IN and not _documented(name, node_class.__doc__)]
+    assert not undocumented, f"{node_class.__name__} docstring misses {undocumented}"
+
+
+def test_every_topic_and_service_the_node_uses_is_in_the_class_docstring(configured_node):
+    from deploy_ros.model import topics
+
+    node_class, node = configured_node
+    own = f"/{node.get_name()}/"
+    names = {("topic", p.topic_name) for p in node.publishers} | {("topic", s.topic_name) for s in node.subscriptions}
+    names |= {("service", "/" + s.srv_name.lstrip("/")) for s in node.services}
+    every_topic = "every topic of deploy_ros.model.topics.TOPICS" in " ".join(node_class.__doc__.split())
+    undocumented = sorted(name for kind, name in names if name not in BUILT_IN_ENDPOINTS
+                          and name.removeprefix(own) not in BUILT_IN_SERVICES
+                          and name not in node_class.__doc__
+                          and not (every_topic and name in {t.name for t in topics.TOPICS}))
+    assert not undocumented, f"{node_class.__name__} docstring misses {undocumented}"
+
+
 BUILT_IN = ("use_sim_time", "start_type_description_service")
 """Parameters every rclpy node declares."""
+BUILT_IN_ENDPOINTS = ("/rosout", "/parameter_events")
+"""Topics every rclpy node publishes."""
+BUILT_IN_SERVICES = ("describe_parameters", "get_parameter_types", "get_parameters", "list_parameters",
+                     "set_parameters", "set_parameters_atomically", "get_type_description", "change_state",
+                     "get_state", "get_available_states", "get_available_transitions", "get_transition_graph",
+                     "transition_event")
+"""Services (and the transition_event topic) every rclpy lifecycle node has under its name."""
 
 
 def _documented(name: str, doc: str) -> bool:

@@ -92,7 +92,8 @@ class HairpinActuatorNode(ManagedNode):
         super().__init__("hairpin_actuator")
         self._time = NodeClock(self)
         declare(self, "actuator_ids", DEFAULT_ACTUATORS, "actuators hosted by this node")
-        declare(self, "set_ids", Parameter.Type.STRING_ARRAY, "hairpin set of each actuator (default: set<k> of set<k>_arm<a>)")
+        declare(self, "set_ids", Parameter.Type.STRING_ARRAY,
+                "hairpin set of each actuator (default: set<k> of set<k>_arm<a>)")
         declare(self, "arm_window_s", 2.0, "ARM validity, s")
         declare(self, "release_latency_s", 0.1, "FIRE to hairpin out, s")
         declare(self, "future_tolerance_s", 0.5, "command stamp ahead of this clock allowed, s")

@@ -171,7 +171,8 @@ class LifecycleManagerNode(ManagedNode):
                 if response is None:
                     return self._note(name, f"{transition.label}: no answer within {self._timeout_s:g} s")
                 if not response.success:
-                    return self._note(name, self._logged_error(name, since) or f"{transition.label} failed (see its log)")
+                    return self._note(name, self._logged_error(name, since)
+                                      or f"{transition.label} failed (see its log)")
             else:
                 return self._note(name, "not ACTIVE after configure and activate")
             self._states[name] = "active"

@@ -41,12 +41,14 @@ class PredictorNode(ManagedNode):
         reduced-order dynamics of deploy_ros.dynamics, nominal material properties; the
         structure simulator's parameters of the same names describe the simulated structure,
         not this prediction);
-        sequence_file (string); structure.* (see config/prototype_1p7m.yaml);
+        sequence_file (string); structure.<name> (see config/prototype_1p7m.yaml);
         envelope.fastest (float, 0.5), envelope.slowest (float, 2.0): a latch before (after)
         this factor of the predicted time is early (late); envelope.arm_spread (float, 0.05):
         an arm's own duration may differ from its set's by this fraction; envelope.allowance_s
         (float, 0.1): added to the latest start and latch; envelope.learned_ratio (float, 2.0):
-        once a release was seen, the envelope is its time scale / and x this; learn (bool, true):
+        once a release was seen, the envelope is its time scale / and x this;
+        envelope.latch_factors (empty): EnvelopeSettings' per-release (fastest, slowest), which
+        a flat ROS parameter cannot carry; learn (bool, true):
         rescale the next releases' prediction and envelope by the releases seen. key_dir (string,
         ""): keystore; with it the stream is signed as the predictor and only signed states,
         statuses and measurements are used; "" = authentication off.

@@ -50,7 +50,7 @@ class StructureSimulatorNode(ManagedNode):
         parameter refused (an unknown actuator, another sequence, a bad stamp or value).
     Parameters: rate_hz (float, 50.0); noise_fold_deg (float, 0.2); noise_size (float, 0.002);
         seed (int, 0: draws the simulated structure and its sensor noise); sequence_file
-        (string) and structure.* (the geometry and sequence, as the predictor's);
+        (string) and structure.<name> (the geometry and sequence, as the predictor's);
         the simulated structure's own truth, independent of the predictor's parameters of the
         same names (deploy_ros.mock.structure.PlantSpec): release_duration_s (float, 2.0);
         timing (string, "nominal" | "dynamics": smoothstep over release_duration_s, or the

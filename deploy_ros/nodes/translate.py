@@ -11,7 +11,7 @@ from __future__ import annotations
 from builtin_interfaces.msg import Time
 from deploy_ros_msgs import action, msg, srv
 
-from deploy_ros.model import messages as core
+from deploy_ros.model import messages
 from deploy_ros.model.messages import ActuatorState, ActuatorStatus
 from deploy_ros.model.timebase import from_sec_nanosec, sec_nanosec
 from deploy_ros.sequencing.follower import SequenceStateView
@@ -37,7 +37,7 @@ def _enum_or_int(enum, value: int):
 
 # ------------------------------------------------------------------ release commands
 
-def release_command_msg(command: core.ReleaseCommand, auth_tag: bytes = b"") -> msg.ReleaseCommand:
+def release_command_msg(command: messages.ReleaseCommand, auth_tag: bytes = b"") -> msg.ReleaseCommand:
     out = msg.ReleaseCommand()
     out.stamp, out.expires = to_time(command.stamp_s), to_time(command.expires_s)
     out.actuator_id, out.set_id = command.actuator_id, command.set_id
@@ -47,19 +47,19 @@ def release_command_msg(command: core.ReleaseCommand, auth_tag: bytes = b"") -> 
     return out
 
 
-def release_command(message: msg.ReleaseCommand) -> tuple[core.ReleaseCommand, bytes]:
+def release_command(message: msg.ReleaseCommand) -> tuple[messages.ReleaseCommand, bytes]:
     """The command and its auth_tag."""
-    command = core.ReleaseCommand(
+    command = messages.ReleaseCommand(
         stamp_s=from_time(message.stamp), expires_s=from_time(message.expires),
         actuator_id=message.actuator_id, set_id=message.set_id, step_index=int(message.step_index),
-        action=_enum_or_int(core.ReleaseAction, message.action), command_id=int(message.command_id),
+        action=_enum_or_int(messages.ReleaseAction, message.action), command_id=int(message.command_id),
         arm_token=int(message.arm_token))
     return command, bytes(message.auth_tag)
 
 
 # ------------------------------------------------------------------ coil commands
 
-def coil_command_msg(command: core.CoilCommand, auth_tag: bytes = b"") -> msg.CoilCommand:
+def coil_command_msg(command: messages.CoilCommand, auth_tag: bytes = b"") -> msg.CoilCommand:
     out = msg.CoilCommand()
     out.stamp, out.expires = to_time(command.stamp_s), to_time(command.expires_s)
     out.command_id, out.step_index, out.action = int(command.command_id), int(command.step_index), int(command.action)
@@ -69,18 +69,18 @@ def coil_command_msg(command: core.CoilCommand, auth_tag: bytes = b"") -> msg.Co
     return out
 
 
-def coil_command(message: msg.CoilCommand) -> tuple[core.CoilCommand, bytes]:
-    command = core.CoilCommand(
+def coil_command(message: msg.CoilCommand) -> tuple[messages.CoilCommand, bytes]:
+    command = messages.CoilCommand(
         stamp_s=from_time(message.stamp), expires_s=from_time(message.expires),
         command_id=int(message.command_id), step_index=int(message.step_index),
-        action=_enum_or_int(core.CoilAction, message.action), rate_rad_s=message.rate_rad_s,
+        action=_enum_or_int(messages.CoilAction, message.action), rate_rad_s=message.rate_rad_s,
         target_extension=message.target_extension, tension_n=message.tension_n)
     return command, bytes(message.auth_tag)
 
 
 # ------------------------------------------------------------------ acknowledgements, status
 
-def ack_msg(ack: core.ActuatorAck) -> msg.ActuatorAck:
+def ack_msg(ack: messages.ActuatorAck) -> msg.ActuatorAck:
     out = msg.ActuatorAck()
     out.stamp = to_time(ack.stamp_s)
     out.actuator_id, out.command_id = ack.actuator_id, int(ack.command_id)
@@ -88,8 +88,8 @@ def ack_msg(ack: core.ActuatorAck) -> msg.ActuatorAck:
     return out
 
 
-def ack(message: msg.ActuatorAck) -> core.ActuatorAck:
-    return core.ActuatorAck(stamp_s=from_time(message.stamp), actuator_id=message.actuator_id,
+def ack(message: msg.ActuatorAck) -> messages.ActuatorAck:
+    return messages.ActuatorAck(stamp_s=from_time(message.stamp), actuator_id=message.actuator_id,
                             command_id=int(message.command_id), action=int(message.action),
                             result=int(message.result), reason=message.reason)
 
@@ -110,7 +110,7 @@ def actuator_status(message: msg.ActuatorStatus) -> ActuatorStatus:
 
 # ------------------------------------------------------------------ coil state
 
-def coil_state_msg(state: core.CoilState) -> msg.CoilState:
+def coil_state_msg(state: messages.CoilState) -> msg.CoilState:
     out = msg.CoilState()
     out.stamp = to_time(state.stamp_s)
     out.state = int(state.state)
@@ -123,8 +123,8 @@ def coil_state_msg(state: core.CoilState) -> msg.CoilState:
     return out
 
 
-def coil_state(message: msg.CoilState) -> core.CoilState:
-    return core.CoilState(
+def coil_state(message: msg.CoilState) -> messages.CoilState:
+    return messages.CoilState(
         stamp_s=from_time(message.stamp), state=int(message.state), drum_angle_rad=message.drum_angle_rad,
         extension=message.extension, rate_rad_s=message.rate_rad_s, brake_engaged=bool(message.brake_engaged),
         cord_tension_n=message.cord_tension_n, last_command_id=int(message.last_command_id),
@@ -133,9 +133,9 @@ def coil_state(message: msg.CoilState) -> core.CoilState:
 
 # ------------------------------------------------------------------ divergence
 
-def divergence_report(message: msg.DivergenceReport) -> core.DivergenceReport:
+def divergence_report(message: msg.DivergenceReport) -> messages.DivergenceReport:
     """The verdict the sequencer reacts to (the per-channel detail stays in the message)."""
-    return core.DivergenceReport(
+    return messages.DivergenceReport(
         stamp_s=from_time(message.header.stamp), level=int(message.level), step_index=int(message.step_index),
         step_settled=bool(message.step_settled), measurement_age_s=message.measurement_age_s,
         summary=message.summary)
@@ -165,7 +165,7 @@ def divergence_report_msg(verdict, frame_id: str = "structure") -> msg.Divergenc
 
 # ------------------------------------------------------------------ sequencer outputs
 
-def event_msg(event: core.SequenceEvent, frame_id: str = "") -> msg.SequenceEvent:
+def event_msg(event: messages.SequenceEvent, frame_id: str = "") -> msg.SequenceEvent:
     out = msg.SequenceEvent()
     out.header.stamp, out.header.frame_id = to_time(event.stamp_s), frame_id
     out.severity, out.code = int(event.severity), str(event.code)
@@ -180,7 +180,7 @@ def sequence_state_view(message: msg.SequenceState) -> SequenceStateView:
                              step_count=int(message.step_count), sequence_checksum=message.sequence_checksum)
 
 
-def sequence_state_msg(snapshot: core.SequencerSnapshot) -> msg.SequenceState:
+def sequence_state_msg(snapshot: messages.SequencerSnapshot) -> msg.SequenceState:
     out = msg.SequenceState()
     out.header.stamp = to_time(snapshot.stamp_s)
     out.state, out.stage = int(snapshot.state), int(snapshot.stage)
@@ -195,46 +195,46 @@ def sequence_state_msg(snapshot: core.SequencerSnapshot) -> msg.SequenceState:
 
 # ------------------------------------------------------------------ operator requests
 
-def operator_command_request_msg(request: core.OperatorCommandRequest, auth_tag: bytes = b"") -> srv.OperatorCommand.Request:
+def operator_command_request_msg(request: messages.OperatorCommandRequest, auth_tag: bytes = b"") -> srv.OperatorCommand.Request:
     """The message of a hold, resume or abort request (`command` is the service it goes to, not a field)."""
     return srv.OperatorCommand.Request(reason=request.reason, stamp=to_time(request.stamp_s),
                                        auth_counter=int(request.auth_counter), auth_tag=list(auth_tag))
 
 
-def operator_command_request(message: srv.OperatorCommand.Request, command: str) -> tuple[core.OperatorCommandRequest, bytes]:
+def operator_command_request(message: srv.OperatorCommand.Request, command: str) -> tuple[messages.OperatorCommandRequest, bytes]:
     """The request received by the `command` service, and its auth_tag."""
-    return core.OperatorCommandRequest(command, message.reason, from_time(message.stamp),
+    return messages.OperatorCommandRequest(command, message.reason, from_time(message.stamp),
                                        int(message.auth_counter)), bytes(message.auth_tag)
 
 
-def confirm_step_request_msg(request: core.ConfirmStepRequest, auth_tag: bytes = b"") -> srv.ConfirmStep.Request:
+def confirm_step_request_msg(request: messages.ConfirmStepRequest, auth_tag: bytes = b"") -> srv.ConfirmStep.Request:
     return srv.ConfirmStep.Request(step_index=int(request.step_index), stamp=to_time(request.stamp_s),
                                    auth_counter=int(request.auth_counter), auth_tag=list(auth_tag))
 
 
-def confirm_step_request(message: srv.ConfirmStep.Request) -> tuple[core.ConfirmStepRequest, bytes]:
-    return core.ConfirmStepRequest(int(message.step_index), from_time(message.stamp),
+def confirm_step_request(message: srv.ConfirmStep.Request) -> tuple[messages.ConfirmStepRequest, bytes]:
+    return messages.ConfirmStepRequest(int(message.step_index), from_time(message.stamp),
                                    int(message.auth_counter)), bytes(message.auth_tag)
 
 
-def validate_sequence_request_msg(request: core.ValidateSequenceRequest,
+def validate_sequence_request_msg(request: messages.ValidateSequenceRequest,
                                   auth_tag: bytes = b"") -> srv.ValidateSequence.Request:
     return srv.ValidateSequence.Request(sequence_yaml=request.sequence_yaml, load=bool(request.load),
                                         stamp=to_time(request.stamp_s), auth_counter=int(request.auth_counter),
                                         auth_tag=list(auth_tag))
 
 
-def validate_sequence_request(message: srv.ValidateSequence.Request) -> tuple[core.ValidateSequenceRequest, bytes]:
-    return core.ValidateSequenceRequest(message.sequence_yaml, bool(message.load), from_time(message.stamp),
+def validate_sequence_request(message: srv.ValidateSequence.Request) -> tuple[messages.ValidateSequenceRequest, bytes]:
+    return messages.ValidateSequenceRequest(message.sequence_yaml, bool(message.load), from_time(message.stamp),
                                         int(message.auth_counter)), bytes(message.auth_tag)
 
 
-def run_deployment_goal_msg(goal: core.RunDeploymentGoal, auth_tag: bytes = b"") -> action.RunDeployment.Goal:
+def run_deployment_goal_msg(goal: messages.RunDeploymentGoal, auth_tag: bytes = b"") -> action.RunDeployment.Goal:
     return action.RunDeployment.Goal(sequence_checksum=goal.sequence_checksum, step_mode=bool(goal.step_mode),
                                      stamp=to_time(goal.stamp_s), auth_counter=int(goal.auth_counter),
                                      auth_tag=list(auth_tag))
 
 
-def run_deployment_goal(message: action.RunDeployment.Goal) -> tuple[core.RunDeploymentGoal, bytes]:
-    return core.RunDeploymentGoal(message.sequence_checksum, bool(message.step_mode), from_time(message.stamp),
+def run_deployment_goal(message: action.RunDeployment.Goal) -> tuple[messages.RunDeploymentGoal, bytes]:
+    return messages.RunDeploymentGoal(message.sequence_checksum, bool(message.step_mode), from_time(message.stamp),
                                   int(message.auth_counter)), bytes(message.auth_tag)
