@@ -165,7 +165,8 @@ def _node_class(executable: str):
 def endpoints_in_code(ros_domain_id, tmp_path):
     """{node name: (topics it publishes, topics it subscribes)} of every executable and the
     launcher, started in one default context with their default parameters (the journal and the
-    recording in tmp_path, the recorder not reniced)."""
+    recording in tmp_path, the recorder not reniced, the lifecycle manager given a node) and
+    configured."""
     import rclpy
     import yaml
     from rclpy.signals import SignalHandlerOptions
@@ -177,13 +178,15 @@ def endpoints_in_code(ros_domain_id, tmp_path):
     params = tmp_path / "params.yaml"
     params.write_text(yaml.safe_dump({
         "sequencer": {"ros__parameters": {"journal_dir": str(tmp_path / "journal")}},
-        "recorder": {"ros__parameters": {"output_path": str(tmp_path / "run.mcap"), "niceness": 0}}}))
+        "recorder": {"ros__parameters": {"output_path": str(tmp_path / "run.mcap"), "niceness": 0}},
+        "lifecycle_manager": {"ros__parameters": {"node_names": ["sequencer"]}}}))
     rclpy.init(args=["--ros-args", "--params-file", str(params)], domain_id=ros_domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     nodes, session = [], None
     try:
         for executable in NODE_EXECUTABLES:
             nodes.append(_node_class(executable)())
+            nodes[-1].trigger_configure()  # a managed node makes its endpoints when configured
         session = DeploymentSession(get_default_context(), Display(io.StringIO(), is_tty=False))
         yield {node.get_name(): ({p.topic_name for p in node.publishers}, {s.topic_name for s in node.subscriptions})
                for node in nodes + [session.node]}

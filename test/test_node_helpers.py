@@ -5,7 +5,6 @@ docstring lists every parameter it declares and every topic and service it uses.
 import math
 import re
 
-import numpy as np
 import pytest
 import rclpy
 from rclpy.signals import SignalHandlerOptions
