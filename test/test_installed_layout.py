@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from deploy_ros.launcher.config import NODE_EXECUTABLES
+from deploy_ros.launcher.config import LIFECYCLE_MANAGER, NODE_EXECUTABLES
 
 ROOT = Path(__file__).resolve().parent.parent
 SITE_PACKAGES = Path("lib", f"python{sys.version_info.major}.{sys.version_info.minor}", "site-packages")
@@ -114,8 +114,13 @@ def test_the_installed_package_runs_from_the_prefix_and_reads_the_installed_shar
 
 
 def test_every_installed_node_executable_comes_up_with_its_defaults(prefix, spawn, ros_environ, ros_node, tmp_path):
+    from deploy_ros.launcher.bringup import wait_active
+
     env = installed_env(ros_environ, prefix)
-    children = {name: spawn([prefix / "lib" / "deploy_ros" / name], env=env, name=name, cwd=tmp_path)
+    managed = [name for name in NODE_EXECUTABLES if name != LIFECYCLE_MANAGER]
+    arguments = {LIFECYCLE_MANAGER: ["--ros-args", "-p", f"node_names:=[{','.join(managed)}]", "-p", "autostart:=true"]}
+    children = {name: spawn([prefix / "lib" / "deploy_ros" / name, *arguments.get(name, [])], env=env, name=name,
+                            cwd=tmp_path)
                 for name in NODE_EXECUTABLES}
 
     def every_node_up():
@@ -127,6 +132,8 @@ def test_every_installed_node_executable_comes_up_with_its_defaults(prefix, spaw
     ros_node.spin_until(every_node_up, timeout=60, what="every installed node in the ROS graph")
     end = time.monotonic() + UP_FOR_S
     ros_node.spin_until(lambda: every_node_up() and time.monotonic() > end, UP_FOR_S + 5, "nodes staying up")
+    # the installed manager brings every installed node up with its defaults
+    assert wait_active(ros_node.node, lambda: ros_node.executor.spin_once(timeout_sec=0.05), 60) is None
 
 
 def test_installed_launch_file_names_only_what_the_installed_share_has(prefix, ros_environ, tmp_path):
