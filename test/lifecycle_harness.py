@@ -4,8 +4,9 @@ standard lifecycle services (lifecycle_msgs), from the test's node, as the lifec
     spawn([sys.executable, "-m", "deploy_ros.nodes.monitor"])
     bring_up(ros_node, "monitor")                      # configure, then activate
     assert transition(ros_node, "monitor", "deactivate") and state(ros_node, "monitor") == "inactive"
+
+A test that needs the manager itself starts it with deploy_ros.nodes.lifecycle_manager.manager_command.
 """
-import sys
 import time
 
 from lifecycle_msgs.msg import Transition
@@ -51,12 +52,3 @@ def bring_up(ros_node, *nodes: str, timeout: float = 30.0) -> None:
     for node in nodes:
         for name in ("configure", "activate"):
             assert transition(ros_node, node, name, timeout), f"{node} refused to {name}"
-
-
-def manager_command(*nodes: str, name: str = "lifecycle_manager", **parameters) -> list[str]:
-    """The command of a lifecycle manager process bringing `nodes` up at start (autostart)."""
-    values = {"node_names": "[" + ",".join(nodes) + "]", "autostart": "true", **parameters}
-    command = [sys.executable, "-m", "deploy_ros.nodes.lifecycle_manager", "--ros-args", "-r", f"__node:={name}"]
-    for key, value in values.items():
-        command += ["-p", f"{key}:={value}"]
-    return command

@@ -8,9 +8,10 @@ import sys
 import pytest
 import yaml
 
-from lifecycle_harness import manager_command, state
+from lifecycle_harness import state
 from system_harness import STRUCTURE
 from deploy_ros.launcher.bringup import ManagerState, wait_active
+from deploy_ros.nodes.lifecycle_manager import manager_command
 
 NODES = ("coil_mechanism", "hairpin_actuator")
 
@@ -24,7 +25,7 @@ def _nodes(spawn, tmp_path, names=NODES, **params):
 
 
 def _manager(spawn):
-    return spawn(manager_command(*NODES, check_period_s=0.5, check_timeout_s=1.0, retry_period_s=1.0),
+    return spawn(manager_command(sys.executable, *NODES, check_period_s=0.5, check_timeout_s=1.0, retry_period_s=1.0),
                  name="lifecycle_manager")
 
 

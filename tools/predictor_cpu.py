@@ -36,6 +36,7 @@ from deploy_ros.kinematics.config import load_structure
 from deploy_ros.model import topics
 from deploy_ros.model.structure import ARMS
 from deploy_ros.nodes.convert import ConfigurationEncoder, to_message
+from deploy_ros.nodes.lifecycle_manager import manager_command
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.prediction.plan import DeploymentPlan
 from deploy_ros.prediction.stream import PredictionStream
@@ -63,6 +64,8 @@ def measure(scenario: str, rate_hz: float, seconds: float, domain_id: int) -> di
                "-p", f"timing:={setup['timing']}", "-p", f"release_duration_s:={setup['release_duration_s']}"]
     node_process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                     start_new_session=True)
+    manager = subprocess.Popen(manager_command(sys.executable, "predictor"), env=env, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL, start_new_session=True)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)
     probe = rclpy.create_node("predictor_cpu_probe", context=context)
@@ -101,8 +104,9 @@ def measure(scenario: str, rate_hz: float, seconds: float, domain_id: int) -> di
         cpu, wall, count = cpu_seconds(node_process.pid) - cpu, time.monotonic() - wall, len(stamps) - count
         released = any(step == 1 and value > 0 for step, value in progress)  # the node took the release
     finally:
-        os.killpg(node_process.pid, signal.SIGTERM)
-        node_process.wait(10)
+        for process in (manager, node_process):
+            os.killpg(process.pid, signal.SIGTERM)
+            process.wait(10)
         probe.destroy_node()
         context.try_shutdown()
     return {"scenario": scenario, "rate_hz": rate_hz, "window_s": round(wall, 3), "received_hz": round(count / wall, 1),

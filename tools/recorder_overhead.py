@@ -110,10 +110,14 @@ def main() -> int:
     args = parser.parse_args()
     if args.echo:
         return echo()
+    from deploy_ros.nodes.lifecycle_manager import manager_command
+
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(args.domain))
     python = sys.executable
     background = [subprocess.Popen([python, "-m", f"deploy_ros.nodes.{name}"], stdout=subprocess.DEVNULL,
                                    stderr=subprocess.DEVNULL) for name in ("predictor", "structure_simulator")]
+    background.append(subprocess.Popen(manager_command(python, "predictor", "structure_simulator"),
+                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
     background.append(subprocess.Popen([python, __file__, "--echo"]))
     out = Path(tempfile.mkdtemp(prefix="recorder_overhead_"))
     results = {"without recorder": {"round_trip": [], "publish": [], "missing": 0},
@@ -129,12 +133,16 @@ def main() -> int:
                         [python, "-m", "deploy_ros.nodes.recorder", "--ros-args", "-p",
                          f"output_path:={out / f'overhead{round_index}.mcap'}"],
                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                    recorder_manager = subprocess.Popen(manager_command(python, "recorder", name="recorder_manager"),
+                                                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                     time.sleep(4)
                 result = measure(args.bursts)
                 for key in ("round_trip", "publish"):
                     results[label][key] += result[key]
                 results[label]["missing"] += result["missing"]
                 if recorder is not None:
+                    recorder_manager.terminate()
+                    recorder_manager.wait(10)
                     recorder.send_signal(signal.SIGINT)
                     output = recorder.communicate(timeout=30)[0]
                     closing_lines += [line for line in output.splitlines() if line.startswith("recorder: closed")]

@@ -242,6 +242,16 @@ class LifecycleManagerNode(ManagedNode):
         self._diagnostics_pub.publish(array)
 
 
+def manager_command(python: str, *nodes: str, name: str = "lifecycle_manager", **parameters) -> list[str]:
+    """The command line of a manager process bringing `nodes` up at start (autostart), for a tool
+    or test that starts nodes by themselves; `parameters`: more of its parameters."""
+    values = {"node_names": "[" + ",".join(nodes) + "]", "autostart": "true", **parameters}
+    command = [python, "-m", __name__, "--ros-args", "-r", f"__node:={name}"]
+    for key, setting in values.items():
+        command += ["-p", f"{key}:={setting}"]
+    return command
+
+
 def main(args=None):
     run_node(LifecycleManagerNode, args, executor_class=lambda: MultiThreadedExecutor(num_threads=2))
 
