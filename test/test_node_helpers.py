@@ -206,3 +206,59 @@ def _documented(name: str, doc: str) -> bool:
         if f"{parts[0]}.<" in line and (len(parts) == 2 or re.search(rf"\b{re.escape(parts[-1])}\b", line)):
             return True
     return False
+
+
+# ------------------------------------------------------------------ the managed-node pattern
+
+def test_a_managed_node_makes_its_entities_in_configure_runs_them_only_while_active_and_releases_them(
+        rclpy_default_context):
+    from rcl_interfaces.msg import Log
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    from deploy_ros.model import topics
+    from deploy_ros.nodes.common import ManagedNode, declare, finite_positive, value
+    from deploy_ros.nodes.qos import create_topic_publisher
+
+    calls = []
+
+    class Probe(ManagedNode):
+        def __init__(self):
+            super().__init__("probe")
+            declare(self, "rate_hz", 10.0, "probe rate")
+
+        def configure(self):
+            calls.append("configure")
+            rate = finite_positive("rate_hz", value(self, "rate_hz"))
+            self.publisher = create_topic_publisher(self, Log, topics.DIAGNOSTICS)
+            self.messages = []
+            self.subscription = self.create_subscription(Log, "/probe_in", self.messages.append, 10)
+            self.timer = self.create_timer(1.0 / rate, lambda: None)
+
+        def release(self):
+            calls.append("release")
+
+    node = Probe()
+    try:
+        baseline = (len(list(node.publishers)), len(list(node.subscriptions)), len(list(node.timers)))
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert node.timer.is_canceled() and not node.publisher.is_activated
+        node.subscription.callback(Log())
+        assert node.messages == []  # not ACTIVE: dropped
+        assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        assert not node.timer.is_canceled() and node.publisher.is_activated
+        node.subscription.callback(Log())
+        assert len(node.messages) == 1
+        assert node.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        assert node.timer.is_canceled() and not node.publisher.is_activated
+        assert node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+        assert calls == ["configure", "release"]
+        assert (len(list(node.publishers)), len(list(node.subscriptions)), len(list(node.timers))) == baseline
+        # a bad parameter: FAILURE, UNCONFIGURED, nothing left made; fixed, it configures again
+        node.set_parameters([rclpy.parameter.Parameter("rate_hz", value=-1.0)])
+        assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+        assert (len(list(node.publishers)), len(list(node.subscriptions)), len(list(node.timers))) == baseline
+        node.set_parameters([rclpy.parameter.Parameter("rate_hz", value=5.0)])
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    finally:
+        node.destroy_node()
+    assert calls == ["configure", "release", "configure", "configure", "release"]
