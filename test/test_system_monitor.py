@@ -44,7 +44,9 @@ def test_sensor_dropout_is_stale_not_diverged_and_nothing_fires_while_stale(tmp_
 
     seen = observe(ros_node)
     diagnostics = []
-    ros_node.node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 10)
+    ros_node.node.create_subscription(  # the monitor's, not the lifecycle manager's
+        DiagnosticArray, "/diagnostics",
+        lambda a: None if a.status and a.status[0].name.startswith("lifecycle_manager") else diagnostics.append(a), 10)
     launcher = launch(spawn, system_config(tmp_path, CONTINUE_ON_STALE, uncoil_rate=1.0), tmp_path / "run")
     until(ros_node, launcher, lambda: running(seen), 60, "the deployment to run")
     set_parameters(ros_node, "structure_simulator", {"fault_dropout": True})
