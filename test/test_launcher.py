@@ -69,6 +69,7 @@ def test_node_entries_name_or_name_equals_executable():
     ({"nodes": ["sequencer", "monitor", "monitor"]}, "used twice"),
     ({"nodes": ["monitor"]}, "needs a sequencer"),
     ({"nodes": []}, "non-empty list"),
+    ({"nodes": ["sequencer", "monitor"]}, "no lifecycle_manager: the managed nodes would stay unconfigured"),
     ({"run_timeout_s": -1.0}, "run_timeout_s"),
     ({"hold_timeout_s": float("nan")}, "hold_timeout_s"),
     ({"rest_timeout_s": -0.5}, "rest_timeout_s"),
@@ -91,7 +92,7 @@ SET2 = [f"set2_arm{a}" for a in range(4)]
      "hosted by no node: set2_arm1, set2_arm2, set2_arm3"),
 ], ids=["a section left out hosts every default id", "an actuator of the sequence hosted by none"])
 def test_a_launch_config_that_hosts_an_actuator_twice_or_not_at_all_is_refused(tmp_path, sections, message):
-    launcher = {"nodes": ["sequencer", "a=hairpin_actuator", "b=hairpin_actuator", "monitor"]}
+    launcher = {"nodes": ["sequencer", "a=hairpin_actuator", "b=hairpin_actuator", "monitor", "lifecycle_manager"]}
     path = write_config(tmp_path, launcher, {name: params for name, params in sections.items() if params})
     with pytest.raises(LaunchConfigError, match=message):
         load_launch_config(path)
@@ -109,14 +110,17 @@ def test_unreadable_or_malformed_config(tmp_path):
 
 
 def test_run_parameters_give_the_run_its_journal_state_and_keystore(tmp_path):
-    path = write_config(tmp_path, {"nodes": ["sequencer", "hp=hairpin_actuator", "monitor"]},
+    path = write_config(tmp_path, {"nodes": ["sequencer", "hp=hairpin_actuator", "monitor", "lifecycle_manager"]},
                         {"sequencer": {"sequence_file": "seq.yaml", "reaction_warn": "hold"},
                          "hp": {"actuator_ids": ["a"]}, "other": {"x": 1}})
     config = load_launch_config(path)
     assert config.extra_sections == {"other": {"x": 1}}
     keys = tmp_path / "run" / "keys"
     document = launch_config.run_parameters(config, tmp_path / "run", keys)
-    assert list(document) == ["sequencer", "hp", "monitor"]
+    assert list(document) == ["sequencer", "hp", "monitor", "lifecycle_manager"]
+    # the manager brings up every other node launched, in launch order, unless told otherwise
+    assert document["lifecycle_manager"]["ros__parameters"]["node_names"] == ["sequencer", "hp", "monitor"]
+    assert "key_dir" not in document["lifecycle_manager"]["ros__parameters"]
     sequencer = document["sequencer"]["ros__parameters"]
     assert sequencer["journal_dir"] == str(tmp_path / "run" / "journal")
     for name in ("sequencer", "hp", "monitor"):  # every node that signs or checks messages
@@ -466,9 +470,11 @@ def test_the_live_display_shows_only_sequence_states_it_accepts(ros_node, ros_do
 
 # ------------------------------------------------------------------ readiness and the run directory
 
-def _client(state=None, server=True, actuators=(), coil=True, level=None, subscribers=()):
+def _client(state=None, server=True, actuators=(), coil=True, level=None, subscribers=(), manager_active=True):
     """What readiness reads of an OperatorClient."""
     return types.SimpleNamespace(
+        manager=types.SimpleNamespace(active=manager_active, poll=lambda: manager_active,
+                                      reason="hairpin_set1: configure failed: parameter arm_window_s = -1.0"),
         state=None if state is None else types.SimpleNamespace(state=state, reason="no sequence"),
         action=types.SimpleNamespace(server_is_ready=lambda: server),
         actuators=dict.fromkeys(actuators), coil=object() if coil else None,
@@ -487,6 +493,9 @@ def test_readiness_names_everything_missing_and_nothing_once_every_node_reports(
     assert missing(_client(READY, actuators=["a"], level=STALE), ["a"]) == [
         "a monitor verdict other than STALE (STALE: no measurement)"]
     assert missing(_client(READY, actuators=["a", "b"], level=OK, subscribers=["recorder"]), ["a"], ["recorder"]) == []
+    # the lifecycle manager's word comes first, with its reason naming the node that is not up
+    assert missing(_client(READY, actuators=["a"], level=OK, manager_active=False), ["a"]) == [
+        "every node ACTIVE (hairpin_set1: configure failed: parameter arm_window_s = -1.0)"]
 
 
 def test_the_readiness_wait_gives_up_on_a_problem_a_refused_state_or_the_timeout():
@@ -505,6 +514,9 @@ def test_the_readiness_wait_gives_up_on_a_problem_a_refused_state_or_the_timeout
                       clock=clock) == "sequencer is IDLE, not READY: no sequence"
     late = wait_ready(_client(READY, level=OK), ["a"], 2.0, lambda: None, lambda: None, clock=clock)
     assert late == "not ready after 2 s: waiting for status of actuators a"
+    down = wait_ready(_client(READY, actuators=["a"], level=OK, manager_active=False), ["a"], 2.0, lambda: None,
+                      lambda: None, clock=clock)
+    assert down.startswith("not ready after 2 s: waiting for every node ACTIVE (hairpin_set1: configure failed")
 
 
 def test_a_run_directory_must_be_new_or_empty_and_is_prepared_before_anything_starts(tmp_path):
@@ -518,6 +530,7 @@ def test_a_run_directory_must_be_new_or_empty_and_is_prepared_before_anything_st
     assert run.parameters == tmp_path / "new" / "parameters.yaml" and run.keystore == tmp_path / "new" / "keys"
     assert run.recording.parent == tmp_path / "new" and run.recording.suffix == ".mcap"
     assert list(run.sequence.actuator_sets) == ["set1", "set2"]
-    path = write_config(tmp_path, {"nodes": ["sequencer", "recorder"]}, {"recorder": {"run_name": "a/b"}})
+    path = write_config(tmp_path, {"nodes": ["sequencer", "recorder", "lifecycle_manager"]},
+                        {"recorder": {"run_name": "a/b"}})
     with pytest.raises(LaunchConfigError, match="recorder.run_name"):
         prepare_run(path, tmp_path / "other")

@@ -19,6 +19,7 @@ from deploy_ros_msgs.srv import OperatorCommand
 from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 
+from deploy_ros.launcher.readiness import ManagerState
 from deploy_ros.launcher.requests import OperatorRequests
 from deploy_ros.model import topics
 from deploy_ros.model.timebase import nanoseconds_to_seconds
@@ -68,6 +69,7 @@ class OperatorClient:
             self.signed_subscription(message_type, topic, sender, self._handler(topic, note))
         self.action = ActionClient(self.node, RunDeployment, topics.RUN_DEPLOYMENT.name)
         self._services = {verb: self.node.create_client(OperatorCommand, topic.name) for verb, topic in COMMANDS.items()}
+        self.manager = ManagerState(self.node)
         self.goal_response = self._goal_result = None
         self.goal_sent_at = 0.0
 
