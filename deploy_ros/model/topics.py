@@ -108,7 +108,7 @@ DIVERGENCE = Topic(
 DIAGNOSTICS = Topic(
     "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
     QosSpec("reliable", "volatile", 10), "1 Hz",
-    ("monitor", "lifecycle_manager"), ("flight_software", "recorder"))
+    ("monitor", "lifecycle_manager"), ("launcher", "flight_software", "recorder"))
 SEQUENCE_STATE = Topic(
     f"{NAMESPACE}/sequence_state", _msg("SequenceState"),
     QosSpec("reliable", "transient_local", 1), "on change + 2 Hz",
