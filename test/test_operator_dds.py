@@ -173,9 +173,13 @@ def test_a_deployment_goes_on_only_on_the_operators_word_while_anyone_may_hold_i
 
     resumed = _answer(ros_node, OperatorCommand, topics.RESUME.name, operator.command("resume", "checked"))
     assert resumed.accepted, resumed.message
+    until(ros_node, launcher, lambda: seen.state().state != SequenceState.HOLD, 10, "the resume to take effect")
     confirmed = []
+    deadline = time.monotonic() + 120.0  # the states keep coming at 2 Hz: bound the whole walk, not each wait
     while not result.done():
         state = seen.state()
+        assert time.monotonic() < deadline, f"the deployment did not finish within 120 s; last state {state}"
+        assert state.state not in (SequenceState.HOLD, SequenceState.ABORTED), f"the deployment stopped: {state}"
         if state.state == SequenceState.AWAITING_CONFIRM and state.step_index not in confirmed:
             answer = _answer(ros_node, ConfirmStep, topics.CONFIRM_STEP.name, operator.confirm_step(state.step_index))
             assert answer.accepted, answer.message
