@@ -132,9 +132,10 @@ class LifecycleManagerNode(ManagedNode):
     def _call(self, client, request, timeout_s: float, resend_s: float | None = None):
         """The response of a service of a managed node, or None after timeout_s. With resend_s the
         request (an idempotent one) is sent again every resend_s: one sent while a restarted node's
-        new server had not matched yet is lost, and a killed one's still looks ready for a while."""
+        new server had not matched yet is lost, and a killed one's still looks ready for a while.
+        None at once when the process is shutting down (its context no longer ok)."""
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and self.context.ok():
             if not client.service_is_ready():
                 self._client_executor.spin_once(timeout_sec=0.05)
                 continue
@@ -204,7 +205,10 @@ class LifecycleManagerNode(ManagedNode):
     # ------------------------------------------------------------ after bring-up
 
     def _autostart(self) -> None:
-        """Configure, then activate this manager (and so the nodes) when it is not ACTIVE."""
+        """Configure, then activate this manager (and so the nodes) when it is not ACTIVE (not while
+        the process shuts down)."""
+        if not self.context.ok():
+            return
         self._retry.timer_period_ns = int(value(self, "retry_period_s") * 1e9)
         state = self._state_machine.current_state[0]
         if state == State.PRIMARY_STATE_UNCONFIGURED:
@@ -214,7 +218,10 @@ class LifecycleManagerNode(ManagedNode):
             self.trigger_activate()
 
     def _check(self) -> None:
-        """Every node still ACTIVE and answering, else this manager leaves ACTIVE with the reason."""
+        """Every node still ACTIVE and answering, else this manager leaves ACTIVE with the reason.
+        Nothing while the process shuts down: its nodes going quiet then is no loss."""
+        if not self.context.ok():
+            return
         lost = None
         for name in self._names:
             state = self._state_of(name, self._check_timeout_s)
@@ -226,7 +233,12 @@ class LifecycleManagerNode(ManagedNode):
             return
         self._reason = f"{lost} (was active)"
         self.get_logger().error(f"leaving ACTIVE: {self._reason}")
-        self.trigger_deactivate()
+        try:
+            self.trigger_deactivate()
+        except RuntimeError:  # the process began shutting down meanwhile: there is nothing left to report to
+            if self.context.ok():
+                raise
+            return
         self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
