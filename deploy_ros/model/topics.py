@@ -115,7 +115,7 @@ SEQUENCE_STATE = Topic(
     ("sequencer",), ("predictor", "monitor", "structure_simulator", "launcher", "flight_software", "recorder"))
 SEQUENCE_EVENTS = Topic(
     f"{NAMESPACE}/sequence_events", _msg("SequenceEvent"),
-    QosSpec("reliable", "volatile", 100), "on event",
+    QosSpec("reliable", "transient_local", 100), "on event",
     ("sequencer",), ("launcher", "flight_software", "recorder"))
 
 INPUT_REJECTIONS = Topic(
