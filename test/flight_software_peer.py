@@ -5,6 +5,8 @@ It takes the place of the launcher and of the structure's sensors:
 * publishes /deploy/measured_configuration: a copy of the expected configuration (a structure that
   does exactly what the predictor says) until told to inject a fault, then the same with
   --inject-deg added to the outer fold of --arm / --square;
+* waits for the system to be up as docs/architecture.md says: /lifecycle_manager/get_state ACTIVE
+  (lifecycle_msgs, the standard managed-node interface);
 * validates the loaded sequence (/sequencer/validate) and runs it (/sequencer/run_deployment),
   following feedback, /deploy/sequence_state and /deploy/sequence_events;
 * injects the fault once the deployment is RUNNING in the step named --inject-at-step, and waits
@@ -27,6 +29,8 @@ import rclpy
 from deploy_ros_msgs.action import RunDeployment
 from deploy_ros_msgs.msg import DivergenceReport, SequenceEvent, SequenceState, StructureConfiguration
 from deploy_ros_msgs.srv import ValidateSequence
+from lifecycle_msgs.msg import State
+from lifecycle_msgs.srv import GetState
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
@@ -127,7 +131,7 @@ def main() -> int:
     node.create_subscription(StructureConfiguration, "/deploy/expected_configuration", on_expected,
                              qos(False, False, 10))
     node.create_subscription(SequenceState, "/deploy/sequence_state", on_state, qos(True, True, 1))
-    node.create_subscription(SequenceEvent, "/deploy/sequence_events", on_event, qos(True, False, 100))
+    node.create_subscription(SequenceEvent, "/deploy/sequence_events", on_event, qos(True, True, 100))
     node.create_subscription(DivergenceReport, "/deploy/divergence", on_report, qos(True, False, 20))
     validate = node.create_client(ValidateSequence, "/sequencer/validate")
     action = ActionClient(node, RunDeployment, "/sequencer/run_deployment")
@@ -140,6 +144,19 @@ def main() -> int:
                 sys.exit(3)
             rclpy.spin_once(node, timeout_sec=0.05)
 
+    manager = node.create_client(GetState, "/lifecycle_manager/get_state")
+
+    def system_active() -> bool:
+        spin_until(manager.service_is_ready, "the lifecycle manager")
+        answer = manager.call_async(GetState.Request())
+        spin_until(answer.done, "the lifecycle manager's state")
+        if answer.result().current_state.id != State.PRIMARY_STATE_ACTIVE:
+            time.sleep(0.2)
+            return False
+        return True
+
+    spin_until(system_active, "every node ACTIVE")
+    say(kind="system", active=True)
     spin_until(lambda: seen["state"] is not None and seen["state"].state == SequenceState.READY, "READY")
     spin_until(lambda: validate.service_is_ready() and action.server_is_ready() and seen["reports"] > 3,
                "the services, the action and the monitor")

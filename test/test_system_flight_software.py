@@ -29,6 +29,7 @@ def test_flight_software_runs_the_deployment_and_sees_the_divergence_it_injects(
         by_kind.setdefault(line["kind"], []).append(line)
 
     assert by_kind["modules"][0]["project_modules"] == []  # only rclpy and the generated interfaces
+    assert by_kind["system"] == [{"kind": "system", "active": True}]  # asked the lifecycle manager first
     validated = by_kind["validated"][0]
     assert validated["valid"] and validated["step_count"] == 4 and validated["errors"] == []
     assert by_kind["goal"][0]["accepted"]

@@ -1,4 +1,4 @@
-# One sequencer event (volatile, reliable, deep queue): what happened and why.
+# One sequencer event (transient_local, reliable, deep queue): what happened and why.
 uint8 INFO=0
 uint8 WARN=1
 uint8 ERROR=2
