@@ -119,7 +119,7 @@ class PredictorNode(ManagedNode):
     def deactivate(self) -> None:
         if self._loop is not None:
             self._loop.stop()
-            self.destroy_guard_condition(self._loop.report)
+            self.destroy_timer(self._loop.watchdog)
             self._loop = None
 
     def _on_status(self, msg: ActuatorStatus) -> None:

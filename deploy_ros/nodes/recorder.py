@@ -11,6 +11,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
 
 from deploy_ros.model import topics
 from deploy_ros.model.files import config_path
@@ -145,7 +146,9 @@ def _file_metadata(parameter: str, path: str) -> dict[str, str]:
 
 
 def main(args=None):
-    run_node(RecorderNode, args)
+    # The recorder keeps each message's source stamp and sequence number (its MessageInfo), which
+    # the events executor of rclpy 7.1 cannot hand to a callback (SystemError): single-threaded.
+    run_node(RecorderNode, args, executor_class=SingleThreadedExecutor)
 
 
 if __name__ == "__main__":
