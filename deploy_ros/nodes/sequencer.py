@@ -11,7 +11,6 @@ from deploy_ros_msgs.msg import (
     SequenceState)
 from deploy_ros_msgs.srv import ConfirmStep, OperatorCommand, ValidateSequence
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.task import Future
 
 from deploy_ros.model import topics
 from deploy_ros.model import messages as core_types
@@ -45,9 +44,11 @@ def state_key(message: SequenceState) -> tuple:
 
 @dataclass
 class _Run:
+    """The goal being run: its handle and request; until it starts, when it must have."""
+
     goal_handle: object
-    future: Future
-    result: RunDeployment.Result | None = None
+    goal: object
+    start_by: float | None = None  # steady; None once started
 
 
 class SequencerNode(ManagedNode):
@@ -76,7 +77,8 @@ class SequencerNode(ManagedNode):
         /sequencer/confirm_step (deploy_ros_msgs/ConfirmStep): step mode.
     Actions:
         /sequencer/run_deployment (deploy_ros_msgs/RunDeployment): run the loaded sequence;
-            feedback on every step/stage change and at state_rate_hz; cancel = abort.
+            feedback on every step/stage change and at state_rate_hz; cancel = abort. A goal is
+            ACCEPTED while it runs and EXECUTING only as its result is handed over (_on_goal).
     Operator authority (key_dir set): a goal, resume, confirm_step and a load need the operator's
     signature (deploy_ros.security.operator); hold, abort and cancel are anyone's, and their
     HOLD/ABORTED events say whether the operator was authenticated.
@@ -164,8 +166,8 @@ class SequencerNode(ManagedNode):
 
         self._supervisor = SequencerSupervisor(self._supervisor_config())
         self._run: _Run | None = None
+        self._results: dict[bytes, RunDeployment.Result] = {}  # of goals about to execute, by goal id
         self._last_key = None
-        self._waiters: list[Future] = []
 
         self._rejections = InputRejections(self)
         self._release_pub = create_topic_publisher(self, ReleaseCommand, topics.RELEASE_COMMAND)
@@ -186,6 +188,7 @@ class SequencerNode(ManagedNode):
         self.create_service(ConfirmStep, topics.CONFIRM_STEP.name, self._on_confirm)
         self._action = ActionServer(self, RunDeployment, topics.RUN_DEPLOYMENT.name, self._execute,
                                     goal_callback=lambda goal: GoalResponse.ACCEPT,
+                                    handle_accepted_callback=self._on_goal,
                                     cancel_callback=lambda goal_handle: CancelResponse.ACCEPT)
         # A journal in use at configure is another sequencer's: configure fails (ValueError), never serve.
         errors = self._load(self._sequence_file, f"{self.get_name()}/sequence_file parameter")
@@ -294,7 +297,7 @@ class SequencerNode(ManagedNode):
 
     def _publish_feedback(self) -> None:
         snapshot = self._supervisor.snapshot(self._time.now())
-        if self._run is None or snapshot is None or self._run.result is not None:
+        if self._run is None or snapshot is None:
             return
         feedback = RunDeployment.Feedback(
             step_index=snapshot.step_index, step_count=snapshot.step_count, step_id=snapshot.step_id or "",
@@ -322,9 +325,8 @@ class SequencerNode(ManagedNode):
                    interface=topics.DIVERGENCE.name)
 
     def _tick(self) -> None:
-        waiters, self._waiters = self._waiters, []
-        for waiter in waiters:
-            waiter.set_result(None)
+        if self._run is not None and self._run.start_by is not None:
+            self._try_start()
         now = self._time.now()
         if self._run is not None and self._run.goal_handle.is_cancel_requested:
             self._emit(self._supervisor.cancel_run(now))
@@ -435,57 +437,73 @@ class SequencerNode(ManagedNode):
 
     # ------------------------------------------------------------ the action
 
-    async def _execute(self, goal_handle):
+    def _on_goal(self, goal_handle) -> None:
+        """A goal accepted: prepared at once, started from the ticks once every node is heard (up to
+        start_timeout_s), executed only once it has its result. rclpy's events executor iterates
+        a waiting coroutine flat out (a whole core): so no coroutine waits through a run, and the
+        goal stays ACCEPTED until its result is known."""
         refusal = self._supervisor.open_run()
         if refusal is not None:
-            return self._refuse_goal(goal_handle, refusal)
-        run = self._run = _Run(goal_handle, Future())
+            self._refuse_goal(goal_handle, refusal)
+            return
         goal, auth_tag = translate.run_deployment_goal(goal_handle.request)
+        self._run = _Run(goal_handle, goal)
         reason = self._prepare_run(goal, auth_tag)
-        if reason is None:
-            # Every node may not have been heard yet (DDS discovery): wait up to start_timeout_s.
-            deadline = self._time.steady() + self._start_timeout_s
-            while self._preflight_problems() and self._time.steady() < deadline and not goal_handle.is_cancel_requested:
-                await self._next_tick()
-            problems = self._preflight_problems()
-            if goal_handle.is_cancel_requested:
-                reason = "cancelled before the deployment started"
-            elif problems:
-                reason = f"not started after waiting {self._start_timeout_s:g} s: " + "; ".join(problems)
-            else:
-                reason = self._start_run(goal)
         if reason is not None:
-            self._close_run()
-            return self._refuse_goal(goal_handle, reason)
-        result = await run.future
+            self._end_run(reason)
+            return
+        self._run.start_by = self._time.steady() + self._start_timeout_s
+        self._try_start()
+
+    def _try_start(self) -> None:
+        """Start the waiting run once nothing is missing for it (preflight), or refuse it when its
+        start_timeout_s has passed or its cancel came first."""
+        run = self._run
+        problems = self._preflight_problems()
+        if run.goal_handle.is_cancel_requested:
+            reason = "cancelled before the deployment started"
+        elif not problems:
+            reason = self._start_run(run.goal)
+        elif self._time.steady() < run.start_by:
+            return
+        else:
+            reason = f"not started after waiting {self._start_timeout_s:g} s: " + "; ".join(problems)
+        if reason is None:
+            run.start_by = None
+        else:
+            self._end_run(reason)
+
+    def _end_run(self, reason: str) -> None:
+        """The run's goal refused before it started, for `reason`."""
+        goal_handle = self._run.goal_handle
         self._close_run()
+        self._refuse_goal(goal_handle, reason)
+
+    def _close_run(self) -> None:
+        self._run = None
+        self._supervisor.close_run()
+
+    def _refuse_goal(self, goal_handle, reason: str) -> None:
+        self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, f"run_deployment refused: {reason}",
+                            interface=topics.RUN_DEPLOYMENT.name)
+        self._answer_goal(goal_handle, result_msg(self._supervisor.outcome(self._time.now(), reason)))
+
+    def _answer_goal(self, goal_handle, result: RunDeployment.Result) -> None:
+        """Execute the goal (_execute), only to hand over its result."""
+        self._results[bytes(goal_handle.goal_id.uuid)] = result
+        goal_handle.execute()
+
+    def _execute(self, goal_handle) -> RunDeployment.Result:
+        """The action's execute callback: the goal's result, known before it executes; canceled,
+        succeeded or aborted."""
+        result = self._results.pop(bytes(goal_handle.goal_id.uuid))
         if goal_handle.is_cancel_requested:
             goal_handle.canceled()
         elif result.success:
             goal_handle.succeed()
         else:
             goal_handle.abort()
-        self._publish_state(force=True)
         return result
-
-    def _close_run(self) -> None:
-        self._run = None
-        self._supervisor.close_run()
-
-    def _refuse_goal(self, goal_handle, reason: str) -> RunDeployment.Result:
-        self._publish_event(Severity.WARN, EventCode.INPUT_REJECTED, f"run_deployment refused: {reason}",
-                            interface=topics.RUN_DEPLOYMENT.name)
-        if goal_handle.is_cancel_requested:
-            goal_handle.canceled()
-        else:
-            goal_handle.abort()
-        return result_msg(self._supervisor.outcome(self._time.now(), reason))
-
-    async def _next_tick(self) -> None:
-        """Wait for the next core tick (an awaitable pause for the action's coroutine)."""
-        future = Future()
-        self._waiters.append(future)
-        await future
 
     def _prepare_run(self, goal, auth_tag) -> str | None:
         """Check the goal is the operator's, and get a core that can start it; None, or why not."""
@@ -520,13 +538,17 @@ class SequencerNode(ManagedNode):
 
     def _check_run_end(self) -> None:
         run = self._run
-        outcome = self._supervisor.run_end(self._time.now()) if run is not None else None
+        if run is None or run.start_by is not None:
+            return
+        outcome = self._supervisor.run_end(self._time.now())
         if outcome is None:
             return
-        run.result = result_msg(outcome)
-        self.get_logger().info(f"run_deployment ended: success={run.result.success} "
-                               f"released={list(run.result.released_sets)} {run.result.reason}")
-        run.future.set_result(run.result)
+        result = result_msg(outcome)
+        self.get_logger().info(f"run_deployment ended: success={result.success} "
+                               f"released={list(result.released_sets)} {result.reason}")
+        self._close_run()
+        self._answer_goal(run.goal_handle, result)
+        self._publish_state(force=True)
 
     def release(self) -> None:
         if self._supervisor is not None:
