@@ -96,8 +96,10 @@ class SignedSubscription:
 
     `principal`: the sender expected, or a function of the raw bytes naming it (the actuator
     id); `now`: the ROS clock, s; `rejections.reject(topic, reason)` hears every refusal. `deliver_raw`: hand the checked bytes instead of a message (the monitor's decoders).
-    Without a keystore every message is delivered as it comes. At most CheckBudget's rate of
-    messages is checked per second; the rest of a flood is refused unchecked."""
+    Without a keystore every message is delivered as it comes. The checks that cost nothing come
+    first (Verifier.precheck: sender, counter, stamp); then at most CheckBudget's rate of each
+    sender's messages is verified per second, the rest of a flood under that sender's name
+    refused unchecked."""
 
     def __init__(self, node, message_type, topic, callback: Callable, keystore: Keystore | None,
                  principal: str | Callable[[bytes], str], now: Callable[[], float], rejections, future_tolerance_s: float = 0.5,
@@ -106,18 +108,25 @@ class SignedSubscription:
         self._callback, self._now, self._rejections = callback, now, rejections
         self._principal = principal if callable(principal) else (lambda raw: principal)
         self._verifier = None if keystore is None else Verifier(keystore, label(message_type), future_tolerance_s)
-        self._budget = CheckBudget()
+        self._budgets: dict[str, CheckBudget] = {}  # per sender the precheck knows
         self._deliver_raw = deliver_raw
         node.create_subscription(message_type, topic.name, self._on_raw, topic_qos(topic), raw=True)
 
+    def _budget(self, principal: str) -> CheckBudget:
+        budget = self._budgets.get(principal)
+        if budget is None:
+            budget = self._budgets[principal] = CheckBudget()
+        return budget
+
     def _on_raw(self, raw: bytes) -> None:
         if self._verifier is not None:
-            if not self._budget.allow(time.monotonic()):
-                self._rejections.reject(self._topic_name, "over the topic's check budget: refused unchecked (a flood)")
-                return
             principal = self._principal(raw)
             body, counter, signature = split_signed(raw)
-            reason = self._verifier.check(principal, counter, stamp_of(raw), self._now(), body, signature)
+            reason = self._verifier.precheck(principal, counter, stamp_of(raw), self._now(), signature)
+            if reason is None and not self._budget(principal).allow(time.monotonic()):
+                reason = f"over {principal}'s check budget: refused unchecked (a flood)"
+            if reason is None:
+                reason = self._verifier.signature_problem(principal, body, signature)
             if reason is not None:
                 self._rejections.reject(self._topic_name, reason)
                 return

@@ -56,14 +56,19 @@ class Verifier:
 
     def check(self, principal: str, counter: int, stamp_s: float, now_s: float, body: bytes,
               signature: bytes) -> str | None:
-        """None if the message is `principal`'s, new and fresh at `now_s` (ROS clock), else why not."""
-        key = self._keystore.public_key(principal)
-        if key is None:
+        """None if the message is `principal`'s, new and fresh at `now_s` (ROS clock), else why not:
+        `precheck`, then `signature_problem`."""
+        return (self.precheck(principal, counter, stamp_s, now_s, signature)
+                or self.signature_problem(principal, body, signature))
+
+    def precheck(self, principal: str, counter: int, stamp_s: float, now_s: float, signature: bytes) -> str | None:
+        """Why the message is refused before its signature is verified (a sender the run does not
+        have, no signature, a counter not after the sender's last, a stamp stale or in the
+        future), or None: a replay, an old message or a stranger's costs no verification."""
+        if self._keystore.public_key(principal) is None:
             return f"unknown sender {principal!r}: not a principal of this run"
         if len(signature) == 0:
             return f"unauthenticated: {principal} message carries no signature"
-        if not verify(key, self.label, body, signature):
-            return f"authentication failed: signature is not {principal}'s"
         last = self._last.get(principal, 0)
         if counter <= last:
             return f"replayed or out of order: {principal} counter {counter} is not after {last}"
@@ -74,17 +79,23 @@ class Verifier:
                     f"(tolerance {self._future_tolerance_s:g} s)")
         return None
 
+    def signature_problem(self, principal: str, body: bytes, signature: bytes) -> str | None:
+        """Why the signature is not `principal`'s over `body` (a known principal), or None."""
+        if not verify(self._keystore.public_key(principal), self.label, body, signature):
+            return f"authentication failed: signature is not {principal}'s"
+        return None
+
     def accept(self, principal: str, counter: int) -> None:
         self._last[principal] = counter
 
 
 class CheckBudget:
-    """How many messages a topic may have checked per second (a token bucket; the default is the
-    predictor's highest rate, 1 kHz, well above every topic's nominal): beyond it a flood
-    is refused unchecked, so that verifying forgeries cannot take the node's whole CPU from its
-    timers and its other topics. The genuine senders' share of what is checked falls with the
-    flood, so a long flood still looks like silence to the watchdogs: safe (hold or abort), not
-    available."""
+    """How many messages of one sender a topic may have verified per second (a token bucket; the
+    default is the predictor's highest rate, 1 kHz, well above every sender's nominal): beyond it
+    the sender's messages are refused unchecked, so that verifying forgeries cannot take the
+    node's whole CPU from its timers and its other topics. One per sender, charged only after the
+    checks that cost nothing (Verifier.precheck): a forger naming one sender uses up that sender's
+    share only, never another's, and replays or stale copies use up none."""
 
     def __init__(self, rate_hz: float = 1000.0, burst: float = 200.0):
         self._rate_hz, self._burst = rate_hz, burst
