@@ -15,7 +15,6 @@ launcher:
     startup_timeout_s: 30.0   # every node up, every actuator reporting, a monitor verdict, the recorder subscribed
     run_timeout_s: 300.0      # the whole deployment
     hold_timeout_s: 20.0      # a HOLD longer than this is aborted (0 = wait for an operator)
-    resume_stale_after_s: 2.0 # a HOLD the monitor's STALE caused is resumed once OK this long (0 = never)
     rest_timeout_s: 5.0       # a run that did not deploy: wait this long for the coil to come to rest
                               # (its STOP carried out) before the nodes are stopped (0 = do not wait)
     step_mode: false
@@ -56,7 +55,9 @@ sequencer:
     reaction_settle_timeout: abort
     monitor_timeout_s: 1.0
     actuator_timeout_s: 2.0
-    reaction_actuator_lost: abort
+    reaction_actuator_lost: hold
+    liveness_resume_after_s: 1.0   # a hold for lost liveness resumes once everything is heard this long
+    liveness_hold_timeout_s: 15.0  # a step held for lost liveness longer than this aborts (docs/sequencer.md)
     start_timeout_s: 5.0
     tick_rate_hz: 20.0
     state_rate_hz: 2.0

@@ -234,7 +234,7 @@ def test_sequencer_clock_step_back_while_firing_ends_in_the_ack_timeout_and_no_h
 
 
 @pytest.mark.parametrize("step, refused_as", [(-HOUR, "in the future"), (+HOUR, "expired")])
-def test_actuator_clock_step_refuses_every_command_and_the_sequencer_aborts_on_the_ack_timeout(
+def test_actuator_clock_step_refuses_every_command_and_the_sequencer_holds_on_the_ack_timeout(
         scratch, step, refused_as):
     d = Deployment(scratch)
     d.start()
@@ -246,8 +246,8 @@ def test_actuator_clock_step_refuses_every_command_and_the_sequencer_aborts_on_t
     # its REJECTED acks, stamped on that clock, are refused by the sequencer in turn.
     assert len(d.refused_by_hardware) == 4 and all(refused_as in r for _, r in d.refused_by_hardware)
     assert any(("is stale" if step < 0 else "in the future") in r for r in d.rejections())
-    d.run(armed_at + 2.0, stop=lambda: d.state() is SequencerState.ABORTED)
-    assert d.state() is SequencerState.ABORTED and "no acknowledgement within 1 s" in d.reason()
+    d.run(armed_at + 2.0, stop=lambda: d.state() is SequencerState.HOLD)
+    assert d.state() is SequencerState.HOLD and "no acknowledgement within 1 s" in d.reason()  # lost liveness
     assert armed_at + ACK_TIMEOUT_S < d.t <= armed_at + ACK_TIMEOUT_S + 0.1
     assert not d.fires() and not d.released()
     assert all(core.state is ActuatorState.SAFE for core in d.actuators.values())

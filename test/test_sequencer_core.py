@@ -9,7 +9,8 @@ import pytest
 from deploy_ros.model.messages import (
     AckResult, ActuatorAck, CoilAction, CoilCommand, CoilState, CoilStatus, DivergenceLevel,
     DivergenceReport, ReleaseAction, ReleaseCommand, SequencerState, Stage)
-from deploy_ros.sequencing import Journal, ReactionPolicy, SequenceError, SequencerCore, replay
+from deploy_ros.sequencing import Journal, LivenessPolicy, ReactionPolicy, SequenceError, SequencerCore, replay
+from deploy_ros.sequencing.liveness import COIL, Heard
 from sequencing_harness import (  # noqa: F401 (scratch is a fixture)
     IdealPlant, codes, commands_of, make_core, make_sequence, ok_report, run_to_end, scratch)
 
@@ -134,14 +135,108 @@ def test_stuck_hairpin_ack_timeout_aborts_and_fires_nothing_more(scratch):
     assert_fires_nothing_more(core, 1.3, arms)
 
 
-def test_arm_timeout_disarms_every_armed_not_fired_actuator(scratch):
+def heard(last_heard=None, silent=None) -> Heard:
+    """What the supervisor would tell the core: nothing silent unless told, each source last heard
+    when `last_heard` says (default: never)."""
+    return Heard(silent or {}, 2.0, last_heard or {})
+
+
+def test_an_arm_unanswered_holds_disarms_and_arms_again_once_the_silent_actuators_are_heard(scratch):
     core, arms = at_release_step(scratch)
     ack_all(core, arms[:2], AckResult.ACCEPTED, 0.2)
     core.on_monitor(ok_report(0.9), 0.9)
     out = core.tick(1.11)
     disarms = commands_of(out, DISARM)
-    assert [c.actuator_id for c in disarms] == SET1 and state(core) == SequencerState.ABORTED
-    assert all(c.arm_token == 0 for c in disarms)
+    assert [c.actuator_id for c in disarms] == SET1 and state(core) == SequencerState.HOLD
+    assert all(c.arm_token == 0 for c in disarms) and "ACK_TIMEOUT" in codes(out)
+    assert core.snapshot(1.11).reason == "ARM sent, awaiting ACCEPTED: no acknowledgement within 1 s from set1_arm2, set1_arm3"
+    everyone_before = {actuator: 1.0 for actuator in SET1}
+    for now in (1.2, 2.5, 4.0):  # nothing heard of set1_arm2/3 since the hold: held, whatever the monitor says
+        core.on_monitor(ok_report(now, 1), now)
+        assert commands_of(core.on_liveness(heard(everyone_before), now)) == [] and state(core) == SequencerState.HOLD
+    heard_again = dict(everyone_before, set1_arm2=4.1, set1_arm3=4.1)
+    core.on_monitor(ok_report(4.2, 1), 4.2)
+    assert commands_of(core.on_liveness(heard(heard_again), 4.2)) == []  # heard: resumes after resume_after_s
+    core.on_monitor(ok_report(5.2, 1), 5.2)
+    out = core.on_liveness(heard(heard_again), 5.21)
+    rearm = commands_of(out, ARM)
+    assert state(core) == SequencerState.RUNNING and [c.actuator_id for c in rearm] == SET1
+    assert [e.detail for e in out.events if e.code == "RESUMED"] == [
+        "resumed by itself: everything heard again for 1 s (made safe by a hold; its commands go out again on resume)"]
+    assert {c.arm_token for c in rearm}.isdisjoint({c.arm_token for c in arms})
+    fires = commands_of(ack_all(core, rearm, AckResult.ACCEPTED, 5.3), FIRE)
+    assert [c.actuator_id for c in fires] == SET1
+
+
+def test_a_hold_for_a_stale_monitor_resumes_by_itself_once_the_monitor_has_been_back_for_resume_after_s(scratch):
+    core = make_core(scratch)
+    core.on_monitor(ok_report(0.0), 0.0)
+    uncoil = commands_of(core.start(0.0), kind=CoilCommand)[0]
+    out = core.on_liveness(heard(), 1.2)
+    assert state(core) == SequencerState.HOLD and "monitor silent" in core.snapshot(1.2).reason
+    assert [c.action for c in commands_of(out, kind=CoilCommand)] == [CoilAction.STOP]
+    core.on_monitor(ok_report(1.5), 1.5)
+    core.on_liveness(heard(), 1.5)
+    core.on_monitor(ok_report(2.1, level=DivergenceLevel.STALE), 2.1)  # STALE again: the count starts over
+    assert state(core) == SequencerState.HOLD
+    for now in (2.4, 2.9, 3.39):
+        core.on_monitor(ok_report(now), now)
+        assert state(core) == SequencerState.HOLD and not commands_of(core.on_liveness(heard(), now))
+    core.on_monitor(ok_report(3.41), 3.41)
+    again = commands_of(core.on_liveness(heard(), 3.41), kind=CoilCommand)
+    assert state(core) == SequencerState.RUNNING and [c.action for c in again] == [CoilAction.UNCOIL]
+    assert again[0].command_id > uncoil.command_id
+
+
+def test_with_resume_after_0_a_hold_for_lost_liveness_waits_for_an_operator(scratch):
+    core = make_core(scratch, liveness=LivenessPolicy(resume_after_s=0.0))
+    core.on_monitor(ok_report(0.0), 0.0)
+    core.start(0.0)
+    core.on_liveness(heard(), 1.2)
+    for now in (1.5, 3.0, 9.0):
+        core.on_monitor(ok_report(now), now)
+        core.on_liveness(heard(), now)
+    assert state(core) == SequencerState.HOLD
+    assert core.resume(9.1).accepted and state(core) == SequencerState.RUNNING
+
+
+def test_a_step_held_for_lost_liveness_longer_than_the_hold_timeout_in_all_aborts_saying_why(scratch):
+    core = make_core(scratch, liveness=LivenessPolicy(resume_after_s=0.5, hold_timeout_s=3.0))
+    core.on_monitor(ok_report(0.0), 0.0)
+    core.start(0.0)
+    lost = heard(silent={COIL: 2.1})
+    core.on_liveness(lost, 1.0)  # held 1.0 .. 2.0, resumed by itself 0.5 s after everything was heard again
+    assert state(core) == SequencerState.HOLD and core.snapshot(1.0).reason.startswith(
+        "actuator status lost: coil_mechanism (silent 2.1 s)")
+    for now in (1.5, 2.0):
+        core.on_monitor(ok_report(now), now)
+        core.on_liveness(heard(), now)
+    assert state(core) == SequencerState.RUNNING
+    core.on_liveness(lost, 3.0)  # held again: 2 s more is all the step may be held
+    for now in (3.5, 4.0, 4.5, 4.95):
+        core.on_monitor(ok_report(now), now)
+        core.on_liveness(lost, now)
+    assert state(core) == SequencerState.HOLD
+    core.on_monitor(ok_report(5.1), 5.1)
+    out = core.on_liveness(lost, 5.1)
+    assert state(core) == SequencerState.ABORTED and "ABORTED" in codes(out)
+    assert core.snapshot(5.1).reason == ("held 3.1 s in step 0 'uncoil' for lost liveness, longer than "
+                                         "liveness_hold_timeout_s = 3 s: actuator status lost: coil_mechanism (silent 2.1 s)")
+    assert_fires_nothing_more(core, 5.2)
+
+
+def test_a_divergence_during_a_hold_for_lost_liveness_leaves_the_hold_to_an_operator(scratch):
+    core = make_core(scratch)
+    core.on_monitor(ok_report(0.0), 0.0)
+    core.start(0.0)
+    core.on_liveness(heard(), 1.2)  # monitor silent: held for lost liveness
+    out = core.on_monitor(ok_report(1.3, level=DivergenceLevel.WARN), 1.3)
+    assert "HOLD" in codes(out) and core.snapshot(1.3).reason.endswith("(while held for lost liveness)")
+    for now in (1.5, 2.5, 3.5):
+        core.on_monitor(ok_report(now), now)
+        core.on_liveness(heard(), now)
+    assert state(core) == SequencerState.HOLD  # a person resumes a divergence's hold
+    assert core.resume(3.6).accepted
 
 
 @pytest.mark.parametrize("result", [AckResult.REJECTED, AckResult.FAILED])
@@ -197,7 +292,7 @@ def test_a_coil_state_the_drum_cannot_be_in_is_refused_and_ends_no_uncoil(scratc
     assert state(core) == SequencerState.RUNNING and core.snapshot(3.1).step_index == 0
 
 
-def test_coil_rejection_and_coil_ack_timeout_abort(scratch):
+def test_coil_rejection_aborts_and_a_coil_command_unanswered_holds_for_the_coil(scratch):
     core = make_core(scratch, journal_name="a.jsonl")
     uncoil = commands_of(core.start(0.0), kind=CoilCommand)[0]
     core.on_coil_state(CoilState(stamp_s=0.1, state=int(CoilStatus.IDLE), last_rejected_command_id=uncoil.command_id),
@@ -207,8 +302,16 @@ def test_coil_rejection_and_coil_ack_timeout_abort(scratch):
     core.start(0.0)
     core.on_monitor(ok_report(1.0), 1.0)
     out = core.tick(2.01)
-    assert state(core) == SequencerState.ABORTED and "ACK_TIMEOUT" in codes(out)
+    assert state(core) == SequencerState.HOLD and "ACK_TIMEOUT" in codes(out)
     assert [c.action for c in commands_of(out, kind=CoilCommand)] == [CoilAction.STOP]
+    core.on_monitor(ok_report(2.5), 2.5)
+    core.on_liveness(heard({COIL: 1.9}), 2.5)
+    core.on_monitor(ok_report(3.6), 3.6)
+    assert not commands_of(core.on_liveness(heard({COIL: 1.9}), 3.6))  # the coil not heard since the hold
+    core.on_liveness(heard({COIL: 3.7}), 3.7)
+    core.on_monitor(ok_report(4.6), 4.6)
+    out = core.on_liveness(heard({COIL: 4.6}), 4.71)
+    assert [c.action for c in commands_of(out, kind=CoilCommand)] == [CoilAction.UNCOIL]
 
 
 def test_settle_timeout_aborts_by_default(scratch):
@@ -538,7 +641,7 @@ class ChaosPlant:
         snap = core.snapshot(now)
         choices = {"deliver": 40 if self.pending else 0, "duplicate": 3 if self.delivered else 0,
                    "foreign": 3 if sent else 0, "monitor": 35, "hold": 2, "resume": 6, "abort": 0.3,
-                   "confirm": 6, "start": 1}
+                   "confirm": 6, "start": 1, "liveness": 15}
         choice = rng.choices(list(choices), weights=list(choices.values()))[0]
         if choice == "deliver":
             reply = self.pending.pop(rng.randrange(len(self.pending)))
@@ -558,6 +661,10 @@ class ChaosPlant:
             index = snap.step_index if rng.random() < 0.95 else rng.randrange(4)
             report = ok_report(now, index, rng.random() < 0.5, level)
             return (lambda: core.on_monitor(report, now)), report
+        if choice == "liveness":  # now and then an actuator or the coil silent; each heard lately or not
+            silent = {source: 2.5 for source in rng.sample(SET1 + SET2 + [COIL], 1) if rng.random() < 0.1}
+            last = {source: now - rng.choice([0.1, 0.1, 0.1, 3.0]) for source in SET1 + SET2 + [COIL]}
+            return (lambda: core.on_liveness(Heard(silent, 2.0, last), now)), None
         if choice == "confirm":
             index = snap.step_index if rng.random() < 0.9 else rng.randrange(5)
             return (lambda: core.confirm_step(index, now)), None

@@ -10,7 +10,7 @@ from deploy_ros.model.messages import (
     ActuatorState, ActuatorStatus, CoilAction, CoilCommand, CoilState, CoilStatus, EventCode, ReleaseAction,
     ReleaseCommand, SequencerState)
 from deploy_ros.planning.limits import PlanningLimits
-from deploy_ros.sequencing import Journal, load_sequence
+from deploy_ros.sequencing import Journal, LivenessPolicy, ReactionPolicy, load_sequence
 from deploy_ros.sequencing.journal import journal_name
 from deploy_ros.sequencing.supervisor import TERMINAL, RunOutcome, SequencerSupervisor, SupervisorConfig
 from sequencing_harness import DEFAULT_SEQUENCE_FILE, IdealPlant, codes, commands_of, deliver, scratch  # noqa: F401
@@ -27,8 +27,10 @@ class Plant(IdealPlant):
     def __init__(self, sequence, released=()):
         super().__init__(sequence, released)
         self.coil = CoilState(stamp_s=-1.0, state=int(CoilStatus.IDLE))
+        self.sent_at: list = []  # (when, command) of every command received
 
     def answer(self, command, now):
+        self.sent_at.append((now, command))
         replies = super().answer(command, now)
         self.coil = next((reply for reply in replies if isinstance(reply, CoilState)), self.coil)
         return replies
@@ -113,15 +115,15 @@ def test_a_start_waits_for_every_node_to_be_heard(scratch):
     assert "(silent 2.2 s)" in supervisor.preflight_problems(3.3)[0]  # and the actuators after theirs
 
 
-def test_an_actuator_silent_before_its_fire_aborts_and_it_is_never_fired(scratch):
-    supervisor = make_supervisor(scratch)
+def test_an_actuator_silent_before_its_fire_aborts_when_so_configured_and_it_is_never_fired(scratch):
+    supervisor = make_supervisor(scratch, policy=ReactionPolicy(actuator_lost="abort"))
     plant = Plant(supervisor.sequence)
     produced, now = start(supervisor, plant)
     # set2_arm0 goes silent at the start; set1 takes 5 s to settle.
     produced, now = drive(supervisor, plant, now, 10.0, silent=lambda now: {"set2_arm0"}, settled_from=now + 5.0)
     snapshot = supervisor.snapshot(now)
     assert snapshot.state is SequencerState.ABORTED and snapshot.released_sets == ("set1",)
-    assert snapshot.reason.startswith("operator: actuator status lost: set2_arm0 (silent 2.")  # the core's abort
+    assert snapshot.reason.startswith("actuator status lost: set2_arm0 (silent 2.")
     assert snapshot.reason.endswith("(timeout 2 s)")
     assert codes(produced).count("ACK_TIMEOUT") == 1 and 2.0 < now < 2.5
     assert fired(plant) == SET1  # nothing of set2 was armed or fired
@@ -143,8 +145,37 @@ def test_an_actuator_silent_after_its_set_released_does_not_stop_the_run(scratch
     assert sorted(fired(plant)) == SET1 + SET2
 
 
+def test_an_actuator_silent_before_its_fire_holds_and_the_run_goes_on_by_itself_once_it_is_heard_again(scratch):
+    supervisor = make_supervisor(scratch)
+    plant = Plant(supervisor.sequence)
+    _, now = start(supervisor, plant)
+    cut_off = (now + 1.0, now + 4.0)  # set2's actuators cut off for 3 s while set 1 settles
+    produced, now = drive(supervisor, plant, now, 20.0, silent=lambda t: set(SET2) if cut_off[0] <= t < cut_off[1]
+                          else set(), settled_from=now + 6.0)
+    assert supervisor.state(now) is SequencerState.COMPLETE
+    held = [e for e in (e for o in produced for e in o.events) if e.code is EventCode.HOLD]
+    assert len(held) == 1 and held[0].detail.startswith("actuator status lost: set2_arm0 (silent 2.")
+    resumed = [e for e in (e for o in produced for e in o.events) if e.code is EventCode.RESUMED]
+    assert len(resumed) == 1 and resumed[0].detail.startswith("resumed by itself") and resumed[0].stamp_s >= cut_off[1] + 1.0
+    set2_commands = [t for t, c in plant.sent_at if isinstance(c, ReleaseCommand) and c.set_id == "set2"]
+    assert min(set2_commands) > resumed[0].stamp_s - 1e-9  # nothing of set 2 before the hold ended
+    assert fired(plant) == SET1 + SET2 and max(plant.releases.values()) == 1
+
+
+def test_a_hold_for_a_silent_actuator_longer_than_the_liveness_hold_timeout_aborts_saying_why(scratch):
+    supervisor = make_supervisor(scratch, liveness=LivenessPolicy(hold_timeout_s=4.0))
+    plant = Plant(supervisor.sequence)
+    _, now = start(supervisor, plant)
+    _, now = drive(supervisor, plant, now, 10.0, silent=lambda now: {"set2_arm1"}, settled_from=now + 5.0)
+    snapshot = supervisor.snapshot(now)
+    assert snapshot.state is SequencerState.ABORTED, snapshot.reason
+    assert snapshot.reason.startswith("held 4.1 s in step 1 'release_set1' for lost liveness, longer than "
+                                      "liveness_hold_timeout_s = 4 s: actuator status lost: set2_arm1 (silent 6.")
+    assert fired(plant) == SET1
+
+
 def test_the_coil_mechanism_silent_during_a_coil_step_holds(scratch):
-    supervisor = make_supervisor(scratch, actuator_lost="hold")
+    supervisor = make_supervisor(scratch)
     plant = Plant(supervisor.sequence)
     answer = plant.answer
 
@@ -160,18 +191,18 @@ def test_the_coil_mechanism_silent_during_a_coil_step_holds(scratch):
     produced, now = drive(supervisor, plant, now, 3.0, silent=lambda now: {"coil_mechanism"})
     snapshot = supervisor.snapshot(now)
     assert snapshot.state is SequencerState.HOLD and snapshot.reason.startswith(
-        "operator: actuator status lost: coil_mechanism (silent 2.")
+        "actuator status lost: coil_mechanism (silent 2.")
     assert [c.action for c in commands_of(produced, kind=CoilCommand)] == [CoilAction.STOP]
 
 
 def test_resume_is_refused_while_an_actuator_is_silent_and_allowed_once_it_reports(scratch):
-    supervisor = make_supervisor(scratch, actuator_lost="hold")
+    supervisor = make_supervisor(scratch, liveness=LivenessPolicy(resume_after_s=0.0))  # the operator resumes
     plant = Plant(supervisor.sequence)
     _, now = start(supervisor, plant)
     _, now = drive(supervisor, plant, now, 3.0, silent=lambda now: {"set2_arm1"}, settled_from=now + 10.0)
     snapshot = supervisor.snapshot(now)
     assert snapshot.state is SequencerState.HOLD and snapshot.reason.startswith(
-        "operator: actuator status lost: set2_arm1")
+        "actuator status lost: set2_arm1")
     refused = supervisor.resume(now)
     assert not refused.accepted and refused.message.startswith("cannot resume: actuator status lost: set2_arm1 (silent")
     assert codes(refused) == ["INPUT_REJECTED"] and supervisor.state(now) is SequencerState.HOLD
@@ -293,6 +324,6 @@ def test_a_journal_held_by_another_sequencer_is_a_bad_configuration_at_start_onl
     assert new_supervisor(scratch).load_file(str(DEFAULT_SEQUENCE_FILE), 0.0).accepted
 
 
-def test_an_actuator_lost_reaction_must_hold_or_abort(scratch):
-    with pytest.raises(ValueError, match="hold or abort"):
-        make_supervisor(scratch, actuator_lost="continue")
+def test_an_actuator_lost_reaction_must_hold_or_abort():
+    with pytest.raises(ValueError, match="actuator_lost must be hold or abort"):
+        ReactionPolicy(actuator_lost="continue")

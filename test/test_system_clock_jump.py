@@ -59,7 +59,9 @@ HOUR = 3600.0
 NODES = ["sequencer", "coil_mechanism", "hairpin_set1=hairpin_actuator", "hairpin_set2=hairpin_actuator",
          "predictor", "structure_simulator", "monitor", "lifecycle_manager"]
 # A goal to a (re)started sequencer waits up to start_timeout_s for every node to be heard.
-SETTINGS = {"sequencer": {"start_timeout_s": 20.0}}
+# What a clock step does, not what the liveness policy makes of it: a silent actuator aborts, and
+# the test resumes a hold as the operator (docs/sequencer.md, "Liveness", for the policy itself).
+SETTINGS = {"sequencer": {"start_timeout_s": 20.0, "reaction_actuator_lost": "abort", "liveness_resume_after_s": 0.0}}
 MONITOR_TIMEOUT_S, ACTUATOR_TIMEOUT_S = 1.5, 3.5  # system_harness.FAST
 FAKETIME_CACHE_S = 1  # libfaketime re-reads the offset file this often: a step takes effect up to this late
 MARGIN_S = FAKETIME_CACHE_S + 3.0  # and delivery and scheduling on a loaded 2-core machine

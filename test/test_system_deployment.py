@@ -121,8 +121,7 @@ def test_inner_square_incomplete_holds_then_resumes_once_the_structure_recovers(
 
     seen = observe(ros_node)
     config = system_config(tmp_path, {"structure_simulator": {"fault_inner_square_incomplete": True},
-                                      "sequencer": {"reaction_fatal": "hold"},
-                                      "launcher": {"resume_stale_after_s": 0.0}})
+                                      "sequencer": {"reaction_fatal": "hold", "liveness_resume_after_s": 0.0}})
     launcher = launch(spawn, config, tmp_path / "run")
 
     def diverging():
@@ -154,14 +153,17 @@ def test_actuator_process_killed_mid_sequence_is_detected_and_made_safe(tmp_path
     from deploy_ros_msgs.msg import CoilCommand, CoilState, SequenceState
 
     seen = observe(ros_node)
-    launcher = launch(spawn, system_config(tmp_path, uncoil_rate=0.8), tmp_path / "run")
+    launcher = launch(spawn, system_config(tmp_path, {"sequencer": {"liveness_hold_timeout_s": 3.0}}, uncoil_rate=0.8),
+                      tmp_path / "run")
     victim = child_pid(launcher, "hairpin_set2")
     until(ros_node, launcher, lambda: running(seen), 60, "the deployment to run")
     os.kill(victim, signal.SIGKILL)
     assert run_to_exit(ros_node, launcher) == 1, launcher.output()
     final = seen.state()
     assert final.state == SequenceState.ABORTED and final.step_id == "uncoil", final
-    # The first of the dead process's actuators to pass the timeout aborts; only they are named.
+    # Held for the dead process's actuators (lost liveness), then aborted once held longer than
+    # liveness_hold_timeout_s; only they are named.
+    assert "for lost liveness, longer than liveness_hold_timeout_s = 3 s" in final.reason, final.reason
     assert "actuator status lost" in final.reason and "set2_arm" in final.reason, final.reason
     assert "set1_arm" not in final.reason, final.reason
     assert not seen.fires(), "nothing may fire after the loss"

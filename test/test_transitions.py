@@ -6,12 +6,14 @@ from pathlib import Path
 import pytest
 
 from deploy_ros.model.messages import AckResult, ActuatorAck, EventCode, ReleaseAction, ReleaseCommand, SequencerState
-from deploy_ros.sequencing import Journal, JournalError, SequencerCore
+from deploy_ros.sequencing import Journal, JournalError, LivenessPolicy, SequencerCore
+from deploy_ros.sequencing.liveness import Heard
 from deploy_ros.sequencing.transitions import (
     ALLOWED, TRANSITIONS, TransitionError, state_diagram, transition, transition_table)
 from sequencing_harness import IdealPlant, crash, deliver, make_core, make_sequence, run_to_end, scratch  # noqa: F401
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "sequencer.md"
+NOTHING_SILENT = Heard({}, 2.0, {})
 
 @pytest.fixture
 def taken(monkeypatch) -> set:
@@ -90,6 +92,24 @@ def test_the_runs_of_the_ideal_plant_take_every_row_of_the_table(scratch, taken,
         core = make_core(scratch, sequence, now=1.0, journal_name=f"unacked-{name}.jsonl")
         assert core.snapshot(1.0).state is SequencerState.SAFE_HOLD
         assert decide(core).accepted
+
+    # Lost liveness: the monitor silent, running and awaiting confirmation; both holds end by
+    # themselves once it is heard again, and a step held so for too long is aborted.
+    for name, step_mode in (("running", False), ("confirm", True)):
+        core, plant = make_core(scratch, sequence, journal_name=f"liveness-{name}.jsonl"), IdealPlant(sequence)
+        started(core, plant, step_mode=step_mode)
+        core.on_liveness(NOTHING_SILENT, 1.1)  # no report for 1.1 s
+        assert core.snapshot(1.1).state is SequencerState.HOLD
+        for now in (1.2, 1.8, 2.3):
+            core.on_monitor(plant.report(core, now), now)
+            core.on_liveness(NOTHING_SILENT, now)
+        assert core.snapshot(2.3).state is (SequencerState.AWAITING_CONFIRM if step_mode else SequencerState.RUNNING)
+    core, plant = make_core(scratch, sequence, journal_name="liveness-timeout.jsonl", liveness=LivenessPolicy(
+        hold_timeout_s=2.0)), IdealPlant(sequence)
+    started(core, plant)
+    core.on_liveness(NOTHING_SILENT, 1.1)
+    core.on_liveness(NOTHING_SILENT, 3.2)
+    assert core.snapshot(3.2).state is SequencerState.ABORTED
 
     # A hold while ARMing whose DISARMs are answered only after COMPLETE, when the journal fails:
     # the journal failure aborts a complete core.

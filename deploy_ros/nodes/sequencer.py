@@ -26,13 +26,12 @@ from deploy_ros.nodes.structure_params import declare_limits, declare_module, re
 from deploy_ros.security.auth import sign_command
 from deploy_ros.security.keys import COIL_MECHANISM, MONITOR, OPERATOR, SEQUENCER
 from deploy_ros.security.operator import OperatorGate
-from deploy_ros.sequencing import ReactionPolicy
+from deploy_ros.sequencing import LivenessPolicy, ReactionPolicy
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE
 from deploy_ros.sequencing.supervisor import RunOutcome, SequencerSupervisor, SupervisorConfig
 
-REACTIONS = ("hold", "abort")
 REACTION_PARAMETERS = (("warn", "hold", " or continue"), ("fatal", "abort", ""), ("stale", "hold", " or continue"),
-                       ("settle_timeout", "abort", ""))
+                       ("settle_timeout", "abort", ""), ("actuator_lost", "hold", ""))
 """The reaction_<name> parameters of the ReactionPolicy: name, default, what else it may be."""
 
 
@@ -97,14 +96,19 @@ class SequencerNode(ManagedNode):
             actuator id, coil_mechanism, monitor), new and fresh; goals, resume, confirm_step and
             loading a sequence only when signed by the operator; "" = authentication off.
         reaction_warn (string, "hold"), reaction_fatal ("abort"), reaction_stale ("hold"),
-            reaction_settle_timeout ("abort"): hold or abort (warn and stale also "continue").
+            reaction_settle_timeout ("abort"), reaction_actuator_lost ("hold"): hold or abort (warn
+            and stale also "continue").
         monitor_timeout_s (double, 1.0): a monitor silent, or measurements older, than this is
             STALE; monitor reports and coil states stamped longer ago are refused.
         future_tolerance_s (double, 0.5): how far ahead of this clock an input's stamp may be.
         actuator_timeout_s (double, 2.0): an actuator of a set not yet released whose newest
             status is older than this is lost, and so is the coil mechanism during a coil step;
             0 = not watched.
-        reaction_actuator_lost (string, "abort"): hold or abort.
+        liveness_resume_after_s (double, 1.0): a hold for lost liveness (the monitor STALE or
+            silent, an actuator or the coil lost, an ARM or coil command unanswered) resumes by
+            itself once everything has been heard again for this long; 0 = an operator resumes.
+        liveness_hold_timeout_s (double, 15.0): a step held for lost liveness longer than this in
+            all is aborted, with the reason; 0 = it waits (docs/sequencer.md, "Liveness").
         start_timeout_s (double, 5.0): a goal waits this long for every actuator of an unreleased
             set, the coil mechanism and the monitor to be heard, and for a monitor verdict an ARM
             may go out on (not STALE or FATAL) about the step it begins at, else it is refused
@@ -131,7 +135,10 @@ class SequencerNode(ManagedNode):
         declare(self, "monitor_timeout_s", 1.0, "monitor silent or measurements older than this = STALE, s")
         declare(self, "future_tolerance_s", 0.5, "input stamp ahead of this clock allowed, s")
         declare(self, "actuator_timeout_s", 2.0, "actuator status older than this = lost, s; 0 = off")
-        declare(self, "reaction_actuator_lost", "abort", "hold or abort")
+        declare(self, "liveness_resume_after_s", 1.0, "a hold for lost liveness resumes once everything is heard "
+                "this long, s; 0 = an operator resumes")
+        declare(self, "liveness_hold_timeout_s", 15.0, "a step held for lost liveness longer than this aborts, s; "
+                "0 = wait")
         declare(self, "start_timeout_s", 5.0, "a goal waits this long for actuators, coil and monitor to report, s")
         declare(self, "tick_rate_hz", 20.0, "core tick rate, Hz")
         declare(self, "state_rate_hz", 2.0, "state rate, Hz")
@@ -147,18 +154,19 @@ class SequencerNode(ManagedNode):
         self._key = self._keystore and self._keystore.private_key(SEQUENCER)
         self._module, self._limits = read_module(self), read_limits(self)
         reactions = {name: value(self, f"reaction_{name}") for name, _, _ in REACTION_PARAMETERS}
-        try:
-            self._policy = ReactionPolicy(**reactions)
-        except ValueError as error:
-            raise ValueError(f"reaction parameters {reactions}: {error}") from None
+        for name, _, extra in REACTION_PARAMETERS:
+            allowed = "hold or abort" + extra
+            if reactions[name] not in allowed.split(" or "):
+                raise ValueError(f"parameter reaction_{name} = {reactions[name]!r} must be {allowed}")
+        self._policy = ReactionPolicy(**reactions)
         self._monitor_timeout_s = finite_positive("monitor_timeout_s", value(self, "monitor_timeout_s"))
         self._future_tolerance_s = finite_positive("future_tolerance_s", value(self, "future_tolerance_s"),
                                                    allow_zero=True)
         self._actuator_timeout_s = finite_positive("actuator_timeout_s", value(self, "actuator_timeout_s"),
                                                    allow_zero=True)
-        self._actuator_reaction = value(self, "reaction_actuator_lost")
-        if self._actuator_reaction not in REACTIONS:
-            raise ValueError(f"parameter reaction_actuator_lost = {self._actuator_reaction!r} must be hold or abort")
+        self._liveness = LivenessPolicy(
+            finite_positive("liveness_resume_after_s", value(self, "liveness_resume_after_s"), allow_zero=True),
+            finite_positive("liveness_hold_timeout_s", value(self, "liveness_hold_timeout_s"), allow_zero=True))
         self._start_timeout_s = finite_positive("start_timeout_s", value(self, "start_timeout_s"), allow_zero=True)
         self._operator_gate = OperatorGate(self._operator_key(), self._future_tolerance_s)
         tick_rate = finite_positive("tick_rate_hz", value(self, "tick_rate_hz"))
@@ -216,7 +224,7 @@ class SequencerNode(ManagedNode):
             module=self._module, limits=self._limits, journal_dir=self._journal_dir,
             known_actuators=None if self._known is None else tuple(self._known), policy=self._policy,
             monitor_timeout_s=self._monitor_timeout_s, future_tolerance_s=self._future_tolerance_s,
-            actuator_timeout_s=self._actuator_timeout_s, actuator_lost=self._actuator_reaction)
+            actuator_timeout_s=self._actuator_timeout_s, liveness=self._liveness)
 
     def _load(self, path: str, interface: str) -> list[str]:
         """Load the sequence file of the sequence_file parameter; every reason it is refused (as a

@@ -7,14 +7,14 @@ runs a `SequencerCore` (machine.py); docs/sequencer.md describes both.
 from deploy_ros.sequencing.journal import (
     Journal, JournalError, JournalInUse, JournalState, UnconfirmedFire, replay)
 from deploy_ros.sequencing.machine import Outputs, SequencerCore
-from deploy_ros.sequencing.policy import Reaction, ReactionPolicy
+from deploy_ros.sequencing.policy import LivenessPolicy, Reaction, ReactionPolicy
 from deploy_ros.sequencing.sequence import (
     DEFAULT_SEQUENCE, Sequence, SequenceError, Step, compute_checksum, load_sequence, load_validated, parse_sequence,
     validate, validated, write_sequence)
 
 __all__ = [
     "Journal", "JournalError", "JournalInUse", "JournalState", "UnconfirmedFire", "replay",
-    "Outputs", "Reaction", "ReactionPolicy", "SequencerCore",
+    "LivenessPolicy", "Outputs", "Reaction", "ReactionPolicy", "SequencerCore",
     "DEFAULT_SEQUENCE", "Sequence", "SequenceError", "Step", "compute_checksum", "load_sequence", "load_validated",
     "parse_sequence", "validate", "validated", "write_sequence",
 ]

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 
 from deploy_ros.model.messages import ActuatorState, ActuatorStatus
 from deploy_ros.model.timebase import Now, readings, stamp_of
@@ -51,6 +52,17 @@ def status_problem(status: ActuatorStatus, actuator_sets: Mapping[str, Sequence[
         return (f"status of {actuator!r} stamped {stamp:.6f}, not after its last {last_stamp_s:.6f} "
                 f"(repeated or out of order)")
     return None
+
+
+@dataclass(frozen=True)
+class Heard:
+    """What the sequencer hears, at one instant, of the sources it must hear then: the silent ones
+    (seconds since last heard, None = never), the timeout that makes them so, and when each
+    source was last heard (steady)."""
+
+    silent: Mapping[str, float | None]
+    timeout_s: float
+    last_heard: Mapping[str, float]
 
 
 class LivenessWatch:
@@ -95,6 +107,11 @@ class LivenessWatch:
             if last is None or steady - last > self.timeout_s:
                 out[source] = None if last is None else steady - last
         return out
+
+
+    def heard(self, sources: Iterable[str], now: Now | float) -> Heard:
+        """What is heard of `sources` at `now` (their silent ones; every source's last hearing)."""
+        return Heard(self.silent(sources, now), self.timeout_s, dict(self._last_heard))
 
 
 def describe_silent(silent: Mapping[str, float | None]) -> str:

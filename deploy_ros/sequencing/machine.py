@@ -30,6 +30,10 @@ Safety rules, enforced by the structure of the code:
 - HOLD DISARMs what is armed and not fired and STOPs a moving coil; FIREs already out still count
   and their ack timeout still runs; the settle timeout is suspended and resume opens a fresh
   window; resume re-sends what the hold made safe (new ARM tokens, a new coil command).
+- Lost liveness (a STALE or silent monitor, a silent actuator or coil, an ARM or coil command
+  unanswered: LivenessHold) holds; such a hold resumes by itself once everything is heard
+  again, and a step held so for longer than the liveness policy's hold timeout aborts. A FIRE
+  unanswered aborts: whether its hairpin went out is not known, and no hold undoes a FIRE.
 - ABORTED is final for a core: it disarms what is armed, stops the coil, and never fires again.
   To go on after an abort (or a crash), build a new core from the validated sequence and the same
   journal: it resumes at the first incomplete step without firing a released set again, or starts
@@ -50,7 +54,8 @@ from deploy_ros.sequencing.checks import Rejected, is_integer, is_number, requir
 from deploy_ros.sequencing.coil_step import COIL_TARGET, CoilTracker, coil_command
 from deploy_ros.sequencing.interlock import MonitorInterlock
 from deploy_ros.sequencing.journal import Journal, JournalError
-from deploy_ros.sequencing.policy import Reaction, ReactionPolicy
+from deploy_ros.sequencing.liveness import COIL, Heard, describe_silent
+from deploy_ros.sequencing.policy import LivenessPolicy, Reaction, ReactionPolicy
 from deploy_ros.sequencing.restore import restore
 from deploy_ros.sequencing.rounds import ReleaseRounds
 from deploy_ros.sequencing.sequence import RELEASE, UNCOIL, Sequence, SequenceError, Step, validate
@@ -83,6 +88,15 @@ class StepProgress(Enum):
     SETTLING = "awaiting the step's end configuration"
 
 
+@dataclass(frozen=True)
+class LivenessHold:
+    """A hold for lost liveness: since when (steady), and the sources (actuator ids, COIL) that must
+    be heard after that before it may end: those whose acknowledgement did not come."""
+
+    since: float
+    awaiting: frozenset[str] = frozenset()
+
+
 STAGE_OF_PROGRESS = {
     StepProgress.NOT_STARTED: Stage.NONE, StepProgress.CONFIRM: Stage.NONE, StepProgress.SAFED: Stage.NONE,
     StepProgress.ARMING: Stage.COMMANDING, StepProgress.FIRING: Stage.COMMANDING,
@@ -101,7 +115,7 @@ class SequencerCore:
 
     def __init__(self, sequence: Sequence, journal: Journal, now: Now | float, *,
                  policy: ReactionPolicy = ReactionPolicy(), monitor_timeout_s: float = 1.0,
-                 future_tolerance_s: float = 0.5):
+                 future_tolerance_s: float = 0.5, liveness: LivenessPolicy = LivenessPolicy()):
         """Validate the sequence (SequenceError) and restore progress from the journal (JournalError).
 
         Inputs stamped more than `future_tolerance_s` ahead of `now`, monitor reports and coil
@@ -123,7 +137,7 @@ class SequencerCore:
             raise JournalError(f"journal {journal.path} is of sequence {history.sequence_checksum}, "
                                f"not {sequence.checksum}")
         restored = restore(sequence, history, journal.path)
-        self._sequence, self._journal, self._policy = sequence, journal, policy
+        self._sequence, self._journal, self._policy, self._liveness = sequence, journal, policy, liveness
         self._monitor_timeout_s = float(monitor_timeout_s)
         self._future_tolerance_s = float(future_tolerance_s)
         self._now = float(steady)  # the steady reading: deadlines and durations
@@ -139,6 +153,10 @@ class SequencerCore:
                                      default=0.0))
         self._coil_command_id: int | None = None
         self._interlock = MonitorInterlock(self._monitor_timeout_s)
+        self._liveness_hold: LivenessHold | None = None
+        self._live_since: float | None = None  # steady: everything heard again, while held for liveness
+        self._held_in_step_s = 0.0  # held for lost liveness in the current step, ended holds
+        self._lost_reported: frozenset[str] = frozenset()  # silent sources already reacted to
         self._journal_broken = False
         self._commands_out: list = []
         self._events_out: list[SequenceEvent] = []
@@ -193,6 +211,14 @@ class SequencerCore:
     def tick(self, now: Now | float) -> Outputs:
         """Let time pass: ack and settle timeouts, a silent monitor."""
         return self._handle(now, lambda: None, lambda: None)
+
+    def on_liveness(self, heard: Heard, now: Now | float) -> Outputs:
+        """What is heard now of the actuators and the mechanism the sequencer watches (the
+        supervisor's LivenessWatch, every tick): a source going silent while active holds or aborts
+        (policy.actuator_lost), once per change; a hold for lost liveness resumes by itself once
+        everything has been heard again for liveness.resume_after_s, and is aborted once the step
+        has been held so for longer than liveness.hold_timeout_s."""
+        return self._handle(now, lambda: None, lambda: self._apply_liveness(heard))
 
     def hold(self, reason: str, now: Now | float) -> Outputs:
         """Operator hold: pause, making armed actuators and a moving coil safe; resume goes on."""
@@ -347,6 +373,7 @@ class SequencerCore:
         step = self._step
         self._record("STEP_STARTED", step_index=step.index, step_id=step.id)
         self._step_started_at = self._now
+        self._held_in_step_s = 0.0
         self._event(Severity.INFO, EventCode.STEP_STARTED, f"{step.kind} step {step.id!r}")
         self._issue_step_commands()
 
@@ -366,7 +393,7 @@ class SequencerCore:
         problem = self._interlock.problem(self._now, self._run_started_at)
         if problem:
             self._progress = StepProgress.SAFED
-            self._hold(f"not arming {step.set_id}: {problem}")
+            self._hold(f"not arming {step.set_id}: {problem}", self._monitor_liveness_hold())
             return
         targets = self._rounds.arm_targets(members)
         self._rounds.begin_arming(targets)
@@ -382,7 +409,7 @@ class SequencerCore:
             return
         problem = self._interlock.problem(self._now, self._run_started_at)
         if problem:
-            self._hold(f"not firing {self._step.set_id}: {problem}")
+            self._hold(f"not firing {self._step.set_id}: {problem}", self._monitor_liveness_hold())
             return
         self._rounds.begin_firing()
         self._progress, self._deadline = StepProgress.FIRING, self._now + self._step.ack_timeout_s
@@ -522,13 +549,28 @@ class SequencerCore:
             self._event(Severity.INFO if changed is DivergenceLevel.OK else Severity.WARN, code,
                         self._interlock.description(self._now))
         condition = self._interlock.condition(self._now, self._run_started_at)
+        if condition is DivergenceLevel.STALE:
+            self._live_since = None  # not heard without a break
         if condition is DivergenceLevel.OK or self._state not in ACTIVE:
             return
         reaction = self._policy.to_verdict(condition)
+        description = self._interlock.description(self._now)
         if reaction is Reaction.ABORT:
-            self._abort(self._interlock.description(self._now))
+            self._abort(description)
         elif reaction is Reaction.HOLD and self._state is not SequencerState.HOLD:
-            self._hold(self._interlock.description(self._now))
+            self._hold(description, self._monitor_liveness_hold())
+        elif reaction is Reaction.HOLD and self._liveness_hold is not None and condition is not DivergenceLevel.STALE:
+            # A divergence while held for lost liveness: the hold is now the verdict's, which a person resumes.
+            self._end_liveness_hold()
+            self._reason = f"{description} (while held for lost liveness)"
+            self._record("HOLD", step_index=min(self._cursor, len(self._sequence.steps) - 1), reason=self._reason)
+            self._event(Severity.WARN, EventCode.HOLD, self._reason)
+
+    def _monitor_liveness_hold(self) -> LivenessHold | None:
+        """A hold for the monitor's verdict as it is now: for lost liveness when it is STALE (silent,
+        or its measurements old), else (WARN, FATAL) a hold a person resumes."""
+        stale = self._interlock.condition(self._now, self._run_started_at) is DivergenceLevel.STALE
+        return LivenessHold(self._now) if stale else None
 
     # --------------------------------------------------------------- time
 
@@ -543,17 +585,24 @@ class SequencerCore:
                 reason = f"step {step.id!r} did not settle within {step.settle_timeout_s:g} s"
                 self._abort(reason) if self._policy.settle_timeout is Reaction.ABORT else self._hold(reason)
             else:
-                waiting = ", ".join(self._rounds.waiting) if self._step.kind == RELEASE else "coil mechanism"
+                silent = self._rounds.waiting if self._step.kind == RELEASE else [COIL]
+                waiting = ", ".join(silent) if self._step.kind == RELEASE else "coil mechanism"
                 self._event(Severity.ERROR, EventCode.ACK_TIMEOUT, f"no acknowledgement within "
                             f"{step.ack_timeout_s:g} s from {waiting}")
-                self._abort(f"{self._progress.value}: no acknowledgement within {step.ack_timeout_s:g} s from {waiting}")
+                reason = f"{self._progress.value}: no acknowledgement within {step.ack_timeout_s:g} s from {waiting}"
+                if self._progress is StepProgress.FIRING:
+                    self._abort(reason)
+                else:  # an ARM or a coil command, which the hold undoes (DISARM and the arm window, STOP)
+                    self._hold(reason, LivenessHold(self._now, frozenset(silent)))
         if self._state in ACTIVE:
             self._react_to_monitor()
 
     # ------------------------------------------------- hold, resume, abort
 
-    def _hold(self, reason: str) -> None:
-        """Pause: DISARM what is armed and not fired, STOP a moving coil; FIRE acks still count."""
+    def _hold(self, reason: str, liveness: LivenessHold | None = None) -> None:
+        """Pause: DISARM what is armed and not fired, STOP a moving coil; FIRE acks still count. With
+        `liveness`, a hold for lost liveness (on_liveness ends it), else one a person resumes."""
+        self._liveness_hold, self._live_since = liveness, None
         self._record("HOLD", step_index=min(self._cursor, len(self._sequence.steps) - 1), reason=reason)
         self._transition("hold", SequencerState.HOLD)
         self._reason = reason
@@ -586,7 +635,67 @@ class SequencerCore:
             return self._interlock.problem(self._now, self._run_started_at)
         return ""
 
-    def _resume(self) -> None:
+    # ----------------------------------------------------------- liveness
+
+    def _apply_liveness(self, heard: Heard) -> None:
+        if self._state not in ACTIVE:
+            self._lost_reported = frozenset()
+            return
+        lost = frozenset(heard.silent)
+        newly_lost = lost and not lost <= self._lost_reported
+        self._lost_reported = lost
+        if newly_lost:
+            reason = f"actuator status lost: {describe_silent(heard.silent)} (timeout {heard.timeout_s:g} s)"
+            self._event(Severity.ERROR, EventCode.ACK_TIMEOUT, reason)
+            if self._policy.actuator_lost is Reaction.ABORT:
+                self._abort(reason)
+                return
+            if self._state is not SequencerState.HOLD:
+                self._hold(reason, LivenessHold(self._now))
+        if self._state is SequencerState.HOLD and self._liveness_hold is not None:
+            self._watch_liveness_hold(heard)
+
+    def _watch_liveness_hold(self, heard: Heard) -> None:
+        """Resume a hold for lost liveness once everything has been heard for resume_after_s; abort
+        the step once it has been held so for longer than hold_timeout_s."""
+        hold = self._liveness_hold
+        problem = self._liveness_problem(heard, hold)
+        held_s = self._held_in_step_s + self._now - hold.since
+        timeout_s = self._liveness.hold_timeout_s
+        if 0 < timeout_s < held_s:
+            self._abort(f"held {held_s:.1f} s in step {self._step_label()} for lost liveness, longer than "
+                        f"liveness_hold_timeout_s = {timeout_s:g} s: {problem or self._reason}")
+            return
+        if problem:
+            self._live_since = None
+            return
+        self._live_since = self._now if self._live_since is None else self._live_since
+        if 0 < self._liveness.resume_after_s <= self._now - self._live_since:
+            self._resume(automatic=True)
+
+    def _liveness_problem(self, heard: Heard, hold: LivenessHold) -> str:
+        """What is still not heard ("" when everything is): a silent source, an unanswered one not
+        heard since the hold, a monitor verdict a resume is refused on."""
+        if heard.silent:
+            return f"actuator status lost: {describe_silent(heard.silent)}"
+        unheard = sorted(source for source in hold.awaiting if heard.last_heard.get(source, -math.inf) <= hold.since)
+        if unheard:
+            return f"nothing heard since the hold from {', '.join(unheard)}"
+        return self._resume_refusal()
+
+    def _end_liveness_hold(self) -> None:
+        if self._liveness_hold is not None:
+            self._held_in_step_s += self._now - self._liveness_hold.since
+        self._liveness_hold, self._live_since = None, None
+
+    def _step_label(self) -> str:
+        step = self._sequence.steps[min(self._cursor, len(self._sequence.steps) - 1)]
+        return f"{step.index} {step.id!r}"
+
+    # ------------------------------------------------- hold, resume, abort (cont.)
+
+    def _resume(self, automatic: bool = False) -> None:
+        """Go on from HOLD (`automatic`: by itself, the liveness policy's) or from SAFE_HOLD."""
         step_index = min(self._cursor, len(self._sequence.steps) - 1)
         self._record("RESUME", step_index=step_index)
         if self._state is SequencerState.SAFE_HOLD:
@@ -598,9 +707,13 @@ class SequencerCore:
                         f"{fires}: start ARMs and FIREs again the actuators not known released")
             return
         awaiting = self._progress is StepProgress.CONFIRM
-        self._transition("resume", SequencerState.AWAITING_CONFIRM if awaiting else SequencerState.RUNNING)
+        self._end_liveness_hold()
+        self._transition("liveness_back" if automatic else "resume",
+                         SequencerState.AWAITING_CONFIRM if awaiting else SequencerState.RUNNING)
         self._reason = ""
-        self._event(Severity.INFO, EventCode.RESUMED, f"resumed ({self._progress.value})")
+        self._event(Severity.INFO, EventCode.RESUMED,
+                    (f"resumed by itself: everything heard again for {self._liveness.resume_after_s:g} s "
+                     if automatic else "resumed ") + f"({self._progress.value})")
         if self._progress is StepProgress.SAFED:
             self._issue_step_commands()
         elif self._progress is StepProgress.SETTLING:
@@ -609,6 +722,7 @@ class SequencerCore:
     def _abort(self, reason: str) -> None:
         """Safe state, final: DISARM armed-not-fired actuators, STOP a moving coil, fire nothing more."""
         self._make_safe()
+        self._end_liveness_hold()
         self._transition("abort", SequencerState.ABORTED)
         self._reason, self._stopped_at = reason, self._now
         self._progress, self._deadline, self._coil_command_id = StepProgress.NOT_STARTED, None, None

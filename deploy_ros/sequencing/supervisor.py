@@ -2,8 +2,9 @@
 
 Pure like the core (time injected, validate-then-apply, Outputs returned): it opens a core for
 a valid sequence the planner admits, over that sequence's journal, and a new one over the same
-journal after an abort; it holds or aborts when an actuator of an unreleased set, or the coil
-mechanism during a coil step, goes silent, and refuses a resume while one is; it lets a start
+journal after an abort; it tells the core what it hears of the actuators of unreleased sets and
+of the coil mechanism during a coil step (the core's liveness policy holds, resumes or aborts),
+and refuses an operator's resume while one is silent; it lets a start
 go only once every node has been heard (preflight); it tells when a run has ended. The
 sequencer node turns ROS messages, services, actions and timers into these calls and publishes
 what they return.
@@ -23,7 +24,7 @@ from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.sequencing.journal import Journal, JournalError, JournalInUse, journal_name
 from deploy_ros.sequencing.liveness import COIL, LivenessWatch, describe_silent
 from deploy_ros.sequencing.machine import ACTIVE, Outputs, SequencerCore
-from deploy_ros.sequencing.policy import Reaction, ReactionPolicy
+from deploy_ros.sequencing.policy import LivenessPolicy, ReactionPolicy
 from deploy_ros.sequencing.sequence import RELEASE, Sequence, SequenceError, load_sequence, parse_sequence, validated
 
 TERMINAL = (SequencerState.COMPLETE, SequencerState.ABORTED)
@@ -53,12 +54,7 @@ class SupervisorConfig:
     monitor_timeout_s: float = 1.0
     future_tolerance_s: float = 0.5
     actuator_timeout_s: float = 2.0  # 0 = not watched
-    actuator_lost: Reaction = Reaction.ABORT
-
-    def __post_init__(self):
-        object.__setattr__(self, "actuator_lost", Reaction(self.actuator_lost))
-        if self.actuator_lost is Reaction.CONTINUE:
-            raise ValueError("actuator_lost must be hold or abort, not continue")
+    liveness: LivenessPolicy = LivenessPolicy()
 
 
 @dataclass(frozen=True)
@@ -82,7 +78,6 @@ class SequencerSupervisor:
         self.core: SequencerCore | None = None
         self.refusal = "no sequence loaded"  # why there is no core
         self._watch = LivenessWatch(config.actuator_timeout_s, config.future_tolerance_s)
-        self._lost_reported: frozenset = frozenset()
         self._coil_heard_at: float | None = None  # steady
         self._monitor_heard_at: float | None = None  # steady
         self._run_open = False
@@ -140,7 +135,7 @@ class SequencerSupervisor:
             journal = Journal.open(self.config.journal_dir / journal_name(sequence), sequence, stamp)
             core = SequencerCore(sequence, journal, now, policy=self.config.policy,
                                  monitor_timeout_s=self.config.monitor_timeout_s,
-                                 future_tolerance_s=self.config.future_tolerance_s)
+                                 future_tolerance_s=self.config.future_tolerance_s, liveness=self.config.liveness)
         except (JournalError, SequenceError, OSError, ValueError) as error:
             if journal is not None:
                 journal.close()  # releases its lock
@@ -227,27 +222,11 @@ class SequencerSupervisor:
         return Outputs() if self.core is None else self.core.tick(now)
 
     def check_liveness(self, now: Now | float) -> Outputs:
-        """React once per change to actuators of unreleased sets, or the coil in a coil step, going
-        silent while active: an event, then hold or abort (actuator_lost)."""
+        """Tell the core what it hears now of the actuators of unreleased sets and, in a coil step,
+        of the coil mechanism (SequencerCore.on_liveness: hold, resume or abort)."""
         if self.core is None:
             return Outputs()
-        state = self.core.snapshot(now).state
-        if state not in ACTIVE:
-            self._lost_reported = frozenset()
-            return Outputs()
-        silent = self._watch.silent(self._watched(now), now)
-        lost = frozenset(silent)
-        if not lost or lost <= self._lost_reported:
-            self._lost_reported = lost & self._lost_reported
-            return Outputs()
-        self._lost_reported = lost
-        reason = f"actuator status lost: {describe_silent(silent)} (timeout {self._watch.timeout_s:g} s)"
-        lost_event = Outputs(events=(self.event(Severity.ERROR, EventCode.ACK_TIMEOUT, reason, now),))
-        if self.config.actuator_lost is Reaction.ABORT:
-            return joined(lost_event, self.core.abort(reason, now))
-        if state is not SequencerState.HOLD:
-            return joined(lost_event, self.core.hold(reason, now))
-        return lost_event
+        return self.core.on_liveness(self._watch.heard(self._watched(now), now), now)
 
     def _unreleased_actuators(self, now: Now | float) -> list[str]:
         released = set(self.core.snapshot(now).released_sets)

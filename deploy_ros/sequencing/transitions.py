@@ -34,8 +34,9 @@ TRANSITIONS = (
     Transition(READY, "abort", ABORTED, "an operator abort before the start"),
     Transition(RUNNING, "await_confirm", AWAITING_CONFIRM, "step mode: a step runs only once confirmed"),
     Transition(RUNNING, "complete", COMPLETE, "the last step is done"),
-    Transition(RUNNING, "hold", HOLD, "an operator hold, a monitor verdict or silence, the interlock, a settle "
-                                      "timeout, an actuator or the coil silent (each as configured)"),
+    Transition(RUNNING, "hold", HOLD, "an operator hold, a monitor verdict, the interlock, a settle timeout (each as "
+                                      "configured), or lost liveness: the monitor STALE or silent, an actuator or "
+                                      "the coil silent, an ARM or coil command unanswered"),
     Transition(RUNNING, "abort", ABORTED, "an operator abort or cancel, a failed or missing acknowledgement, a "
                                           "jammed coil, a journal write failure, or what the policy aborts on"),
     Transition(AWAITING_CONFIRM, "confirm", RUNNING, "the operator confirms the step"),
@@ -43,7 +44,11 @@ TRANSITIONS = (
     Transition(AWAITING_CONFIRM, "abort", ABORTED, "as from RUNNING"),
     Transition(HOLD, "resume", RUNNING, "the operator resumes, the monitor allowing it"),
     Transition(HOLD, "resume", AWAITING_CONFIRM, "resumed where the step awaited confirmation"),
-    Transition(HOLD, "abort", ABORTED, "as from RUNNING"),
+    Transition(HOLD, "liveness_back", RUNNING, "a hold for lost liveness: everything heard again for "
+                                               "liveness_resume_after_s"),
+    Transition(HOLD, "liveness_back", AWAITING_CONFIRM, "the same, where the step awaited confirmation"),
+    Transition(HOLD, "abort", ABORTED, "as from RUNNING, or the step held for lost liveness longer than "
+                                       "liveness_hold_timeout_s"),
     Transition(SAFE_HOLD, "resume", READY, "the operator has checked the unacknowledged fires"),
     Transition(SAFE_HOLD, "abort", ABORTED, "the operator gives up"),
     Transition(COMPLETE, "abort", ABORTED, "a journal write fails after the end (a late acknowledgement)"),
