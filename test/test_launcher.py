@@ -20,7 +20,6 @@ from system_harness import alive
 
 from deploy_ros.launcher import config as launch_config
 from deploy_ros.launcher.config import LaunchConfigError, NodeSpec, load_launch_config
-from deploy_ros.launcher.operator import StaleHoldResumer
 from deploy_ros.launcher.processes import Child, ProcessGroup, read_process_table
 from deploy_ros.launcher.progress import (
     Display, Outcome, Progress, event_line, mean_folds, status_line, step_label, summary, worse_level)
@@ -331,39 +330,6 @@ def test_display_redraws_one_line_on_a_tty():
     display.finish()
     text = out.getvalue()
     assert "\r\x1b[K" in text and "an event\n" in text and text.endswith("\n")
-
-
-# ------------------------------------------------------------------ launcher as operator
-
-def test_resumer_resumes_a_stale_hold_once_the_monitor_is_ok_long_enough():
-    resumer = StaleHoldResumer(after_s=2.0, retry_s=1.0)
-    assert not resumer.update(0.0, False, "", 0, 0.1)
-    assert not resumer.update(1.0, False, "", 3, 0.1)  # STALE
-    assert not resumer.update(1.5, True, "monitor STALE: no measurement", 3, 0.1)  # held because of it
-    assert not resumer.update(2.0, True, "monitor STALE: no measurement", 0, 0.1)  # OK since 2.0
-    assert not resumer.update(3.9, True, "monitor STALE: no measurement", 0, 0.1)
-    assert resumer.update(4.1, True, "monitor STALE: no measurement", 0, 0.1)
-    assert not resumer.update(4.5, True, "monitor STALE: no measurement", 0, 0.1)  # retry interval
-    assert resumer.update(5.2, True, "monitor STALE: no measurement", 0, 0.1)
-    assert not resumer.update(6.0, False, "", 0, 0.1)  # resumed
-
-
-def test_resumer_leaves_operator_and_divergence_holds_alone():
-    operator = StaleHoldResumer(after_s=1.0)
-    operator.update(0.0, False, "", 3, 0.1)
-    assert not any(operator.update(t, True, "operator: check", 0, 0.1) for t in (0.5, 2.0, 5.0))
-    divergence = StaleHoldResumer(after_s=1.0)
-    divergence.update(0.0, False, "", 0, 0.1)
-    assert not any(divergence.update(t, True, "monitor WARN: x", level, 0.1)
-                   for t, level in ((5.0, 1), (6.0, 0), (9.0, 0)))
-    silent = StaleHoldResumer(after_s=1.0)
-    silent.update(0.0, False, "", 0, 5.0)  # no report for 5 s: silent
-    silent.update(0.5, True, "monitor silent for 1.2 s", 0, 5.0)
-    assert silent.update(2.0, True, "monitor silent for 1.2 s", 0, 0.1) is False  # OK only since 2.0
-    assert silent.update(3.1, True, "monitor silent for 1.2 s", 0, 0.1)
-    never = StaleHoldResumer(after_s=0.0)
-    never.update(0.0, False, "", 3, 0.1)
-    assert not any(never.update(t, True, "monitor STALE", 0, 0.1) for t in (1.0, 10.0))
 
 
 # ------------------------------------------------------------------ launch/deploy.launch.py

@@ -13,8 +13,8 @@ from system_harness import (
     ALL_ACTUATORS, STRUCTURE, child_pid, launch, observe, resume, run_to_exit, running, set_parameters,
     system_config, until)
 
-# The test is the operator here: the launcher does not resume STALE holds by itself.
-CONTINUE_ON_STALE = {"sequencer": {"reaction_stale": "continue"}, "launcher": {"resume_stale_after_s": 0.0}}
+# The test is the operator here: the sequencer does not resume its holds for lost liveness by itself.
+CONTINUE_ON_STALE = {"sequencer": {"reaction_stale": "continue", "liveness_resume_after_s": 0.0}}
 
 
 def _held_in_release_set1(seen):

@@ -10,8 +10,6 @@ plus a `launcher` section for `deploy-ros launch` and launch/deploy.launch.py:
         startup_timeout_s: 30.0                  # every node up and reporting
         run_timeout_s: 300.0                     # the whole deployment
         hold_timeout_s: 20.0                     # a HOLD longer than this aborts (0 = wait)
-        resume_stale_after_s: 2.0                # resume a HOLD the monitor's STALE caused once it
-                                                 # has been OK this long (0 = never; launcher.operator)
         rest_timeout_s: 5.0                      # after a run that did not deploy, wait this long for
                                                  # the coil to come to rest before stopping the nodes
         step_mode: false
@@ -56,7 +54,6 @@ LAUNCHER_DEFAULTS = {
     "startup_timeout_s": 30.0,
     "run_timeout_s": 300.0,
     "hold_timeout_s": 20.0,
-    "resume_stale_after_s": 2.0,
     "rest_timeout_s": 5.0,
     "step_mode": False,
     "authenticate": True,
@@ -84,7 +81,6 @@ class LaunchConfig:
     startup_timeout_s: float
     run_timeout_s: float
     hold_timeout_s: float
-    resume_stale_after_s: float
     rest_timeout_s: float
     step_mode: bool
     authenticate: bool
@@ -186,7 +182,6 @@ def load_launch_config(path: str | Path) -> LaunchConfig:
         startup_timeout_s=_number(settings, "startup_timeout_s", 1.0),
         run_timeout_s=_number(settings, "run_timeout_s", 1.0),
         hold_timeout_s=_number(settings, "hold_timeout_s"),
-        resume_stale_after_s=_number(settings, "resume_stale_after_s"),
         rest_timeout_s=_number(settings, "rest_timeout_s"),
         step_mode=settings["step_mode"], authenticate=settings["authenticate"],
         extra_sections={name: p for name, p in parameters.items() if name not in names})

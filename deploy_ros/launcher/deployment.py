@@ -157,7 +157,7 @@ def launch(run: PreparedRun, step_mode: bool, nodes_only: bool) -> int:
             display.line(f"[{session.elapsed():6.1f} s] every node is up")
             deployment_started.append(True)
             outcome = session.run(step_mode or config.step_mode, config.run_timeout_s, config.hold_timeout_s,
-                                  config.resume_stale_after_s, supervise, lambda: bool(signals))
+                                  supervise, lambda: bool(signals))
             if not outcome.deployed:  # a second signal cuts the wait short
                 session.wait_coil_at_rest(config.rest_timeout_s, lambda: len(signals) > 1)
     finally:

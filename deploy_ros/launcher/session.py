@@ -12,7 +12,6 @@ import time
 from deploy_ros_msgs.msg import DivergenceReport, SequenceState, StructureConfiguration
 
 from deploy_ros.launcher.client import OperatorClient
-from deploy_ros.launcher.operator import StaleHoldResumer
 from deploy_ros.launcher.progress import (
     SHOWN_EVENTS, Display, Outcome, Progress, event_line, mean_folds, name_of, worse_level)
 from deploy_ros.launcher.readiness import wait_ready
@@ -34,7 +33,6 @@ class DeploymentSession:
         self.sequence_id = ""
         self.step_names: dict[int, str] = {}
         self._held_since: float | None = None
-        self._report_at: float | None = None
         client = self.client
         for topic, callback in ((topics.SEQUENCE_STATE, self._on_state), (topics.SEQUENCE_EVENTS, self._on_event),
                                 (topics.ACTUATOR_STATUS, self._on_actuator), (topics.COIL_STATE, self._on_coil),
@@ -85,7 +83,6 @@ class DeploymentSession:
         self.progress.step_progress = message.step_progress if same_step else math.nan
 
     def _on_divergence(self, message: DivergenceReport) -> None:
-        self._report_at = self.clock()
         p = self.progress
         p.divergence_level, p.divergence_summary = message.level, message.summary
         if p.state is not None and p.state not in (SequenceState.IDLE, SequenceState.READY):
@@ -103,8 +100,8 @@ class DeploymentSession:
             return supervise() or ("interrupted before the deployment started" if stop_requested() else None)
         return wait_ready(self.client, actuator_ids, timeout_s, self.spin, problem, recorders, self.clock)
 
-    def run(self, step_mode: bool, run_timeout_s: float, hold_timeout_s: float, resume_stale_after_s: float,
-            supervise, stop_requested) -> Outcome:
+    def run(self, step_mode: bool, run_timeout_s: float, hold_timeout_s: float, supervise,
+            stop_requested) -> Outcome:
         """Send the goal and follow it to its result (or give up); the Outcome."""
         send = self.client.send_goal(step_mode)
         deadline = self.clock() + 10.0
@@ -122,7 +119,6 @@ class DeploymentSession:
         give_up = ""
         cancel_sent_at = None
         aborted_hold = False
-        resumer = StaleHoldResumer(resume_stale_after_s)
         while not result_future.done():
             self.spin()
             if not give_up:
@@ -137,12 +133,6 @@ class DeploymentSession:
                     goal.cancel_goal_async()
                     cancel_sent_at = self.clock()
                 held = self._held_since
-                age = self.clock() - self._report_at if self._report_at is not None else float("inf")
-                if resumer.update(self.clock(), held is not None, self.progress.reason,
-                                  self.progress.divergence_level, age) and not give_up and not aborted_hold:
-                    self.display.line(f"[{self.elapsed():6.1f} s] launcher: the monitor is OK again for "
-                                      f"{resume_stale_after_s:g} s after a STALE hold: resuming")
-                    self.client.command("resume", "launcher: monitor OK again")
                 if (not give_up and not aborted_hold and hold_timeout_s > 0 and held is not None
                         and self.clock() - held > hold_timeout_s):
                     reason = (f"launcher: held for more than launcher.hold_timeout_s = {hold_timeout_s:g} s"
