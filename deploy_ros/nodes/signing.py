@@ -21,6 +21,11 @@ from deploy_ros.nodes.qos import create_topic_publisher, topic_qos
 from deploy_ros.security.keys import SIGNATURE_BYTES, Keystore
 from deploy_ros.security.messages import CheckBudget, Signer, Verifier
 
+READER_DEPTH = 1000
+"""The history a signed topic's reader keeps (at least; the writers keep the topic table's depth):
+a flood of forgeries that arrives while the node is busy must not push the genuine messages out
+of it before they are taken (a reliable one would be sent again only after the writer's next
+heartbeat, a best-effort one is lost)."""
 _TAG_WORD = struct.pack("<I", SIGNATURE_BYTES)
 _SIGNED_TAIL = 4 + SIGNATURE_BYTES
 
@@ -110,7 +115,9 @@ class SignedSubscription:
         self._verifier = None if keystore is None else Verifier(keystore, label(message_type), future_tolerance_s)
         self._budgets: dict[str, CheckBudget] = {}  # per sender the precheck knows
         self._deliver_raw = deliver_raw
-        node.create_subscription(message_type, topic.name, self._on_raw, topic_qos(topic), raw=True)
+        qos = topic_qos(topic)
+        qos.depth = max(qos.depth, READER_DEPTH)
+        node.create_subscription(message_type, topic.name, self._on_raw, qos, raw=True)
 
     def _budget(self, principal: str) -> CheckBudget:
         budget = self._budgets.get(principal)
