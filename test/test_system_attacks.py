@@ -89,6 +89,7 @@ def test_forgeries_and_replays_during_a_deployment_fire_reorder_and_abort_nothin
                 wrong = measured[-1]
                 wrong.header.stamp = translate.to_time(now())
                 wrong.squares[0].outer_fold_deg += 30.0
+                wrong.auth_counter = time.time_ns()  # a fresh counter: not refused as a replay first
                 publishers[topics.MEASURED_CONFIGURATION.name].publish(wrong)  # tampered, its tag kept
                 send(topics.MEASURED_CONFIGURATION, wrong)
         for _, command in seen.commands:  # every genuine FIRE replayed at once, racing the original

@@ -1,135 +1,116 @@
-"""What flood of bad input the nodes survive: a default deployment (`deploy-ros launch`, every node
-its own process) while another process floods one topic with forged messages at a set rate.
+"""What flood of refusable input a default deployment survives: `deploy-ros launch` (every node its
+own process) while another process (`python -m deploy_ros.soak.flood`) floods topics with forgeries.
 
-    .venv/bin/python tools/flood.py [--rates 500 2000 0] [--topics status measured] [--json]
+    .venv/bin/python tools/flood.py [--topics all status measured ...] [--rates 2400 1000] [--seconds 5]
+                                    [--from-extension 0.9] [--baseline] [--json] [CONFIG]
 
-A forged message here is the worst case for the receivers: well-formed up to a signature that
-has the right length and place, a fresh stamp and counter, and (on /deploy/actuator_status) a real
-actuator id, so every one costs a full Ed25519 verification before it is refused. Rate 0 = as fast
-as the flooder can publish. Per run: whether the deployment still completed with no WARN or FATAL
-verdict and no HOLD, the deployment's wall time, and the rates the sequencer's state and the
-monitor's verdicts kept during the flood (their nominal 2 Hz and 10 Hz), read by the flooder
-itself. DDS stays on loopback. Speed figures, not assertions: compare runs of one session.
+The flood begins when the coil reports --from-extension (0.9 of the default uncoil is about 2.5 s
+before its end, so a 5 s flood covers the end of the uncoil and the first release) and lasts
+--seconds; with "all" its rate is spread over every input topic, round robin. Per run: whether
+the deployment completed, its wall time and reason, every HOLD and RESUMED (the sequencer may hold
+while its inputs are drowned, and goes on by itself once it hears everything again), the genuine
+FIRE commands seen (8: every hairpin once) and the rate the flooder reached. DDS stays on loopback.
+Speed figures, not assertions: compare runs of one session.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
-import secrets
-import struct
+import re
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
 
-DEPLOY_ROS = Path(sys.executable).with_name("deploy-ros")
 TOPICS = {"status": "/deploy/actuator_status", "measured": "/deploy/measured_configuration",
-          "divergence": "/deploy/divergence"}
+          "divergence": "/deploy/divergence", "ack": "/deploy/actuator_ack", "coil_state": "/deploy/coil_state",
+          "expected": "/deploy/expected_configuration", "state": "/deploy/sequence_state",
+          "release_command": "/deploy/release_command", "coil_command": "/deploy/coil_command"}
 LOCALHOST = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
 
-def forged(topic: str, stamp_ns: int, counter: int) -> bytes:
-    """A message that passes every check before the signature: encapsulation, stamp, the sender
-    (an actuator id on the status topic), 8-aligned counter, a 64-byte tag that is not a signature."""
-    sec, nanosec = divmod(stamp_ns, 10**9)
-    body = b"\x00\x01\x00\x00" + struct.pack("<iI", sec, nanosec)
-    if topic == TOPICS["status"]:
-        name = b"set1_arm0\x00"
-        body += struct.pack("<I", len(name)) + name
-    body += bytes(-(len(body) - 4) % 8 + 8 * 8)  # fields the receiver never reaches
-    body += struct.pack("<Q", counter)
-    return body + struct.pack("<I", 64) + secrets.token_bytes(64)
-
-
-def flood(topic: str, rate: float, stop: threading.Event, out: dict) -> None:
-    """Publish forged messages on `topic` at `rate` (0 = flat out) until `stop`; count what the
-    sequencer's state and the monitor's verdict topics delivered meanwhile."""
+def one_run(config: list[str], topic: str | None, rate: float, seconds: float, from_extension: float) -> dict:
+    """One deployment, flooded on `topic` ("all": every input topic; None: not flooded)."""
     import rclpy
-    from deploy_ros_msgs.msg import ActuatorStatus, DivergenceReport, SequenceState, StructureConfiguration
-    from rclpy.executors import SingleThreadedExecutor
+    from deploy_ros_msgs.msg import ReleaseCommand, SequenceEvent
 
     from deploy_ros.model import topics
     from deploy_ros.nodes.qos import topic_qos
+    from deploy_ros.soak.audit import FORGED_COMMAND_ID
 
-    types = {TOPICS["status"]: ActuatorStatus, TOPICS["measured"]: StructureConfiguration,
-             TOPICS["divergence"]: DivergenceReport}
-    by_name = {t.name: t for t in topics.TOPICS}
-    rclpy.init()
-    node = rclpy.create_node("flooder")
-    counts = {"states": 0, "verdicts": 0}
-    node.create_subscription(SequenceState, topics.SEQUENCE_STATE.name,
-                             lambda m: counts.__setitem__("states", counts["states"] + 1),
-                             topic_qos(topics.SEQUENCE_STATE), raw=True)
-    node.create_subscription(DivergenceReport, topics.DIVERGENCE.name,
-                             lambda m: counts.__setitem__("verdicts", counts["verdicts"] + 1),
-                             topic_qos(topics.DIVERGENCE), raw=True)
-    publisher = node.create_publisher(types[topic], topic, topic_qos(by_name[topic]))
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    started, sent = time.monotonic(), 0
-    while not stop.is_set():
-        now = time.monotonic()
-        if rate == 0 or sent < (now - started) * rate:
-            publisher.publish(forged(topic, time.time_ns(), time.time_ns()))
-            sent += 1
-        else:
-            executor.spin_once(timeout_sec=min(0.01, 1.0 / rate))
-            continue
-        if sent % 50 == 0:
-            executor.spin_once(timeout_sec=0)
-    elapsed = time.monotonic() - started
-    out.update(sent=sent, flood_s=elapsed, rate_hz=sent / elapsed, state_hz=counts["states"] / elapsed,
-               verdict_hz=counts["verdicts"] / elapsed)
-    node.destroy_node()
-    rclpy.try_shutdown()
-
-
-def one_run(topic: str | None, rate: float) -> dict:
-    """One deployment, flooded on `topic` (None: not flooded) from the first progress line to the end."""
     env = {**os.environ, **LOCALHOST}
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("flood_observer", context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    events, fires = [], []
+    node.create_subscription(SequenceEvent, topics.SEQUENCE_EVENTS.name, lambda m: events.append((m.code, m.detail)),
+                             topic_qos(topics.SEQUENCE_EVENTS))
+    node.create_subscription(ReleaseCommand, topics.RELEASE_COMMAND.name,
+                             lambda m: fires.append(m.actuator_id) if m.action == ReleaseCommand.FIRE
+                             and m.command_id < FORGED_COMMAND_ID else None, topic_qos(topics.RELEASE_COMMAND))
+    flooder = None
+    if topic is not None:
+        names = list(TOPICS.values()) if topic == "all" else [TOPICS[topic]]
+        flooder = subprocess.Popen([sys.executable, "-m", "deploy_ros.soak.flood", "--topics", *names, "--rate",
+                                    str(rate), "--seconds", str(seconds), "--from-extension", str(from_extension)],
+                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     started = time.monotonic()
-    launcher = subprocess.Popen([str(DEPLOY_ROS), "launch"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                text=True, env=env)
-    stop, figures, lines, flooder = threading.Event(), {}, [], None
-    for line in launcher.stdout:
-        lines.append(line)
-        if "every node is up" in line and topic is not None and flooder is None:
-            flooder = threading.Thread(target=flood, args=(topic, rate, stop, figures), daemon=True)
-            flooder.start()
-    launcher.wait()
-    stop.set()
+    run_dir = Path(tempfile.mkdtemp(prefix="flood-"))
+    launcher = subprocess.Popen([str(Path(sys.executable).with_name("deploy-ros")), "launch", *config, "--run-dir",
+                                 str(run_dir)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(launcher.stdout), daemon=True)
+    reader.start()
+    while launcher.poll() is None:
+        executor.spin_once(timeout_sec=0.05)
+    reader.join(10)
+    flood_output = ""
     if flooder is not None:
-        flooder.join(30)
+        flooder.terminate()
+        flood_output = flooder.communicate(timeout=10)[0]
+    node.destroy_node()
+    context.try_shutdown()
     output = "".join(lines)
+    sent = re.search(r"flood ended: (\d+) sent in ([\d.]+) s \((\d+)/s\)", flood_output)
     reason = next((line.strip().removeprefix("reason: ") for line in lines if line.strip().startswith("reason:")), "")
-    return {"topic": topic, "rate": rate, "exit_code": launcher.returncode, "wall_s": time.monotonic() - started,
-            "reason": reason,
-            "deployed": "DEPLOYED in" in output and "NOT DEPLOYED" not in output,
-            "worst_ok": "worst level OK" in output, "held": " HOLD " in output, **figures}
+    return {"topic": topic, "rate": rate, "sent_hz": int(sent.group(3)) if sent else 0,
+            "exit_code": launcher.returncode, "deployed": "DEPLOYED in" in output and "NOT DEPLOYED" not in output,
+            "wall_s": round(time.monotonic() - started, 1), "reason": reason,
+            "holds": [detail for code, detail in events if code == "HOLD"],
+            "resumed": [detail for code, detail in events if code == "RESUMED"],
+            "fires": len(fires), "fired_once": len(fires) == len(set(fires)), "run_dir": str(run_dir)}
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rates", type=float, nargs="+", default=[500.0, 2000.0, 0.0],
-                        help="messages per second (0 = as fast as possible)")
-    parser.add_argument("--topics", nargs="+", choices=sorted(TOPICS), default=["status", "measured"])
+    parser.add_argument("config", nargs="?", help="launch config (default: deploy-ros launch's)")
+    parser.add_argument("--topics", nargs="+", choices=["all", *sorted(TOPICS)], default=["all", "status", "measured"])
+    parser.add_argument("--rates", type=float, nargs="+", default=[2400.0, 1000.0], help="forgeries per second")
+    parser.add_argument("--seconds", type=float, default=5.0, help="how long each flood lasts (default 5 s)")
+    parser.add_argument("--from-extension", type=float, default=0.9,
+                        help="coil extension at which the flood begins (default 0.9)")
+    parser.add_argument("--baseline", action="store_true", help="one run without a flood first")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     os.environ.update(LOCALHOST)
-    runs = [one_run(None, 0.0)] + [one_run(TOPICS[name], rate) for name in args.topics for rate in args.rates]
+    config = [args.config] if args.config else []
+    cases = ([(None, 0.0)] if args.baseline else []) + [(t, r) for t in args.topics for r in args.rates]
+    runs = [one_run(config, topic, rate, args.seconds, args.from_extension) for topic, rate in cases]
     if args.json:
         print(json.dumps(runs, indent=2))
         return 0
-    print(f"{'flooded topic':<32} {'asked':>7} {'sent/s':>8} {'deployed':>9} {'no WARN/FATAL':>14} {'HOLD':>5} "
-          f"{'wall s':>7} {'state Hz':>9} {'verdict Hz':>11}")
     for run in runs:
-        asked = "-" if run["topic"] is None else ("max" if run["rate"] == 0 else f"{run['rate']:.0f}")
-        print(f"{run['topic'] or '(none: baseline)':<32} {asked:>7} {run.get('rate_hz', 0):8.0f} "
-              f"{str(run['deployed']):>9} {str(run['worst_ok']):>14} {str(run['held']):>5} {run['wall_s']:7.1f} "
-              f"{run.get('state_hz', float('nan')):9.2f} {run.get('verdict_hz', float('nan')):11.2f}"
-              + (f"  {run['reason'][:100]}" if run["reason"] else ""))
+        print(f"{run['topic'] or '(none)':<16} {run['rate']:6.0f}/s sent {run['sent_hz']:6d}/s  "
+              f"deployed {str(run['deployed']):<5} {run['wall_s']:5.1f} s  holds {len(run['holds'])} "
+              f"resumed {len(run['resumed'])}  FIREs {run['fires']}{'' if run['fired_once'] else ' (TWICE)'}  "
+              f"{run['reason'][:100]}")
+        for hold in run["holds"]:
+            print(f"    HOLD: {hold[:150]}")
     return 0
 
 
