@@ -40,9 +40,10 @@ def _status(actuator: str, stamp_s: float) -> bytes:
 
 
 def _subscription(keystore):
+    """A subscription whose check budgets see one instant: the whole flood arrives at once."""
     node, rejections, delivered = _Node(), _Rejections(), []
     SignedSubscription(node, ActuatorStatus, topics.ACTUATOR_STATUS, delivered.append, keystore, actuator_principal,
-                       time.time, rejections)
+                       time.time, rejections, steady=lambda: 100.0)
     return node.deliver, rejections, delivered
 
 
@@ -59,7 +60,7 @@ def test_a_forger_naming_one_actuator_leaves_every_other_actuators_messages_veri
     assert [m.actuator_id for m in delivered] == ["set2_arm0"] * (FLOOD // 500)
     verified = sum("authentication failed" in reason for reason in rejections.reasons)
     unchecked = sum("over set1_arm0's check budget" in reason for reason in rejections.reasons)
-    assert verified + unchecked == FLOOD and unchecked > 0 and verified < FLOOD / 2
+    assert (verified, unchecked) == (200, FLOOD - 200)  # the burst of set1_arm0's budget verified, no more
 
 
 def test_replays_and_stale_copies_are_refused_before_any_verification_and_use_up_no_budget(keystore):

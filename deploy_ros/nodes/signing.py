@@ -100,7 +100,9 @@ class SignedSubscription:
     each refused one goes to `rejections` with the reason and is never deserialized.
 
     `principal`: the sender expected, or a function of the raw bytes naming it (the actuator
-    id); `now`: the ROS clock, s; `rejections.reject(topic, reason)` hears every refusal. `deliver_raw`: hand the checked bytes instead of a message (the monitor's decoders).
+    id); `now`: the ROS clock, s; `steady`: the clock of the check budgets; `rejections.reject(topic,
+    reason)` hears every refusal. `deliver_raw`: hand the checked bytes instead of a message (the
+    monitor's decoders).
     Without a keystore every message is delivered as it comes. The checks that cost nothing come
     first (Verifier.precheck: sender, counter, stamp); then at most CheckBudget's rate of each
     sender's messages is verified per second, the rest of a flood under that sender's name
@@ -108,9 +110,9 @@ class SignedSubscription:
 
     def __init__(self, node, message_type, topic, callback: Callable, keystore: Keystore | None,
                  principal: str | Callable[[bytes], str], now: Callable[[], float], rejections, future_tolerance_s: float = 0.5,
-                 deliver_raw: bool = False):
+                 deliver_raw: bool = False, steady: Callable[[], float] = time.monotonic):
         self._type, self._topic_name = message_type, topic.name
-        self._callback, self._now, self._rejections = callback, now, rejections
+        self._callback, self._now, self._steady, self._rejections = callback, now, steady, rejections
         self._principal = principal if callable(principal) else (lambda raw: principal)
         self._verifier = None if keystore is None else Verifier(keystore, label(message_type), future_tolerance_s)
         self._budgets: dict[str, CheckBudget] = {}  # per sender the precheck knows
@@ -130,7 +132,7 @@ class SignedSubscription:
             principal = self._principal(raw)
             body, counter, signature = split_signed(raw)
             reason = self._verifier.precheck(principal, counter, stamp_of(raw), self._now(), signature)
-            if reason is None and not self._budget(principal).allow(time.monotonic()):
+            if reason is None and not self._budget(principal).allow(self._steady()):
                 reason = f"over {principal}'s check budget: refused unchecked (a flood)"
             if reason is None:
                 reason = self._verifier.signature_problem(principal, body, signature)
