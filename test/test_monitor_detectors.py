@@ -6,7 +6,8 @@ from deploy_ros.model.messages import DivergenceLevel
 from deploy_ros.model.structure import (
     ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, ReleaseEnvelope, StructureSample)
 from deploy_ros.monitoring.alignment import ExpectedPoint
-from deploy_ros.monitoring.channels import STRIP_CHANNELS, ChannelResiduals
+from deploy_ros.monitoring.channels import STRIP_CHANNELS, SYMMETRY_CHANNELS
+from deploy_ros.monitoring.channels import Residuals as StackedResiduals
 from deploy_ros.monitoring.detectors import (
     Chi2Detector, Chi2Limits, CusumDetector, CusumLimits, ResidualNoise, ThresholdDetector, ThresholdLimits)
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
@@ -21,20 +22,18 @@ SIGMA = NOISE.sigma
 
 class Residuals:
     """Strip-channel residuals, arms x squares: Gaussian noise of spread SIGMA plus an offset on
-    one element (arm 1, square 0 unless told), with an enabled flag."""
+    one element (arm 1, square 0 unless told), with an enabled flag; the symmetry channels zero
+    and not judged."""
 
     def __init__(self, seed=0):
         self.rng = np.random.default_rng(seed)
 
     def __call__(self, offset=0.0, channel="outer_fold", enabled=True, arm=1, square=0, sigma=None):
-        result = {}
-        for name in STRIP_CHANNELS:
-            values = self.rng.normal(0.0, (sigma or SIGMA)[name], (ARMS, SQUARES))
-            if name == channel:
-                values[arm, square] += offset
-            result[name] = ChannelResiduals(values, np.broadcast_to(np.arange(ARMS)[:, None], values.shape),
-                                            np.full(values.shape, enabled))
-        return result
+        values = np.stack([self.rng.normal(0.0, (sigma or SIGMA)[name], (ARMS, SQUARES)) for name in STRIP_CHANNELS])
+        values[STRIP_CHANNELS.index(channel), arm, square] += offset
+        symmetry = np.zeros((len(SYMMETRY_CHANNELS), 1, SQUARES))
+        return StackedResiduals(values, np.full(values.shape, enabled), symmetry, symmetry.astype(int),
+                                np.zeros(symmetry.shape, dtype=bool))
 
 
 def levels(detector, samples):

@@ -35,29 +35,60 @@ class ChannelResiduals:
     enabled: np.ndarray
 
 
+class Residuals(Mapping[str, ChannelResiduals]):
+    """Every monitor channel's residuals, stacked as the detectors take them: the strip channels'
+    (STRIP_CHANNELS order) values and enabled flags (channels, arms, squares), the symmetry
+    channels' (channels, 1, squares) with the arm each is reported on; one channel's, by name, as
+    a ChannelResiduals view."""
+
+    def __init__(self, strip_values: np.ndarray, strip_enabled: np.ndarray, symmetry_values: np.ndarray,
+                 symmetry_arms: np.ndarray, symmetry_enabled: np.ndarray):
+        self.strip_values, self.strip_enabled = strip_values, strip_enabled
+        self.symmetry_values, self.symmetry_arms, self.symmetry_enabled = symmetry_values, symmetry_arms, symmetry_enabled
+
+    def __getitem__(self, name: str) -> ChannelResiduals:
+        if name in _STRIP_INDEX:
+            values = self.strip_values[_STRIP_INDEX[name]]
+            arms = np.broadcast_to(np.arange(values.shape[0])[:, None], values.shape)
+            return ChannelResiduals(values, arms, self.strip_enabled[_STRIP_INDEX[name]])
+        index = _SYMMETRY_INDEX[name]
+        return ChannelResiduals(self.symmetry_values[index], self.symmetry_arms[index], self.symmetry_enabled[index])
+
+    def __iter__(self):
+        return iter(MONITOR_CHANNELS)
+
+    def __len__(self) -> int:
+        return len(MONITOR_CHANNELS)
+
+
+_STRIP_INDEX = {name: index for index, name in enumerate(STRIP_CHANNELS)}
+_SYMMETRY_INDEX = {name: index for index, name in enumerate(SYMMETRY_CHANNELS)}
+
+
+class PhaseTables:
+    """Which expected strip phases (0..3) each channel is judged in (channel_phases), as lookup
+    tables: strip channels (channels, 256), symmetry channels likewise."""
+
+    def __init__(self, channel_phases: Mapping[str, frozenset[int]]):
+        def table(names):
+            out = np.zeros((len(names), 256), dtype=bool)
+            for index, name in enumerate(names):
+                out[index, list(channel_phases[name])] = True
+            return out
+        self.strip, self.symmetry = table(STRIP_CHANNELS), table(SYMMETRY_CHANNELS)
+
+
 def compute_residuals(measured: np.ndarray, expected: np.ndarray, expected_phases: np.ndarray,
-                      channel_phases: Mapping[str, frozenset[int]]) -> dict[str, ChannelResiduals]:
+                      tables: PhaseTables) -> Residuals:
     """Residuals of every monitor channel from (channels, arms, squares) value arrays; a
-    channel is enabled for a strip when the strip's expected phase is in channel_phases, and
+    channel is enabled for a strip when the strip's expected phase is one it is judged in, and
     a symmetry channel for a square when it is enabled on every arm."""
     residual = measured - expected
-    n_arms, n_squares = expected_phases.shape
-    arm_rows = np.broadcast_to(np.arange(n_arms)[:, None], (n_arms, n_squares))
+    n_arms = expected_phases.shape[0]
     ordered = np.sort(residual, axis=1)
     spread = ordered[:, -1] - ordered[:, 0]
     middle = n_arms // 2
     median = ordered[:, middle] if n_arms % 2 else 0.5 * (ordered[:, middle - 1] + ordered[:, middle])
     odd_arm = np.abs(residual - median[:, None]).argmax(axis=1)
-    result = {}
-    for index, (strip, symmetry) in enumerate(zip(STRIP_CHANNELS, SYMMETRY_CHANNELS)):
-        result[strip] = ChannelResiduals(residual[index], arm_rows, _in_phases(expected_phases, channel_phases[strip]))
-        all_enabled = _in_phases(expected_phases, channel_phases[symmetry]).all(axis=0)
-        result[symmetry] = ChannelResiduals(spread[index][None, :], odd_arm[index][None, :], all_enabled[None, :])
-    return result
-
-
-def _in_phases(phases: np.ndarray, enabled_in: frozenset[int]) -> np.ndarray:
-    """Where a phase array holds one of the phases `enabled_in` (phases are 0..3)."""
-    table = np.zeros(256, dtype=bool)
-    table[list(enabled_in)] = True
-    return table[phases]
+    return Residuals(residual, tables.strip[:, expected_phases], spread[:, None], odd_arm[:, None],
+                     tables.symmetry[:, expected_phases].all(axis=1)[:, None])

@@ -11,7 +11,7 @@ from typing import Mapping, Protocol, Sequence
 import numpy as np
 
 from deploy_ros.model.messages import DivergenceLevel
-from deploy_ros.monitoring.channels import STRIP_CHANNELS, ChannelResiduals
+from deploy_ros.monitoring.channels import STRIP_CHANNELS, SYMMETRY_CHANNELS, Residuals
 
 
 @dataclass(frozen=True)
@@ -29,12 +29,46 @@ class DetectorOutput:
 class Detector(Protocol):
     """Judges each time-aligned residual sample. `update` is called once per judged sample,
     with its stamp, and returns an output for each channel it judges, keyed by the input
-    channel name; elements not enabled must come out OK. Detectors keep their own state."""
+    channel name (a ChannelOutputs, or any mapping); elements not enabled must come out OK.
+    Detectors keep their own state."""
 
     name: str
 
-    def update(self, residuals: Mapping[str, ChannelResiduals], now: float) -> dict[str, DetectorOutput]:
+    def update(self, residuals: Residuals, now: float) -> Mapping[str, DetectorOutput]:
         ...
+
+
+class ChannelOutputs(Mapping[str, DetectorOutput]):
+    """A detector's outputs by channel, kept as arrays stacked over channels (`stacks`: (names,
+    level, statistic, threshold, persistence), the arrays with the channel first); a channel's a
+    view made when asked for, since a judgement that is all OK is never looked at channel by
+    channel; `levels` the stacked level arrays, for the worst level."""
+
+    def __init__(self, *stacks: tuple):
+        self._stacks = stacks
+        self._where = {name: (index, k) for index, stack in enumerate(stacks) for k, name in enumerate(stack[0])}
+        self.levels = [stack[1] for stack in stacks]
+
+    def __getitem__(self, name: str) -> DetectorOutput:
+        index, k = self._where[name]
+        _, level, statistic, threshold, persistence = self._stacks[index]
+        return DetectorOutput(level[k], statistic[k], threshold[k], persistence[k])
+
+    def __iter__(self):
+        return iter(self._where)
+
+    def __len__(self) -> int:
+        return len(self._where)
+
+
+def worst_level(outputs: Mapping[str, DetectorOutput], batch: int, squares: int) -> np.ndarray:
+    """The worst level of a detector's outputs per run (batch,), their elements laid out (rows,
+    batch x squares)."""
+    levels = outputs.levels if isinstance(outputs, ChannelOutputs) else [o.level for o in outputs.values()]
+    worst = np.zeros(batch, dtype=np.uint8)
+    for level in levels:
+        worst = np.maximum(worst, level.reshape(-1, batch, squares).max(axis=(0, 2)))
+    return worst
 
 
 _OK, _WARN, _FATAL = int(DivergenceLevel.OK), int(DivergenceLevel.WARN), int(DivergenceLevel.FATAL)
@@ -92,29 +126,30 @@ class ThresholdLimits:
 class ThresholdDetector:
     """Fixed thresholds with a persistence count per channel element: a count of consecutive
     samples over each threshold, reset by a sample within it or by the element being
-    disabled; a single outlier therefore never trips. Channels without limits are not judged."""
+    disabled; a single outlier therefore never trips. Channels without limits are not judged.
+    The strip channels are judged as one array, the symmetry channels as another."""
 
     name = "threshold"
 
     def __init__(self, limits: Mapping[str, ThresholdLimits]):
-        self._limits = dict(limits)
+        self._groups = []  # (key, names, their rows of the stacked residuals, warn, fatal, persistence)
+        for key, names in (("strip", STRIP_CHANNELS), ("symmetry", SYMMETRY_CHANNELS)):
+            judged = [name for name in names if name in limits]
+            if judged:
+                warn, fatal, persistence = (np.array([getattr(limits[c], field) for c in judged])[:, None, None]
+                                            for field in ("warn", "fatal", "persistence"))
+                self._groups.append((key, tuple(judged), np.array([names.index(c) for c in judged]), warn, fatal,
+                                     persistence))
         self._levels = PersistentLevels()
 
-    def update(self, residuals: Mapping[str, ChannelResiduals], now: float) -> dict[str, DetectorOutput]:
-        groups: dict[tuple, list[str]] = {}  # channels of one shape are judged as one array
-        for channel in self._limits:
-            if channel in residuals:
-                groups.setdefault(residuals[channel].values.shape, []).append(channel)
-        outputs = {}
-        for channels in groups.values():
-            warn, fatal, persistence = (np.array([getattr(self._limits[c], name) for c in channels])[:, None, None]
-                                        for name in ("warn", "fatal", "persistence"))
-            output = self._levels.judge(",".join(channels), np.abs(np.stack([residuals[c].values for c in channels])),
-                                        np.stack([residuals[c].enabled for c in channels]), warn, fatal, persistence)
-            for index, channel in enumerate(channels):
-                outputs[channel] = DetectorOutput(output.level[index], output.statistic[index],
-                                                  output.threshold[index], output.persistence[index])
-        return outputs
+    def update(self, residuals: Residuals, now: float) -> ChannelOutputs:
+        stacks = []
+        for key, names, rows, warn, fatal, persistence in self._groups:
+            values, enabled = ((residuals.strip_values, residuals.strip_enabled) if key == "strip"
+                               else (residuals.symmetry_values, residuals.symmetry_enabled))
+            output = self._levels.judge(key, np.abs(values[rows]), enabled[rows], warn, fatal, persistence)
+            stacks.append((names, output.level, output.statistic, output.threshold, output.persistence))
+        return ChannelOutputs(*stacks)
 
 
 @dataclass(frozen=True)
@@ -131,13 +166,9 @@ class ResidualNoise:
             if not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0):
                 raise ValueError(f"noise sigma[{channel!r}] = {sigma!r} must be finite and > 0")
 
-    def normalized(self, residuals: Mapping[str, ChannelResiduals],
-                   channels: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
-        """(enabled, z) of the given strip channels, stacked on a new first axis."""
-        enabled = np.stack([residuals[channel].enabled for channel in channels])
-        values = np.stack([residuals[channel].values for channel in channels])
-        sigma = np.array([self.sigma[channel] for channel in channels]).reshape((-1,) + (1,) * (values.ndim - 1))
-        return enabled, values / sigma
+    def scale(self, channels: Sequence[str]) -> np.ndarray:
+        """The sigma of the given strip channels, shaped (channels, 1, 1) to divide stacked residuals by."""
+        return np.array([self.sigma[channel] for channel in channels])[:, None, None]
 
 
 @dataclass(frozen=True)
@@ -166,14 +197,16 @@ class Chi2Detector:
 
     def __init__(self, limits: Chi2Limits, noise: ResidualNoise):
         self._limits = limits
-        self._noise = noise
+        self._sigma = noise.scale(STRIP_CHANNELS)
+        self._channel_index = np.arange(len(STRIP_CHANNELS))[:, None, None]
         self._squares: np.ndarray | None = None  # (window, arms, squares): per-sample sums of z²
         self._dof: np.ndarray | None = None
         self._next = 0
         self._levels = PersistentLevels()
 
-    def update(self, residuals: Mapping[str, ChannelResiduals], now: float) -> dict[str, DetectorOutput]:
-        enabled, z = self._noise.normalized(residuals, STRIP_CHANNELS)
+    def update(self, residuals: Residuals, now: float) -> ChannelOutputs:
+        enabled = residuals.strip_enabled
+        z = residuals.strip_values / self._sigma
         z_squared = np.where(enabled, z * z, 0.0)
         if self._squares is None:
             self._squares = np.zeros((self._limits.window,) + enabled.shape[1:])
@@ -186,9 +219,10 @@ class Chi2Detector:
         strip = self._levels.judge("strip", statistic, enabled.any(axis=0), self._limits.warn,
                                    self._limits.fatal, self._limits.persistence)
         dominant = np.where(enabled, z_squared, -1.0).argmax(axis=0)
-        return {channel: DetectorOutput(np.where(dominant == index, strip.level, _OK).astype(np.uint8),
-                                        strip.statistic, strip.threshold, strip.persistence)
-                for index, channel in enumerate(STRIP_CHANNELS)}
+        level = np.where(dominant == self._channel_index, strip.level, _OK).astype(np.uint8)
+        shape = level.shape
+        return ChannelOutputs((STRIP_CHANNELS, level, np.broadcast_to(strip.statistic, shape),
+                               np.broadcast_to(strip.threshold, shape), np.broadcast_to(strip.persistence, shape)))
 
 
 @dataclass(frozen=True)
@@ -224,19 +258,18 @@ class CusumDetector:
             np.array([getattr(limits[channel], name) for channel in self._channels])[:, None, None]
             for name in ("drift", "warn", "fatal"))
         self._step_cap = self._warn / 2
-        self._noise = noise
+        self._rows = np.array([STRIP_CHANNELS.index(channel) for channel in self._channels])
+        self._sigma = noise.scale(self._channels)
         self._upper: np.ndarray | float = 0.0
         self._lower: np.ndarray | float = 0.0
         self._levels = PersistentLevels()
 
-    def update(self, residuals: Mapping[str, ChannelResiduals], now: float) -> dict[str, DetectorOutput]:
+    def update(self, residuals: Residuals, now: float) -> ChannelOutputs:
         if not self._channels:
-            return {}
-        enabled, z = self._noise.normalized(residuals, self._channels)
+            return ChannelOutputs()
+        enabled, z = residuals.strip_enabled[self._rows], residuals.strip_values[self._rows] / self._sigma
         self._upper = np.where(enabled, np.maximum(0.0, self._upper + np.minimum(z - self._drift, self._step_cap)), 0.0)
         self._lower = np.where(enabled, np.maximum(0.0, self._lower + np.minimum(-z - self._drift, self._step_cap)), 0.0)
         output = self._levels.judge("cusum", np.maximum(self._upper, self._lower), enabled, self._warn,
                                     self._fatal, 1)
-        return {channel: DetectorOutput(output.level[index], output.statistic[index], output.threshold[index],
-                                        output.persistence[index])
-                for index, channel in enumerate(self._channels)}
+        return ChannelOutputs((self._channels, output.level, output.statistic, output.threshold, output.persistence))

@@ -14,8 +14,8 @@ from typing import Mapping
 import numpy as np
 
 from deploy_ros.model.structure import LATCHED_PROGRESS
-from deploy_ros.monitoring.channels import ChannelResiduals, compute_residuals
-from deploy_ros.monitoring.detectors import Detector, DetectorOutput
+from deploy_ros.monitoring.channels import STRIP_CHANNELS, PhaseTables, Residuals, compute_residuals
+from deploy_ros.monitoring.detectors import Detector, DetectorOutput, worst_level
 from deploy_ros.monitoring.progress import ProgressJudge, ProgressLimits, ProgressOutput
 from deploy_ros.prediction.path import AdmissiblePaths
 
@@ -29,7 +29,7 @@ class ShapeJudgement:
 
     level: np.ndarray
     tau: np.ndarray
-    residuals: Mapping[str, ChannelResiduals]
+    residuals: Residuals
     outputs: Mapping[str, Mapping[str, DetectorOutput]]
     within: np.ndarray
 
@@ -56,8 +56,9 @@ class ShapeJudge:
         self.paths = paths
         self._detectors = detectors
         self._scale = np.asarray(scale, dtype=float)
-        self._channel_phases = channel_phases
-        self._settle = settle_tolerances
+        self._tables = PhaseTables(channel_phases)
+        self._settle_rows = np.array([STRIP_CHANNELS.index(name) for name in settle_tolerances], dtype=int)
+        self._settle = np.array([settle_tolerances[name] for name in settle_tolerances], dtype=float)[:, None, None]
 
     def judge(self, stamp_s: float, step_index: int, measured: np.ndarray) -> ShapeJudgement:
         """Judge measured values (batch, channels, arms, squares) of step `step_index`."""
@@ -67,18 +68,15 @@ class ShapeJudge:
         as_columns = np.moveaxis(measured, 0, 2).reshape(channels, arms, columns)
         residuals = compute_residuals(
             as_columns, as_columns - np.moveaxis(residual, 0, 2).reshape(channels, arms, columns),
-            np.moveaxis(phases, 0, 1).reshape(arms, columns), self._channel_phases)
+            np.moveaxis(phases, 0, 1).reshape(arms, columns), self._tables)
         level = np.zeros(batch, dtype=np.uint8)
         outputs = {}
         for detector in self._detectors:
             outputs[detector.name] = detected = detector.update(residuals, stamp_s)
-            for output in detected.values():
-                level = np.maximum(level, output.level.reshape(-1, batch, squares).max(axis=(0, 2)))
-        within = np.ones(batch, dtype=bool)
-        for name, tolerance in self._settle.items():
-            channel = residuals[name]
-            outside = channel.enabled & (np.abs(channel.values) > tolerance)
-            within &= ~outside.reshape(-1, batch, squares).any(axis=(0, 2))
+            level = np.maximum(level, worst_level(detected, batch, squares))
+        rows = self._settle_rows
+        outside = residuals.strip_enabled[rows] & (np.abs(residuals.strip_values[rows]) > self._settle)
+        within = ~outside.reshape(-1, batch, squares).any(axis=(0, 2))
         return ShapeJudgement(level, tau, residuals, outputs, within)
 
 
@@ -103,7 +101,5 @@ class StructureJudge:
             return Judgement(shape, None, shape.level, shape.within)
         progress = self._progress.update(stamp_s, shape.tau, release_s, latest_start_s, earliest_latch_s,
                                          latest_latch_s)
-        level = shape.level
-        for output in progress.tests.values():
-            level = np.maximum(level, output.level.max(axis=1))
+        level = np.maximum(shape.level, progress.tests.levels[0].max(axis=(0, 2)))
         return Judgement(shape, progress, level, shape.within & (shape.tau >= LATCHED_PROGRESS).all(axis=1))

@@ -360,7 +360,9 @@ class DivergenceMonitor:
         finite = np.isfinite(sample.values).all(axis=(1, 2))
         if not finite.all():
             return f"NaN or infinite values in {[name for name, ok in zip(CHANNELS, finite) if not ok]}"
-        if not np.isin(sample.phases, list(PHASES)).all():
+        phases = np.asarray(sample.phases)
+        whole = np.issubdtype(phases.dtype, np.integer) or bool(np.all(phases == np.rint(phases)))
+        if not whole or not FOLDED <= phases.min() <= phases.max() <= DEPLOYED:
             return f"phases outside {sorted(PHASES)}"
         return None
 

@@ -15,12 +15,13 @@ Arrays are (batch, arms): the monitor judges one run, its evaluation many at onc
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Mapping
 
 import numpy as np
 
 from deploy_ros.model.structure import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS
 from deploy_ros.model.validation import require_finite_fields
-from deploy_ros.monitoring.detectors import DetectorOutput, PersistentLevels
+from deploy_ros.monitoring.detectors import ChannelOutputs, DetectorOutput, PersistentLevels
 
 PROGRESS_LEVELS = np.array([STARTED_PROGRESS, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95,
                             LATCHED_PROGRESS])
@@ -57,7 +58,7 @@ class ProgressOutput:
     statistic is in seconds (lag, time stalled, time overdue); per arm, whether it latched
     before the envelope's earliest, and when it latched after its release (NaN: not yet)."""
 
-    tests: dict[str, DetectorOutput]
+    tests: Mapping[str, DetectorOutput]
     early: np.ndarray
     latch_elapsed_s: np.ndarray
 
@@ -88,21 +89,22 @@ class ProgressJudge:
         crossed[newly] = np.broadcast_to(t[..., None], crossed.shape)[newly]
 
         # symmetry: own crossing (or now, not yet) against the median of the other three arms
-        reached = np.where(np.isnan(crossed), np.inf, crossed)
-        a, b, c = (reached[:, _OTHERS[:, k], :] for k in range(3))
+        not_crossed = np.isnan(crossed)
+        reached = np.where(not_crossed, np.inf, crossed)
+        a, b, c = reached[:, _OTHERS[:, 0], :], reached[:, _OTHERS[:, 1], :], reached[:, _OTHERS[:, 2], :]
         median = np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
         reference = np.minimum(np.where(np.isnan(release_s), np.inf, release_s).min(axis=1),
                                reached[:, :, 0].min(axis=1))[:, None, None]
         others_reached = np.isfinite(median)
-        lag = np.where(others_reached, np.minimum(reached, t[..., None]) - np.where(others_reached, median, 0.0), 0.0)
+        median_or_0 = np.where(others_reached, median, 0.0)
+        lag = np.where(others_reached, np.minimum(reached, t[..., None]) - median_or_0, 0.0)
         since_release = np.where(others_reached & np.isfinite(reference),
-                                 np.where(others_reached, median, 0.0) - np.where(np.isfinite(reference), reference, 0.0),
-                                 0.0)
+                                 median_or_0 - np.where(np.isfinite(reference), reference, 0.0), 0.0)
         allowed = limits.lag_s + limits.lag_fraction * np.maximum(since_release, 0.0)
-        worst = np.where(others_reached, lag / allowed, -np.inf).argmax(axis=2)[..., None]
-        symmetry_lag = np.take_along_axis(lag, worst, 2)[..., 0]
-        symmetry_allowed = np.take_along_axis(allowed, worst, 2)[..., 0]
-        symmetry_on = np.take_along_axis(others_reached, worst, 2)[..., 0] & np.isnan(crossed[..., -1])
+        worst = np.where(others_reached, lag / allowed, -np.inf).argmax(axis=2)
+        rows, arms = np.indices(worst.shape, sparse=True)
+        symmetry_lag, symmetry_allowed = lag[rows, arms, worst], allowed[rows, arms, worst]
+        symmetry_on = others_reached[rows, arms, worst] & not_crossed[..., -1]
 
         # stall: started, not latched, and no gain of stall_progress for stall_s
         gained = tau > self._stall_progress + limits.stall_progress
@@ -114,21 +116,28 @@ class ProgressJudge:
         # envelope: counted from each arm's own release
         elapsed = t - release_s
         released = np.isfinite(elapsed)
-        start_overdue = np.where(np.isnan(crossed[..., 0]) & released,
+        start_overdue = np.where(not_crossed[..., 0] & released,
                                  elapsed - np.reshape(latest_start_s, (-1, 1)), -np.inf)
-        latch_overdue = np.where(np.isnan(crossed[..., -1]) & released,
+        latch_overdue = np.where(not_crossed[..., -1] & released,
                                  elapsed - np.reshape(latest_latch_s, (-1, 1)), -np.inf)
         latch_elapsed = crossed[..., -1] - release_s
 
         # one judgement of the four tests, stacked in PROGRESS_TESTS order
-        fatal_overdue = np.full(tau.shape, limits.overdue_fatal_s)
-        stall = np.full(tau.shape, limits.stall_s)
-        output = self._levels.judge(
-            "progress", np.stack([symmetry_lag, stalled, start_overdue, latch_overdue]),
-            np.stack([symmetry_on, moving, released, released]),
-            np.stack([symmetry_allowed, stall, np.zeros(tau.shape), np.zeros(tau.shape)]),
-            np.stack([2 * symmetry_allowed, 2 * stall, fatal_overdue, fatal_overdue]), limits.persistence)
-        tests = {test: DetectorOutput(output.level[k], output.statistic[k], output.threshold[k], output.persistence[k])
-                 for k, test in enumerate(PROGRESS_TESTS)}
+        statistic, enabled, warn, fatal = self._stacks(tau.shape)
+        statistic[0], statistic[1], statistic[2], statistic[3] = symmetry_lag, stalled, start_overdue, latch_overdue
+        enabled[0], enabled[1], enabled[2], enabled[3] = symmetry_on, moving, released, released
+        warn[0], fatal[0] = symmetry_allowed, 2 * symmetry_allowed
+        output = self._levels.judge("progress", statistic, enabled, warn, fatal, limits.persistence)
+        tests = ChannelOutputs((PROGRESS_TESTS, output.level, output.statistic, output.threshold, output.persistence))
         early = latch_elapsed < np.reshape(earliest_latch_s, (-1, 1))
         return ProgressOutput(tests, early, latch_elapsed)
+
+    def _stacks(self, shape) -> tuple[np.ndarray, ...]:
+        """Arrays (tests, batch, arms) for the four tests' statistic, enabled flags, warn and fatal
+        limits: new ones, since the judgement keeps them; the stall and envelope limits filled in."""
+        limits = self.limits
+        statistic, enabled = np.empty((4,) + shape), np.empty((4,) + shape, dtype=bool)
+        warn, fatal = np.empty((4,) + shape), np.empty((4,) + shape)
+        warn[1], fatal[1] = limits.stall_s, 2 * limits.stall_s
+        warn[2:], fatal[2:] = 0.0, limits.overdue_fatal_s
+        return statistic, enabled, warn, fatal
