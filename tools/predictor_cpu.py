@@ -8,16 +8,21 @@ expected configurations it publishes, and reads the node's user + system CPU tim
   scenario releasing: a release whose nominal duration outlasts the window, so every tick
                       computes a new configuration (the worst case)
   scenario dynamics:  timing=dynamics, a release that latches after ~0.4 s, then static
+  scenario floor:     a bare paced publisher of the same message: the node's paced loop
+                      (deploy_ros.nodes.pacing) publishing one serialized expected configuration,
+                      spun as the node is, computing and signing nothing
 
 and, in this process (--ticks), what one tick of a release costs on the node's stream path
 (table sample, serialization in place) against the exact path it replaced (module model,
-message objects, rosidl serialization), with the ratio.
+message objects, rosidl serialization), with the ratio. With the floor measured in the same run,
+each scenario's `ratio` is its CPU over the floor's.
 
   .venv/bin/python tools/predictor_cpu.py [--rate 200] [--seconds 10] [--scenario all] [--ticks]
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import random
@@ -25,6 +30,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -43,6 +49,7 @@ from deploy_ros.prediction.stream import PredictionStream
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
 SCENARIOS = {
+    "floor": {"bare": True, "release": False},
     "static": {"timing": "nominal", "release_duration_s": 2.0, "release": False},
     "releasing": {"timing": "nominal", "release_duration_s": 1e6, "release": True},
     "dynamics": {"timing": "dynamics", "release_duration_s": 2.0, "release": True},
@@ -60,12 +67,18 @@ def measure(scenario: str, rate_hz: float, seconds: float, domain_id: int) -> di
     """Start the node, let it settle, and measure its CPU share and publish rate over `seconds`."""
     setup = SCENARIOS[scenario]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    command = [sys.executable, "-m", "deploy_ros.nodes.predictor", "--ros-args", "-p", f"rate_hz:={rate_hz}",
-               "-p", f"timing:={setup['timing']}", "-p", f"release_duration_s:={setup['release_duration_s']}"]
-    node_process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                    start_new_session=True)
-    manager = subprocess.Popen(manager_command(sys.executable, "predictor"), env=env, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL, start_new_session=True)
+    if setup.get("bare"):
+        command = [sys.executable, str(Path(__file__).resolve()), "--bare-publisher", "--rate", str(rate_hz)]
+        processes = [subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                      start_new_session=True)]
+    else:
+        command = [sys.executable, "-m", "deploy_ros.nodes.predictor", "--ros-args", "-p", f"rate_hz:={rate_hz}",
+                   "-p", f"timing:={setup['timing']}", "-p", f"release_duration_s:={setup['release_duration_s']}"]
+        processes = [subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                      start_new_session=True),
+                     subprocess.Popen(manager_command(sys.executable, "predictor"), env=env, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL, start_new_session=True)]
+    node_process = processes[0]
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)
     probe = rclpy.create_node("predictor_cpu_probe", context=context)
@@ -88,29 +101,60 @@ def measure(scenario: str, rate_hz: float, seconds: float, domain_id: int) -> di
     try:
         deadline = time.monotonic() + 60
         while len(stamps) < 20:
-            if node_process.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"predictor did not stream: {node_process.stderr.read().decode()}")
+            if node_process.poll() is not None:
+                raise RuntimeError(f"{scenario}: the node exited: {node_process.stderr.read().decode()}")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"{scenario}: the node did not stream within 60 s")
             executor.spin_once(timeout_sec=0.05)
         if setup["release"]:
             sequence = load_validated(DEFAULT_SEQUENCE)
             message = SequenceState(state=SequenceState.RUNNING, stage=SequenceState.STAGE_SETTLING, step_index=1,
                                     step_count=len(sequence.steps), step_id="release_set1", step_kind="release",
                                     sequence_id=sequence.id, sequence_checksum=sequence.checksum)
-            message.header.stamp = probe.get_clock().now().to_msg()
-            state.publish(message)
+            deadline = time.monotonic() + 10.0
+            while not any(step == 1 for step, _ in progress) and time.monotonic() < deadline:
+                message.header.stamp = probe.get_clock().now().to_msg()  # again until the node has it
+                state.publish(message)
+                spin(0.25)
         spin(2.0)  # past start-up and the first ticks of the release
         count, cpu, wall = len(stamps), cpu_seconds(node_process.pid), time.monotonic()
         spin(seconds)
         cpu, wall, count = cpu_seconds(node_process.pid) - cpu, time.monotonic() - wall, len(stamps) - count
         released = any(step == 1 and value > 0 for step, value in progress)  # the node took the release
     finally:
-        for process in (manager, node_process):
-            os.killpg(process.pid, signal.SIGTERM)
+        for process in processes:
+            with contextlib.suppress(ProcessLookupError):  # it may have exited by itself
+                os.killpg(process.pid, signal.SIGTERM)
             process.wait(10)
         probe.destroy_node()
         context.try_shutdown()
     return {"scenario": scenario, "rate_hz": rate_hz, "window_s": round(wall, 3), "received_hz": round(count / wall, 1),
             "cpu_fraction_of_one_core": round(cpu / wall, 4), "released": released}
+
+
+def bare_publisher(rate_hz: float) -> None:
+    """The floor: a node that publishes one serialized expected configuration (3-square module, the
+    default sequence's first step) at rate_hz from the predictor's paced loop, spun as every node
+    is, until SIGTERM."""
+    from rclpy.node import Node
+
+    from deploy_ros.nodes.pacing import PacedLoop
+    from deploy_ros.nodes.qos import create_topic_publisher
+    from deploy_ros.nodes.runner import run_node
+
+    sequence = load_validated(DEFAULT_SEQUENCE)
+    timeline = DeploymentTimeline(load_structure()[0], sequence.steps, 2.0)
+    encoder = ConfigurationEncoder(ARMS, timeline.module.n, timeline.steps[0].id)
+    encoder.fill(PredictionStream(timeline).sample(0.0, 0, timeline.progress(0, None)))
+    message = encoder.stamped(time.time())
+
+    class BarePublisher(Node):
+        def __init__(self):
+            super().__init__("predictor")
+            publisher = create_topic_publisher(self, StructureConfiguration, topics.EXPECTED_CONFIGURATION)
+            self.loop = PacedLoop(self, rate_hz, lambda: publisher.publish(message))
+
+    run_node(BarePublisher, [])
 
 
 def tick_costs(ticks: int = 2000) -> dict:
@@ -141,15 +185,26 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--rate", type=float, default=200.0, help="rate_hz of the node (default 200)")
     parser.add_argument("--seconds", type=float, default=10.0, help="measurement window (default 10 s)")
-    parser.add_argument("--scenario", choices=[*SCENARIOS, "all"], default="all")
+    parser.add_argument("--scenario", choices=[*SCENARIOS, "all"], default="all",
+                        help="a scenario (measured after the floor) or all (default)")
     parser.add_argument("--ticks", action="store_true", help="only the in-process cost per tick, both paths")
+    parser.add_argument("--bare-publisher", action="store_true", help=argparse.SUPPRESS)  # the floor's process
     args = parser.parse_args()
+    if args.bare_publisher:
+        bare_publisher(args.rate)
+        return 0
     if args.ticks:
         print(json.dumps(tick_costs()), flush=True)
         return 0
-    domain_id = random.randint(150, 230)
-    for scenario in SCENARIOS if args.scenario == "all" else [args.scenario]:
-        print(json.dumps(measure(scenario, args.rate, args.seconds, domain_id)), flush=True)
+    domain_id = int(os.environ.get("ROS_DOMAIN_ID") or random.randint(150, 230))
+    floor = None
+    for scenario in SCENARIOS if args.scenario == "all" else ["floor", args.scenario]:
+        result = measure(scenario, args.rate, args.seconds, domain_id)
+        if scenario == "floor":
+            floor = result["cpu_fraction_of_one_core"]
+        else:
+            result["ratio"] = round(result["cpu_fraction_of_one_core"] / floor, 2) if floor else None
+        print(json.dumps(result), flush=True)
     return 0
 
 

@@ -95,6 +95,7 @@ class PredictorNode(ManagedNode):
         self._complete = False
         self._lock = threading.Lock()
         self._filled = None  # what the configuration in the encoders was computed from
+        self._enveloped = None  # what the envelope in the encoders was computed from
         self._latched = None  # what a configuration that no longer changes depends on: only restamped
         self._stream = PredictionStream(self.timeline)
         self._encoders = {step_id: ConfigurationEncoder(ARMS, self.timeline.module.n, step_id)
@@ -185,11 +186,16 @@ class PredictorNode(ManagedNode):
             now = self._time.stamp()
             step_index, complete, released = self._step_index, self._complete, self._arm_release_times()
             timeline = self.timeline
-            envelope = self._envelopes.envelope(None if complete else timeline.release_of_step.get(step_index),
-                                                np.full(ARMS, np.nan) if released is None else released)
+            release = None if complete else timeline.release_of_step.get(step_index)
+            enveloped = (step_index, release, None if released is None else released.tobytes(),
+                         self._envelopes.learned)
+            if enveloped != self._enveloped:  # the envelope changes only with these: not every tick
+                envelope = self._envelopes.envelope(release, np.full(ARMS, np.nan) if released is None else released)
         steps = timeline.steps
         encoder = self._encoders[steps[step_index].id if step_index < len(steps) else ""]
-        encoder.fill_envelope(envelope)
+        if enveloped != self._enveloped:
+            encoder.fill_envelope(envelope)
+            self._enveloped = enveloped
         # What the configuration depends on: a held step's is fixed; a release's moves with time
         # from its arms' release instants until every arm has latched (tau = 1), then is fixed.
         depends_on = (step_index, complete, None if released is None else released.tobytes())

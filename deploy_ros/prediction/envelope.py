@@ -55,12 +55,22 @@ class EnvelopeSettings:
         return self.fastest, self.slowest
 
 
-def crossing_time_s(timing, release_index: int, level: float, resolution_s: float = 1e-3) -> float:
-    """When release `release_index` of a timing profile first reaches progress `level`."""
+def crossing_time_s(timing, release_index: int, level: float, resolution_s: float = 1e-3,
+                    max_points: int = 100_000) -> float:
+    """When release `release_index` of a timing profile first reaches progress `level`, to
+    resolution_s: on a grid of at most `max_points` over its duration, then to resolution_s
+    within the grid step it crosses in (a release of 10^6 s is not 10^9 points)."""
     horizon = timing.duration_s(release_index)
-    grid = np.arange(0.0, horizon + resolution_s, resolution_s)
+    step = max(resolution_s, horizon / max_points)
+    grid = np.arange(0.0, horizon + step, step)
     reached = np.flatnonzero(timing.progress(release_index, grid) >= level)
-    return float(grid[reached[0]]) if reached.size else float(horizon)
+    if not reached.size:
+        return float(horizon)
+    first = reached[0]
+    if first == 0 or step == resolution_s:
+        return float(grid[first])
+    fine = np.arange(grid[first - 1], grid[first] + resolution_s, resolution_s)
+    return float(fine[np.flatnonzero(timing.progress(release_index, fine) >= level)[0]])
 
 
 @dataclass(frozen=True)
