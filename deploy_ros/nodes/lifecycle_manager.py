@@ -1,6 +1,8 @@
 """Lifecycle manager node: brings the managed nodes up in order and is ACTIVE only while all are."""
 from __future__ import annotations
 
+import functools
+import struct
 import time
 
 import rclpy
@@ -8,12 +10,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Log
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 
 from deploy_ros.model import topics
-from deploy_ros.nodes import translate
+from deploy_ros.model.timebase import sec_nanosec
 from deploy_ros.nodes.common import (
     ManagedNode, NodeClock, Parameter, TransitionCallbackReturn, declare, finite_positive, string_list, value)
 from deploy_ros.nodes.qos import topic_qos
@@ -39,8 +41,9 @@ class LifecycleManagerNode(ManagedNode):
     configure, the node's own logged reason. The nodes already brought up are left ACTIVE: the
     manager never takes a node down (a node that stops would stop its own safing, e.g. the
     sequencer's hold or the actuators' status). While ACTIVE it asks every node's get_state each
-    check_period_s; a node that is not ACTIVE or does not answer within check_timeout_s
-    takes the manager out of ACTIVE (deactivate), with the reason. With autostart it
+    check_period_s, all at once and without waiting (the answers come as they come); a node that
+    answers not ACTIVE, or has not answered ACTIVE for check_timeout_s, takes the manager out of
+    ACTIVE (deactivate), with the reason. With autostart it
     configures and activates itself at start and, whenever it is not ACTIVE, tries again every
     retry_period_s (a node restarted by its supervisor comes up UNCONFIGURED and is brought up).
 
@@ -51,7 +54,8 @@ class LifecycleManagerNode(ManagedNode):
         /rosout (rcl_interfaces/Log), only after a refused configure: the node's logged reason.
     Publishes:
         /diagnostics (diagnostic_msgs/DiagnosticArray) after every bring-up attempt and check:
-            one status per managed node (its state, or why it is not ACTIVE) and one of the manager.
+            one status per managed node (its state, or why it is not ACTIVE) and one of the manager
+            (serialized again only when a status changes, else restamped).
     Parameters:
         node_names (string[], unset): the managed nodes, in bring-up order (configure: not empty).
         autostart (bool, false): bring the nodes up at start, and again whenever not ACTIVE.
@@ -61,9 +65,9 @@ class LifecycleManagerNode(ManagedNode):
         check_timeout_s (double, 2.0): a node whose get_state is not answered within this while
             ACTIVE is lost (a killed process's service stays discovered for a while).
         retry_period_s (double, 2.0): with autostart, how often a bring-up is tried again.
-    The lifecycle calls go through a client node of its own, spun while a call waits, so that
-    they can be made from inside a callback; the process spins on two threads so that get_state
-    of the manager answers while a bring-up waits.
+    The bring-up's calls go through a client node of its own, spun while a call waits, so that
+    they can be made from inside a callback; the manager's own get_state is answered once a
+    bring-up is over. The checks are the manager node's own requests, answered on its executor.
     """
 
     def __init__(self):
@@ -75,7 +79,6 @@ class LifecycleManagerNode(ManagedNode):
         declare(self, "check_timeout_s", 2.0, "a node whose get_state is not answered within this is lost, s")
         declare(self, "retry_period_s", 2.0, "with autostart, how often a bring-up is tried again, s")
         self._time = NodeClock(self)
-        self._group = MutuallyExclusiveCallbackGroup()  # bring-up and checks, beside the lifecycle services
         self._client_node = rclpy.create_node(f"{self.get_name()}_client", context=self.context,
                                               use_global_arguments=False,  # not this node's __node:= remap
                                               start_parameter_services=False)
@@ -84,8 +87,9 @@ class LifecycleManagerNode(ManagedNode):
         self._names: list[str] = []
         self._states: dict[str, str] = {}  # node: its state label, or why it is not ACTIVE
         self._reason = "not configured"
+        self._diagnostics: tuple | None = None  # (what they say, serialized)
         if value(self, "autostart"):  # read here: it decides whether this node configures itself
-            self._retry = self._time.create_timer(0.01, self._autostart, callback_group=self._group)
+            self._retry = self._time.create_timer(0.01, self._autostart)
 
     def configure(self) -> None:
         names = string_list(value(self, "node_names"))
@@ -100,10 +104,13 @@ class LifecycleManagerNode(ManagedNode):
         finite_positive("retry_period_s", value(self, "retry_period_s"))
         self._change = {name: self._client_node.create_client(ChangeState, f"/{name}/change_state") for name in names}
         self._get = {name: self._client_node.create_client(GetState, f"/{name}/get_state") for name in names}
+        self._watch = {name: self.create_client(GetState, f"/{name}/get_state") for name in names}
+        self._asked: dict = {}  # node: its get_state request not answered yet
+        self._active_at: dict[str, float] = {}  # node: when (steady) it last answered ACTIVE
         self._states = {name: "not brought up yet" for name in names}
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
                                                       topic_qos(topics.DIAGNOSTICS))
-        self._time.create_timer(check_period, self._check, callback_group=self._group)
+        self._time.create_timer(check_period, self._check)
         self._reason = "not active"
 
     def release(self) -> None:
@@ -119,6 +126,7 @@ class LifecycleManagerNode(ManagedNode):
         if problem is not None:
             return TransitionCallbackReturn.FAILURE
         self.get_logger().info(f"active: {', '.join(self._names)} ACTIVE")
+        self._active_at = dict.fromkeys(self._names, self._time.steady())  # each just said so
         return super().on_activate(state)
 
     def destroy_node(self):
@@ -218,18 +226,21 @@ class LifecycleManagerNode(ManagedNode):
             self.trigger_activate()
 
     def _check(self) -> None:
-        """Every node still ACTIVE and answering, else this manager leaves ACTIVE with the reason.
-        Nothing while the process shuts down: its nodes going quiet then is no loss."""
+        """Every node still ACTIVE and answering, else this manager leaves ACTIVE with the reason;
+        then the next round of questions. Nothing while the process shuts down: its nodes going
+        quiet then is no loss."""
         if not self.context.ok():
             return
-        lost = None
+        now, lost = self._time.steady(), None
         for name in self._names:
-            state = self._state_of(name, self._check_timeout_s)
-            self._states[name] = "no answer to get_state" if state is None else state.label
-            if lost is None and (state is None or state.id != State.PRIMARY_STATE_ACTIVE):
+            if now - self._active_at[name] > self._check_timeout_s:
+                self._states[name] = "no answer to get_state"
+            if lost is None and self._states[name] != "active":
                 lost = f"{name}: {self._states[name]}"
         if lost is None:
             self._publish_diagnostics()
+            for name, client in self._watch.items():
+                self._ask(name, client)
             return
         self._reason = f"{lost} (was active)"
         self.get_logger().error(f"leaving ACTIVE: {self._reason}")
@@ -241,17 +252,40 @@ class LifecycleManagerNode(ManagedNode):
             return
         self._publish_diagnostics()
 
+    def _ask(self, name: str, client) -> None:
+        """Ask `name` its state; a question still unanswered is dropped (one to a killed process's
+        server, which stays discovered for a while, is never answered)."""
+        pending = self._asked.pop(name, None)
+        if pending is not None and not pending.done():
+            client.remove_pending_request(pending)
+        future = self._asked[name] = client.call_async(GetState.Request())
+        future.add_done_callback(functools.partial(self._on_state, name))
+
+    def _on_state(self, name: str, future) -> None:
+        if future.cancelled() or future.exception() is not None:
+            return
+        state = future.result().current_state
+        self._states[name] = state.label
+        if state.id == State.PRIMARY_STATE_ACTIVE:
+            self._active_at[name] = self._time.steady()
+
     def _publish_diagnostics(self) -> None:
-        ok, error = DiagnosticStatus.OK, DiagnosticStatus.ERROR
-        array = DiagnosticArray()
-        array.header.stamp = translate.to_time(self._time.stamp())
-        array.status = [DiagnosticStatus(level=ok if not self._reason else error, name=self.get_name(),
-                                         message=self._reason or "every managed node ACTIVE",
-                                         values=[KeyValue(key="nodes", value=",".join(self._names))])]
-        array.status += [DiagnosticStatus(level=ok if label == "active" else error, name=f"{self.get_name()}: {name}",
-                                          message=label, values=[KeyValue(key="state", value=label)])
-                         for name, label in self._states.items()]
-        self._diagnostics_pub.publish(array)
+        """The statuses, serialized again only when one changed; restamped every time."""
+        said = (self._reason, tuple(self._states.items()))
+        if self._diagnostics is None or self._diagnostics[0] != said:
+            ok, error = DiagnosticStatus.OK, DiagnosticStatus.ERROR
+            array = DiagnosticArray()
+            array.status = [DiagnosticStatus(level=ok if not self._reason else error, name=self.get_name(),
+                                             message=self._reason or "every managed node ACTIVE",
+                                             values=[KeyValue(key="nodes", value=",".join(self._names))])]
+            array.status += [DiagnosticStatus(level=ok if label == "active" else error,
+                                              name=f"{self.get_name()}: {name}", message=label,
+                                              values=[KeyValue(key="state", value=label)])
+                             for name, label in self._states.items()]
+            self._diagnostics = (said, bytearray(serialize_message(array)))
+        serialized = self._diagnostics[1]
+        struct.pack_into("<iI", serialized, 4, *sec_nanosec(self._time.stamp()))  # header.stamp
+        self._diagnostics_pub.publish(bytes(serialized))
 
 
 def manager_command(python: str, *nodes: str, name: str = "lifecycle_manager", **parameters) -> list[str]:
@@ -265,7 +299,7 @@ def manager_command(python: str, *nodes: str, name: str = "lifecycle_manager", *
 
 
 def main(args=None):
-    run_node(LifecycleManagerNode, args, executor_class=lambda: MultiThreadedExecutor(num_threads=2))
+    run_node(LifecycleManagerNode, args)
 
 
 if __name__ == "__main__":
