@@ -245,8 +245,11 @@ class SequencerNode(ManagedNode):
     # ------------------------------------------------------------ outputs
 
     def _emit(self, outputs, events=None, interface: str = "") -> None:
-        """Send an Outputs' commands (signed) and publish its events, then the state if it changed;
-        an INPUT_REJECTED event is also reported as a rejection of the input on `interface`."""
+        """Send an Outputs' commands (signed) and publish its events, then the state if it changed
+        (it changes only with an event or a command: an input that produced neither is not looked
+        at again); an INPUT_REJECTED event is also reported as a rejection of the input on `interface`."""
+        if outputs is not None and not outputs.commands and not outputs.events:
+            return
         if outputs is not None:
             for command in outputs.commands:
                 tag = sign_command(self._key, command) if self._key is not None else b""
