@@ -2,14 +2,16 @@
 own process) while another process (`python -m deploy_ros.soak.flood`) floods topics with forgeries.
 
     .venv/bin/python tools/flood.py [--topics all status measured ...] [--rates 2400 1000] [--seconds 5]
-                                    [--from-extension 0.9] [--baseline] [--json] [CONFIG]
+                                    [--from-extension 0.9] [--baseline] [--tree TREE] [--json] [CONFIG]
 
 The flood begins when the coil reports --from-extension (0.9 of the default uncoil is about 2.5 s
 before its end, so a 5 s flood covers the end of the uncoil and the first release) and lasts
 --seconds; with "all" its rate is spread over every input topic, round robin. Per run: whether
 the deployment completed, its wall time and reason, every HOLD and RESUMED (the sequencer may hold
 while its inputs are drowned, and goes on by itself once it hears everything again), the genuine
-FIRE commands seen (8: every hairpin once) and the rate the flooder reached. DDS stays on loopback.
+FIRE commands seen (8: every hairpin once) and the rate the flooder reached. --tree runs the
+deployment of another source tree (e.g. a worktree of an older main; the flooder is this tree's).
+DDS stays on loopback.
 Speed figures, not assertions: compare runs of one session.
 """
 from __future__ import annotations
@@ -32,7 +34,8 @@ TOPICS = {"status": "/deploy/actuator_status", "measured": "/deploy/measured_con
 LOCALHOST = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
 
-def one_run(config: list[str], topic: str | None, rate: float, seconds: float, from_extension: float) -> dict:
+def one_run(config: list[str], topic: str | None, rate: float, seconds: float, from_extension: float,
+            tree: Path | None = None) -> dict:
     """One deployment, flooded on `topic` ("all": every input topic; None: not flooded)."""
     import rclpy
     from deploy_ros_msgs.msg import ReleaseCommand, SequenceEvent
@@ -61,8 +64,9 @@ def one_run(config: list[str], topic: str | None, rate: float, seconds: float, f
                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     started = time.monotonic()
     run_dir = Path(tempfile.mkdtemp(prefix="flood-"))
-    launcher = subprocess.Popen([str(Path(sys.executable).with_name("deploy-ros")), "launch", *config, "--run-dir",
-                                 str(run_dir)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    launcher = subprocess.Popen([sys.executable, "-m", "deploy_ros.cli.main", "launch", *config, "--run-dir",
+                                 str(run_dir)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                env={**env, "PYTHONPATH": str(tree)} if tree else env, cwd=tree)
     lines = []
     reader = threading.Thread(target=lambda: lines.extend(launcher.stdout), daemon=True)
     reader.start()
@@ -95,12 +99,14 @@ def main() -> int:
     parser.add_argument("--from-extension", type=float, default=0.9,
                         help="coil extension at which the flood begins (default 0.9)")
     parser.add_argument("--baseline", action="store_true", help="one run without a flood first")
+    parser.add_argument("--tree", type=Path, help="the deployment of another source tree")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     os.environ.update(LOCALHOST)
     config = [args.config] if args.config else []
     cases = ([(None, 0.0)] if args.baseline else []) + [(t, r) for t in args.topics for r in args.rates]
-    runs = [one_run(config, topic, rate, args.seconds, args.from_extension) for topic, rate in cases]
+    runs = [one_run(config, topic, rate, args.seconds, args.from_extension, args.tree and args.tree.resolve())
+            for topic, rate in cases]
     if args.json:
         print(json.dumps(runs, indent=2))
         return 0
