@@ -13,6 +13,12 @@ MASTER = bytes(range(32))
 LABEL = b"deploy_ros/ActuatorAck/v1"
 
 
+def check(verifier, principal, counter, stamp_s, now_s, body, signature):
+    """The verifier's whole check, as a signed subscription makes it: the free part, then the signature."""
+    return (verifier.precheck(principal, counter, stamp_s, now_s, signature)
+            or verifier.signature_problem(principal, body, signature))
+
+
 @pytest.fixture
 def keystore(tmp_path):
     return Keystore.load(create_keystore(tmp_path / "keys", ["set1_arm0", "set1_arm1"], MASTER))
@@ -83,9 +89,9 @@ def test_verifier_accepts_its_senders_message_once(keystore):
     verifier = Verifier(keystore, LABEL)
     counter, signature = _signed(keystore, "set1_arm0")
     body = b"body" + counter.to_bytes(8, "little")
-    assert verifier.check("set1_arm0", counter, 100.0, 100.0, body, signature) is None
+    assert check(verifier, "set1_arm0", counter, 100.0, 100.0, body, signature) is None
     verifier.accept("set1_arm0", counter)
-    assert "replayed" in verifier.check("set1_arm0", counter, 100.0, 100.0, body, signature)
+    assert "replayed" in check(verifier, "set1_arm0", counter, 100.0, 100.0, body, signature)
 
 
 @pytest.mark.parametrize("case, reason", [
@@ -112,10 +118,10 @@ def test_verifier_refuses_and_changes_nothing(keystore, case, reason):
         stamp = 60.0
     elif case == "future":
         stamp = 100.6
-    assert reason in verifier.check(principal, counter, stamp, 100.0, body, signature)
+    assert reason in check(verifier, principal, counter, stamp, 100.0, body, signature)
     good_counter, good = _signed(keystore, "set1_arm0")
     good_body = b"body" + good_counter.to_bytes(8, "little")
-    assert verifier.check("set1_arm0", good_counter, 100.0, 100.0, good_body, good) is None
+    assert check(verifier, "set1_arm0", good_counter, 100.0, 100.0, good_body, good) is None
 
 
 def test_counters_grow_across_a_restart_and_past_another_key_holder():

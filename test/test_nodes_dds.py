@@ -14,6 +14,7 @@ import yaml
 
 from lifecycle_harness import bring_up, state, transition
 from system_harness import STRUCTURE, call, fast_sequence, set_parameters
+from test_keys import check
 from deploy_ros.model import topics
 from deploy_ros.model import messages
 from deploy_ros.nodes import translate
@@ -86,11 +87,11 @@ def test_hairpin_actuator_releases_only_on_an_authentic_arm_then_fire(tmp_path, 
     verifier = Verifier(keystore, label(ActuatorAck), max_age_s=60.0)
     for raw, ack in zip(raw_acks, acks):  # every ack is signed by its own actuator, with growing counters
         body, counter, signature = split_signed(raw)
-        assert verifier.check(ack.actuator_id, counter, stamp_of(raw), _now(ros_node), body, signature) is None
+        assert check(verifier, ack.actuator_id, counter, stamp_of(raw), _now(ros_node), body, signature) is None
         verifier.accept(ack.actuator_id, counter)
         other = "a1" if ack.actuator_id == "a0" else "a0"
-        assert "not" in Verifier(keystore, label(ActuatorAck)).check(other, counter, stamp_of(raw), _now(ros_node),
-                                                                       body, signature)
+        assert "not" in check(Verifier(keystore, label(ActuatorAck)), other, counter, stamp_of(raw), _now(ros_node),
+                              body, signature)
     assert result[fire.command_id].result == ActuatorAck.RELEASED
     assert result[again.command_id].result == ActuatorAck.ALREADY_RELEASED  # idempotent
     assert status["a1"] == ActuatorStatus.SAFE

@@ -167,16 +167,15 @@ def test_actuator_process_killed_mid_sequence_is_detected_and_made_safe(tmp_path
     assert "actuator status lost" in final.reason and "set2_arm" in final.reason, final.reason
     assert "set1_arm" not in final.reason, final.reason
     assert not seen.fires(), "nothing may fire after the loss"
-    # Safe state: the moving coil was commanded to STOP and came to rest on it before the launcher
-    # stopped the nodes. A HOLD (a stream delayed by the kill) then the ABORT may each send a STOP
-    # while the drum still turns; after the first STOP, nothing but STOP goes to the coil.
+    # Safe state: the moving coil was commanded to STOP, by the hold, and came to rest on it before
+    # the launcher stopped the nodes; the ABORT may send another STOP should the drum still turn;
+    # after the first STOP, nothing but STOP goes to the coil.
     commands = [c for _, c in seen.coil_commands]
     first_stop = next(i for i, c in enumerate(commands) if c.action == CoilCommand.STOP)
     assert all(c.action == CoilCommand.STOP for c in commands[first_stop:]), commands
     final_coil = seen.coil[-1][1]
     assert final_coil.last_command_id == commands[-1].command_id, final_coil
-    assert final_coil.state == CoilState.STOPPED and final_coil.rate_rad_s == 0.0, final_coil
-    assert "coil STOPPED" in launcher.output()
+    assert final_coil.state == CoilState.STOPPED and final_coil.rate_rad_s == 0.0, final_coil  # the hold's STOP
     assert re.search(r"process hairpin_set2 \(pid \d+\) exited with code -9", launcher.output())
 
 

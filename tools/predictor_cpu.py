@@ -15,7 +15,8 @@ expected configurations it publishes, and reads the node's user + system CPU tim
 and, in this process (--ticks), what one tick of a release costs on the node's stream path
 (table sample, serialization in place) against the exact path it replaced (module model,
 message objects, rosidl serialization), with the ratio. With the floor measured in the same run,
-each scenario's `ratio` is its CPU over the floor's.
+each scenario's `ratio` is its CPU over the floor's (None when the floor used less than /proc
+counts, 10 ms: a window too short).
 
   .venv/bin/python tools/predictor_cpu.py [--rate 200] [--seconds 10] [--scenario all] [--ticks]
 """

@@ -4,7 +4,8 @@ grows) and that it is fresh (its stamp near the receiver's clock).
 
 What is signed is opaque bytes here (the node shells pass the serialized message, see
 deploy_ros.nodes.signing); `label` names the message type, so a signature over one type never
-verifies as another. Checking changes nothing; `accept` records the counter.
+verifies as another. A message is checked in two parts, `precheck` (what costs nothing) then
+`signature_problem`; checking changes nothing; `accept` records the counter.
 """
 from __future__ import annotations
 
@@ -53,13 +54,6 @@ class Verifier:
         self._future_tolerance_s = future_tolerance_s
         self._max_age_s = max_age_s
         self._last: dict[str, int] = {}
-
-    def check(self, principal: str, counter: int, stamp_s: float, now_s: float, body: bytes,
-              signature: bytes) -> str | None:
-        """None if the message is `principal`'s, new and fresh at `now_s` (ROS clock), else why not:
-        `precheck`, then `signature_problem`."""
-        return (self.precheck(principal, counter, stamp_s, now_s, signature)
-                or self.signature_problem(principal, body, signature))
 
     def precheck(self, principal: str, counter: int, stamp_s: float, now_s: float, signature: bytes) -> str | None:
         """Why the message is refused before its signature is verified (a sender the run does not
