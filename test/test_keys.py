@@ -46,7 +46,7 @@ def test_keystore_holds_every_principal_private_to_its_owner(tmp_path, keystore)
     (lambda d: (d / "monitor.key").chmod(0o644), "chmod 600"),
     (lambda d: (d / "monitor.key").write_bytes(b"x" * 31), "holds 31 bytes"),
     (lambda d: (d / "monitor.key").write_bytes(bytes(32)), "does not match its public key"),
-    (lambda d: (d / "monitor.key").unlink(), "does not exist"),
+    (lambda d: (d / "monitor.key").unlink(), "holds no private key of .monitor. \\(monitor.key\\)"),
 ])
 def test_damaged_private_keys_are_refused(keystore, damage, message):
     damage(keystore.directory)

@@ -12,8 +12,9 @@ actuator, the monitor or the sequencer, and no verifier can forge what it checks
 Keystore (a directory, mode 0700): PUBLIC_KEYS_FILE (YAML, principal: hex public key, every
 principal of the run) and `<principal>.key` (the raw 32-byte seed, mode 0600) for each. The
 master key is used once, to create the keystore, and is not written. A node is given the
-directory and loads the private keys of the principals it speaks for; on a vehicle each node's
-directory would hold only its own files.
+directory and loads the private keys of the principals it speaks for. A keystore may hold the
+private keys of only some of its principals (`create_keystore(private=...)`): deploy-ros provision
+gives each host one with the keys of its own nodes, so no machine holds every private key.
 """
 from __future__ import annotations
 
@@ -84,17 +85,24 @@ def verify(key: Ed25519PublicKey, label: bytes, body: bytes, signature: bytes) -
     return True
 
 
-def create_keystore(directory: Path, principals: Iterable[str], master: bytes | None = None) -> Path:
+def create_keystore(directory: Path, principals: Iterable[str], master: bytes | None = None,
+                    private: Iterable[str] | None = None) -> Path:
     """A new keystore for `principals` (the fixed ones are always added), derived from `master`
-    (a fresh random one if None, then forgotten). Refuses an existing directory."""
+    (a fresh random one if None, then forgotten): every public key, and the private keys of
+    `private` (None: of every principal). Refuses an existing directory."""
     master = secrets.token_bytes(MASTER_KEY_BYTES) if master is None else master
     names = sorted(set(FIXED_PRINCIPALS) | {check_principal(p) for p in principals})
+    written = set(names) if private is None else set(private)
+    if written - set(names):
+        raise ValueError(f"private keys of principals the keystore does not have: {sorted(written - set(names))}")
     directory = Path(directory)
     directory.mkdir(mode=0o700)
     public = {}
     for name in names:
         key = derive_private_key(master, name)
         public[name] = public_bytes(key.public_key()).hex()
+        if name not in written:
+            continue
         descriptor = os.open(directory / f"{name}.key", os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         with os.fdopen(descriptor, "wb") as key_file:
             key_file.write(key.private_bytes_raw())
@@ -165,7 +173,12 @@ class Keystore:
         loose or does not match the public key listed for the principal."""
         if check_principal(principal) not in self._public:
             raise KeyFileError(f"keystore {self.directory} has no principal {principal!r}")
-        key = Ed25519PrivateKey.from_private_bytes(load_secret(self.directory / f"{principal}.key", SEED_BYTES))
+        path = self.directory / f"{principal}.key"
+        if not os.path.lexists(path):
+            raise KeyFileError(f"keystore {self.directory} holds no private key of {principal!r} ({path.name}): "
+                               f"a node runs only from a keystore with its own key (deploy-ros provision "
+                               f"gives each host the keys of its own nodes)")
+        key = Ed25519PrivateKey.from_private_bytes(load_secret(path, SEED_BYTES))
         if public_bytes(key.public_key()) != public_bytes(self._public[principal]):
             raise KeyFileError(f"keystore {self.directory}: {principal}.key does not match its public key")
         return key
