@@ -20,6 +20,13 @@ launcher:
                               # (its STOP carried out) before the nodes are stopped (0 = do not wait)
     step_mode: false
     authenticate: true        # a fresh HMAC-SHA256 key per run for sequencer, actuators and coil
+    # Which machine runs what (README "Across machines"): host name: its nodes, and `launcher` on the
+    # host that runs the deployment (sends the goal, holds the operator key). Unset: everything on
+    # one host, "local". Across three machines:
+    # hosts:
+    #   flight: [sequencer, predictor, monitor, lifecycle_manager]
+    #   actuators: [coil_mechanism, hairpin_set1, hairpin_set2, structure_simulator]
+    #   ground: [launcher, recorder]
 
 lifecycle_manager:
   ros__parameters:

@@ -29,6 +29,10 @@ STRUCTURE = ROOT / "config" / "prototype_1p7m.yaml"
 DEFAULT_SEQUENCE = ROOT / "config" / "sequence_default.yaml"
 DEPLOY_ROS = Path(sys.executable).parent / "deploy-ros"
 ALL_ACTUATORS = [f"set{s}_arm{a}" for s in (1, 2) for a in range(4)]
+THREE_HOSTS = {"flight": ["sequencer", "predictor", "monitor", "lifecycle_manager"],
+               "actuators": ["coil_mechanism", "hairpin_set1", "hairpin_set2", "structure_simulator"],
+               "ground": ["launcher", "recorder"]}
+"""launcher.hosts of the README's deployment across machines, for config/deploy_ros.yaml's nodes."""
 
 
 def alive(pid: int) -> bool:

@@ -18,6 +18,7 @@ SUBCOMMANDS = (
     "figures",
     "plan",
     "launch",
+    "provision",
     "report",
     "evaluate_monitor",
     "bench",

@@ -16,6 +16,14 @@ plus a `launcher` section for `deploy-ros launch` and launch/deploy.launch.py:
                                                  # the coil to come to rest before stopping the nodes
         step_mode: false
         authenticate: true                       # a fresh keystore per run (key_dir of every node)
+        hosts:                                   # unset: every node on one host, SINGLE_HOST
+          flight: [sequencer, predictor, monitor, lifecycle_manager]
+          actuators: [coil_mechanism, hairpin_set1, hairpin_set2, structure_simulator]
+          ground: [launcher, recorder]           # `launcher`: this host runs the deployment
+
+`hosts` places every node of `nodes`, and the `launcher` (the operator: it sends the goal and
+holds the operator key), on exactly one named host; `deploy-ros launch --host NAME` starts one
+host's nodes, `deploy-ros provision` writes each host the keys of its own principals.
 
 Relative paths (`structure_file`, and every node parameter whose name ends in `_file` or `_dir`)
 are relative to the directory of the configuration file. The nodes are managed (lifecycle)
@@ -25,7 +33,9 @@ other node launched, in launch order). Pure: no ROS, no processes.
 from __future__ import annotations
 
 import math
+import os
 import re
+import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,7 +43,9 @@ import yaml
 
 from deploy_ros.mock.hairpin import DEFAULT_ACTUATORS
 from deploy_ros.model.files import config_path
-from deploy_ros.security.keys import create_keystore
+from deploy_ros.security.keys import (
+    COIL_MECHANISM, FIXED_PRINCIPALS, MASTER_KEY_BYTES, MONITOR, OPERATOR, PREDICTOR, SENSOR, SEQUENCER,
+    create_keystore)
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, SequenceError, load_sequence
 
 DEFAULT_CONFIG = config_path("deploy_ros.yaml")
@@ -60,7 +72,10 @@ LAUNCHER_DEFAULTS = {
     "rest_timeout_s": 5.0,
     "step_mode": False,
     "authenticate": True,
+    "hosts": None,
 }
+SINGLE_HOST = "local"
+"""The one host of a configuration without launcher.hosts: every node, and the launcher."""
 
 
 class LaunchConfigError(ValueError):
@@ -76,6 +91,16 @@ class NodeSpec:
 
 
 @dataclass(frozen=True)
+class Host:
+    """One machine of a deployment: the node processes it runs, in launch order, and whether it
+    runs the deployment (`launcher` in its launcher.hosts entry: it sends the goal as operator)."""
+
+    name: str
+    nodes: tuple[NodeSpec, ...]
+    operator: bool
+
+
+@dataclass(frozen=True)
 class LaunchConfig:
     path: Path
     structure_file: Path
@@ -88,10 +113,22 @@ class LaunchConfig:
     rest_timeout_s: float
     step_mode: bool
     authenticate: bool
+    hosts: tuple[Host, ...]
     extra_sections: dict = field(default_factory=dict)  # sections of nodes not launched (kept)
 
     def node(self, name: str) -> NodeSpec | None:
         return next((spec for spec in self.nodes if spec.name == name), None)
+
+    def host(self, name: str) -> Host:
+        """The host called `name`; LaunchConfigError naming the hosts there are."""
+        found = next((host for host in self.hosts if host.name == name), None)
+        if found is None:
+            raise LaunchConfigError(f"no host {name!r} in {self.path} (hosts: {', '.join(h.name for h in self.hosts)})")
+        return found
+
+    @property
+    def operator_host(self) -> Host:
+        return next(host for host in self.hosts if host.operator)
 
     def nodes_of(self, executable: str) -> list[NodeSpec]:
         return [spec for spec in self.nodes if spec.executable == executable]
@@ -180,6 +217,7 @@ def load_launch_config(path: str | Path) -> LaunchConfig:
         raise LaunchConfigError(f"launcher.structure_file: {structure} does not exist")
     parameters = {name: resolve_paths(params, base) for name, params in sections.items()}
     _check_hosting(nodes, parameters)
+    hosts = parse_hosts(settings["hosts"], nodes)
     return LaunchConfig(
         path=path, structure_file=structure, nodes=nodes,
         parameters={spec.name: parameters.get(spec.name, {}) for spec in nodes},
@@ -188,8 +226,39 @@ def load_launch_config(path: str | Path) -> LaunchConfig:
         hold_timeout_s=_number(settings, "hold_timeout_s"),
         resume_stale_after_s=_number(settings, "resume_stale_after_s"),
         rest_timeout_s=_number(settings, "rest_timeout_s"),
-        step_mode=settings["step_mode"], authenticate=settings["authenticate"],
+        step_mode=settings["step_mode"], authenticate=settings["authenticate"], hosts=hosts,
         extra_sections={name: p for name, p in parameters.items() if name not in names})
+
+
+def parse_hosts(hosts, nodes: tuple[NodeSpec, ...]) -> tuple[Host, ...]:
+    """launcher.hosts (host name: its node names, `launcher` on the host that runs the deployment)
+    as Hosts; None: one host, SINGLE_HOST, with everything. Every node and the launcher on exactly
+    one host, else LaunchConfigError."""
+    if hosts is None:
+        return (Host(SINGLE_HOST, nodes, True),)
+    if not isinstance(hosts, dict) or not hosts:
+        raise LaunchConfigError("launcher.hosts must map each host name to the list of its nodes")
+    names = {spec.name for spec in nodes}
+    placed: dict[str, str] = {}
+    out = []
+    for host, entries in hosts.items():
+        if not isinstance(host, str) or not NODE_NAME.match(host):
+            raise LaunchConfigError(f"launcher.hosts: host name {host!r} must be a letter, then letters, digits or _")
+        if not isinstance(entries, list) or not entries:
+            raise LaunchConfigError(f"launcher.hosts.{host} must be a non-empty list of node names")
+        for entry in entries:
+            if entry != LAUNCHER and entry not in names:
+                raise LaunchConfigError(f"launcher.hosts.{host}: {entry!r} is not a node of launcher.nodes "
+                                        f"(nor {LAUNCHER}, which marks the host that runs the deployment)")
+            if entry in placed:
+                raise LaunchConfigError(f"launcher.hosts: {entry} is on two hosts ({placed[entry]} and {host})")
+            placed[entry] = host
+        out.append(Host(host, tuple(spec for spec in nodes if spec.name in entries), LAUNCHER in entries))
+    unplaced = [spec.name for spec in nodes if spec.name not in placed] + [LAUNCHER] * (LAUNCHER not in placed)
+    if unplaced:
+        raise LaunchConfigError(f"launcher.hosts: on no host: {', '.join(unplaced)} (every node, and the "
+                                f"{LAUNCHER}, runs on exactly one)")
+    return tuple(out)
 
 
 def _check_hosting(nodes, parameters: dict) -> None:
@@ -197,24 +266,29 @@ def _check_hosting(nodes, parameters: dict) -> None:
     the nodes' actuator_ids (or their default) say: a section left out hosts every default id,
     so two nodes would answer for one hairpin. A sequence that cannot be read is the sequencer's
     to report."""
-    hosts = _hosts(nodes, parameters)
-    twice = {actuator: names for actuator, names in hosts.items() if len(names) > 1}
+    served = _actuator_nodes(nodes, parameters)
+    twice = {actuator: names for actuator, names in served.items() if len(names) > 1}
     if twice:
         raise LaunchConfigError("actuators hosted by more than one node: " + "; ".join(
             f"{actuator} ({', '.join(names)})" for actuator, names in sorted(twice.items())))
-    missing = [a for a in _sequence_actuators(nodes, parameters) if a not in hosts]
-    if hosts and missing:  # no hairpin node at all: the actuators are flight software's
+    missing = [a for a in _sequence_actuators(nodes, parameters) if a not in served]
+    if served and missing:  # no hairpin node at all: the actuators are flight software's
         raise LaunchConfigError(f"actuators of the sequence hosted by no node: {', '.join(missing)}")
 
 
-def _hosts(nodes, parameters: dict) -> dict[str, list[str]]:
+def _actuator_nodes(nodes, parameters: dict) -> dict[str, list[str]]:
     """Actuator id: the hairpin_actuator nodes hosting it (actuator_ids, or their default)."""
-    hosts: dict[str, list[str]] = {}
+    served: dict[str, list[str]] = {}
     for spec in nodes:
         if spec.executable == "hairpin_actuator":
-            for actuator in parameters.get(spec.name, {}).get("actuator_ids", DEFAULT_ACTUATORS):
-                hosts.setdefault(str(actuator), []).append(spec.name)
-    return hosts
+            for actuator in _actuator_ids(spec, parameters):
+                served.setdefault(actuator, []).append(spec.name)
+    return served
+
+
+def _actuator_ids(spec: NodeSpec, parameters: dict) -> list[str]:
+    """The actuator ids a hairpin_actuator node hosts (its actuator_ids, or their default)."""
+    return [str(actuator) for actuator in parameters.get(spec.name, {}).get("actuator_ids", DEFAULT_ACTUATORS)]
 
 
 def _sequence_actuators(nodes, parameters: dict) -> list[str]:
@@ -231,8 +305,30 @@ def _sequence_actuators(nodes, parameters: dict) -> list[str]:
 RUN_KEYSTORE = "keys"
 """The run directory's keystore (deploy_ros.security.keys), when the run authenticates."""
 
-KEYED_EXECUTABLES = ("sequencer", "hairpin_actuator", "coil_mechanism", "predictor", "monitor", "structure_simulator")
+SIGNING_PRINCIPALS = {"sequencer": SEQUENCER, "coil_mechanism": COIL_MECHANISM, "predictor": PREDICTOR,
+                      "monitor": MONITOR, "structure_simulator": SENSOR}
+"""The principal each node of these executables signs as; a hairpin_actuator signs as each
+actuator it hosts, and the launcher as the operator."""
+KEYED_EXECUTABLES = (*SIGNING_PRINCIPALS, "hairpin_actuator")
 """The nodes that sign or check messages, given the run's keystore as key_dir."""
+
+
+def run_principals(config: LaunchConfig) -> set[str]:
+    """Every principal of a run: the fixed ones and every actuator hosted or sequenced."""
+    return (set(FIXED_PRINCIPALS) | set(_actuator_nodes(config.nodes, config.parameters))
+            | set(_sequence_actuators(config.nodes, config.parameters)))
+
+
+def host_principals(config: LaunchConfig, host: Host) -> set[str]:
+    """The principals whose private keys `host` needs: those its nodes sign as, and the operator
+    on the host that runs the deployment."""
+    out = {OPERATOR} if host.operator else set()
+    for spec in host.nodes:
+        if spec.executable in SIGNING_PRINCIPALS:
+            out.add(SIGNING_PRINCIPALS[spec.executable])
+        elif spec.executable == "hairpin_actuator":
+            out.update(_actuator_ids(spec, config.parameters))
+    return out
 
 
 def create_run_keystore(config: LaunchConfig, run_dir: Path) -> Path | None:
@@ -240,21 +336,41 @@ def create_run_keystore(config: LaunchConfig, run_dir: Path) -> Path | None:
     with a principal for every actuator hosted or sequenced; None when authenticate is off."""
     if not config.authenticate:
         return None
-    actuators = set(_hosts(config.nodes, config.parameters)) | set(_sequence_actuators(config.nodes, config.parameters))
-    return create_keystore(Path(run_dir) / RUN_KEYSTORE, actuators)
+    return create_keystore(Path(run_dir) / RUN_KEYSTORE, run_principals(config))
 
 
-def run_parameters(config: LaunchConfig, run_dir: Path, keystore: Path | None, recording: Path | None = None) -> dict:
-    """The parameter file content of one run: every launched node's section, with the run's
+def provision(config: LaunchConfig, out_dir: Path) -> dict[str, Path]:
+    """<out_dir>/<host>/RUN_KEYSTORE for every host, from one fresh master key that is then
+    forgotten: each with every principal's public key and the private keys of host_principals
+    only. Before anything is written: LaunchConfigError when authenticate is off, FileExistsError
+    when a host's keystore exists."""
+    if not config.authenticate:
+        raise LaunchConfigError("launcher.authenticate is false: the deployment uses no keys")
+    stores = {host.name: Path(out_dir) / host.name / RUN_KEYSTORE for host in config.hosts}
+    existing = [str(path) for path in stores.values() if os.path.lexists(path)]
+    if existing:
+        raise FileExistsError(f"{', '.join(existing)} exists: keys are provisioned into new directories only")
+    master = secrets.token_bytes(MASTER_KEY_BYTES)
+    principals = run_principals(config)
+    for host in config.hosts:
+        stores[host.name].parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        create_keystore(stores[host.name], principals, master, private=host_principals(config, host))
+    return stores
+
+
+def run_parameters(config: LaunchConfig, run_dir: Path, keystore: Path | None, recording: Path | None = None,
+                   nodes: tuple[NodeSpec, ...] | None = None) -> dict:
+    """The parameter file content of one run: the section of each node of `nodes` (None: every
+    node launched; one host's), with the run's
     journal directory for sequencers, its state directory for actuators and coil mechanisms
     (their state survives a restart of their process), the run's keystore for every node of
     KEYED_EXECUTABLES, for
     recorders the files to embed (this configuration, its structure file, the sequencer's
     sequence file) and the MCAP path `recording` (None: the recorder names it), and for lifecycle
-    managers without node_names every other node launched, in launch order."""
+    managers without node_names every other node launched, on every host, in launch order."""
     document = {}
     managed = [spec.name for spec in config.nodes if spec.executable != LIFECYCLE_MANAGER]
-    for spec in config.nodes:
+    for spec in config.nodes if nodes is None else nodes:
         params = dict(config.parameters.get(spec.name, {}))
         if spec.executable == LIFECYCLE_MANAGER and not params.get("node_names"):
             params["node_names"] = managed
@@ -276,11 +392,11 @@ def run_parameters(config: LaunchConfig, run_dir: Path, keystore: Path | None, r
 
 
 def write_run_parameters(config: LaunchConfig, run_dir: Path, keystore: Path | None,
-                         recording: Path | None = None) -> Path:
+                         recording: Path | None = None, nodes: tuple[NodeSpec, ...] | None = None) -> Path:
     """Write run_parameters() to run_dir/parameters.yaml and return its path."""
     path = Path(run_dir) / "parameters.yaml"
     text = ("# Written by deploy-ros launch from " + str(config.path) + " (paths resolved).\n"
-            + yaml.safe_dump(run_parameters(config, Path(run_dir), keystore, recording), sort_keys=False))
+            + yaml.safe_dump(run_parameters(config, Path(run_dir), keystore, recording, nodes), sort_keys=False))
     path.write_text(text, encoding="utf-8")
     return path
 
