@@ -1,7 +1,8 @@
 """Hosts in the launch configuration without a network: which host runs which node, the keys
-`deploy-ros provision` gives each host; and,
+`deploy-ros provision` gives each host, what `deploy-ros launch --host` prepares and refuses; and,
 over DDS on loopback, a node started from a keystore without its own key refusing to configure,
 its reason in the lifecycle manager's. test_system_hosts.py runs the hosts in network namespaces."""
+import re
 import stat
 import sys
 
@@ -15,6 +16,7 @@ from test_launcher import DEFAULT_CONFIG, write_config
 from deploy_ros.cli.main import main
 from deploy_ros.launcher.config import (
     SINGLE_HOST, LaunchConfigError, host_principals, load_launch_config, provision, run_principals)
+from deploy_ros.launcher.deployment import HostError, prepare_run
 from deploy_ros.nodes.lifecycle_manager import manager_command
 from deploy_ros.security.keys import PUBLIC_KEYS_FILE, KeyFileError, Keystore
 
@@ -101,6 +103,52 @@ def test_provision_names_principals_no_host_signs_as_and_refuses_a_run_without_k
     off = write_config(tmp_path / "off", {"authenticate": False})
     with pytest.raises(LaunchConfigError, match="authenticate is false"):
         provision(load_launch_config(off), tmp_path / "none")
+
+
+def test_a_host_run_starts_its_nodes_from_its_keystore_and_gives_the_manager_every_node(tmp_path):
+    path = three_hosts(tmp_path)
+    provision(load_launch_config(path), tmp_path / "keys")
+    flight = prepare_run(path, tmp_path / "flight", "flight", tmp_path / "keys" / "flight" / "keys")
+    assert [spec.name for spec in flight.nodes] == THREE_HOSTS["flight"] and not flight.runs_deployment
+    assert flight.recording is None and not (tmp_path / "flight" / "keys").exists()
+    document = yaml.safe_load(flight.parameters.read_text())
+    assert list(document) == THREE_HOSTS["flight"]
+    assert document["lifecycle_manager"]["ros__parameters"]["node_names"] == [
+        "recorder", "sequencer", "coil_mechanism", "hairpin_set1", "hairpin_set2", "predictor",
+        "structure_simulator", "monitor"]  # remote ones too: the manager's ACTIVE is every node's
+    assert document["sequencer"]["ros__parameters"]["key_dir"] == str(tmp_path / "keys" / "flight" / "keys")
+    ground = prepare_run(path, tmp_path / "ground", "ground", tmp_path / "keys" / "ground" / "keys")
+    assert ground.runs_deployment and ground.recording.parent == tmp_path / "ground"
+    assert list(yaml.safe_load(ground.parameters.read_text())) == ["recorder"]
+
+
+@pytest.mark.parametrize("host, keys, option, message", [
+    ("moon", "flight", "--host", "no host 'moon'"),
+    ("flight", None, "--keys", "host flight runs from its own keystore: deploy-ros provision .* writes it to "
+                               "DIR/flight/keys"),
+    ("flight", "actuators", "--keys", "holds no private key of 'monitor'"),
+    ("ground", "flight", "--keys", "holds no private key of 'operator'"),
+    (None, "flight", "--keys", "only with --host"),
+])
+def test_a_host_run_with_another_hosts_keys_or_an_unknown_host_is_refused_before_anything_is_made(
+        tmp_path, host, keys, option, message):
+    path = three_hosts(tmp_path)
+    provision(load_launch_config(path), tmp_path / "keys")
+    with pytest.raises(HostError, match=message) as refused:
+        prepare_run(path, tmp_path / "run", host, None if keys is None else tmp_path / "keys" / keys / "keys")
+    assert refused.value.option == option and not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--static-peers", "10.0.0.2"], "--static-peers: only with --host"),
+    (["--discovery-range", "SUBNET"], "--discovery-range: only with --host"),
+    (["--host", "flight", "--discovery-range", "everywhere"], "--discovery-range: 'everywhere' is not one of"),
+    (["--host", "flight", "--static-peers", "10.0.0.2,,10.0.0.3"], "--static-peers: .* is not a comma-separated"),
+])
+def test_discovery_beyond_loopback_is_only_for_a_host_run(tmp_path, capsys, arguments, message):
+    assert main(["launch", str(three_hosts(tmp_path)), "--run-dir", str(tmp_path / "run"), *arguments]) == 2
+    assert re.search(message, capsys.readouterr().err)
+    assert not (tmp_path / "run").exists()
 
 
 def test_a_node_whose_keystore_lacks_its_own_key_refuses_to_configure_and_says_so(tmp_path, spawn, ros_node):
