@@ -14,7 +14,7 @@ from deploy_ros.model.messages import AckResult, CoilAction, ReleaseAction
 from deploy_ros.monitoring.monitor import MonitorConfig, MonitorVerdict
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.coil_mechanism import jam_extension
-from deploy_ros.nodes.common import finite_positive, string_list
+from deploy_ros.nodes.common import CLOCK_OFFSET_PARAMETER, finite_positive, string_list
 from deploy_ros.nodes.hairpin_actuator import faults_by_actuator
 from deploy_ros.nodes.monitor import config_parameters, gate_settled, nest
 from deploy_ros.security.auth import sign_command, verify_command
@@ -163,7 +163,7 @@ def configured_node(request, rclpy_default_context):
 def test_every_declared_parameter_is_in_the_class_docstring(configured_node):
     node_class, node = configured_node
     undocumented = [name for name in node._parameters
-                    if name not in BUILT_IN and not _documented(name, node_class.__doc__)]
+                    if name not in BUILT_IN + SHARED and not _documented(name, node_class.__doc__)]
     assert not undocumented, f"{node_class.__name__} docstring misses {undocumented}"
 
 
@@ -184,6 +184,8 @@ def test_every_topic_and_service_the_node_uses_is_in_the_class_docstring(configu
 
 BUILT_IN = ("use_sim_time", "start_type_description_service")
 """Parameters every rclpy node declares."""
+SHARED = (CLOCK_OFFSET_PARAMETER,)
+"""Parameters every deploy_ros node declares through a helper of nodes/common.py, documented there."""
 BUILT_IN_ENDPOINTS = ("/rosout", "/parameter_events")
 """Topics every rclpy node publishes."""
 BUILT_IN_SERVICES = ("describe_parameters", "get_parameter_types", "get_parameters", "list_parameters",

@@ -262,6 +262,10 @@ class InputRejections:
                                      + (f" (and {unlogged} more since the last report)" if unlogged else ""))
 
 
+CLOCK_OFFSET_PARAMETER = "test_clock_offset_s"
+"""TEST ONLY: NodeClock's offset of the node's ROS clock, s."""
+
+
 class NodeClock:
     """A node's two time bases (deploy_ros.model.timebase): `now()` is the Now the cores take.
 
@@ -279,6 +283,11 @@ class NodeClock:
     default, stops firing after a backward step of the system clock until the clock has caught
     up with the timer's next call time (rcl computes it on that clock; seen with libfaketime in
     test_system_clock_jump.py): after a 1 h step the sequencer would not tick for an hour.
+
+    TEST ONLY: parameter CLOCK_OFFSET_PARAMETER (double, 0.0, read-only) is added to every stamp
+    reading: the node then stamps and judges stamps as a host whose clock is that far ahead
+    would. Network namespaces on one machine share one clock; the multi-host test gives one
+    host an offset this way. A node with a non-zero offset warns at start; 0 on a real system.
     """
 
     def __init__(self, node):
@@ -286,10 +295,19 @@ class NodeClock:
         self.sim_time = bool(node.get_parameter("use_sim_time").value)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_sim = -math.inf
+        if not node.has_parameter(CLOCK_OFFSET_PARAMETER):
+            declare(node, CLOCK_OFFSET_PARAMETER, 0.0, "TEST ONLY: s added to this node's ROS clock (a host "
+                    "clock offset for a test of several hosts on one machine); 0 on a real system", read_only=True)
+        self.offset_s = value(node, CLOCK_OFFSET_PARAMETER)
+        if not math.isfinite(self.offset_s):
+            raise ValueError(f"parameter {CLOCK_OFFSET_PARAMETER} = {self.offset_s!r} must be finite")
+        if self.offset_s:
+            node.get_logger().warn(f"TEST ONLY: this node's ROS clock reads {self.offset_s:+.3f} s off the "
+                                   f"system clock ({CLOCK_OFFSET_PARAMETER})")
 
     def stamp(self) -> float:
         """The ROS clock, s: stamps out, and what stamps in are compared to."""
-        return nanoseconds_to_seconds(self._node.get_clock().now().nanoseconds)
+        return nanoseconds_to_seconds(self._node.get_clock().now().nanoseconds) + self.offset_s
 
     def steady(self) -> float:
         """The steady clock, s: timeouts, deadlines, windows, liveness."""
