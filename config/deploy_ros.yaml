@@ -19,7 +19,7 @@ launcher:
     rest_timeout_s: 5.0       # a run that did not deploy: wait this long for the coil to come to rest
                               # (its STOP carried out) before the nodes are stopped (0 = do not wait)
     step_mode: false
-    authenticate: true        # a fresh HMAC-SHA256 key per run for sequencer, actuators and coil
+    authenticate: true        # a fresh keystore per run: an Ed25519 key per sender (docs/security.md)
     # Which machine runs what (README "Across machines"): host name: its nodes, and `launcher` on the
     # host that runs the deployment (sends the goal, holds the operator key). Unset: everything on
     # one host, "local". Across three machines:
