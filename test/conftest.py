@@ -126,6 +126,18 @@ def pytest_runtest_makereport(item, call):
     setattr(item, f"rep_{report.when}", report)
 
 
+def wait_until(predicate, timeout: float, what: str, pause=lambda: time.sleep(0.1)):
+    """predicate()'s first truthy value, pause() between tries; fail naming `what` after `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        pause()
+
+
 class RosNode:
     """An rclpy node in its own context with a single-threaded executor, for a test."""
 
@@ -144,14 +156,7 @@ class RosNode:
 
     def spin_until(self, predicate, timeout: float, what: str):
         """Spin until predicate() is truthy and return its value; fail after `timeout` s."""
-        deadline = time.monotonic() + timeout
-        while True:
-            value = predicate()
-            if value:
-                return value
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.05)
+        return wait_until(predicate, timeout, what, lambda: self.executor.spin_once(timeout_sec=0.05))
 
     def wait_future(self, future, timeout: float, what: str):
         """Spin until `future` is done and return its result; fail after `timeout` s."""

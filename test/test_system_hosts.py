@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import next_domain_id, ros_env
+from conftest import next_domain_id, ros_env, wait_until
 from host_network import host_network
 from system_harness import ALL_ACTUATORS, DEPLOY_ROS, THREE_HOSTS, system_config
 
@@ -50,18 +50,6 @@ def new_text(path_or_child, start: int) -> str:
     """What a log (a Child, or a file) holds beyond its first `start` characters."""
     text = path_or_child.output() if hasattr(path_or_child, "output") else Path(path_or_child).read_text()
     return text[start:]
-
-
-def wait_for(what: str, predicate, timeout: float, interval: float = 0.1):
-    """predicate()'s first truthy value, polled until `timeout` s; fail naming `what`."""
-    deadline = time.monotonic() + timeout
-    while True:
-        found = predicate()
-        if found:
-            return found
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-        time.sleep(interval)
 
 
 # ------------------------------------------------------------------ clocks
@@ -120,14 +108,14 @@ def test_a_sensor_clock_ahead_within_the_tolerance_is_accepted_and_beyond_it_ref
             logged = len(manager.output())
             simulator = start("actuators", [*commands["structure_simulator"], "-p",
                                             f"{CLOCK_OFFSET_PARAMETER}:={offset_s}"], f"structure_simulator_{offset_s}")
-            wait_for(f"the manager ACTIVE with the simulator {offset_s:+g} s ahead",
-                     lambda: re.search(r"active: .* ACTIVE", new_text(manager, logged)), 60)
+            wait_until(lambda: re.search(r"active: .* ACTIVE", new_text(manager, logged)), 60,
+                       f"the manager ACTIVE with the simulator {offset_s:+g} s ahead")
             active_at = time.monotonic()
             expected = {"accepted": lambda r: r["level"] == 0,
                         "not aligned": lambda r: "newest measurement aligned with the expected" in r["summary"],
                         "refused": lambda r: r["level"] == 3 and refusals(active_at)}[outcome]
-            first = wait_for(f"the monitor's verdict with the sensor {offset_s:+g} s ahead",
-                             lambda: verdicts(active_at, expected), 15)[0]
+            first = wait_until(lambda: verdicts(active_at, expected), 15,
+                               f"the monitor's verdict with the sensor {offset_s:+g} s ahead")[0]
             time.sleep(3.0)  # a window of verdicts with this clock
             window = verdicts(first["t"])
             assert len(window) >= 20, window  # 10 Hz
@@ -245,9 +233,9 @@ def test_a_host_cut_off_goes_silent_and_is_heard_again_once_its_link_is_back(net
     logged = len(monitor.read_text())
     network.cut("actuators")
     try:
-        wait_for("the flight monitor STALE", lambda: re.search(r"verdict STALE: newest measurement",
-                                                               new_text(monitor, logged)), 20)
+        wait_until(lambda: re.search(r"verdict STALE: newest measurement", new_text(monitor, logged)), 20,
+                   "the flight monitor STALE")
         logged = len(monitor.read_text())
     finally:
         network.restore("actuators")
-    wait_for("the flight monitor judging again", lambda: re.search(r"verdict OK", new_text(monitor, logged)), 30)
+    wait_until(lambda: re.search(r"verdict OK", new_text(monitor, logged)), 30, "the flight monitor judging again")
