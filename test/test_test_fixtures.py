@@ -91,3 +91,55 @@ def test_children_die_with_the_test_process(tmp_path):
     finally:
         parent.kill()
         parent.wait()
+
+
+def test_the_host_network_fails_naming_what_the_machine_lacks_unless_told_to_skip(monkeypatch):
+    import shutil
+
+    import host_network
+
+    monkeypatch.setattr(os, "geteuid", lambda: 1000)
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    reason = host_network.missing_capability()
+    assert reason.startswith("root") and "the `ip` command (iproute2)" in reason
+    monkeypatch.delenv(host_network.SKIP_VARIABLE, raising=False)
+    with pytest.raises(pytest.fail.Exception, match=f"needs network namespaces: root .*set {host_network.SKIP_VARIABLE}=1"):
+        with host_network.host_network(["a", "b"]):
+            pass
+    monkeypatch.setenv(host_network.SKIP_VARIABLE, "1")
+    with pytest.raises(pytest.skip.Exception, match="needs network namespaces: root"):
+        with host_network.host_network(["a", "b"]):
+            pass
+
+
+def test_the_host_network_joins_its_hosts_only_to_each_other_and_leaves_nothing_behind():
+    """Each host reaches the others over the bridge and has no other route; a cut host reaches
+    none; closing deletes every namespace."""
+    import host_network
+
+    with host_network.host_network(["a", "b"]) as network:
+        def ping(host: str, address: str) -> bool:
+            """Whether `host` reaches `address`: a TCP connect to a closed port is refused (an
+            answer) when it does, and times out or is unreachable when it does not."""
+            probe = ("import socket, sys\n"
+                     "try:\n    socket.create_connection((sys.argv[1], 9), timeout=1.0)\n"
+                     "except ConnectionRefusedError:\n    sys.exit(0)\n"
+                     "except OSError:\n    sys.exit(1)\n")
+            return subprocess.run(network.command(host, [sys.executable, "-c", probe, address]),
+                                  capture_output=True, timeout=10).returncode == 0
+
+        routes = subprocess.run(network.command("a", ["ip", "route"]), capture_output=True, text=True,
+                                timeout=10).stdout
+        assert "default" not in routes and host_network.SUBNET in routes
+        assert ping("a", network.addresses["b"])
+        machine = subprocess.run(["ip", "-4", "-o", "addr", "show", "scope", "global"], capture_output=True,
+                                 text=True, timeout=10).stdout.split()
+        own = [word.split("/")[0] for before, word in zip(machine, machine[1:]) if before == "inet"]
+        assert not [address for address in own if ping("a", address)]  # the machine's own network: no way there
+        network.cut("b")
+        assert not ping("a", network.addresses["b"])
+        network.restore("b")
+        assert ping("a", network.addresses["b"])
+        made = list(network.namespaces.values()) + [network.switch]
+    listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, timeout=10).stdout
+    assert not [name for name in made if name in listed.split()]
