@@ -7,16 +7,28 @@
     structure:
       # Number of square loops; every per-square list below has this many entries.
       n_squares: 3
-      # L1 of each square loop. Outer 1.7 m: paper. Inner squares: nominal, contiguous loops of
-      # width b (L2 of square k+1 = L1 of square k), leaving a 0.5 m central opening.
-      longer_longeron_m: [0.9, 1.3, 1.7]
+      # L1 of each square loop. Outer 1.7 m: paper. Inner squares: nominal, 45 mm apart (the gap
+      # between the L1 longeron of square k and the L2 longeron of square k+1 when flat), a
+      # design choice of ours: the paper gives no spacing. A structure must lie flat: the gap must
+      # hold both longerons' flange reach (2 x 14.3 mm nominal, up to 2 x 18.6 mm over the TRAC
+      # section's range), and with the hairpin folds as far out as they go unbent the folded
+      # next square's wall stands a half fold arc (3.9 mm, up to 6.0 mm) inside its flat edge.
+      # 45 mm clears release 1 over the whole range of both (docs/kinematics.md); the paper's
+      # tighter prototype is config/prototype_1p7m_tight.yaml.
+      longer_longeron_m: [0.72, 1.21, 1.7]
       # b, strip width (= folded height). Nominal.
       strip_width_m: [0.2, 0.2, 0.2]
+      # TRAC longeron section: developed length and subtended angle of each flange (nominal, as the
+      # dynamics' laminate; ranges in docs/kinematics.md). They give the flanges' reach from the
+      # longeron's line (chord, 14.3 mm) and the length of strip a fold takes (R x 45 deg, 7.9 mm).
+      flange_arc_length_m: 0.016
+      flange_subtended_angle_rad: 1.6
       # Constrained (hairpin) fold of each square, normalized as in the paper's Fig. 11:
-      # 0 = strip centre, 1 = tip of the shorter longeron (L2/2). The placement `deploy-ros plan`
-      # chooses: as far out as the admissible region allows (smallest envelope and connector
-      # distances) without the fold crossing, and bending, the diagonal batten.
-      fold_location: [1.0, 1.0, 1.0]
+      # 0 = strip centre, 1 = tip of the shorter longeron (L2/2); beyond 1 the fold crosses the
+      # diagonal batten and bends it. The placement `deploy-ros plan` makes: as far out as the
+      # fold goes with its whole arc on the L2 longeron (centre half an arc inside the tip), so
+      # that no batten bends (smallest envelope and connector distances).
+      fold_location: [0.97545, 0.9903, 0.99395]
       # Optional inner folds released in an earlier step (partial deployment); < 0 = none.
       inner_fold_location: [-1.0, -1.0, -1.0]
       # j_s, distance between the two strip-cord connectors on each diagonal batten. Nominal:
@@ -35,8 +47,9 @@
       cord_tolerance_m: 0.01
       # Squares one release may free at once; more is an uncontrolled deployment.
       max_squares_per_release: 2
-      # TRAC longeron flange width, for the flange-clearance check.
-      flange_width_m: 0.01
+      # Safety factor on the longerons' peak fold moment against the moment a bent diagonal
+      # batten puts on them (buckling of the strips, paper Sec. V). Nominal.
+      batten_moment_safety_factor: 1.5
       # The sequence file it writes.
       sequence_id: sspp-1p7m-3sq
       uncoil_rate_rad_s: 0.5

@@ -88,7 +88,9 @@ def test_cords_have_their_flat_lengths():
     od, jd = cord_lengths(MODULE)
     sq1 = MODULE.squares[0]
     assert od == pytest.approx(np.hypot(np.sqrt(2) * (sq1.L1 - 2 * sq1.b) / 2, MODULE.attachment_height))
-    assert jd == pytest.approx(np.sqrt(2) * 0.2 - MODULE.joint_spacing)
+    gaps = [(MODULE.squares[k + 1].geometry.L2 - MODULE.squares[k].L1) / 2 for k in range(MODULE.n - 1)]
+    # Flat, neighbouring diagonal battens lie on one line, one strip width plus the gap apart.
+    assert jd == pytest.approx(np.sqrt(2) * (0.2 + np.array(gaps)) - MODULE.joint_spacing)
 
 
 @pytest.mark.parametrize("groups, message", [
@@ -102,7 +104,8 @@ def test_bad_schemes_are_refused(groups, message):
 
 
 def test_partial_release_of_an_inner_fold_then_full_release():
-    squares = (SquareLoop(0.9, 0.2, 0.2, d_inner=0.05),) + MODULE.squares[1:]
+    inner = MODULE.squares[0]
+    squares = (replace(inner, d_inner=0.05),) + MODULE.squares[1:]
     module = replace(MODULE, squares=squares)
     scheme = (ReleaseStep(full=frozenset(), partial=frozenset({1})),
               ReleaseStep(full=frozenset({1})), ReleaseStep(full=frozenset({2, 3})))
@@ -115,6 +118,8 @@ def test_partial_release_of_an_inner_fold_then_full_release():
         module.check_scheme(scheme[1:])
 
 
-def test_overlapping_squares_are_refused():
-    with pytest.raises(GeometryError, match="may not overlap"):
-        Module((SquareLoop(1.0, 0.2, 0.2), SquareLoop(1.2, 0.2, 0.3)), 0.1, 0.2)
+def test_squares_that_cannot_lie_flat_are_refused_with_the_overlap():
+    # Flat, square 1's L1 longeron and square 2's L2 longeron stand 10 mm apart; their flanges need 28.7 mm.
+    with pytest.raises(GeometryError, match=r"squares 1 and 2 overlap by 18\.7 mm when flat"):
+        Module((SquareLoop(1.0, 0.2, 0.2), SquareLoop(1.42, 0.2, 0.3)), 0.1, 0.2, MODULE.section)
+    assert MODULE.section.reach_m == pytest.approx(0.0143471, abs=1e-7)  # 2 R sin(alpha/2), R = 10 mm

@@ -22,9 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.structure import DEPLOYED, FOLDED, FULL, PARTIAL
-from .strip import (SQRT2, GeometryError, StripGeometry, StripState, full_from_phi, partial_from_theta)
+from .section import LongeronSection
+from .strip import (POINT_NAMES, SQRT2, GeometryError, StripGeometry, StripState, full_from_phi,
+                    partial_from_theta)
 
-_A, _C, _D, _F = 0, 2, 3, 5  # indices in POINT_NAMES
+_A, _C, _D, _E, _F = (POINT_NAMES.index(name) for name in "ACDEF")
+FLAT_ROUNDOFF_M = 1e-9
+"""An overlap this small in the flat module is floating point, not penetration."""
 
 
 @dataclass(frozen=True)
@@ -68,32 +72,54 @@ def scheme_from_groups(groups) -> tuple[ReleaseStep, ...]:
 
 @dataclass(frozen=True)
 class Module:
-    """N nested square loops (innermost first), connector spacing and cord attachment height.
+    """N nested square loops (innermost first), connector spacing, cord attachment height and
+    the longerons' cross-section.
 
     joint_spacing: j_s, distance between the two strip-cord connectors on each diagonal batten.
     attachment_height: z of the attachment point O on the central axis above the outer-edge
     plane (b = the top of the folded structure when all strips have width b).
+    A module must lie flat without penetration: flat, the L1 longeron of square k and the L2
+    longeron of square k+1 run side by side at the gap between the squares, which must hold the
+    reach of both longerons' flanges (deploy_ros.kinematics.section).
     """
 
     squares: tuple[SquareLoop, ...]
     joint_spacing: float
     attachment_height: float
+    section: LongeronSection
 
     def __post_init__(self):
         if not self.squares:
             raise GeometryError("a module needs at least one square loop")
         geoms = [sq.geometry for sq in self.squares]  # validates each strip
-        for k in range(1, len(geoms)):
-            if geoms[k].L2 < geoms[k - 1].L1 - 1e-12:
+        for k, overlap in enumerate(self.flat_overlaps_m):
+            if overlap > FLAT_ROUNDOFF_M:
+                gap = (geoms[k + 1].L2 - geoms[k].L1) / 2
                 raise GeometryError(
-                    f"square {k + 1}: L2 = {geoms[k].L2:g} m must be >= L1 of square {k} ({geoms[k - 1].L1:g} m): "
-                    "nested squares may not overlap")
+                    f"squares {k + 1} and {k + 2} overlap by {overlap * 1000:.1f} mm when flat: the L1 longeron of "
+                    f"square {k + 1} and the L2 longeron of square {k + 2} are {gap * 1000:.1f} mm apart, and their "
+                    f"flanges reach {self.section.reach_m * 1000:.1f} mm each (2 x reach needed): the structure "
+                    "cannot lie flat")
         b_min = min(g.b for g in geoms)
         if not 0 < self.joint_spacing < SQRT2 * b_min:
             raise GeometryError(
                 f"joint_spacing must be in (0, sqrt(2) b) = (0, {SQRT2 * b_min:g}) m, got {self.joint_spacing}")
+        for k, geom in enumerate(geoms):
+            inner_connector = (SQRT2 * geom.b - self.joint_spacing) / 2
+            if geom.batten_crossing >= inner_connector:
+                raise GeometryError(
+                    f"square {k + 1}: its fold crosses the diagonal batten {geom.batten_crossing * 1000:.1f} mm from "
+                    f"the L2 tip, at or past the inner strip-cord connector ({inner_connector * 1000:.1f} mm): "
+                    "a connector must stay on the diagonal plane")
         if not np.isfinite(self.attachment_height):
             raise GeometryError(f"attachment_height must be finite, got {self.attachment_height}")
+
+    @property
+    def flat_overlaps_m(self) -> np.ndarray:
+        """How far each pair of neighbouring squares' longerons overlap when flat (m; <= 0: clear), (N-1,)."""
+        geoms = [sq.geometry for sq in self.squares]
+        gaps = np.array([(geoms[k + 1].L2 - geoms[k].L1) / 2 for k in range(len(geoms) - 1)])
+        return 2 * self.section.reach_m - gaps
 
     @property
     def n(self) -> int:
@@ -245,13 +271,15 @@ def cord_attachment(module: Module) -> np.ndarray:
 
 
 def connectors(module: Module, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Inner (near D) and outer (near C) strip-cord connectors of every square, (..., N, 3)."""
-    c, d = points[..., _C, :], points[..., _D, :]
-    batten = c - d
-    length = np.linalg.norm(batten, axis=-1, keepdims=True)
-    unit = batten / length
-    inner = d + unit * (length - module.joint_spacing) / 2
-    outer = d + unit * (length + module.joint_spacing) / 2
+    """Inner (near D) and outer (near C) strip-cord connectors of every square, (..., N, 3): at
+    (batten length -/+ j_s) / 2 from D along the diagonal batten, which runs D-C, or D-E-C where
+    the fold crosses it (the connectors then lie on E-C, as Module requires)."""
+    crossing = np.array([sq.geometry.batten_crossing for sq in module.squares])
+    length = np.array([SQRT2 * sq.b for sq in module.squares])
+    start = np.where((crossing > 0)[:, None], points[..., _E, :], points[..., _D, :])
+    run = points[..., _C, :] - start
+    inner = start + run * ((length - module.joint_spacing) / 2 - crossing)[:, None] / (length - crossing)[:, None]
+    outer = start + run * ((length + module.joint_spacing) / 2 - crossing)[:, None] / (length - crossing)[:, None]
     return inner, outer
 
 

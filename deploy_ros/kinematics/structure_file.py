@@ -8,11 +8,13 @@ import yaml
 from deploy_ros.model.files import config_path
 
 from .module import Module, ReleaseStep, SquareLoop, scheme_from_groups
+from .section import LongeronSection
 from .strip import GeometryError
 
 DEFAULT_STRUCTURE = config_path("prototype_1p7m.yaml")
 
 _LIST_KEYS = ("longer_longeron_m", "strip_width_m", "fold_location", "inner_fold_location")
+_SECTION_KEYS = ("flange_arc_length_m", "flange_subtended_angle_rad")
 
 
 def structure_parameters(path: str | Path) -> dict:
@@ -35,7 +37,8 @@ def structure_section(path: str | Path) -> dict:
 
 def module_from_parameters(params: dict) -> Module:
     """Build and validate a Module from `structure.*` parameters (see config/prototype_1p7m.yaml)."""
-    missing = [k for k in (*_LIST_KEYS[:3], "joint_spacing_m", "attachment_height_m") if k not in params]
+    missing = [k for k in (*_LIST_KEYS[:3], "joint_spacing_m", "attachment_height_m", *_SECTION_KEYS)
+               if k not in params]
     if missing:
         raise GeometryError(f"structure parameters missing: {', '.join(missing)}")
     lists = {k: [float(v) for v in params.get(k, [])] for k in _LIST_KEYS}
@@ -54,12 +57,14 @@ def module_from_parameters(params: dict) -> Module:
         for key, frac in (("fold_location", lists["fold_location"][k]), ("inner_fold_location", inner[k])):
             if key == "inner_fold_location" and frac < 0:
                 continue
-            if not 0 <= frac <= 1:
-                raise GeometryError(f"structure.{key}[{k}] must be in [0, 1] (0 = centre, 1 = tip of L2), got {frac}")
+            if not frac >= 0:
+                raise GeometryError(f"structure.{key}[{k}] must be >= 0 (0 = centre, 1 = tip of L2; beyond 1 the "
+                                    f"fold crosses the diagonal batten), got {frac}")
         half_l2 = (L1 - 2 * b) / 2
         d_inner = None if inner[k] < 0 else inner[k] * half_l2
         squares.append(SquareLoop(L1, b, lists["fold_location"][k] * half_l2, d_inner))
-    return Module(tuple(squares), float(params["joint_spacing_m"]), float(params["attachment_height_m"]))
+    section = LongeronSection(*(params[key] for key in _SECTION_KEYS))
+    return Module(tuple(squares), float(params["joint_spacing_m"]), float(params["attachment_height_m"]), section)
 
 
 def parse_scheme(text: str, n_squares: int | None = None) -> tuple[ReleaseStep, ...]:

@@ -12,13 +12,14 @@ class PlanningLimits:
     """envelope_height_m: clearance of the deployment mechanism for the unfolding structure.
     cord_tolerance_m: how far a cord may be stretched beyond its flat length (cord and connector
     compliance). max_squares_per_release: squares one release may free at once; more is an
-    uncontrolled deployment. flange_width_m: width of a TRAC longeron flange (clearance check).
+    uncontrolled deployment. batten_moment_safety_factor: how far below the longerons' peak fold
+    moment the moment of a bent diagonal batten must stay (deploy_ros.dynamics.batten).
     """
 
     envelope_height_m: float
     cord_tolerance_m: float
     max_squares_per_release: int
-    flange_width_m: float
+    batten_moment_safety_factor: float
 
     def __post_init__(self):
         for f in fields(self):
@@ -27,6 +28,9 @@ class PlanningLimits:
                 raise GeometryError(f"planning.{f.name} must be a finite number >= 0, got {value!r}")
         if self.max_squares_per_release < 1:
             raise GeometryError("planning.max_squares_per_release must be >= 1")
+        if self.batten_moment_safety_factor < 1:
+            raise GeometryError("planning.batten_moment_safety_factor must be >= 1, got "
+                                f"{self.batten_moment_safety_factor}")
 
     @classmethod
     def from_parameters(cls, params: dict) -> "PlanningLimits":
