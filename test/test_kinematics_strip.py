@@ -25,6 +25,49 @@ def random_geometries(n, seed=7):
 GEOMETRIES = list(random_geometries(60))
 
 
+def beyond_tip_geometries(n, seed=11):
+    """Strips whose outer fold crosses the diagonal batten, with and without an inner fold."""
+    rng = np.random.default_rng(seed)
+    for k in range(n):
+        L1 = rng.uniform(0.3, 3.0)
+        b = rng.uniform(0.02, 0.45) * L1
+        half_l2 = (L1 - 2 * b) / 2
+        d2 = half_l2 + rng.uniform(0.01, 0.99) * b
+        if k % 2:
+            yield ks.StripGeometry.with_single_fold(L1, b, d2)
+        else:
+            yield ks.StripGeometry(L1, b, rng.uniform(0, half_l2 * 0.99), d2)
+
+
+BEYOND_TIP = list(beyond_tip_geometries(20))
+
+
+@pytest.mark.parametrize("geom", BEYOND_TIP)
+def test_every_invariant_holds_with_the_fold_beyond_the_tip(geom):
+    """Beyond L2's tip the fold crosses the batten at E: its lengths, E and C on the diagonal
+    plane, L2 straight on the inner panel, panels flat; both phases, and they join."""
+    assert geom.beyond_tip
+    phi = np.linspace(0, np.pi / 2, 41)
+    states = [ks.full_from_phi(geom, phi)]
+    if not geom.single_fold:
+        states.append(ks.partial_from_theta(geom, np.linspace(np.pi / 4, np.pi / 2, 41)))
+        end, start = ks.partial_from_theta(geom, np.pi / 2), ks.full_from_phi(geom, np.pi / 2)
+        assert np.max(abs(end.points - start.points)) < TOL
+    for state in states:
+        worst = {name: float(np.max(abs(r))) for name, r in invariant_residuals(geom, state.points).items()}
+        assert max(worst.values()) < TOL * max(geom.L1, 1), worst
+
+
+def test_moving_the_fold_across_the_tip_is_continuous():
+    """At the tip the crossing E is at D from both sides: the two layouts meet."""
+    L1, b = 1.3, 0.2
+    tip = (L1 - 2 * b) / 2
+    phi = np.linspace(0, np.pi / 2, 17)
+    inside = ks.full_from_phi(ks.StripGeometry.with_single_fold(L1, b, tip * (1 - 1e-9)), phi).points
+    beyond = ks.full_from_phi(ks.StripGeometry.with_single_fold(L1, b, tip * (1 + 1e-9)), phi).points
+    assert np.max(abs(inside - beyond)) < 1e-8
+
+
 @pytest.mark.parametrize("geom", GEOMETRIES[:30])
 def test_every_invariant_holds_in_both_phases(geom):
     theta = np.linspace(np.pi / 4, np.pi / 2, 41)
@@ -132,7 +175,7 @@ def test_newton_on_the_papers_cd_equation_converges_only_linearly():
 @pytest.mark.parametrize("kwargs, param", [
     (dict(L1=1.0, b=0.6, d1=0.0, d2=0.1), "b"),
     (dict(L1=1.0, b=0.1, d1=0.3, d2=0.2), "d2"),
-    (dict(L1=1.0, b=0.1, d1=0.1, d2=0.45), "d2"),  # past L2/2: the fold would bend the batten
+    (dict(L1=1.0, b=0.1, d1=0.1, d2=0.5), "d2"),  # at L1/2: the fold would leave the strip
     (dict(L1=-1.0, b=0.1, d1=0.0, d2=0.1), "L1"),
     (dict(L1=float("nan"), b=0.1, d1=0.0, d2=0.1), "L1"),
     (dict(L1=1.0, b=0.1, d1=-0.01, d2=0.1), "d1"),

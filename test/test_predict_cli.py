@@ -53,7 +53,7 @@ def test_out_of_range_parameter_exits_2_naming_it(capsys, extra, param):
 
 @pytest.mark.parametrize("geometry, param", [
     (["--d1", "0.5", "--d2", "0.5"], "--d1"),
-    (["--d2", "0.7"], "--d2"),
+    (["--d2", "0.85"], "--d2"),  # at L1/2: the fold would leave the strip
     (["--b", "0.9"], "--b"),
     (["--L1", "inf"], "--L1"),
 ])

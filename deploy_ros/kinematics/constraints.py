@@ -34,8 +34,12 @@ def invariant_residuals(geom: StripGeometry, points: np.ndarray) -> dict[str, np
     """Every rigid-panel invariant as a residual that is 0 for a valid configuration (metres).
 
     Lengths of every longeron segment and batten, folds orthogonal to the longerons, symmetry
-    planes, flat rigid panels. Orthogonality and planarity residuals are scaled to metres.
+    planes, flat rigid panels. Orthogonality and planarity residuals are scaled to metres. With
+    the outer fold beyond L2's tip, E is where it crosses the diagonal batten (D-E-C) and the
+    whole L2 longeron lies on the panel inside the fold.
     """
+    if geom.beyond_tip:
+        return _beyond_tip_residuals(geom, points)
     A, B, C, D, E, F, Bp, Ep = (_p(points, n) for n in POINT_NAMES)
     s = geom.d2 - geom.d1
     res = {
@@ -49,10 +53,8 @@ def invariant_residuals(geom: StripGeometry, points: np.ndarray) -> dict[str, np
         "|AF| = b": _norm(F - A) - geom.b,
         "|B'E'| = b": _norm(Ep - Bp) - geom.b,
         "|BE| = b": _norm(E - B) - geom.b,
-        "y_A = y_F = 0": np.maximum(abs(A[..., 1]), abs(F[..., 1])),
-        "AB', FE' normal to y = 0": np.maximum(_norm((Bp - A) * [1, 0, 1]), _norm((Ep - F) * [1, 0, 1])),
+        **_symmetry_residuals(A, F, Bp, Ep),
         "C, D on y = x": np.maximum(abs(C[..., 0] - C[..., 1]), abs(D[..., 0] - D[..., 1])) / SQRT2,
-        "z_A = 0": abs(A[..., 2]),
     }
     fold_in = (Ep - Bp) / geom.b
     fold_out = (E - B) / geom.b
@@ -64,12 +66,48 @@ def invariant_residuals(geom: StripGeometry, points: np.ndarray) -> dict[str, np
         ("BE ⊥ ED", fold_out, D - E, geom.le),
     ):
         res[name] = _dot(fold, seg) if length > 0 else np.zeros(points.shape[:-2])
-    for name, (p, q, r, t) in (
-        ("ABEF flat", (A, Bp, Ep, F)),
-        ("B'BEE' flat", (Bp, B, E, Ep)),
-        ("BCDE flat", (B, C, D, E)),
-    ):
-        res[name] = _dot(q - p, np.cross(r - p, t - p)) / max(geom.L1, 1.0) ** 2
+    for name, corners in (("ABEF flat", (A, Bp, Ep, F)), ("B'BEE' flat", (Bp, B, E, Ep)), ("BCDE flat", (B, C, D, E))):
+        res[name] = _flatness(geom, *corners)
+    return res
+
+
+def _symmetry_residuals(A, F, Bp, l2_point) -> dict[str, np.ndarray]:
+    """A, F on the mid-plane, the longerons leaving it normal to it (to B' and to `l2_point` on L2), z_A = 0."""
+    return {"y_A = y_F = 0": np.maximum(abs(A[..., 1]), abs(F[..., 1])),
+            "AB', FE' normal to y = 0": np.maximum(_norm((Bp - A) * [1, 0, 1]), _norm((l2_point - F) * [1, 0, 1])),
+            "z_A = 0": abs(A[..., 2])}
+
+
+def _flatness(geom: StripGeometry, p, q, r, t) -> np.ndarray:
+    """How far four points are from one plane (scaled to metres)."""
+    return _dot(q - p, np.cross(r - p, t - p)) / max(geom.L1, 1.0) ** 2
+
+
+def _beyond_tip_residuals(geom: StripGeometry, points: np.ndarray) -> dict[str, np.ndarray]:
+    """The invariants of a strip whose outer fold crosses the diagonal batten (StripMembers BEYOND_TIP*)."""
+    A, B, C, D, E, F, Bp, Ep = (_p(points, n) for n in POINT_NAMES)
+    s, half_l2 = geom.d2 - geom.d1, geom.L2 / 2
+    inner_l2 = F if geom.single_fold else Ep  # where L2 leaves the panel that holds its tip
+    res = {
+        "|AB'| = d1": _norm(Bp - A) - geom.d1,
+        "|B'B| = d2 - d1": _norm(B - Bp) - s,
+        "|BC| = L1/2 - d2": _norm(C - B) - geom.lc,
+        "|BE| = L1/2 - d2 (fold line to the batten)": _norm(E - B) - geom.lc,
+        "|L2| to its tip": _norm(D - inner_l2) - (half_l2 if geom.single_fold else half_l2 - geom.d1),
+        "|DE| = batten to the fold": _norm(E - D) - geom.batten_crossing,
+        "|EC| = batten beyond the fold": _norm(C - E) - (SQRT2 * geom.b - geom.batten_crossing),
+        "|AF| = b": _norm(F - A) - geom.b,
+        **_symmetry_residuals(A, F, Bp, D if geom.single_fold else Ep),
+        "C, E on y = x": np.maximum(abs(C[..., 0] - C[..., 1]), abs(E[..., 0] - E[..., 1])) / SQRT2,
+        "BE ⊥ BC": _dot((E - B) / geom.lc, C - B),
+    }
+    if geom.single_fold:
+        res["ABEDF flat"] = np.maximum(abs(_flatness(geom, A, B, E, F)), abs(_flatness(geom, A, B, D, F)))
+    else:
+        res["|B'E'| = b"] = _norm(Ep - Bp) - geom.b
+        res["BE ⊥ B'B"] = _dot((E - B) / geom.lc, B - Bp)
+        res["AB'E'F flat"] = _flatness(geom, A, Bp, Ep, F)
+        res["B'BEDE' flat"] = np.maximum(abs(_flatness(geom, Bp, B, E, Ep)), abs(_flatness(geom, Bp, B, D, Ep)))
     return res
 
 
@@ -94,7 +132,7 @@ def _full_points(geom: StripGeometry, phi: np.ndarray, x: np.ndarray) -> np.ndar
     fold_axis = np.stack([-np.cos(phi), zero, np.sin(phi)], axis=-1)
     y_dir = np.broadcast_to(np.array([0.0, 1.0, 0.0]), phi.shape + (3,))
     # Build A..F with a placeholder end direction, then put C and D at the unknowns.
-    points = _assemble(xa, y_dir, geom.d1, geom.d2, fold_axis, geom.b, 0.0, 0.0, y_dir)
+    points = _assemble(xa, y_dir, fold_axis, y_dir, geom)
     points[..., _I["C"], :] = np.stack([xc, xc, zc], axis=-1)
     points[..., _I["D"], :] = np.stack([xd, xd, zd], axis=-1)
     return points

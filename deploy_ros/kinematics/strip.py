@@ -54,9 +54,13 @@ RANGE_ROUNDOFF = 1e-12
 class StripGeometry:
     """One trapezoidal strip: longer longeron L1, width b, fold distances d1 < d2 from the centre.
 
-    Admissible (the paper's Fig. 3 region): 0 <= d1 < d2 <= L2/2, so that both folds cross both
-    longerons orthogonally and neither crosses the diagonal batten. A strip held by one constraint
-    only (`single_fold`) has d1 = d2 and no partial phase.
+    The paper's admissible region (Fig. 3) is 0 <= d1 < d2 <= L2/2: both folds cross both
+    longerons orthogonally and neither crosses the diagonal batten. The outer fold may also lie
+    beyond the shorter longeron's tip, L2/2 < d2 < L1/2 (`beyond_tip`): it then crosses the L1
+    longeron and the diagonal batten, which bends there (deploy_ros.kinematics.batten), and the
+    whole L2 longeron stays on the inner side of the fold. The inner fold always crosses both
+    longerons (d1 < L2/2). A strip held by one constraint only (`single_fold`) has d1 = d2 and no
+    partial phase.
     """
 
     L1: float
@@ -67,7 +71,7 @@ class StripGeometry:
 
     @classmethod
     def with_single_fold(cls, L1: float, b: float, d: float) -> "StripGeometry":
-        """A strip whose only constrained fold is at d in [0, L2/2]."""
+        """A strip whose only constrained fold is at d in [0, L1/2)."""
         return cls(L1, b, d, d, single_fold=True)
 
     def __post_init__(self):
@@ -80,14 +84,15 @@ class StripGeometry:
         if not 0 < b < L1 / 2:
             raise GeometryError(f"b must be in (0, L1/2) = (0, {L1 / 2:g}) m so that L2 = L1 - 2b > 0, got {b}")
         half_l2 = (L1 - 2 * b) / 2 * (1 + RANGE_ROUNDOFF)  # a fold at the tip, up to roundoff
+        half_l1 = L1 / 2
         if self.single_fold:
-            if not (0 <= d2 <= half_l2 and d1 == d2):
-                raise GeometryError(f"the fold must be in [0, L2/2] = [0, {half_l2:g}] m, got {d2}")
+            if not (0 <= d2 < half_l1 and d1 == d2):
+                raise GeometryError(f"the fold must be in [0, L1/2) = [0, {half_l1:g}) m, got {d2}")
             return
         if not 0 <= d1 < half_l2:
             raise GeometryError(f"d1 must be in [0, L2/2) = [0, {half_l2:g}) m, got {d1}")
-        if not d1 < d2 <= half_l2:
-            raise GeometryError(f"d2 must be in (d1, L2/2] = ({d1:g}, {half_l2:g}] m, got {d2}")
+        if not d1 < d2 < half_l1:
+            raise GeometryError(f"d2 must be in (d1, L1/2) = ({d1:g}, {half_l1:g}) m, got {d2}")
 
     @property
     def L2(self) -> float:
@@ -101,8 +106,24 @@ class StripGeometry:
 
     @property
     def le(self) -> float:
-        """Length of the end segment ED of the L2 longeron."""
+        """Length of the end segment ED of the L2 longeron; negative when the fold lies beyond
+        L2's tip (by that much)."""
         return self.L2 / 2 - self.d2
+
+    @property
+    def beyond_tip(self) -> bool:
+        """Whether the outer fold crosses the diagonal batten instead of the L2 longeron."""
+        return self.le < -RANGE_ROUNDOFF * self.L1
+
+    @property
+    def fold_line_length(self) -> float:
+        """|BE|: b, or where the fold crosses the batten, the part of the width it still spans."""
+        return min(self.b, self.lc)
+
+    @property
+    def batten_crossing(self) -> float:
+        """Distance along the diagonal batten from D to where the outer fold crosses it (0 when it does not)."""
+        return SQRT2 * max(-self.le, 0.0)
 
     @property
     def flat_xc(self) -> float:
@@ -122,6 +143,62 @@ class StripGeometry:
 
 
 @dataclass(frozen=True)
+class StripMembers:
+    """The members of a half-strip between its key points: the longerons segment by segment (L1
+    then L2; a repeated point pads a segment that does not exist), the diagonal batten from D to C
+    in two segments (one zero-length unless the outer fold crosses it), and the flat panels as
+    polygons. Which points bound which member depends on where the outer fold lies."""
+
+    longerons: tuple[tuple[str, str], ...]
+    diagonal_batten: tuple[tuple[str, str], ...]
+    panels: tuple[tuple[str, ...], ...]
+
+    @property
+    def triangles(self) -> tuple[tuple[str, str, str], ...]:
+        """The panels as PANEL_TRIANGLES triangles (fans), padded by repeating the last one."""
+        fans = [(poly[0], poly[k], poly[k + 1]) for poly in self.panels for k in range(1, len(poly) - 1)]
+        return tuple(fans + [fans[-1]] * (PANEL_TRIANGLES - len(fans)))
+
+
+PANEL_TRIANGLES = 6
+"""Triangles every half-strip's panels are given as (the most any layout needs)."""
+INSIDE_TIP = StripMembers(
+    longerons=(("A", "B'"), ("B'", "B"), ("B", "C"), ("F", "E'"), ("E'", "E"), ("E", "D")),
+    diagonal_batten=(("D", "C"), ("C", "C")),
+    panels=(("A", "B'", "E'", "F"), ("B'", "B", "E", "E'"), ("B", "C", "D", "E")))
+"""The paper's admissible region: the outer fold BE crosses both longerons; the batten CD is on the end panel."""
+BEYOND_TIP = StripMembers(
+    longerons=(("A", "B'"), ("B'", "B"), ("B", "C"), ("F", "E'"), ("E'", "D"), ("D", "D")),
+    diagonal_batten=(("D", "E"), ("E", "C")),
+    panels=(("A", "B'", "E'", "F"), ("B'", "B", "E", "D", "E'"), ("B", "C", "E")))
+"""Outer fold beyond L2's tip, inner fold inside it: the batten bends at E, where the fold crosses it."""
+BEYOND_TIP_SINGLE_FOLD = StripMembers(
+    longerons=(("A", "B"), ("B", "B"), ("B", "C"), ("F", "D"), ("D", "D"), ("D", "D")),
+    diagonal_batten=(("D", "E"), ("E", "C")),
+    panels=(("A", "B", "E", "D", "F"), ("B", "C", "E")))
+"""The only fold beyond L2's tip: all of L2 lies on the panel ABEDF."""
+
+
+def strip_members(geom: StripGeometry) -> StripMembers:
+    """The member layout of a strip geometry."""
+    if not geom.beyond_tip:
+        return INSIDE_TIP
+    return BEYOND_TIP_SINGLE_FOLD if geom.single_fold else BEYOND_TIP
+
+
+def member_index(members, kind: str) -> np.ndarray:
+    """Indices into POINT_NAMES of one kind of member ("longerons", "diagonal_batten",
+    "triangles") of each square's layout in `members`: (squares, members, points per member)."""
+    return np.array([[[POINT_NAMES.index(name) for name in item] for item in getattr(layout, kind)]
+                     for layout in members])
+
+
+def gather(points: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """The points (..., N, 8, 3) of the members `index` (N, M, P) gives: (..., N, M, P, 3)."""
+    return points[..., np.arange(index.shape[0])[:, None, None], index, :]
+
+
+@dataclass(frozen=True)
 class StripState:
     """Configuration of one half-strip for an array of parameter values.
 
@@ -135,19 +212,26 @@ class StripState:
     size: np.ndarray
 
 
-def _assemble(xa, b_dir, d1, d2, fold_axis, b, lc, le, t_end):
-    """Key points from x_A, the B'B direction, the fold axis (unit, from B to E) and the end-panel direction."""
+def _assemble(xa, b_dir, fold_axis, t_end, geom: StripGeometry):
+    """Key points from x_A, the B'B direction, the fold axis (unit, from B towards the L2 side)
+    and the end panel's longeron direction. The fold line BE ends on L2 or, beyond L2's tip, on
+    the diagonal batten (E is that crossing; D, L2's tip, then stays on the inner panel)."""
     shape = np.shape(xa)
     zero = np.zeros(shape)
+    d1, d2, b = geom.d1, geom.d2, geom.b
     a = np.stack([xa, zero, zero], axis=-1)
     b_prime = np.stack([xa, np.full(shape, d1), zero], axis=-1)
     b_pt = b_prime + (d2 - d1) * b_dir
-    offset = b * fold_axis
-    c = b_pt + lc * t_end
-    e = b_pt + offset
-    d = e + le * t_end
-    points = np.stack([a, b_pt, c, d, e, a + offset, b_prime, b_prime + offset], axis=-2)
-    return points
+    c = b_pt + geom.lc * t_end
+    e = b_pt + geom.fold_line_length * fold_axis
+    l2_at_d1 = b_prime + b * fold_axis
+    if geom.beyond_tip:
+        d = l2_at_d1 + (geom.L2 / 2 - d1) * b_dir
+        e_prime = e if geom.single_fold else l2_at_d1
+    else:
+        d = e + geom.le * t_end
+        e_prime = l2_at_d1
+    return np.stack([a, b_pt, c, d, e, a + b * fold_axis, b_prime, e_prime], axis=-2)
 
 
 def _check_range(name: str, values: np.ndarray, low: float, high: float, unit: str) -> np.ndarray:
@@ -173,7 +257,7 @@ def partial_from_theta(geom: StripGeometry, theta) -> StripState:
     b_dir = np.stack([cos_t, sin_t, np.zeros(shape)], axis=-1)
     up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), shape + (3,))
     diag = np.broadcast_to(np.array([1.0, 1.0, 0.0]) / SQRT2, shape + (3,))
-    points = _assemble(xa, b_dir, geom.d1, geom.d2, up, geom.b, geom.lc, geom.le, diag)
+    points = _assemble(xa, b_dir, up, diag, geom)
     size = (geom.d1 + s * sin_t + geom.lc / SQRT2) / geom.flat_xc
     return StripState(points, np.pi / 2 + theta, 1.25 * np.pi - theta, np.full(shape, np.pi / 2), size)
 
@@ -214,7 +298,7 @@ def _full(geom: StripGeometry, phi: np.ndarray, psi: np.ndarray) -> StripState:
     y_dir = np.broadcast_to(np.array([0.0, 1.0, 0.0]), shape + (3,))
     fold_axis = np.stack([-cos_f, zero, sin_f], axis=-1)
     t_end = np.stack([sin_p * sin_f, cos_p, sin_p * cos_f], axis=-1)
-    points = _assemble(xa, y_dir, geom.d1, geom.d2, fold_axis, geom.b, geom.lc, geom.le, t_end)
+    points = _assemble(xa, y_dir, fold_axis, t_end, geom)
     size = (geom.d2 + geom.lc * cos_p) / geom.flat_xc
     return StripState(points, np.full(shape, np.pi), np.pi - psi, phi, size)
 
