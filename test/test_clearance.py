@@ -1,21 +1,43 @@
-"""Non-penetration: the strips of neighbouring squares keep the flange width apart along every step."""
+"""Non-penetration: the strips of neighbouring squares keep their longerons' flanges apart along
+every step, a structure that cannot lie flat is refused, and a jammed step is found where it jams."""
 import numpy as np
 import pytest
 
-from deploy_ros.kinematics.clearance import (point_triangle_distance, segment_segment_distance,
-                                             segment_triangle_distance, sequence_clearance,
-                                             square_pair_distances, wedge_violation)
-from deploy_ros.kinematics.structure_file import load_structure, structure_section
+from deploy_ros.cli.main import main
+from deploy_ros.kinematics.clearance import (contact_progress, point_triangle_distance, segment_segment_distance,
+                                             segment_triangle_distance, sequence_clearance, square_pair_margins,
+                                             wedge_violation)
+from deploy_ros.kinematics.strip import GeometryError
+from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.model.structure import ARMS
-from deploy_ros.planning.placement import with_gap
+from deploy_ros.planning.placement import with_set_fold
 from deploy_ros.prediction.timeline import DeploymentTimeline, StepProgress
 from deploy_ros.prediction.stream import PredictionStream
 from deploy_ros.sequencing.sequence import load_sequence
 
 MODULE, SCHEME = load_structure("config/prototype_1p7m.yaml")
-FLANGE = structure_section("config/prototype_1p7m.yaml")["planning"]["flange_width_m"]
+TIGHT, _ = load_structure("config/prototype_1p7m_tight.yaml")
+CONTIGUOUS = "test/data/contiguous_1p7m.yaml"
+REACH = MODULE.section.reach_m
+HALF_ARC = MODULE.section.star_fold_arc_m / 2
 STEPS = load_sequence("config/sequence_default.yaml").steps
 TAU = np.linspace(0.0, 1.0, 32 * ARMS)
+
+
+def gap(module, k=0):
+    """Flat gap between square k+1's L1 longeron and square k+2's L2 longeron (m)."""
+    return (module.squares[k + 1].geometry.L2 - module.squares[k].L1) / 2
+
+
+def wall_margin(module):
+    """Square 1 flat against square 2's folded wall (at square 2's fold): their distance less both flanges."""
+    return module.squares[1].d_outer - module.squares[0].L1 / 2 - 2 * REACH
+
+
+def test_the_configured_hairpins_sit_half_a_fold_arc_inside_the_tips():
+    for module in (MODULE, TIGHT):
+        for square in module.squares:
+            assert square.d_outer == pytest.approx(square.geometry.L2 / 2 - HALF_ARC, abs=1e-5)  # config rounding
 
 
 def _sampled(p0, p1, a, b, c, n=120):
@@ -61,29 +83,63 @@ def _streamed_margins(module):
                                                        taus)).points
                 for taus in TAU.reshape(-1, ARMS)])
         assert wedge_violation(points) < 1e-9  # the mirror images are then never closer
-        margins[step.id] = square_pair_distances(points)[0] - FLANGE
+        margins[step.id] = square_pair_margins(module, points)[0]
     return margins
 
 
-def test_contiguous_squares_touch_only_where_their_edges_coincide():
+def test_a_structure_that_cannot_lie_flat_is_refused_by_every_reader(capsys):
+    """The contiguous squares the project once shipped put neighbouring longerons on one line."""
+    with pytest.raises(GeometryError, match=r"squares 1 and 2 overlap by 28\.7 mm when flat"):
+        load_structure(CONTIGUOUS)
+    for command in (["plan", CONTIGUOUS], ["figures", "/tmp/unused-figures", "--structure", CONTIGUOUS]):
+        assert main(command) == 2
+        assert "squares 1 and 2 overlap by 28.7 mm when flat" in capsys.readouterr().err
+
+
+def test_the_flat_module_keeps_the_gap_less_both_flanges():
+    flat = sequence_clearance(MODULE, SCHEME, samples_per_step=5)
+    at_flat = flat.margin[-1]
+    assert at_flat[flat.pairs.index((1, 2))] == pytest.approx(gap(MODULE, 0) - 2 * REACH, abs=1e-9)
+    assert at_flat[flat.pairs.index((2, 3))] == pytest.approx(gap(MODULE, 1) - 2 * REACH, abs=1e-9)
+
+
+def test_every_streamed_configuration_of_the_default_structure_is_clear():
     margins = _streamed_margins(MODULE)
-    assert margins["uncoil"].min() > 0.04  # the star: 48.6 mm between neighbours
-    release1 = margins["release_set1"]
-    # Square 1 reaches square 2's folded wall half way through its release and stays on it.
-    crossing = TAU[np.argmax(release1[:, 0] < 0)]
-    assert 0.45 < crossing < 0.6 and release1[-1, 0] == pytest.approx(-FLANGE)
-    assert release1[:, 1:].min() > 0.04  # squares 2 and 3 held apart
-    assert margins["tension"][0] == pytest.approx([-FLANGE, 0.2 - FLANGE, -FLANGE])  # flat: shared edges
-
-
-def test_a_gap_of_two_flange_widths_keeps_every_streamed_configuration_clear():
-    margins = _streamed_margins(with_gap(MODULE, 2 * FLANGE))
     least = min(m.min() for m in margins.values())
-    assert least == pytest.approx(FLANGE, abs=1e-9)  # gap less flange width, at the flat latch
+    # Tightest where square 1 lies flat against square 2's folded wall, which stands half a fold
+    # arc inside square 2's flat L2 edge: the gap less both flanges less that half arc.
+    assert least == pytest.approx(wall_margin(MODULE), abs=1e-9)
+    assert least == pytest.approx(gap(MODULE) - 2 * REACH - HALF_ARC, abs=1e-5)  # 12.4 mm
+    assert margins["release_set1"][-1, 0] == pytest.approx(least, abs=1e-6)
+
+
+def test_with_the_fold_at_the_tip_the_end_of_release_1_is_the_flat_layout():
+    """Why no structure that lies flat reproduces the paper's interference with its hairpin
+    folds exactly at the L2 tips: square 1 then ends release 1 where it lies flat."""
+    at_tip = with_set_fold(TIGHT, [2, 3], 1.0)
+    clearance = sequence_clearance(at_tip, SCHEME, samples_per_step=33)
+    assert clearance.step_pair_least(0)[0] == pytest.approx(gap(TIGHT) - 2 * REACH, abs=1e-9)
+
+
+def test_the_tight_prototype_jams_in_release_1_where_square_1_meets_square_2s_wall():
+    clearance = sequence_clearance(TIGHT, SCHEME, samples_per_step=65)
+    assert clearance.step_pair_least(0)[0] == pytest.approx(wall_margin(TIGHT), abs=1e-9)
+    assert clearance.step_pair_least(0)[0] == pytest.approx(-0.0026, abs=1e-4)
+    at = contact_progress(TIGHT, SCHEME, 0)
+    assert 0.8 < at < 0.95  # the last tenth of the strip's rotation is blocked
+    margins, pairs = square_pair_margins(TIGHT, TIGHT_STATE(at))
+    assert margins[pairs.index((1, 2))] == pytest.approx(0.0, abs=1e-6)
+    assert contact_progress(TIGHT, SCHEME, 1) is None  # release 2 draws square 2 away from square 1
+    assert [contact_progress(MODULE, SCHEME, j) for j in range(2)] == [None, None]
+
+
+def TIGHT_STATE(progress):
+    from deploy_ros.kinematics.module import module_state
+    return module_state(TIGHT, SCHEME, 0, progress).points
 
 
 def test_sequence_clearance_matches_the_streamed_path():
-    wide = with_gap(MODULE, 2 * FLANGE)
-    clearance = sequence_clearance(wide, SCHEME, FLANGE, samples_per_step=33)
-    assert clearance.least == pytest.approx(FLANGE, abs=1e-9)
-    assert clearance.step_least(0) == pytest.approx(FLANGE, abs=1e-9)  # square 1 flat next to folded square 2
+    clearance = sequence_clearance(MODULE, SCHEME, samples_per_step=33)
+    streamed = _streamed_margins(MODULE)
+    assert clearance.least == pytest.approx(min(m.min() for m in streamed.values()), abs=1e-6)
+    assert clearance.step_least(0) == pytest.approx(streamed["release_set1"].min(), abs=1e-6)

@@ -1,9 +1,11 @@
-"""Non-penetration of the strips: how close each longeron of one square comes to another square's strip.
+"""Non-penetration of the strips: how close each longeron of one square comes to another square.
 
-The rigid-panel model treats the shells as surfaces; a TRAC longeron's flanges stand out of them
-by up to their width w, pointing to whichever side. So a configuration is free of interference
-when every longeron segment of one square keeps at least w from every panel of every other
-square (the panel's edges are longerons and battens): the margin is that distance less w.
+The rigid-panel model puts each TRAC longeron on one line; its flanges reach up to c (the
+section's chord, deploy_ros.kinematics.section) from that line, pointing to whichever side. So a
+configuration is free of interference when every longeron of one square keeps 2c from every
+longeron of another (both flanges) and c from every panel of another (a sheet of negligible
+thickness, bounded by longerons and battens). The margin is the least of those distances less
+what they need; it bottoms out at -2c when longerons touch or cross (distance cannot measure depth).
 
 Only the half-strips of one arm's frame are compared (the wedge 0 <= y <= x). Their mirror
 images across y = 0 (the other half of the strip) and y = x (the neighbouring quadrant's strip)
@@ -18,14 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .module import Module, module_state
-from .strip import POINT_NAMES
+from .strip import gather, member_index, strip_members
 
-_IDX = {name: i for i, name in enumerate(POINT_NAMES)}
-LONGERON_SEGMENTS = (("A", "B'"), ("B'", "B"), ("B", "C"), ("F", "E'"), ("E'", "E"), ("E", "D"))
-"""The L1 longeron A-B'-B-C and the L2 longeron F-E'-E-D, segment by segment."""
-PANEL_TRIANGLES = (("A", "B'", "E'"), ("A", "E'", "F"), ("B'", "B", "E"), ("B'", "E", "E'"),
-                   ("B", "C", "D"), ("B", "D", "E"))
-"""The three flat panels of a half-strip (ABEF's two parts and the end panel), two triangles each."""
 _EPS = 1e-15
 
 
@@ -90,22 +86,32 @@ def segment_triangle_distance(p0, p1, a, b, c) -> np.ndarray:
     return np.where(pierced, 0.0, least)
 
 
-def _pick(points: np.ndarray, names) -> list[np.ndarray]:
-    """The named key points of every square: one array (..., N, items, 3) per column of `names`."""
-    return [points[..., [_IDX[row[k]] for row in names], :] for k in range(len(names[0]))]
+def _members(module: Module):
+    """(longeron segments (N, 6, 2), panel triangles (N, 6, 3)) of every square's layout."""
+    layouts = [strip_members(sq.geometry) for sq in module.squares]
+    return member_index(layouts, "longerons"), member_index(layouts, "triangles")
 
 
-def square_pair_distances(points: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]]]:
-    """Least longeron-to-strip distance between every two squares of module points (..., N, 8, 3):
-    (distances (..., pairs), the pairs (i, j) of 1-based squares, i < j)."""
+def square_pair_margins(module: Module, points: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Least clearance margin between every two squares of module points (..., N, 8, 3): the
+    longeron-longeron distance less 2c and the longeron-panel distance less c, whichever is
+    least, both ways round: (margins (..., pairs), the pairs (i, j) of 1-based squares, i < j)."""
     n = points.shape[-3]
+    reach = module.section.reach_m
+    segments, triangles = _members(module)
+    seg, tri = gather(points, segments), gather(points, triangles)  # (..., N, 6, 2, 3), (..., N, 6, 3, 3)
     rows, cols = np.triu_indices(n, k=1)
     movers, targets = np.concatenate([rows, cols]), np.concatenate([cols, rows])  # both ways round
-    p0, p1 = (s[..., movers, :, None, :] for s in _pick(points, LONGERON_SEGMENTS))
-    a, b, c = (t[..., targets, None, :, :] for t in _pick(points, PANEL_TRIANGLES))
-    least = segment_triangle_distance(p0, p1, a, b, c).min(axis=(-1, -2))  # (..., 2 pairs)
-    distances = np.minimum(least[..., :rows.size], least[..., rows.size:])
-    return distances, [(int(i) + 1, int(j) + 1) for i, j in zip(rows, cols)]
+    ends = [seg[..., k, :] for k in range(2)]  # each (..., N, 6, 3)
+    corners = [tri[..., k, :] for k in range(3)]
+    p0, p1 = (end[..., movers, :, None, :] for end in ends)  # (..., pairs, 6, 1, 3)
+    q0, q1 = (end[..., targets, None, :, :] for end in ends)  # (..., pairs, 1, 6, 3)
+    a, b, c = (corner[..., targets, None, :, :] for corner in corners)
+    to_longerons = segment_segment_distance(p0, p1, q0, q1).min(axis=(-1, -2)) - 2 * reach
+    to_panels = segment_triangle_distance(p0, p1, a, b, c).min(axis=(-1, -2)) - reach
+    least = np.minimum(to_longerons, to_panels)
+    margins = np.minimum(least[..., :rows.size], least[..., rows.size:])
+    return margins, [(int(i) + 1, int(j) + 1) for i, j in zip(rows, cols)]
 
 
 def wedge_violation(points: np.ndarray) -> float:
@@ -117,14 +123,13 @@ def wedge_violation(points: np.ndarray) -> float:
 
 @dataclass(frozen=True)
 class SequenceClearance:
-    """Margin (distance less flange width, m) of every pair of squares along a release scheme:
-    progress runs 0..len(scheme), step j covering [j, j+1] (the star at 0, flat at the end).
-    A margin of -w means touching or penetrating: distance cannot measure depth."""
+    """Margin (m) of every pair of squares along a release scheme: progress runs 0..len(scheme),
+    step j covering [j, j+1] (the star at 0, flat at the end). Negative: the squares interfere."""
 
     progress: np.ndarray
     margin: np.ndarray  # (samples, pairs)
     pairs: tuple[tuple[int, int], ...]
-    flange_width_m: float
+    reach_m: float
 
     @property
     def least(self) -> float:
@@ -132,8 +137,12 @@ class SequenceClearance:
 
     def step_least(self, step: int) -> float:
         """Least margin over release step `step` (0-based), its start and end included."""
+        return float(self.step_pair_least(step).min())
+
+    def step_pair_least(self, step: int) -> np.ndarray:
+        """Least margin of each pair over release step `step` (0-based), (pairs,)."""
         inside = (self.progress >= step) & (self.progress <= step + 1)
-        return float(self.margin[inside].min())
+        return self.margin[inside].min(axis=0)
 
     def worst(self) -> tuple[float, tuple[int, int]]:
         """(progress, pair) where the margin is least."""
@@ -141,12 +150,45 @@ class SequenceClearance:
         return float(self.progress[sample]), self.pairs[pair]
 
 
-def sequence_clearance(module: Module, scheme, flange_width_m: float, samples_per_step: int = 65) -> SequenceClearance:
-    """Non-penetration margins of every configuration along every step's nominal path."""
+def sequence_clearance(module: Module, scheme, samples_per_step: int = 65) -> SequenceClearance:
+    """Clearance margins of every configuration along every step's nominal path."""
     tau = np.linspace(0.0, 1.0, samples_per_step)
     progress, margins, pairs = [], [], ()
     for step in range(len(scheme)):
-        distances, pairs = square_pair_distances(module_state(module, scheme, step, tau).points)
+        step_margins, pairs = square_pair_margins(module, module_state(module, scheme, step, tau).points)
         progress.append(step + tau)
-        margins.append(distances - flange_width_m)
-    return SequenceClearance(np.concatenate(progress), np.concatenate(margins), tuple(pairs), float(flange_width_m))
+        margins.append(step_margins)
+    return SequenceClearance(np.concatenate(progress), np.concatenate(margins), tuple(pairs), module.section.reach_m)
+
+
+CONTACT_SAMPLES = 129
+"""Configurations per release step the contact search scans before refining a crossing."""
+CONTACT_TOLERANCE = 1e-9
+"""Progress to which the contact is bisected."""
+
+
+def contact_progress(module: Module, scheme, step: int, samples: int = CONTACT_SAMPLES) -> float | None:
+    """Where release step `step` (0-based) jams: the first progress at which two squares, one of
+    them released in the step, close to zero clearance, or None if the step's path stays clear.
+    A pair already interfering at the step's start that the step draws apart does not jam it."""
+    released = scheme[step].squares
+    tau = np.linspace(0.0, 1.0, samples)
+    margins, pairs = square_pair_margins(module, module_state(module, scheme, step, tau).points)
+    moving = [p for p, (i, j) in enumerate(pairs) if i in released or j in released]
+    if not moving:
+        return None
+    margin = margins[:, moving]
+    closing = np.diff(margin, axis=0, prepend=2 * margin[:1] - margin[1:2]) < 0  # falling into the sample
+    hits = np.argwhere((margin < 0) & closing)
+    if not hits.size:
+        return None
+    first = int(hits[:, 0].min())
+    if first == 0:
+        return 0.0
+    pair = moving[int(hits[hits[:, 0] == first][0, 1])]
+    low, high = float(tau[first - 1]), float(tau[first])
+    while high - low > CONTACT_TOLERANCE:
+        middle = (low + high) / 2
+        value = square_pair_margins(module, module_state(module, scheme, step, middle).points)[0][pair]
+        low, high = (middle, high) if value >= 0 else (low, middle)
+    return low
