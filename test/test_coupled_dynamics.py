@@ -8,6 +8,7 @@ from deploy_ros.dynamics import integrate as di
 from deploy_ros.dynamics.coupled import build_coupled_model, integrate_coupled
 from deploy_ros.dynamics.model import build_step_model, longeron_folds, square_folds
 from deploy_ros.dynamics.properties import PROTOTYPE
+from deploy_ros.dynamics.batten import batten_share
 from deploy_ros.kinematics.analysis import with_fold_location
 from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.kinematics.module import connectors, module_from_progress, scheme_progress
@@ -79,13 +80,17 @@ def test_energy_is_conserved_without_damping_and_falls_with_it(retractor):
             assert np.all(np.diff(energy) <= 1e-9 * abs(energy[0])) and energy[-1] < energy[0]
 
 
-def test_a_fold_at_the_tip_of_the_shorter_longeron_folds_one_longeron_not_two():
-    tip, middle = MODULE.squares[-1], with_fold_location(MODULE, 0.5).squares[-1]
-    assert tip.geometry.le == 0.0 and square_folds(tip, "full", PROTOTYPE) == 1.0
-    assert square_folds(middle, "full", PROTOTYPE) == 2.0
-    arc = PROTOTYPE.flange_radius_m * np.pi / 4
-    assert longeron_folds(1.0, arc / 2, PROTOTYPE) == pytest.approx(1.5)
-    assert [build_step_model(MODULE, SCHEME, step, PROTOTYPE).full_folds for step in (0, 1)] == [1.0, 2.0]
+def test_a_fold_at_the_tip_of_the_shorter_longeron_forms_half_there_and_bends_the_batten():
+    tip, middle = with_fold_location(MODULE, 1.0).squares[-1], with_fold_location(MODULE, 0.5).squares[-1]
+    assert tip.geometry.le == 0.0 and square_folds(tip, "full", MODULE.section) == 1.5
+    assert batten_share(tip.geometry, MODULE.section) == 0.5
+    assert square_folds(middle, "full", MODULE.section) == 2.0
+    arc = MODULE.section.radius_m * np.pi / 4
+    assert longeron_folds(1.0, arc / 4, MODULE.section) == pytest.approx(1.75)
+    # The configured hairpins keep the whole fold arc on L2: two full folds per square, no batten bent.
+    assert [build_step_model(MODULE, SCHEME, step, PROTOTYPE).full_folds for step in (0, 1)] == \
+        pytest.approx([2.0, 4.0])
+    assert [build_step_model(MODULE, SCHEME, step, PROTOTYPE).batten_stiffness for step in (0, 1)] == [0.0, 0.0]
 
 
 def test_the_retractor_tension_falls_linearly_to_flat_and_its_potential_is_its_work():

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import simpson
 
 from deploy_ros.dynamics import integrate as di
-from deploy_ros.dynamics.model import BATTENS, LONGERON_SEGMENTS, build_step_model
+from deploy_ros.dynamics.model import build_step_model, square_rods
 from deploy_ros.dynamics.properties import PROTOTYPE, PrototypeProperties, property_table
 from deploy_ros.dynamics.timing import dynamics_timing
 from deploy_ros.kinematics.structure_file import load_structure
@@ -29,10 +29,8 @@ def test_generalized_mass_is_the_kinetic_energy_of_every_rod_and_connector():
     index = {name: i for i, name in enumerate(POINT_NAMES)}
     along = np.linspace(0, 1, 3)[:, None]  # Simpson: exact for the quadratic |v|^2
     expected = 0.0
-    rods = [(pair, PROTOTYPE.longeron_mass_per_length) for pair in LONGERON_SEGMENTS]
-    rods += [(pair, share * PROTOTYPE.batten_mass_per_length) for pair, share in BATTENS]
     for k in range(MODULE.n):
-        for (start, end), per_length in rods:
+        for (start, end), per_length in square_rods(MODULE.squares[k], MODULE.section, PROTOTYPE):
             i, j = index[start], index[end]
             length = np.linalg.norm(here[k, j] - here[k, i])
             speed2 = np.sum(((1 - along) * velocity[k, i] + along * velocity[k, j]) ** 2, axis=-1)
@@ -93,7 +91,7 @@ def test_timing_profile_runs_from_release_to_latch():
 
 
 def test_properties_are_documented_and_bad_values_refused():
-    rows = property_table()
+    rows = property_table(MODULE.section)
     assert {"batten_thickness_m", "fold_propagation_moment"} <= {r["name"] for r in rows}
     assert all(r["source"] in ("paper", "nominal", "derived") and r["unit"] for r in rows)
     assert next(r for r in rows if r["name"] == "batten_thickness_m")["source"] == "paper"

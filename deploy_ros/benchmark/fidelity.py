@@ -98,7 +98,6 @@ ARM_SCATTER: Mapping[str, float] = {
     # print run. Nominal guesses, a few percent, wider for the damping nobody measured.
     "laminate_thickness_m": 0.05,
     "laminate_bending_modulus_pa": 0.05,
-    "flange_subtended_angle_rad": 0.03,
     "connector_mass_kg": 0.10,
     "hinge_damping_nms_per_rad": 0.30,
 }

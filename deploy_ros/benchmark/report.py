@@ -48,6 +48,7 @@ class BenchRun:
     dynamics_map: list[DynamicsSweep]
     releases: dict[str, list]
     scenes: list[dict]
+    properties: list[dict]  # dynamics.properties.property_table of the benched structure
 
 
 def run_bench(module: Module, scheme, scenes: list[Scene], settings: BenchSettings = BenchSettings()) -> BenchRun:
@@ -63,7 +64,7 @@ def run_bench(module: Module, scheme, scenes: list[Scene], settings: BenchSettin
         models = [build_step_model(module, scheme, step, properties) for step in range(len(scheme))]
         releases[condition] = [(integrate(model), model) for model in models]
     return BenchRun([*kinematic, *dynamics], baseline, kinematic_map, dynamics_map, releases,
-                    scene_report(module, scheme, scenes, repeats=settings.repeats))
+                    scene_report(module, scheme, scenes, repeats=settings.repeats), property_table(module.section))
 
 
 def _release_rows(run: BenchRun) -> list[dict]:
@@ -109,7 +110,7 @@ def as_json(run: BenchRun) -> dict:
                                     "failed": s.failed.tolist()} for s in run.dynamics_map]},
         "release_steps": _release_rows(run),
         "scenes": run.scenes,
-        "dynamics_properties": property_table(),
+        "dynamics_properties": run.properties,
     })
 
 

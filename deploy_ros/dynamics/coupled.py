@@ -24,11 +24,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
-from ..kinematics.module import (Module, attachment_distance, cord_attachment, cord_lengths, joint_distances,
-                                 module_from_progress, scheme_progress)
+from ..kinematics.module import (Module, attachment_distance, connectors, cord_attachment, cord_lengths,
+                                 joint_distances, module_from_progress, scheme_progress)
 from ..kinematics.strip import POINT_NAMES, SQRT2
 from .integrate import DENSE_SAMPLE_S, HORIZON_S
-from .model import BATTENS, LONGERON_SEGMENTS, full_fold_rotation, partial_fold_rotation, square_folds
+from .model import full_fold_rotation, partial_fold_rotation, square_folds, square_rods
 from .properties import PrototypeProperties
 
 _I = {name: i for i, name in enumerate(POINT_NAMES)}
@@ -41,13 +41,11 @@ CORDS_PER_HALF_STRIP = 0.5
 """Each diagonal cord lies on the diagonal plane, shared by the two half-strips that meet there."""
 
 
-def _weights(properties: PrototypeProperties, points: np.ndarray):
-    """(W, lumped masses) of one square's key points and connectors (`points`, flat, (10, 3)):
-    T = 1/2 sum W_ij v_i . v_j, and the masses gravity acts on at each point."""
+def _weights(rods, properties: PrototypeProperties, points: np.ndarray):
+    """(W, lumped masses) of one square's key points and connectors (`points`, flat, (10, 3)) with
+    its `rods` (model.square_rods): T = 1/2 sum W_ij v_i . v_j, and the masses gravity acts on at each point."""
     size = len(POINT_NAMES) + 2
     weights, lumped = np.zeros((size, size)), np.zeros(size)
-    rods = [(pair, properties.longeron_mass_per_length) for pair in LONGERON_SEGMENTS]
-    rods += [(pair, share * properties.batten_mass_per_length) for pair, share in BATTENS]
     for (start, end), per_length in rods:
         i, j = _I[start], _I[end]
         mass = per_length * float(np.linalg.norm(points[j] - points[i]))
@@ -61,10 +59,7 @@ def _weights(properties: PrototypeProperties, points: np.ndarray):
 
 def _with_connectors(module: Module, points: np.ndarray) -> np.ndarray:
     """Key points (..., 8, 3) with the inner and outer connector appended (..., 10, 3)."""
-    c, d = points[..., _C, :], points[..., _D, :]
-    length = np.linalg.norm(c - d, axis=-1, keepdims=True)
-    inner = d + (c - d) * (length - module.joint_spacing) / (2 * length)
-    outer = d + (c - d) * (length + module.joint_spacing) / (2 * length)
+    inner, outer = connectors(module, points)
     return np.concatenate([points, inner[..., None, :], outer[..., None, :]], axis=-2)
 
 
@@ -122,6 +117,7 @@ class CoupledStepModel:
             matrix[k * block.shape[0]:(k + 1) * block.shape[0], k * block.shape[0]:(k + 1) * block.shape[0]] = block
         object.__setattr__(self, "_weight_matrix", matrix)
         object.__setattr__(self, "_lumped_z", np.concatenate([np.kron(lumped, [0.0, 0.0, 1.0]) for _, lumped in self.weights]))
+        object.__setattr__(self, "_law", self.properties.fold_law(self.module.section))
 
     def _own(self, a: int, p: float):
         """(value, first, second derivative) of coordinate a's square points at p."""
@@ -183,7 +179,7 @@ class CoupledStepModel:
         gravity = self.properties.gravity_m_s2 * (flat_jac @ self._lumped_z)
         _, force = self._cord_terms(points, jac)
         force = force - gravity - bias
-        law, damping = self.properties.fold_law, self.properties.hinge_damping_nms_per_rad
+        law, damping = self._law, self.properties.hinge_damping_nms_per_rad
         for a in range(self.dof):
             beta, slope = self._fold_rows(a, p[a])
             force[a] += self.folds[a] * (law.moment(beta) * -slope - damping * slope * slope * p_dot[a])
@@ -198,7 +194,7 @@ class CoupledStepModel:
         velocity = p_dot @ jac.reshape(self.dof, -1)
         kinetic = 0.5 * velocity @ self._weight_matrix @ velocity
         potential = self.properties.gravity_m_s2 * float(points.reshape(-1) @ self._lumped_z)
-        law = self.properties.fold_law
+        law = self._law
         stored = sum(self.folds[a] * law.released_energy(self._fold_rows(a, p[a])[0]) for a in range(self.dof))
         return kinetic + potential + stored + self._cord_terms(points, jac)[0]
 
@@ -223,8 +219,9 @@ def build_coupled_model(module: Module, scheme, step: int, properties: Prototype
         splines.append(CubicSpline(grid, points[:, k], axis=0))
     n = module.n
     flat = _with_connectors(module, module_from_progress(module, np.ones(n), np.ones(n)).points)
-    weights = tuple(_weights(properties, flat[k]) for k in range(n))
-    folds = tuple(square_folds(module.squares[k], kind, properties) for k, kind in zip(released, kinds))
+    weights = tuple(_weights(square_rods(module.squares[k], module.section, properties), properties, flat[k])
+                    for k in range(n))
+    folds = tuple(square_folds(module.squares[k], kind, module.section) for k, kind in zip(released, kinds))
     terms = []
     if cords:
         folded = module_from_progress(module, np.zeros(n), np.zeros(n)).points

@@ -3,7 +3,9 @@ and a fixed-step integrator that only notices the latch at the end of a step.
 
 Latching: when the released folds reach straight (p = 1) they lock; the step ends there and the
 configuration stays flat. The folded star (p = 0) is a hard stop, the strips in contact: a step
-whose net force at the star does not open it, or that falls back to it, stalls there. The kink
+whose net force at the star does not open it, or that falls back to it, stalls there. Where the
+step's path jams (the model's contact_progress: two squares' longerons meet), the moving strips
+stop against the others and stay (an inelastic contact): the step stalls there, never latches. The kink
 of the fold law (plateau to straight branch) is located as an event too, so the adaptive
 integrators restart on a smooth right-hand side.
 """
@@ -39,6 +41,7 @@ class ReleaseHistory:
     latched: bool
     rhs_evaluations: int
     peak_fold_rate_rad_s: float
+    jammed: bool = False  # stopped by contact short of the latch
 
     def __post_init__(self):
         object.__setattr__(self, "_curve", CubicHermiteSpline(self.t, self.p, self.p_dot))
@@ -80,20 +83,24 @@ def _peak_fold_rate(model: ReleaseStepModel, p: np.ndarray, p_dot: np.ndarray) -
 
 
 def _history(model, method, t, p, p_dot, latched, evaluations, horizon_s) -> ReleaseHistory:
-    """The history, its end on the latch (p = 1) or, back on the star, at rest there until the horizon."""
+    """The history, its end on the latch (p = 1) or, stopped on the star or against a contact, at
+    rest there until the horizon."""
     t, p, p_dot = (np.asarray(v, dtype=float) for v in (t, p, p_dot))
+    contact = model.contact_progress
+    jammed = not latched and contact is not None and p[-1] >= contact
     if latched:
         p[-1] = 1.0
-    elif p[-1] <= 0.0:
-        p[-1], p_dot[-1] = 0.0, 0.0
+    elif p[-1] <= 0.0 or jammed:
+        p[-1], p_dot[-1] = (contact if jammed else 0.0), 0.0
         if t[-1] < horizon_s:
-            t, p, p_dot = np.append(t, horizon_s), np.append(p, 0.0), np.append(p_dot, 0.0)
-    return ReleaseHistory(method, t, p, p_dot, latched, evaluations, _peak_fold_rate(model, p, p_dot))
+            t, p, p_dot = np.append(t, horizon_s), np.append(p, p[-1]), np.append(p_dot, 0.0)
+    return ReleaseHistory(method, t, p, p_dot, latched, evaluations, _peak_fold_rate(model, p, p_dot), jammed)
 
 
 def _stalled_at_star(model: ReleaseStepModel, method: str, horizon_s: float) -> ReleaseHistory | None:
-    """The history of a release whose net force at the star does not open it; None if it does."""
-    if model.acceleration(0.0, 0.0) > 0.0:
+    """The history of a release whose net force at the star does not open it, or that jams at
+    once; None if it opens."""
+    if model.acceleration(0.0, 0.0) > 0.0 and model.contact_progress != 0.0:
         return None
     return _history(model, method, [0.0], [0.0], [0.0], False, 1, horizon_s)
 
@@ -116,7 +123,12 @@ def integrate_with_events(model: ReleaseStepModel, solver: str = "RK45", rtol: f
     def back_at_star(_t, y):
         return y[0]
     back_at_star.terminal, back_at_star.direction = True, -1.0
-    pending = list(model.kink_progress)
+
+    def contact(_t, y):
+        return y[0] - model.contact_progress
+    contact.terminal, contact.direction = True, 1.0
+    stops = [latch, back_at_star] + ([contact] if model.contact_progress is not None else [])
+    pending = [k for k in model.kink_progress if model.contact_progress is None or k < model.contact_progress]
     t0, y0 = 0.0, np.array([0.0, 0.0])
     samples_t, samples_y = [], []
     while True:
@@ -127,7 +139,7 @@ def integrate_with_events(model: ReleaseStepModel, solver: str = "RK45", rtol: f
             kink.terminal, kink.direction = True, 1.0
             kinks.append(kink)
         sol = solve_ivp(rhs, (t0, horizon_s), y0, method=solver, rtol=rtol, atol=atol,
-                        events=[latch, back_at_star, *kinks], dense_output=True)
+                        events=[*stops, *kinks], dense_output=True)
         if sol.status < 0:
             raise RuntimeError(f"{solver} failed: {sol.message}")
         t_end = sol.t[-1]
@@ -136,10 +148,10 @@ def integrate_with_events(model: ReleaseStepModel, solver: str = "RK45", rtol: f
         samples_t.append(grid)
         samples_y.append(sol.sol(grid))
         hit = [k for k, times in enumerate(sol.t_events) if times.size]
-        if not hit or hit[0] < 2:
+        if not hit or hit[0] < len(stops):
             latched = hit[:1] == [0]
             break
-        pending.pop(hit[0] - 2)
+        pending.pop(hit[0] - len(stops))
         t0, y0 = t_end, sol.y[:, -1]
         samples_t[-1], samples_y[-1] = samples_t[-1][:-1], samples_y[-1][:, :-1]  # the restart repeats it
     t = np.concatenate(samples_t)
@@ -149,8 +161,8 @@ def integrate_with_events(model: ReleaseStepModel, solver: str = "RK45", rtol: f
 
 def integrate_fixed_step(model: ReleaseStepModel, dt: float, horizon_s: float = HORIZON_S) -> ReleaseHistory:
     """Classical 4th-order Runge-Kutta at a fixed step; the latch is the first step ending at
-    p >= 1 and a return to the star the first ending at p <= 0 (no event location, so both are
-    late by up to dt)."""
+    p >= 1, a return to the star the first ending at p <= 0 and a jam the first ending at or past
+    the contact (no event location, so all are late by up to dt)."""
     if not (math.isfinite(dt) and 0 < dt <= horizon_s):
         raise ValueError(f"dt must be in (0, {horizon_s}] s, got {dt}")
     name = f"RK4 dt={dt:g}"
@@ -173,8 +185,9 @@ def integrate_fixed_step(model: ReleaseStepModel, dt: float, horizon_s: float = 
             raise FloatingPointError(f"fixed-step RK4 diverged at t = {t:.6g} s with dt = {dt:g} s")
         times.append(t)
         states.append(y)
-        if y[0] >= 1.0 or y[0] <= 0.0:
-            latched = y[0] >= 1.0
+        jam = model.contact_progress is not None and y[0] >= model.contact_progress
+        if y[0] >= 1.0 or y[0] <= 0.0 or jam:
+            latched = y[0] >= 1.0 and not jam
             break
     states = np.array(states)
     return _history(model, name, times, states[:, 0], states[:, 1], latched, counter[0], horizon_s)

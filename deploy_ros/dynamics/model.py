@@ -7,7 +7,9 @@ rod's kinetic energy from the kinematic velocities d(points)/dp of its ends (a u
 P and Q moving rigidly has T = mass (|P'|^2 + P'.Q' + |Q'|^2) pdot^2 / 6), plus the connectors.
 d(points)/dp comes from second-order central differences of the closed-form module kinematics.
 Lagrange's equation gives m pddot + m'(p) pdot^2 / 2 = Q(p, pdot) with Q the fold moments through
-d(beta)/dp, hinge damping and gravity. Everything is per half-strip: the 1/8-symmetric model of
+d(beta)/dp, the bent diagonal battens' elastic moment (dynamics.batten), hinge damping and gravity.
+A step whose path jams (kinematics.clearance.contact_progress) stops there: the strips in contact
+take the motion inelastically (integrate). Everything is per half-strip: the 1/8-symmetric model of
 each square (4-fold and mirror symmetry), since the other seven halves add equal terms to m and Q.
 """
 from __future__ import annotations
@@ -18,36 +20,44 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..kinematics.module import Module, module_from_progress, scheme_progress
+from ..kinematics.clearance import contact_progress
+from ..kinematics.module import Module, connectors, module_from_progress, scheme_progress
 from ..kinematics.methods import psi_rate
-from ..kinematics.strip import POINT_NAMES, phi_from_psi, psi_from_phi
+from ..kinematics.section import LongeronSection
+from ..kinematics.strip import POINT_NAMES, phi_from_psi, psi_from_phi, strip_members
+from .batten import batten_bending
 from .properties import FoldMomentLaw, PrototypeProperties
 
 _I = {name: i for i, name in enumerate(POINT_NAMES)}
-LONGERON_SEGMENTS = (("A", "B'"), ("B'", "B"), ("B", "C"), ("F", "E'"), ("E'", "E"), ("E", "D"))
-BATTENS = ((("C", "D"), 1.0), (("A", "F"), 0.5))
-"""Battens of a half-strip and the share of each it owns: the diagonal batten CD, half the
-transverse batten AF on the strip's mid-plane (the other half belongs to the mirror half-strip)."""
-STAR_FOLD_ROTATION = math.pi / 4
-"""Rotation of a released fold in the star, full and partial phase alike (psi = 45 deg at phi = 90 deg)."""
+TRANSVERSE_BATTEN_SHARE = 0.5
+"""A half-strip owns half the transverse batten AF on the strip's mid-plane (the mirror half-strip the rest)."""
 
 
-def longeron_folds(beyond_l1_m: float, beyond_l2_m: float, properties: PrototypeProperties) -> float:
-    """Longeron folds a fold line drives: one per longeron that extends at least one fold arc
-    (the flange's transverse radius times the star rotation, ref. 4) beyond the line, in
-    proportion where shorter; a fold at the tip of a longeron has nothing to fold."""
-    arc = properties.flange_radius_m * STAR_FOLD_ROTATION
-    return sum(min(1.0, max(length, 0.0) / arc) for length in (beyond_l1_m, beyond_l2_m))
+def square_rods(square, section: LongeronSection, properties: PrototypeProperties) -> list[tuple[tuple[str, str], float]]:
+    """Every rod of one half-strip of `square` with its mass per length: the longeron segments,
+    the diagonal batten (one or two segments) and its share of the transverse batten."""
+    members = strip_members(square.geometry)
+    longeron, batten = properties.longeron_mass_per_length(section), properties.batten_mass_per_length
+    return ([(pair, longeron) for pair in members.longerons] + [(pair, batten) for pair in members.diagonal_batten]
+            + [(("A", "F"), TRANSVERSE_BATTEN_SHARE * batten)])
 
 
-def square_folds(square, kind: str, properties: PrototypeProperties) -> float:
+def longeron_folds(beyond_l1_m: float, beyond_l2_m: float, section: LongeronSection) -> float:
+    """Longeron folds a fold line drives: one per longeron whose end lies half a fold arc (the
+    flange's transverse radius times the star rotation, ref. 4) or more beyond the line, in
+    proportion where less (LongeronSection.fold_share): a fold at the tip of a longeron forms
+    half there, and the diagonal batten takes the rest (dynamics.batten)."""
+    return section.fold_share(beyond_l1_m) + section.fold_share(beyond_l2_m)
+
+
+def square_folds(square, kind: str, section: LongeronSection) -> float:
     """Longeron folds of one half-strip of `square` (a SquareLoop) released in phase `kind`
     ("full": the constrained fold BE; "partial": the inner fold B'E', with B'B = E'E beyond it)."""
     geometry = square.geometry
     if kind == "full":
-        return longeron_folds(geometry.lc, geometry.le, properties)
+        return longeron_folds(geometry.lc, geometry.le, section)
     spacing = geometry.d2 - geometry.d1
-    return longeron_folds(spacing, spacing, properties)
+    return longeron_folds(spacing, spacing, section)
 
 GRID_NODES = 129
 """Progress values m(p) and V(p) are sampled at; the spline through them is within ~1e-8 of m(p)."""
@@ -89,6 +99,8 @@ class ReleaseStepModel:
     inertia: CubicSpline  # columns m(p) (kg m^2) and gravity potential V(p) (J), p in [0, 1]
     law: FoldMomentLaw
     damping: float
+    batten_stiffness: float = 0.0  # N m/rad of the released squares' bent diagonal battens (dynamics.batten)
+    contact_progress: float | None = None  # where the step's path jams (kinematics.clearance), None if clear
 
     def __post_init__(self):
         # Scalar evaluation in plain floats: the integrators call acceleration() thousands of times.
@@ -135,12 +147,17 @@ class ReleaseStepModel:
         force = -dv
         for count, beta, slope in self.fold_rotations(p):
             force += count * (self.law.moment(beta) * -slope - self.damping * slope * slope * p_dot)
+        if self.batten_stiffness:
+            beta, slope = full_fold_rotation(p)
+            force -= self.batten_stiffness * beta * slope
         return (force - 0.5 * dm * p_dot * p_dot) / m
 
     def energy(self, p: float, p_dot: float) -> float:
         """Kinetic + gravity + stored fold energy (J): conserved without damping."""
         m, v, _, _ = self._inertia_at(min(max(p, 0.0), 1.0))
         stored = sum(count * self.law.released_energy(beta) for count, beta, _ in self.fold_rotations(p))
+        if self.batten_stiffness:
+            stored += 0.5 * self.batten_stiffness * full_fold_rotation(p)[0] ** 2
         return 0.5 * m * p_dot * p_dot + v + stored
 
 
@@ -158,28 +175,25 @@ def build_step_model(module: Module, scheme, step: int, properties: PrototypePro
     points = module_from_progress(module, *scheme_progress(module, scheme, step, at)).points  # (nodes, 3, N, 8, 3)
     velocity = np.einsum("gs,gsnkc->gnkc", weights, points)
     position = points[np.arange(nodes), -offset]
-    longeron, batten = properties.longeron_mass_per_length, properties.batten_mass_per_length
-    rods = [(pair, longeron) for pair in LONGERON_SEGMENTS] + [(pair, share * batten) for pair, share in BATTENS]
     mass = np.zeros(nodes)
     height_moment = np.zeros(nodes)  # sum of mass x z
-    for (start, end), per_length in rods:
-        p_pos, q_pos = position[..., _I[start], :], position[..., _I[end], :]
-        p_vel, q_vel = velocity[..., _I[start], :], velocity[..., _I[end], :]
-        rod_mass = per_length * np.linalg.norm(q_pos[0] - p_pos[0], axis=-1)  # per square, rigid
-        mass += np.sum(rod_mass * np.sum(p_vel * p_vel + p_vel * q_vel + q_vel * q_vel, axis=-1), axis=-1) / 3
-        height_moment += np.sum(rod_mass * (p_pos[..., 2] + q_pos[..., 2]) / 2, axis=-1)
-    # Connectors sit at fixed fractions of the diagonal batten from D to C.
-    c_pos, d_pos = position[..., _I["C"], :], position[..., _I["D"], :]
-    c_vel, d_vel = velocity[..., _I["C"], :], velocity[..., _I["D"], :]
-    batten_length = np.linalg.norm(c_pos[0] - d_pos[0], axis=-1)
-    for sign in (-1.0, 1.0):
-        fraction = (1 + sign * module.joint_spacing / batten_length) / 2
-        speed = d_vel + fraction[:, None] * (c_vel - d_vel)
+    for k, square in enumerate(module.squares):
+        for (start, end), per_length in square_rods(square, module.section, properties):
+            p_pos, q_pos = position[..., k, _I[start], :], position[..., k, _I[end], :]
+            p_vel, q_vel = velocity[..., k, _I[start], :], velocity[..., k, _I[end], :]
+            rod_mass = per_length * float(np.linalg.norm(q_pos[0] - p_pos[0]))  # rigid
+            mass += rod_mass * np.sum(p_vel * p_vel + p_vel * q_vel + q_vel * q_vel, axis=-1) / 3
+            height_moment += rod_mass * (p_pos[..., 2] + q_pos[..., 2]) / 2
+    # The connectors are an affine mean of the key points, so their velocities are the same mean of the points'.
+    for place, speed in zip(connectors(module, position), connectors(module, velocity)):
         mass += properties.connector_mass_kg * np.sum(speed * speed, axis=(-1, -2))
-        height_moment += properties.connector_mass_kg * np.sum(d_pos[..., 2] + fraction * (c_pos - d_pos)[..., 2], axis=-1)
+        height_moment += properties.connector_mass_kg * np.sum(place[..., 2], axis=-1)
     release = scheme[step]
     inertia = CubicSpline(grid, np.stack([mass, properties.gravity_m_s2 * height_moment], axis=-1), axis=0)
-    folds = {kind: sum(square_folds(module.squares[sq - 1], kind, properties) for sq in squares)
+    folds = {kind: sum(square_folds(module.squares[sq - 1], kind, module.section) for sq in squares)
              for kind, squares in (("full", release.full), ("partial", release.partial))}
+    battens = sum(batten_bending(module.squares[sq - 1].geometry, module.section, properties).stiffness_nm_per_rad
+                  for sq in release.full)
     return ReleaseStepModel(step, tuple(sorted(release.squares)), folds["full"], folds["partial"], inertia,
-                            properties.fold_law, properties.hinge_damping_nms_per_rad)
+                            properties.fold_law(module.section), properties.hinge_damping_nms_per_rad,
+                            battens, contact_progress(module, scheme, step))

@@ -15,6 +15,8 @@ from typing import Mapping
 
 import numpy as np
 
+from ..kinematics.section import LongeronSection
+
 
 def _spec(unit: str, source: str, note: str) -> dict:
     return {"unit": unit, "source": source, "note": note}
@@ -32,16 +34,16 @@ class PrototypeProperties:
         "m", "nominal", "TRAC flange laminate [+-45GF/0CF/+-45GF] (paper Sec. IV, ref. 15): three thin plies"))
     laminate_density_kg_m3: float = field(default=1800.0, metadata=_spec(
         "kg/m^3", "nominal", "glass-dominated GFRP/CFRP laminate"))
-    flange_arc_length_m: float = field(default=0.016, metadata=_spec(
-        "m", "nominal", "developed width of each of the two TRAC flanges, web included"))
-    flange_subtended_angle_rad: float = field(default=1.6, metadata=_spec(
-        "rad", "nominal", "alpha of each flange's cross-section"))
     laminate_bending_modulus_pa: float = field(default=20e9, metadata=_spec(
         "Pa", "nominal", "bending modulus, +-45 glass outer plies dominate"))
     laminate_poisson_ratio: float = field(default=0.35, metadata=_spec("-", "nominal", "nu of the laminate"))
     batten_thickness_m: float = field(default=600e-6, metadata=_spec(
         "m", "paper", "Sec. V: the 600 um-thick battens"))
     batten_width_m: float = field(default=6e-3, metadata=_spec("m", "nominal", "rectangular batten section"))
+    batten_bending_modulus_pa: float = field(default=70e9, metadata=_spec(
+        "Pa", "nominal", "CFRP strip in bending: woven or quasi-isotropic carbon"))
+    batten_shear_modulus_pa: float = field(default=4.5e9, metadata=_spec(
+        "Pa", "nominal", "in-plane shear modulus of the CFRP strip (its torsion)"))
     batten_density_kg_m3: float = field(default=1550.0, metadata=_spec("kg/m^3", "nominal", "CFRP"))
     connector_mass_kg: float = field(default=2e-3, metadata=_spec(
         "kg", "nominal", "each strip-cord connector, two per diagonal batten (paper Sec. II)"))
@@ -72,29 +74,21 @@ class PrototypeProperties:
         if self.peak_to_propagation_moment < 1:
             raise ValueError("peak_to_propagation_moment must be >= 1: the peak is never below the propagation moment")
 
-    @property
-    def longeron_mass_per_length(self) -> float:
-        """kg/m of one TRAC longeron: two flanges of laminate."""
-        return 2 * self.flange_arc_length_m * self.laminate_thickness_m * self.laminate_density_kg_m3
+    def longeron_mass_per_length(self, section: LongeronSection) -> float:
+        """kg/m of one TRAC longeron of `section`: two flanges of laminate."""
+        return 2 * section.flange_arc_length_m * self.laminate_thickness_m * self.laminate_density_kg_m3
 
     @property
     def batten_mass_per_length(self) -> float:
         """kg/m of a batten."""
         return self.batten_thickness_m * self.batten_width_m * self.batten_density_kg_m3
 
-    @property
-    def flange_radius_m(self) -> float:
-        """Transverse radius of a flange's cross-section, which a localized fold takes as its
-        longitudinal radius (ref. 4)."""
-        return self.flange_arc_length_m / self.flange_subtended_angle_rad
-
-    @property
-    def fold_law(self) -> "FoldMomentLaw":
-        """The moment-rotation law of one longeron fold."""
+    def fold_law(self, section: LongeronSection) -> "FoldMomentLaw":
+        """The moment-rotation law of one fold of a longeron of `section`."""
         nu = self.laminate_poisson_ratio
         stiffness = self.laminate_bending_modulus_pa * self.laminate_thickness_m ** 3 / (12 * (1 - nu ** 2))
         # One flange bends in opposite sense, the other in equal sense: (1 + nu) + (1 - nu) = 2.
-        propagation = 2 * stiffness * self.flange_subtended_angle_rad
+        propagation = 2 * stiffness * section.flange_subtended_angle_rad
         return FoldMomentLaw(propagation, self.peak_to_propagation_moment * propagation, self.snap_rotation_rad)
 
     def with_gravity(self, gravity_m_s2: float = 9.81) -> "PrototypeProperties":
@@ -141,12 +135,13 @@ PROTOTYPE = PrototypeProperties()
 """The 1.7 m prototype's properties as assumed here (see each field's source)."""
 
 
-def property_table(properties: PrototypeProperties = PROTOTYPE) -> list[dict]:
-    """Every assumed property and the derived ones, as rows {name, value, unit, source, note}."""
+def property_table(section: LongeronSection, properties: PrototypeProperties = PROTOTYPE) -> list[dict]:
+    """Every assumed property and the derived ones for longerons of `section`, as rows
+    {name, value, unit, source, note}."""
     rows = [{"name": spec.name, "value": getattr(properties, spec.name), **spec.metadata} for spec in fields(properties)]
-    law = properties.fold_law
+    law = properties.fold_law(section)
     derived = (
-        ("longeron_mass_per_length", properties.longeron_mass_per_length, "kg/m", "2 flanges x arc x t x rho"),
+        ("longeron_mass_per_length", properties.longeron_mass_per_length(section), "kg/m", "2 flanges x arc x t x rho"),
         ("batten_mass_per_length", properties.batten_mass_per_length, "kg/m", "t x w x rho"),
         ("fold_propagation_moment", law.propagation_nm, "N m", "ref. 4: (1+nu) D alpha + (1-nu) D alpha"),
         ("fold_peak_moment", law.peak_nm, "N m", "ratio x M*"),
@@ -160,13 +155,14 @@ def property_table(properties: PrototypeProperties = PROTOTYPE) -> list[dict]:
 PROPERTY_GUESSES: Mapping[str, tuple[float, float, str]] = {
     "laminate_thickness_m": (50e-6, 100e-6, "TRAC flange laminates of two to four thin plies, 17-30 um each (ref. 15)"),
     "laminate_density_kg_m3": (1500.0, 2000.0, "glass/carbon fibre laminates, resin-rich to fibre-rich"),
-    "flange_arc_length_m": (0.012, 0.020, "TRAC flanges of 10 mm width and the web share, +-25%"),
-    "flange_subtended_angle_rad": (1.3, 1.9, "flange cross-section of TRAC longerons, 75-110 deg"),
     "laminate_bending_modulus_pa": (12e9, 30e9, "+-45 glass outside (~12 GPa) up to a stiffer carbon share "
                                                 "(~30 GPa); no measured figure for this laminate"),
     "laminate_poisson_ratio": (0.25, 0.45, "a +-45-dominated laminate: 0.3-0.5 in-plane, lower in bending"),
     "batten_thickness_m": (570e-6, 630e-6, "the paper's 600 um, +-5% laminate tolerance"),
     "batten_width_m": (4e-3, 8e-3, "rectangular batten section: nominal, no figure in the paper"),
+    "batten_bending_modulus_pa": (40e9, 130e9, "a woven or glass-rich strip (~40 GPa) up to unidirectional "
+                                               "carbon (~130 GPa); the paper gives only the thickness"),
+    "batten_shear_modulus_pa": (3e9, 6e9, "in-plane shear modulus of CFRP laminates"),
     "batten_density_kg_m3": (1450.0, 1650.0, "CFRP"),
     "connector_mass_kg": (1e-3, 4e-3, "a printed or machined strip-cord clip with its share of cord, half to twice 2 g"),
     "peak_to_propagation_moment": (2.0, 8.0, "ref. 4: the peak moment of a tape-spring fold is several times its "
@@ -182,7 +178,7 @@ and where the range comes from."""
 
 PROPERTY_RANGES: Mapping[str, tuple[float, float]] = {name: PROPERTY_GUESSES[name][:2] for name in (
     "laminate_thickness_m", "laminate_bending_modulus_pa", "connector_mass_kg", "peak_to_propagation_moment",
-    "snap_rotation_rad", "hinge_damping_nms_per_rad", "flange_subtended_angle_rad")}
+    "snap_rotation_rad", "hinge_damping_nms_per_rad")}
 """The properties a simulated structure draws its own values of (draw_properties), each within
 its PROPERTY_GUESSES range; every other field keeps its PROTOTYPE value."""
 
