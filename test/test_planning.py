@@ -2,18 +2,21 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from deploy_ros.cli.main import main
 from deploy_ros.kinematics.structure_file import module_from_parameters, structure_section
 from deploy_ros.planning.limits import PlanningLimits
-from deploy_ros.planning.placement import flange_clearance, gap_of, search_placement, tip_placement, with_gap
+from deploy_ros.planning.placement import search_placement, unbent_placement, with_set_fold
 from deploy_ros.planning.schemes import classify_schemes, evaluate_scheme, ordered_partitions
 from deploy_ros.sequencing.sequence import load_sequence, load_validated
 
 CONFIG = Path("config/prototype_1p7m.yaml")
+TIGHT_CONFIG = Path("config/prototype_1p7m_tight.yaml")
 PARAMS = structure_section(CONFIG)
-MODULE = tip_placement(module_from_parameters(PARAMS["structure"]))
+MODULE = module_from_parameters(PARAMS["structure"])
+TIGHT = module_from_parameters(structure_section(TIGHT_CONFIG)["structure"])
 LIMITS = PlanningLimits.from_parameters(PARAMS["planning"])
 
 
@@ -45,28 +48,43 @@ def test_a_low_attachment_point_overstretches_the_centre_cord():
     assert any(v.startswith("OD exceeds its cord by") and "mm in step" in v for v in report.violations)
 
 
-def test_flange_clearance_reproduces_the_stalled_inner_square_and_finds_no_admissible_fix():
-    # Contiguous squares: flat, square 1's edge lies on square 2's folded wall (step 1) and every
-    # pair of flat neighbours shares an edge (step 2); the flange width is all they lack.
-    findings = flange_clearance(MODULE, [[1], [2, 3]], LIMITS.flange_width_m)
-    assert [(f.step, f.square, f.neighbour) for f in findings] == [(1, 1, 2), (2, 1, 2), (2, 2, 3)]
-    assert all(f.shortfall_m == pytest.approx(LIMITS.flange_width_m) for f in findings)
-    assert "no fold location of hairpin set 2 in the admissible region" in findings[0].fix
-    assert "a gap between the squares of 10.0 mm" in findings[0].fix
-    assert flange_clearance(MODULE, [[1], [2, 3]], 0.0) == []  # the paper's thin-shell model: no stall
+def test_the_configured_placement_is_the_unbent_one():
+    placed = unbent_placement(MODULE)
+    assert [sq.d_outer for sq in MODULE.squares] == pytest.approx([sq.d_outer for sq in placed.squares], abs=1e-5)
 
 
-def test_a_gap_of_two_flange_widths_clears_the_sequence_and_the_search_finds_the_region():
-    wide = with_gap(MODULE, 2 * LIMITS.flange_width_m)
-    assert gap_of(wide) == pytest.approx([0.02, 0.02])
-    assert flange_clearance(wide, [[1], [2, 3]], LIMITS.flange_width_m) == []
-    search = search_placement(MODULE, [[1], [2, 3]], LIMITS, fractions=[0.9, 0.97, 1.0], gaps_m=[0.0, 0.02],
-                              samples_per_step=9)
-    assert not search.admissible[0].any()  # contiguous: no placement of set 2 clears square 1
-    assert search.admissible[1].tolist() == [False, False, True]  # 20 mm: only near the tip
-    assert search.margin_m[1, 2] == pytest.approx(0.01)  # gap less flange width
-    assert search.margin_m[1, 1] == pytest.approx(0.02 - 0.03 * 0.43 - 0.01)  # the wall 12.9 mm further in
-    assert search.cord_spare_m[1, 2] > 0 and search.smallest_fix() == pytest.approx((0.02, 1.0, 0.01))
+def test_clearance_is_a_physical_veto_with_its_margin_in_mm():
+    report = evaluate_scheme(TIGHT, [[1], [2, 3]], LIMITS)
+    assert not report.admissible
+    assert "squares 1 and 2 interfere in step 1: flange clearance -2.6 mm" in report.violations
+    rows = report.placement.entries()
+    assert len(rows) == 2 * 3  # every step and pair of squares
+    jammed = next(r for r in rows if r["step"] == 1 and r["squares"] == [1, 2])
+    assert jammed["shortfall_m"] == pytest.approx(-jammed["margin_m"]) and jammed["shortfall_m"] > 0.002
+    assert all(r["shortfall_m"] == 0 for r in evaluate_scheme(MODULE, [[1], [2, 3]], LIMITS).placement.entries())
+
+
+def test_a_bent_batten_loads_the_longerons_and_is_a_veto():
+    """Set 2's fold on square 2 moved to the L2 tip clears square 1 of the tight prototype, but
+    the fold arc then half lies on the batten: its moment is above the longerons' peak moment."""
+    moved = with_set_fold(TIGHT, [2], 1.0)
+    report = evaluate_scheme(moved, [[1], [2, 3]], LIMITS)
+    ratio = report.placement.batten_moment_ratio
+    assert ratio[0] == ratio[2] == 0.0 and ratio[1] > 1.0
+    assert report.placement.clears
+    assert any("square 2's bent diagonal batten" in v and "buckling" in v for v in report.violations)
+
+
+def test_the_search_trades_clearance_for_batten_moment():
+    tight = search_placement(TIGHT, [[1], [2, 3]], LIMITS, points=21)
+    assert tight.set_ratio[0] == 0.0 and tight.margin_m[0] < 0  # the configured placement jams, unbent
+    assert np.all(np.diff(tight.margin_m[tight.fractions <= 1.0]) > 0)  # moving out clears ...
+    assert np.all(np.diff(tight.set_ratio[tight.fractions <= 1.0]) >= 0)  # ... and bends the batten
+    relocation = tight.relocation()
+    assert relocation["fraction"] is not None and relocation["margin_m"] >= 0
+    assert not relocation["acceptable"] and relocation["batten_moment_ratio"][1] > tight.allowed_ratio
+    default = search_placement(MODULE, [[1], [2, 3]], LIMITS, points=21).relocation()
+    assert default["acceptable"] and default["margin_m"] > evaluate_scheme(MODULE, [[1], [2, 3]], LIMITS).placement.least_margin_m
 
 
 def test_reasons_name_the_physics_and_the_policy_apart():
@@ -77,7 +95,7 @@ def test_reasons_name_the_physics_and_the_policy_apart():
     assert all_at_once.violations == () and not all_at_once.admissible
     assert all_at_once.policy and "design policy" in all_at_once.policy[0]
     two_step = evaluate_scheme(MODULE, [[1], [2, 3]], LIMITS)
-    assert two_step.jd_margin_m == pytest.approx(-0.006, abs=5e-4)  # a cord stretched 6 mm ...
+    assert two_step.jd_margin_m == pytest.approx(-0.0059, abs=5e-4)  # a cord stretched 5.9 mm ...
     assert two_step.cord_spare_m == pytest.approx(LIMITS.cord_tolerance_m + two_step.jd_margin_m)  # ... 4 mm spare
 
 
@@ -86,11 +104,25 @@ def test_plan_cli_writes_the_default_sequence(tmp_path, capsys):
     assert main(["plan", str(CONFIG), "--json", "--out", str(out)]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["chosen"] == "1|2,3"
-    assert {"groups", "admissible", "violations", "od_margin_m", "jd_margin_m", "max_height_m"} <= set(data["schemes"][0])
+    assert {"groups", "admissible", "violations", "od_margin_m", "jd_margin_m", "max_height_m", "clearance",
+            "batten_moment_ratio"} <= set(data["schemes"][0])
+    assert len(data["clearance"]) == 6 and all(row["shortfall_m"] == 0 for row in data["clearance"])
+    assert min(row["margin_m"] for row in data["clearance"]) == pytest.approx(0.0124, abs=1e-4)
+    assert data["batten_moment_ratio"] == [0.0, 0.0, 0.0]
     written = load_validated(out)  # checksummed and valid
     default = load_sequence("config/sequence_default.yaml")
     assert [(s.kind, s.squares, s.ack_timeout_s, s.settle_timeout_s) for s in written.steps] == \
         [(s.kind, s.squares, s.ack_timeout_s, s.settle_timeout_s) for s in default.steps]
+
+
+def test_plan_writes_no_sequence_for_a_structure_that_cannot_be_cleared(tmp_path, capsys):
+    out = tmp_path / "seq.yaml"
+    assert main(["plan", str(TIGHT_CONFIG), "--json", "--out", str(out)]) == 1
+    data = json.loads(capsys.readouterr().out)
+    assert data["chosen"] is None and not out.exists() and "sequence_file" not in data
+    assert "squares 1 and 2 interfere in step 1" in data["reason"]
+    assert main(["plan", str(TIGHT_CONFIG), "--out", str(out)]) == 1
+    assert "no sequence written" in capsys.readouterr().out and not out.exists()
 
 
 def test_a_tampered_sequence_file_is_refused_by_its_checksum(tmp_path, capsys):

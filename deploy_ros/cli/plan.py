@@ -8,7 +8,7 @@ from deploy_ros.cli import InputError
 from deploy_ros.kinematics.structure_file import module_from_parameters, parse_scheme, structure_section
 from deploy_ros.kinematics.strip import GeometryError
 from deploy_ros.planning.limits import PlanningLimits
-from deploy_ros.planning.placement import flange_clearance, search_placement, tip_placement
+from deploy_ros.planning.placement import fold_fraction, search_placement
 from deploy_ros.planning.schemes import classify_schemes, evaluate_scheme
 from deploy_ros.planning.sequence_file import PlanningSettingMissing, sequence_mapping
 from deploy_ros.sequencing.sequence import SequenceError, write_sequence
@@ -19,16 +19,17 @@ EXIT_INADMISSIBLE = 1
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "plan", help="classify release schemes and write the chosen deployment sequence",
-        description="Enumerate release schemes with the kinematic module model, place the hairpins, "
-                    "check flange clearance and write the chosen sequence file (checksummed).")
+        description="Enumerate release schemes with the kinematic module model, check flange clearance and "
+                    "batten moments at the structure's hairpin placement, and write the chosen sequence file "
+                    "(checksummed). Exit 1, writing nothing, when no scheme passes.")
     parser.add_argument("config", type=Path, help="structure parameter file (e.g. config/prototype_1p7m.yaml)")
     parser.add_argument("--scheme", help='evaluate one scheme, e.g. "1|2,3" (squares from the innermost, 1)')
     parser.add_argument("--out", type=Path, default=Path("deploy_sequence.yaml"),
                         help="sequence file to write (default ./deploy_sequence.yaml)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
     parser.add_argument("--search", action="store_true",
-                        help="search the second hairpin set's fold location and the gap between squares for "
-                             "flange clearance along the chosen scheme (a few seconds)")
+                        help="move the second hairpin set outward, beyond the L2 tips if need be, and trade "
+                             "clearance margin against batten moment (a few seconds)")
     parser.add_argument("--charts", type=Path, metavar="DIR",
                         help="with --search: write placement_search.png and clearance_along_sequence.png into DIR")
     parser.set_defaults(func=run)
@@ -37,44 +38,39 @@ def register(subparsers) -> None:
 def _load(path: Path):
     try:
         params = structure_section(path)
-        module = tip_placement(module_from_parameters(params["structure"]))
+        module = module_from_parameters(params["structure"])
         limits = PlanningLimits.from_parameters(params.get("planning", {}))
+        scheme = parse_scheme(params["structure"].get("release_scheme", "|".join(str(k) for k in range(1, module.n + 1))),
+                              module.n)
     except GeometryError as error:
         raise InputError("CONFIG", str(error)) from None
-    return module, limits, params.get("planning", {})
-
-
-def _clearance_json(module, groups, limits) -> list[dict]:
-    return [{"step": f.step, "square": f.square, "neighbour": f.neighbour,
-             "shortfall_m": f.shortfall_m, "fix": f.fix}
-            for f in flange_clearance(module, groups, limits.flange_width_m)]
+    return module, limits, params.get("planning", {}), tuple(tuple(step.full) for step in scheme)
 
 
 def run(args) -> int:
-    module, limits, planning = _load(args.config)
+    module, limits, planning, configured = _load(args.config)
     placement = [sq.d_outer for sq in module.squares]
     if args.scheme is not None:
         try:
             groups = tuple(tuple(step.full) for step in parse_scheme(args.scheme, module.n))
-            report = evaluate_scheme(module, groups, limits)
+            reports = [evaluate_scheme(module, groups, limits)]
         except GeometryError as error:
             raise InputError("--scheme", str(error)) from None
-        if args.json:
-            print(json.dumps({"schemes": [report.as_json()], "chosen": report.text if report.admissible else None,
-                              "placement_m": placement, "clearance": _clearance_json(module, report.groups, limits)}))
-        else:
-            _print_table([report])
-            for line in report.violations:
-                print(f"  violated: {line}")
-        return 0 if report.admissible else EXIT_INADMISSIBLE
-    reports = classify_schemes(module, limits)
+    else:
+        reports = classify_schemes(module, limits)
     chosen = next((r for r in reports if r.admissible), None)
+    judged = chosen or (reports[0] if args.scheme is not None else
+                        next((r for r in reports if r.groups == tuple(tuple(sorted(g)) for g in configured)), reports[0]))
     result = {"schemes": [r.as_json() for r in reports], "chosen": chosen.text if chosen else None,
-              "placement_m": placement,
-              "clearance": _clearance_json(module, chosen.groups, limits) if chosen else []}
-    if args.search and chosen and len(chosen.groups) > 1:
-        result["search"] = _search(module, chosen.groups, limits, args.charts)
-    if chosen:
+              "placement_m": placement, "fold_location": [fold_fraction(sq) for sq in module.squares],
+              "clearance": judged.placement.entries(),
+              "batten_moment_ratio": judged.placement.batten_moment_ratio.tolist(),
+              "allowed_batten_moment_ratio": judged.placement.allowed_ratio}
+    if chosen is None:
+        result["reason"] = (f"no release scheme passes; scheme {judged.text}: " + "; ".join(judged.violations + judged.policy))
+    if args.search and len(judged.groups) > 1:
+        result["search"] = _search(module, judged.groups, limits, args.charts)
+    if chosen and args.scheme is None:
         try:
             mapping = sequence_mapping(chosen.groups, planning)
         except PlanningSettingMissing as error:
@@ -87,58 +83,66 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"hairpin placement (fold distance from strip centre, m): {', '.join(f'{d:.4f}' for d in placement)}")
-        _print_table(reports)
-        print(f"chosen: {result['chosen'] or 'none admissible'}"
-              + (f" -> {args.out}" if chosen else ""))
-        for finding in result["clearance"]:
-            print(f"flange clearance: squares {finding['square']} and {finding['neighbour']} come "
-                  f"{finding['shortfall_m'] * 1000:.1f} mm closer than the flange width in step {finding['step']}; "
-                  f"{finding['fix']}")
-        if "search" in result:
-            _print_search(result["search"])
+        _print(result, reports, args.out)
     return 0 if chosen else EXIT_INADMISSIBLE
+
+
+def _print(result: dict, reports, out: Path) -> None:
+    print("hairpin placement (fold distance from strip centre, m): "
+          + ", ".join(f"{d:.4f} ({f:.4f} of L2/2)" for d, f in zip(result["placement_m"], result["fold_location"])))
+    _print_table(reports)
+    if result["chosen"]:
+        print(f"chosen: {result['chosen']}" + (f" -> {out}" if "sequence_file" in result else ""))
+    else:
+        print(f"no sequence written: {result['reason']}")
+    least = min(result["clearance"], key=lambda row: row["margin_m"])
+    print(f"least flange clearance: {least['margin_m'] * 1000:.1f} mm (squares {least['squares'][0]} and "
+          f"{least['squares'][1]}, step {least['step']}); batten moment / peak fold moment per square: "
+          + ", ".join(f"{r:.2f}" for r in result["batten_moment_ratio"])
+          + f" (allowed {result['allowed_batten_moment_ratio']:.2f})")
+    if "search" in result:
+        _print_search(result["search"])
 
 
 def _search(module, groups, limits, charts) -> dict:
     search = search_placement(module, groups, limits)
-    fix = search.smallest_fix()
-    result = {"hairpin_set": search.hairpin_set, "gaps_m": search.gaps_m.tolist(),
-              "fractions": search.fractions.tolist(), "margin_m": search.margin_m.tolist(),
-              "cords_ok": search.cords_ok.tolist(), "cord_spare_m": search.cord_spare_m.tolist(),
-              "least_fraction": [search.least_fraction(g) for g in range(search.gaps_m.size)],
-              "smallest_fix": None if fix is None else dict(zip(("gap_m", "fraction", "margin_m"), fix))}
+    result = {"hairpin_set": search.hairpin_set, "fractions": search.fractions.tolist(),
+              "margin_m": search.margin_m.tolist(), "batten_moment_ratio": search.ratio.tolist(),
+              "others_ok": search.others_ok.tolist(), "allowed_ratio": search.allowed_ratio,
+              "configured_fraction": search.configured_fraction, "relocation": search.relocation()}
     if charts is not None:
         from deploy_ros.plotting.planning_charts import write_search_charts  # matplotlib on demand
 
         try:
-            result["charts"] = [str(p) for p in write_search_charts(module, search, limits, charts)]
+            result["charts"] = [str(p) for p in write_search_charts(module, search, charts)]
         except OSError as error:
             raise InputError("--charts", str(error)) from None
     return result
 
 
 def _print_search(search: dict) -> None:
-    print(f"search of hairpin set {search['hairpin_set']}'s fold location (of L2/2) and the gap between squares:")
-    for gap, least in zip(search["gaps_m"], search["least_fraction"]):
-        region = f"fold location >= {least:.2f}" if least is not None else "no admissible placement"
-        print(f"  gap {gap * 1000:5.1f} mm: {region}")
-    fix = search["smallest_fix"]
-    print("  no searched placement is admissible" if fix is None else
-          f"  smallest fix: gap {fix['gap_m'] * 1000:.1f} mm with the set at {fix['fraction']:.2f}: "
-          f"least flange margin {fix['margin_m'] * 1000:.1f} mm")
+    relocation = search["relocation"]
+    print(f"search of hairpin set {search['hairpin_set']}'s fold location (of L2/2, configured "
+          f"{search['configured_fraction']:.4f}) from {search['fractions'][0]:.4f} to {search['fractions'][-1]:.4f}:")
+    if relocation["fraction"] is None:
+        print(f"  no fold location clears (best margin {relocation['margin_m'] * 1000:.1f} mm)")
+    else:
+        verdict = "acceptable" if relocation["acceptable"] else "NOT acceptable: the battens' moment exceeds the allowed"
+        print(f"  relocation: {relocation['fraction']:.4f}, clearance {relocation['margin_m'] * 1000:.1f} mm, batten "
+              "moment / peak fold moment " + ", ".join(f"{r:.2f}" for r in relocation["batten_moment_ratio"])
+              + f" (allowed {search['allowed_ratio']:.2f}): {verdict}")
     for path in search.get("charts", []):
         print(f"  chart: {path}")
 
 
 def _print_table(reports) -> None:
-    print(f"{'scheme':<10} {'ok':<3} {'OD margin mm':>12} {'j_d margin mm':>13} {'spare mm':>8} {'max h mm':>9}  "
-          "reasons (physical: model numbers; policy: design choice)")
+    print(f"{'scheme':<10} {'ok':<3} {'OD margin mm':>12} {'j_d margin mm':>13} {'spare mm':>8} {'max h mm':>9} "
+          f"{'clear mm':>8}  reasons (physical: model numbers; policy: design choice)")
     for r in reports:
         reasons = [f"physical: {v}" for v in r.violations] + [f"policy: {v}" for v in r.policy]
         if r.overstretch_below_hb > 0 and any("centre cord" in v for v in r.violations):
             reasons.append(f"note: OD would overstretch its cord beyond tolerance only with O below "
                            f"h/b = {r.overstretch_below_hb:.2f}")
         print(f"{r.text:<10} {'yes' if r.admissible else 'no':<3} {r.od_margin_m * 1000:12.1f} "
-              f"{r.jd_margin_m * 1000:13.1f} {r.cord_spare_m * 1000:8.1f} {r.max_height_m * 1000:9.1f}  "
-              f"{'; '.join(reasons)}")
+              f"{r.jd_margin_m * 1000:13.1f} {r.cord_spare_m * 1000:8.1f} {r.max_height_m * 1000:9.1f} "
+              f"{r.placement.least_margin_m * 1000:8.1f}  {'; '.join(reasons)}")

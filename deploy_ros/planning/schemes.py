@@ -2,10 +2,11 @@
 
 A scheme is admissible when, over every step's nominal path: OD never exceeds its cord, the
 centre cord stays taut from the end of the first release on (a fixed attachment point), no
-connector distance j_d exceeds its cord, the deployment envelope stays within the mechanism's clearance
-(physical reasons, from the model's numbers), and no release frees more squares than the design
-policy allows (a choice, kept apart). Nothing here knows the paper's rule; it comes out of these
-numbers.
+connector distance j_d exceeds its cord, the deployment envelope stays within the mechanism's
+clearance, no two squares come closer than their longerons' flanges allow and no bent batten
+loads its longerons past their peak fold moment over the safety factor (physical reasons, from
+the model's numbers; placement_checks), and no release frees more squares than the design policy
+allows (a choice, kept apart). Nothing here knows the paper's rule; it comes out of these numbers.
 """
 from __future__ import annotations
 
@@ -13,9 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..dynamics.properties import PROTOTYPE, PrototypeProperties
 from ..kinematics.analysis import attachment_trace, overstretch_by_height
 from ..kinematics.module import Module, cord_lengths, joint_distances, module_height, module_state, scheme_from_groups
 from .limits import PlanningLimits
+from .placement_checks import PlacementReport, check_placement
 
 SAMPLES_PER_STEP = 101
 MAX_ENUMERATED_SQUARES = 6
@@ -27,10 +30,11 @@ ATTACHMENT_HEIGHTS_HB = np.linspace(0.0, 2.0, 81)
 class SchemeReport:
     """Classification of one scheme; margins are cord/deployment envelope minus the worst value (m).
 
-    violations: physical reasons from the model; policy: design limits exceeded (choices).
-    cord_spare_m: the cord tolerance less the worst stretch of any cord (< 0: rejected).
-    overstretch_below_hb: O heights (over the folded height) below which OD would overstretch
-    its cord beyond the tolerance (0: at no swept height; the sweep covers 0..2).
+    violations: physical reasons from the model, the placement's (clearance, battens) last;
+    policy: design limits exceeded (choices). cord_spare_m: the cord tolerance less the worst
+    stretch of any cord (< 0: rejected). overstretch_below_hb: O heights (over the folded height)
+    below which OD would overstretch its cord beyond the tolerance (0: at no swept height; the
+    sweep covers 0..2). placement: the clearance and batten checks.
     """
 
     groups: tuple[tuple[int, ...], ...]
@@ -39,9 +43,15 @@ class SchemeReport:
     od_margin_m: float
     jd_margin_m: float
     max_height_m: float
+    placement: PlacementReport
     policy: tuple[str, ...] = ()
     cord_spare_m: float = float("inf")
     overstretch_below_hb: float = 0.0
+
+    @property
+    def other_violations(self) -> tuple[str, ...]:
+        """The physical reasons apart from the placement's own (cords, centre attachment, envelope)."""
+        return self.violations[:len(self.violations) - len(self.placement.violations())]
 
     @property
     def text(self) -> str:
@@ -52,7 +62,9 @@ class SchemeReport:
                 "violations": list(self.violations), "policy": list(self.policy),
                 "od_margin_m": self.od_margin_m, "jd_margin_m": self.jd_margin_m,
                 "max_height_m": self.max_height_m, "cord_spare_m": self.cord_spare_m,
-                "overstretch_below_hb": self.overstretch_below_hb}
+                "overstretch_below_hb": self.overstretch_below_hb, "clearance": self.placement.entries(),
+                "least_clearance_m": self.placement.least_margin_m,
+                "batten_moment_ratio": self.placement.batten_moment_ratio.tolist()}
 
 
 def ordered_partitions(items: tuple[int, ...]):
@@ -68,8 +80,10 @@ def ordered_partitions(items: tuple[int, ...]):
             yield (first,) + tail
 
 
-def evaluate_scheme(module: Module, groups, limits: PlanningLimits) -> SchemeReport:
-    """Classify one scheme (groups of squares, numbered from the innermost, 1)."""
+def evaluate_scheme(module: Module, groups, limits: PlanningLimits, properties: PrototypeProperties = PROTOTYPE,
+                    clearance_samples: int = 65) -> SchemeReport:
+    """Classify one scheme (groups of squares, numbered from the innermost, 1); clearance is
+    checked at `clearance_samples` configurations per step."""
     groups = tuple(tuple(sorted(g)) for g in groups)
     scheme = scheme_from_groups(groups)
     module.check_scheme(scheme)
@@ -113,10 +127,12 @@ def evaluate_scheme(module: Module, groups, limits: PlanningLimits) -> SchemeRep
     if height > limits.envelope_height_m:
         violations.append(f"deployment envelope height {height * 1000:.1f} mm exceeds the mechanism clearance by "
                           f"{(height - limits.envelope_height_m) * 1000:.1f} mm")
+    placement = check_placement(module, groups, limits, properties, clearance_samples)
+    violations += placement.violations()
     jd_margin = float(-jd_worst) if np.isfinite(jd_worst) else float("inf")
     spare = tol - max(float(excess[worst]), float(jd_worst))
     return SchemeReport(groups, not violations and not policy, tuple(violations), float(-excess[worst]) + 0.0,
-                        jd_margin, height, tuple(policy), spare, below_hb)
+                        jd_margin, height, placement, tuple(policy), spare, below_hb)
 
 
 def rank_key(report: SchemeReport, limits: PlanningLimits):
