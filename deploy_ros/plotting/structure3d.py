@@ -10,16 +10,17 @@ _IDX = {n: i for i, n in enumerate(POINT_NAMES)}
 ARMS = 4
 
 
-def arm_panels(half_strip_points: np.ndarray, arm: int) -> list[np.ndarray]:
-    """The panel polygons (4x3 arrays) of one square loop on one arm, both mirror halves, from
-    that arm's half-strip points (8x3, in the arm's frame: arm k is turned by k x 90 deg)."""
+def arm_halves(half_strip_points: np.ndarray, arm: int) -> list[np.ndarray]:
+    """Both mirror halves (8x3 each) of one square loop's strip on one arm, from that arm's
+    half-strip points (in the arm's frame: arm k is turned by k x 90 deg about the central axis)."""
     c, s = np.cos(arm * np.pi / 2), np.sin(arm * np.pi / 2)
     rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    polygons = []
-    for mirror in (1.0, -1.0):
-        turned = (half_strip_points * np.array([1.0, mirror, 1.0])) @ rot.T
-        polygons.extend(turned[[_IDX[n] for n in panel]] for panel in _PANELS)
-    return polygons
+    return [(half_strip_points * np.array([1.0, mirror, 1.0])) @ rot.T for mirror in (1.0, -1.0)]
+
+
+def arm_panels(half_strip_points: np.ndarray, arm: int) -> list[np.ndarray]:
+    """The panel polygons (4x3 arrays) of one square loop on one arm, both mirror halves."""
+    return [half[[_IDX[n] for n in panel]] for half in arm_halves(half_strip_points, arm) for panel in _PANELS]
 
 
 def draw_module(ax, module_points: np.ndarray, colors, limit: float) -> None:
