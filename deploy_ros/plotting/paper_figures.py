@@ -1,7 +1,7 @@
 """Reproductions of the paper's kinematic charts (Figs. 6, 8, 10, 11b, 11c, 12) from the model."""
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -11,8 +11,9 @@ from ..kinematics import strip as ks
 from ..kinematics.analysis import (attachment_trace, joint_excess, max_height_ratio,
                                    scheme_points, with_fold_location)
 from ..kinematics.structure_file import parse_scheme
-from ..kinematics.module import Module, module_state
-from .structure3d import draw_module
+from ..kinematics.module import Module, ModuleState, module_from_progress, module_state
+from ..model.structure import FOLDED, PARTIAL
+from .structure3d import ARMS, arm_halves, draw_fold_lines, draw_module
 
 SQUARE_COLORS = ("gold", "mediumseagreen", "royalblue", "orchid", "salmon")
 FOLD_FRACTIONS = (0.25, 0.5, 0.9)
@@ -133,26 +134,156 @@ def fig11c_joints(module: Module, scheme, path: Path) -> None:
     plt.close(fig)
 
 
+PACKAGED_LAYER_PITCH_M = 0.025
+"""Drawing only: distance between the packaged star's layers normal to the diagonal plane. The
+zero-thickness model puts every square's arm on that plane; the real stack is as thick as the
+shells' finite width (TRAC flanges, nominal 10 mm each) makes it, which the model does not size."""
+
+FLAT_TOLERANCE_RAD = 1e-9
+"""An inner fold within this of 180 deg is drawn as open."""
+
+
+def packaged_module(module: Module) -> Module:
+    """The module as packaged: each square without an inner fold gets one at its strip centre
+    (d1 = 0, the paper's Fig. 3 merged fold), closed in the star and opened by the uncoil."""
+    return replace(module, squares=tuple(sq if sq.has_inner_fold else replace(sq, d_inner=0.0)
+                                         for sq in module.squares))
+
+
+def uncoil_state(module: Module, progress) -> ModuleState:
+    """The module while the coil pays the arms out: every centre fold opens together (partial phase,
+    paced by the coil) from the packaged star (progress 0) to the hairpin-held star (1), where the
+    release steps start. A square whose configured inner fold a hairpin holds does not move."""
+    progress = np.asarray(progress, dtype=float)
+    opens = np.array([not sq.has_inner_fold for sq in module.squares], dtype=float)
+    partial = progress[..., None] * opens
+    return module_from_progress(packaged_module(module), partial, np.zeros_like(partial))
+
+
+def layered(points: np.ndarray, pitch: float) -> np.ndarray:
+    """Module points (..., N, 8, 3) with square k (1-based) moved outward along its strip normal
+    (+x of the half-strip frame) so that its arm lies (k - 1/2) pitch from the diagonal plane: the
+    arms' stack, innermost square next to the plane, as the pleat orders it. For drawing only."""
+    shift = np.sqrt(2) * pitch * (np.arange(points.shape[-3]) + 0.5)
+    moved = np.array(points, dtype=float)
+    moved[..., 0] += shift[:, None]
+    return moved
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """One panel of Fig. 12: caption, the module's half-strip points as drawn (N x 8 x 3), the
+    squares (0-based) whose outer fold a hairpin holds and those whose inner fold is still closed."""
+
+    caption: str
+    points: np.ndarray
+    held: tuple[int, ...]
+    closed: tuple[int, ...]
+
+
+def _snapshot(caption: str, state: ModuleState, points: np.ndarray | None = None) -> Snapshot:
+    return Snapshot(caption, state.points if points is None else points,
+                    tuple(int(k) for k in np.flatnonzero(np.isin(state.phases, (FOLDED, PARTIAL)))),
+                    tuple(int(k) for k in np.flatnonzero(state.inner_fold < np.pi - FLAT_TOLERANCE_RAD)))
+
+
+PACKAGED_PANEL, HAIRPIN_HELD_PANEL = 0, 2
+"""Indices in fig12_panels of the packaged star (as drawn) and of the star the releases start from."""
+
+
+def fig12_panels(module: Module, scheme) -> list[Snapshot]:
+    """The packaged star, the uncoil that opens the centre folds, the hairpin-held star, then each
+    release step half way and at its end."""
+    packaged, half_way = uncoil_state(module, 0.0), uncoil_state(module, 0.5)
+    panels = [_snapshot(f"packaged star (squares drawn {PACKAGED_LAYER_PITCH_M * 1000:g} mm apart)\n"
+                        "arms on the diagonals, centre folds closed", packaged,
+                        layered(packaged.points, PACKAGED_LAYER_PITCH_M)),
+              _snapshot(f"uncoil half way: centre folds\nopening ({np.degrees(half_way.inner_fold.min()):.1f} deg)",
+                        half_way),
+              _snapshot("hairpin-held star:\nend of uncoil, centre folds flat", uncoil_state(module, 1.0))]
+    for step, release in enumerate(scheme):
+        squares = ("squares " if len(release.squares) > 1 else "square ") + ",".join(map(str, sorted(release.squares)))
+        for tau, what in ((0.5, "half way"), (1.0, "flat" if step == len(scheme) - 1 else "done")):
+            panels.append(_snapshot(f"release {step + 1} (hairpin set {step + 1}):\n{squares} {what}",
+                                    module_state(module, scheme, step, tau)))
+    return panels
+
+
 def fig12_snapshots(module: Module, scheme, path: Path) -> None:
-    """3-D snapshots along the scheme, three per release step, as the paper's Fig. 12."""
-    shots = [(step, tau) for step in range(len(scheme)) for tau in (0.0, 0.5, 1.0)]
-    cols = 3
-    rows = len(scheme)
-    fig = plt.figure(figsize=(4 * cols, 3.4 * rows))
+    """3-D snapshots from the packaged star through every release, as the paper's Figs. 1 C and 12."""
+    panels = fig12_panels(module, scheme)
+    cols = 4
+    rows = -(-(len(panels) + 1) // cols)  # and the plan view
+    fig = plt.figure(figsize=(3.6 * cols, 3.4 * rows + 0.6))
     limit = max(sq.L1 for sq in module.squares) / np.sqrt(2) * 1.02
-    for i, (step, tau) in enumerate(shots):
+    for i, panel in enumerate(panels):
         ax = fig.add_subplot(rows, cols, i + 1, projection="3d")
-        pts = module_state(module, scheme, step, tau).points
-        draw_module(ax, pts, SQUARE_COLORS, limit)
+        draw_module(ax, panel.points, SQUARE_COLORS, limit)
+        draw_fold_lines(ax, panel.points, panel.held, ("B", "E"), color="red", lw=1.6)
+        draw_fold_lines(ax, panel.points, panel.closed, ("B'", "E'"), color="k", ls="--", lw=1.0)
         ax.view_init(elev=28, azim=-60)
-        released = ",".join(str(s) for s in sorted(scheme[step].squares))
-        ax.set_title(f"({chr(97 + i)}) step {step + 1}: squares {released}, progress {tau:.0%}", fontsize=8)
+        ax.set_box_aspect((2, 2, 1), zoom=1.2)
+        ax.set_title(f"({chr(97 + i)}) {panel.caption}", fontsize=8)
+    _plan_view(fig.add_subplot(rows, cols, len(panels) + 1), len(panels), panels[PACKAGED_PANEL].points,
+               panels[HAIRPIN_HELD_PANEL].points, limit)
     handles = [plt.Rectangle((0, 0), 1, 1, color=SQUARE_COLORS[k]) for k in range(module.n)]
-    fig.legend(handles, [f"square {k + 1}" for k in range(module.n)], loc="lower center", ncol=module.n)
-    fig.suptitle(f"Kinematic deployment sequence, scheme {_scheme_text(scheme)}")
-    fig.tight_layout(rect=(0, 0.04, 1, 0.97))
+    handles += [plt.Line2D([], [], color="red", lw=1.6), plt.Line2D([], [], color="k", ls="--", lw=1.0)]
+    labels = [f"square {k + 1}" for k in range(module.n)] + ["hairpin (held fold BE)", "closed inner fold B'E'"]
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8)
+    fig.suptitle(f"Kinematic deployment sequence from the packaged star, scheme {_scheme_text(scheme)}: "
+                 f"(a)-(c) the coil pays the arms out and every strip's centre fold opens "
+                 f"({ks.STAR_FOLD_DEG:g} -> {ks.FLAT_FOLD_DEG:g} deg), "
+                 "then the hairpin sets release", fontsize=9)
+    fig.text(0.5, 0.045, "(a) The zero-thickness model puts every square's arm on the diagonal plane; they are "
+             f"drawn {PACKAGED_LAYER_PITCH_M * 1000:g} mm apart for visibility (the real stack's thickness is "
+             "the shells' finite width). Arms drawn straight: the coil itself is not modelled.",
+             ha="center", fontsize=7)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.97), w_pad=3.0)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+_L1_LONGERON = [ks.POINT_NAMES.index(n) for n in ("A", "B'", "B", "C")]
+
+
+def star_footprint(module_points: np.ndarray) -> tuple[float, float]:
+    """(largest distance from the nearest diagonal, largest distance from the central axis) in m,
+    over every arm and mirror half of a module state (N x 8 x 3): how compact a star is."""
+    xy = np.array([half[:, :2] for square in module_points for arm in range(ARMS)
+                   for half in arm_halves(square, arm)]).reshape(-1, 2)
+    off_diagonal = np.minimum(abs(xy[:, 0] - xy[:, 1]), abs(xy[:, 0] + xy[:, 1])) / np.sqrt(2)
+    return float(off_diagonal.max()), float(np.hypot(xy[:, 0], xy[:, 1]).max())
+
+
+def _plan_view(ax, index: int, packaged: np.ndarray, held: np.ndarray, limit: float) -> None:
+    """Top view of the packaged star (as drawn) over the hairpin-held star, with a zoom on one arm."""
+    zoom = ax.inset_axes((0.67, 0.335, 0.32, 0.33))
+    for target in (ax, zoom):
+        for k in range(packaged.shape[0]):
+            for arm in range(ARMS):
+                for half in arm_halves(held[k], arm):
+                    target.plot(*half[_L1_LONGERON, :2].T, color="0.75", lw=0.8)
+                for half in arm_halves(packaged[k], arm):
+                    target.plot(*half[_L1_LONGERON, :2].T, color=SQUARE_COLORS[k], lw=1.4)
+        target.set_aspect("equal")
+    ax.set_xlim(-limit, limit)
+    ax.set_ylim(-limit, limit)
+    centre, half_size = 0.14 * limit, 0.07 * limit
+    zoom.set_xlim(centre - half_size, centre + half_size)
+    zoom.set_ylim(centre - half_size, centre + half_size)
+    zoom.set_xticks([])
+    zoom.set_yticks([])
+    ax.indicate_inset_zoom(zoom, edgecolor="k")
+    lines = [f"{name}: ≤ {off * 1000:.1f} mm off diagonals, r ≤ {radius:.2f} m"
+             for name, (off, radius) in (("(a) drawn", star_footprint(packaged)), ("(c)", star_footprint(held)))]
+    ax.text(0.02, 0.98, "\n".join(lines), transform=ax.transAxes, va="top", fontsize=6)
+    ax.set_xlabel("x [m]", fontsize=7)
+    ax.set_ylabel("y [m]", fontsize=7)
+    ax.yaxis.set_label_position("right")  # clear of the 3-D neighbour's z label
+    ax.yaxis.tick_right()
+    ax.tick_params(labelsize=6)
+    ax.set_title(f"({chr(97 + index)}) plan view, L1 longerons: packaged star (a)\n"
+                 "as drawn in colour, hairpin-held star (c) in grey", fontsize=8)
 
 
 def _scheme_text(scheme) -> str:
@@ -175,4 +306,4 @@ def write_all(module: Module, scheme, outdir: Path) -> list[Path]:
     return paths
 
 
-__all__ = ["write_all", "scheme_points"]
+__all__ = ["fig12_panels", "packaged_module", "scheme_points", "star_footprint", "uncoil_state", "write_all"]

@@ -28,6 +28,15 @@ def draw_module(ax, module_points: np.ndarray, colors, limit: float) -> None:
     draw_structure(ax, np.broadcast_to(module_points, (ARMS,) + module_points.shape), colors, limit)
 
 
+def draw_fold_lines(ax, module_points: np.ndarray, squares, fold: tuple[str, str], **style) -> None:
+    """Draw one fold line (e.g. ("B", "E")) of the given squares (0-based) on every arm and half."""
+    ends = [_IDX[name] for name in fold]
+    for k in squares:
+        for arm in range(ARMS):
+            for half in arm_halves(module_points[k], arm):
+                ax.plot(*half[ends].T, **style)
+
+
 def draw_structure(ax, structure_points: np.ndarray, colors, limit: float) -> None:
     """Draw every arm and square (arms x N x 8 x 3, each arm's own half-strip points) on a 3-D axis."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
