@@ -82,16 +82,14 @@ def _peak_fold_rate(model: ReleaseStepModel, p: np.ndarray, p_dot: np.ndarray) -
                default=0.0)
 
 
-def _history(model, method, t, p, p_dot, latched, evaluations, horizon_s) -> ReleaseHistory:
-    """The history, its end on the latch (p = 1) or, stopped on the star or against a contact, at
-    rest there until the horizon."""
+def _history(model, method, t, p, p_dot, latched, evaluations, horizon_s, jammed=False) -> ReleaseHistory:
+    """The history, its end on the latch (p = 1) or, stopped on the star or against the contact
+    (`jammed`), at rest there until the horizon."""
     t, p, p_dot = (np.asarray(v, dtype=float) for v in (t, p, p_dot))
-    contact = model.contact_progress
-    jammed = not latched and contact is not None and p[-1] >= contact
     if latched:
         p[-1] = 1.0
     elif p[-1] <= 0.0 or jammed:
-        p[-1], p_dot[-1] = (contact if jammed else 0.0), 0.0
+        p[-1], p_dot[-1] = (model.contact_progress if jammed else 0.0), 0.0
         if t[-1] < horizon_s:
             t, p, p_dot = np.append(t, horizon_s), np.append(p, p[-1]), np.append(p_dot, 0.0)
     return ReleaseHistory(method, t, p, p_dot, latched, evaluations, _peak_fold_rate(model, p, p_dot), jammed)
@@ -102,7 +100,7 @@ def _stalled_at_star(model: ReleaseStepModel, method: str, horizon_s: float) -> 
     once; None if it opens."""
     if model.acceleration(0.0, 0.0) > 0.0 and model.contact_progress != 0.0:
         return None
-    return _history(model, method, [0.0], [0.0], [0.0], False, 1, horizon_s)
+    return _history(model, method, [0.0], [0.0], [0.0], False, 1, horizon_s, jammed=model.contact_progress == 0.0)
 
 
 def integrate_with_events(model: ReleaseStepModel, solver: str = "RK45", rtol: float = 1e-8,
@@ -149,14 +147,14 @@ def integrate_with_events(model: ReleaseStepModel, solver: str = "RK45", rtol: f
         samples_y.append(sol.sol(grid))
         hit = [k for k, times in enumerate(sol.t_events) if times.size]
         if not hit or hit[0] < len(stops):
-            latched = hit[:1] == [0]
+            latched, jammed = hit[:1] == [0], hit[:1] == [2]
             break
         pending.pop(hit[0] - len(stops))
         t0, y0 = t_end, sol.y[:, -1]
         samples_t[-1], samples_y[-1] = samples_t[-1][:-1], samples_y[-1][:, :-1]  # the restart repeats it
     t = np.concatenate(samples_t)
     y = np.concatenate(samples_y, axis=1)
-    return _history(model, name, t, y[0], y[1], latched, counter[0], horizon_s)
+    return _history(model, name, t, y[0], y[1], latched, counter[0], horizon_s, jammed)
 
 
 def integrate_fixed_step(model: ReleaseStepModel, dt: float, horizon_s: float = HORIZON_S) -> ReleaseHistory:
@@ -173,7 +171,7 @@ def integrate_fixed_step(model: ReleaseStepModel, dt: float, horizon_s: float = 
     rhs = _right_hand_side(model, counter)
     t, y = 0.0, np.array([0.0, 0.0])
     times, states = [t], [y]
-    latched = False
+    latched = jam = False
     while t < horizon_s:
         k1 = rhs(t, y)
         k2 = rhs(t + dt / 2, y + dt / 2 * k1)
@@ -190,7 +188,7 @@ def integrate_fixed_step(model: ReleaseStepModel, dt: float, horizon_s: float = 
             latched = y[0] >= 1.0 and not jam
             break
     states = np.array(states)
-    return _history(model, name, times, states[:, 0], states[:, 1], latched, counter[0], horizon_s)
+    return _history(model, name, times, states[:, 0], states[:, 1], latched, counter[0], horizon_s, jam)
 
 
 @dataclass(frozen=True)
