@@ -7,7 +7,9 @@ import pytest
 from scipy.integrate import simpson
 
 from deploy_ros.dynamics import integrate as di
-from deploy_ros.dynamics.model import build_step_model, square_rods
+from deploy_ros.dynamics.environment import FLIGHT, GROUND
+from deploy_ros.dynamics.loads import sheet_triangles, square_rods
+from deploy_ros.dynamics.model import build_step_model
 from deploy_ros.dynamics.properties import PROTOTYPE, PrototypeProperties, property_table
 from deploy_ros.dynamics.timing import dynamics_timing
 from deploy_ros.kinematics.structure_file import load_structure
@@ -20,8 +22,10 @@ MODULE, SCHEME = load_structure()
 UNDAMPED = replace(PROTOTYPE, hinge_damping_nms_per_rad=0.0)
 
 
-def test_generalized_mass_is_the_kinetic_energy_of_every_rod_and_connector():
-    """m(p) against rods sampled along their length (velocities by a separate central difference)."""
+def test_generalized_mass_is_the_kinetic_energy_of_every_rod_sheet_and_connector():
+    """m(p) against rods sampled along their length and the sheet over the panels at its
+    triangles' edge midpoints (both exact for the quadratic |v|^2; velocities by a separate
+    central difference)."""
     step, p, h = 1, 0.37, 1e-4
     model = build_step_model(MODULE, SCHEME, step, PROTOTYPE)
     before, here, after = (module_state(MODULE, SCHEME, step, q).points for q in (p - h, p, p + h))
@@ -35,6 +39,12 @@ def test_generalized_mass_is_the_kinetic_energy_of_every_rod_and_connector():
             length = np.linalg.norm(here[k, j] - here[k, i])
             speed2 = np.sum(((1 - along) * velocity[k, i] + along * velocity[k, j]) ** 2, axis=-1)
             expected += per_length * length * simpson(speed2, x=along[:, 0])
+        for triangle in sheet_triangles(MODULE.squares[k]):
+            a, b, c = (here[k, i] for i in triangle)
+            area = 0.5 * np.linalg.norm(np.cross(b - a, c - a))
+            v = [velocity[k, i] for i in triangle]
+            midpoints = [(v[0] + v[1]) / 2, (v[1] + v[2]) / 2, (v[2] + v[0]) / 2]
+            expected += PROTOTYPE.sheet_areal_density_kg_m2 * area * sum(np.sum(m * m) for m in midpoints) / 3
         c, d, vc, vd = here[k, 2], here[k, 3], velocity[k, 2], velocity[k, 3]
         for sign in (-1, 1):
             fraction = (1 + sign * MODULE.joint_spacing / np.linalg.norm(c - d)) / 2
@@ -49,7 +59,7 @@ def test_without_damping_the_folds_energy_becomes_kinetic_energy_at_the_latch(st
     assert history.latched
     energy = [model.energy(p, v) for p, v in zip(history.p, history.p_dot)]
     assert np.ptp(energy) < 1e-8 * energy[0]
-    stored = sum(count * model.law.released_energy(beta) for count, beta, _ in model.fold_rotations(0.0))
+    stored = model.potentials(0.0)["folds"]
     kinetic = 0.5 * model.mass(1.0) * history.p_dot[-1] ** 2
     assert kinetic == pytest.approx(stored, rel=1e-8)
 
@@ -68,16 +78,20 @@ def test_release_history_reports_latch_time_and_peak_rate():
         assert 0 <= late <= dt + 1e-12  # noticed at the first step end past the latch
 
 
-def test_gravity_helps_the_outer_pair_and_holds_the_inner_square_in_a_ground_test():
-    """With the nominal fold moments the inner square's tip would have to rise against gravity
-    first: the release does not start, the star being a hard stop."""
-    ground = PROTOTYPE.with_gravity()
-    space = [di.integrate_with_events(build_step_model(MODULE, SCHEME, j, PROTOTYPE)) for j in range(2)]
-    test = [di.integrate_with_events(build_step_model(MODULE, SCHEME, j, ground)) for j in range(2)]
-    assert test[1].latched and test[1].time_to_latch_s < space[1].time_to_latch_s
-    assert not test[0].latched and test[0].time_to_latch_s == np.inf
-    assert np.all(test[0].progress(np.linspace(0, di.HORIZON_S, 11)) == 0.0)
-    assert di.integrate_fixed_step(build_step_model(MODULE, SCHEME, 0, ground), 1e-3).progress(1.0) == 0.0
+def test_without_its_offload_gravity_holds_the_inner_square_and_the_offload_lets_it_go():
+    """Unloaded, the inner square's tip would have to rise against the full weight first: the
+    release does not start, the star being a hard stop. The nominal offload carries 90 % of the
+    weight, and it opens, slowed by the air; the outer pair, which the weight helps, still latches."""
+    unloaded = replace(PROTOTYPE, offload_fraction=0.0)
+    held = build_step_model(MODULE, SCHEME, 0, unloaded, GROUND.without_retractor())
+    test = di.integrate_with_events(held)
+    assert not test.latched and test.time_to_latch_s == np.inf
+    assert np.all(test.progress(np.linspace(0, di.HORIZON_S, 11)) == 0.0)
+    assert di.integrate_fixed_step(held, 1e-3).progress(1.0) == 0.0
+    assert di.integrate_with_events(build_step_model(MODULE, SCHEME, 1, unloaded, GROUND.without_retractor())).latched
+    space, ground = (di.integrate_with_events(build_step_model(MODULE, SCHEME, 0, PROTOTYPE, where))
+                     for where in (FLIGHT, GROUND.without_retractor()))
+    assert ground.latched and ground.time_to_latch_s > space.time_to_latch_s
 
 
 def test_timing_profile_runs_from_release_to_latch():

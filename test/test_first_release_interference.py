@@ -6,7 +6,9 @@ import pytest
 
 from deploy_ros.dynamics import integrate as di
 from deploy_ros.dynamics.batten import batten_bending
-from deploy_ros.dynamics.model import build_step_model, full_fold_rotation
+from deploy_ros.dynamics.coupled import build_coupled_model, integrate_coupled
+from deploy_ros.dynamics.loads import full_fold_rotation
+from deploy_ros.dynamics.model import build_step_model
 from deploy_ros.dynamics.properties import PROTOTYPE
 from deploy_ros.kinematics.clearance import contact_progress, sequence_clearance
 from deploy_ros.kinematics.module import module_state
@@ -38,6 +40,10 @@ def test_the_original_placement_jams_and_leaves_the_inner_square_partly_deployed
     state = module_state(TIGHT, SCHEME, 0, stall)
     assert 5 < np.degrees(state.phi[0]) < 15  # square 1 not flat ...
     assert state.size[0] < 1.0 and np.degrees(state.outer_fold[0]) < 179  # ... its fold not straight
+    # The reference, the square at its own progress, stops at the same contact.
+    coupled = integrate_coupled(build_coupled_model(TIGHT, SCHEME, 0, PROTOTYPE))
+    assert coupled.jammed == (True,) and not coupled.latched
+    assert coupled.progress(di.HORIZON_S)[0] == pytest.approx(stall, abs=1e-6)
     # The structure that the default file describes, 45 mm apart, clears the same release.
     assert di.integrate_with_events(build_step_model(DEFAULT, SCHEME, 0, PROTOTYPE)).latched
 
@@ -56,12 +62,12 @@ def test_the_bent_batten_drives_release_2_and_the_energy_balances():
     module, _ = relocated()
     model = build_step_model(module, SCHEME, 1, UNDAMPED)
     batten = batten_bending(module.squares[1].geometry, module.section, UNDAMPED)
-    assert model.batten_stiffness == pytest.approx(batten.stiffness_nm_per_rad) and batten.share > 0
+    assert model.drive.full_batten == pytest.approx(batten.stiffness_nm_per_rad) and batten.share > 0
     history = di.REFERENCE_DYNAMICS.integrate(model)
     assert history.latched
     energy = [model.energy(p, v) for p, v in zip(history.p, history.p_dot)]
     assert np.ptp(energy) < 1e-8 * energy[0]
-    folds = sum(count * model.law.released_energy(beta) for count, beta, _ in model.fold_rotations(0.0))
+    folds = model.potentials(0.0)["folds"]
     bent = batten.energy(full_fold_rotation(0.0)[0])
     assert full_fold_rotation(0.0)[0] == pytest.approx(STAR_ROTATION_RAD)
     assert 0.5 * model.mass(1.0) * history.p_dot[-1] ** 2 == pytest.approx(folds + bent, rel=1e-8)

@@ -26,9 +26,9 @@ def study(tmp_path_factory):
     return json.loads(printed.getvalue()), out
 
 
-def test_every_property_but_gravity_has_a_range_around_its_nominal_and_a_source():
+def test_every_property_has_a_range_around_its_nominal_and_a_source():
     ranges = sv.input_ranges()
-    assert {f.name for f in fields(PROTOTYPE)} - set(PROPERTY_GUESSES) == {"gravity_m_s2"}
+    assert {f.name for f in fields(PROTOTYPE)} == set(PROPERTY_GUESSES)
     for name, spec in ranges.items():
         assert spec.low <= spec.nominal <= spec.high and spec.source, name
     assert all(PROPERTY_RANGES[name] == PROPERTY_GUESSES[name][:2] for name in PROPERTY_RANGES)

@@ -33,7 +33,7 @@ def speed_accuracy_chart(records: list[MethodRecord], baseline: MethodRecord, pa
     fig, axes = plt.subplots(1, 2, figsize=(15, 8.5), layout="constrained", width_ratios=(1.4, 1))
     panels = (("kinematics", [*records, baseline], "Kinematics: one half-strip configuration at a given phi or d/d_f",
                "time per configuration [ns] (filled: vectorized batch, open: per scalar call)"),
-              ("dynamics", records, "Dynamics: configurations at 200 Hz through each release (in orbit);\n"
+              ("dynamics", records, "Dynamics: configurations at 200 Hz through each release (flight);\n"
                "a release fails when its latch time is off by > 1 ms",
                "time per configuration [ns] (integration + configurations, amortized)"))
     for ax, (kind, rows, title, xlabel) in zip(axes, panels):
@@ -133,14 +133,14 @@ def stability_chart(kinematic: KinematicMap, dynamics: list[DynamicsSweep], path
 
 def release_chart(histories: dict[str, list], path: Path) -> Path:
     """Fold progress and released-fold rotation rate against time for every release step;
-    `histories` maps a condition ("orbit", "ground") to (history, model) per step."""
+    `histories` maps an environment's label to (history, model) per step."""
     fig, (ax_p, ax_v) = plt.subplots(1, 2, figsize=(12, 4.5))
     latched = [h.time_to_latch_s for rows in histories.values() for h, _ in rows if h.latched]
-    for (condition, rows), style in zip(histories.items(), ("-", "--")):
+    for (condition, rows), style in zip(histories.items(), ("-", "--", ":")):
         for step, (history, model) in enumerate(rows):
             outcome = f"latched at {history.time_to_latch_s:.3f} s" if history.latched else "stalled"
             label = f"step {step + 1} (squares {','.join(map(str, model.squares))}), {condition}: {outcome}"
-            rate = [max(abs(s * v) for _, _, s in model.fold_rotations(min(p, 1.0)))
+            rate = [model.fold_rate(min(p, 1.0), v)
                     for p, v in zip(history.p, history.p_dot)]
             ax_p.plot(history.t, history.p, style, color=f"C{step}", label=label)
             ax_v.plot(history.t, rate, style, color=f"C{step}", label=label)
@@ -152,8 +152,8 @@ def release_chart(histories: dict[str, list], path: Path) -> Path:
         ax.set_xlim(0, 1.5 * max(latched, default=1.0))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle("Reduced-order release dynamics (nominal prototype properties; ground: gravity along -z)",
-                 fontsize=10)
+    fig.suptitle("One-DOF release dynamics, nominal prototype properties: flight (solid), ground test with the "
+                 "retractor (dashed) and without it (dotted)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)

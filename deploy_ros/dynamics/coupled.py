@@ -3,17 +3,18 @@
 Each released square k has its own fold progress p_k (0 held, 1 flat); squares outside the step
 stay where the scheme has them. The squares couple through the z-stacking (square k stands on
 the L2 edge of square k+1, so an outer square's motion carries every inner one vertically), the
-tension-only cords (O to D of square 1, and between the connectors of adjacent squares: stiff
-springs once longer than their rest length, the longer of their flat length and their distance
-in the kinematic star, where the kinematics already stretches some by millimetres that the
-cords' and connectors' compliance must take without preload) and, optionally, the cord retractor, which pulls the
-outermost square's outer connector outward along the diagonal. Every point of every square moves
-with x(p) = local_k(p_k) + z offsets of the squares outside it, so the kinetic energy is
-T = 1/2 xdot' W xdot with W the constant mass weights of the rods (uniform rod P-Q: mass/6 of
-[[2, 1], [1, 2]]) and connectors, and Lagrange's equations read
-M(p) pddot = Q - J' W (d2x/dp2 : pdot pdot), M = J' W J, J = dx/dp.
-A released square latches at p_k = 1 and stays flat; the step has latched when all have. With
-one released square, no cord taut and no retractor this is the one-DOF model of .model.
+tension-only cords (dynamics.loads.diagonal_cords) and, in a ground test, the cord retractor on
+the outermost square. Every point of every square moves with x(p) = local_k(p_k) + z offsets of
+the squares outside it, so the kinetic energy is T = 1/2 xdot' W xdot with W the constant mass
+weights (loads.square_mass: rods, sheet, connectors), and Lagrange's equations read
+M(p) pddot = Q - J' W (d2x/dp2 : pdot pdot), M = J' W J, J = dx/dp, with Q every load of
+dynamics.loads (folds, battens, damping, weight and offload, drag, retractor, cords).
+Each square is one symmetric body: its eight half-strips share its coordinate and its properties
+(a scatter is per square, never per arm), so a strip stays continuous across its mid-plane.
+A released square latches at p_k = 1 and stays flat; one whose path meets another square (the
+clearance of kinematics.clearance closing to zero) stops there, inelastically, and the step has
+jammed; the step has latched when all have latched. With one released square this is the
+one-DOF model of .model.
 """
 from __future__ import annotations
 
@@ -24,67 +25,22 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
-from ..kinematics.module import (Module, attachment_distance, connectors, cord_attachment, cord_lengths,
-                                 joint_distances, module_from_progress, scheme_progress)
-from ..kinematics.strip import POINT_NAMES, SQRT2
+from ..kinematics.clearance import square_pair_margins
+from ..kinematics.module import Module, module_from_progress, scheme_progress
+from ..kinematics.strip import POINT_NAMES
+from .environment import FLIGHT, Environment
 from .integrate import DENSE_SAMPLE_S, HORIZON_S
-from .model import full_fold_rotation, partial_fold_rotation, square_folds, square_rods
+from .loads import (FoldDrive, PanelDrag, Retractor, Weight, cord_terms, diagonal_cords, fold_drive, module_points,
+                    panel_drag, retractor, square_mass, with_connectors)
 from .properties import PrototypeProperties
 
-_I = {name: i for i, name in enumerate(POINT_NAMES)}
-_C, _D, _F = _I["C"], _I["D"], _I["F"]
-INNER, OUTER = len(POINT_NAMES), len(POINT_NAMES) + 1
-"""Indices of the two strip-cord connectors, appended to each square's key points."""
+_F = POINT_NAMES.index("F")
 GRID_NODES = 257
 """Progress values each square's local points are sampled at for their spline."""
-CORDS_PER_HALF_STRIP = 0.5
-"""Each diagonal cord lies on the diagonal plane, shared by the two half-strips that meet there."""
-
-
-def _weights(rods, properties: PrototypeProperties, points: np.ndarray):
-    """(W, lumped masses) of one square's key points and connectors (`points`, flat, (10, 3)) with
-    its `rods` (model.square_rods): T = 1/2 sum W_ij v_i . v_j, and the masses gravity acts on at each point."""
-    size = len(POINT_NAMES) + 2
-    weights, lumped = np.zeros((size, size)), np.zeros(size)
-    for (start, end), per_length in rods:
-        i, j = _I[start], _I[end]
-        mass = per_length * float(np.linalg.norm(points[j] - points[i]))
-        weights[np.ix_([i, j], [i, j])] += mass / 6 * np.array([[2.0, 1.0], [1.0, 2.0]])
-        lumped[[i, j]] += mass / 2
-    for index in (INNER, OUTER):
-        weights[index, index] += properties.connector_mass_kg
-        lumped[index] += properties.connector_mass_kg
-    return weights, lumped
-
-
-def _with_connectors(module: Module, points: np.ndarray) -> np.ndarray:
-    """Key points (..., 8, 3) with the inner and outer connector appended (..., 10, 3)."""
-    inner, outer = connectors(module, points)
-    return np.concatenate([points, inner[..., None, :], outer[..., None, :]], axis=-2)
-
-
-@dataclass(frozen=True)
-class Retractor:
-    """The cord retractor's pull on each diagonal cord, linear in the outermost outer connector's
-    radius r between its star value (tension_star_n) and its flat value (tension_flat_n)."""
-
-    tension_star_n: float
-    tension_flat_n: float
-    radius_star_m: float
-    radius_flat_m: float
-
-    def _s(self, r: float) -> float:
-        return (self.radius_flat_m - r) / (self.radius_flat_m - self.radius_star_m)
-
-    def tension(self, r: float) -> float:
-        """Cord tension (N) at outer-connector radius r."""
-        return self.tension_flat_n + (self.tension_star_n - self.tension_flat_n) * self._s(r)
-
-    def potential(self, r: float) -> float:
-        """V with dV/dr = -tension (J, zero at flat): the retractor's stored energy."""
-        s = self._s(r)
-        span = self.radius_flat_m - self.radius_star_m
-        return span * (self.tension_flat_n * s + 0.5 * (self.tension_star_n - self.tension_flat_n) * s * s)
+CONTACT_SCAN = 64
+"""Configurations per unit of progress at which a history is scanned for contact before bisecting a crossing."""
+CONTACT_TIME_TOLERANCE_S = 1e-7
+"""A contact is located to this time (the square then stops on the clear side of it)."""
 
 
 @dataclass(frozen=True)
@@ -96,11 +52,13 @@ class CoupledStepModel:
     kinds: tuple[str, ...]  # "full" or "partial" per coordinate
     base_points: np.ndarray  # (N, 10, 3) every square with connectors at the step's start
     splines: tuple  # per coordinate: CubicSpline of its square's points, (10, 3), the others at start
-    weights: tuple  # per square: (W, lumped masses)
-    folds: tuple[float, ...]  # longeron folds per coordinate
-    properties: PrototypeProperties
-    cords: tuple  # (kind "od" or "jd", pair index, flat length m, stiffness N/m) per cord
+    masses: tuple  # per square: loads.SquareMass
+    drives: tuple[FoldDrive, ...]  # per coordinate
+    weight: Weight
+    drag: PanelDrag
+    cords: tuple  # loads.Cord
     retractor: Retractor | None
+    environment: str  # Environment.label
 
     @property
     def dof(self) -> int:
@@ -110,14 +68,12 @@ class CoupledStepModel:
         # Plain arrays for the thousands of right-hand-side calls: spline pieces and the block
         # diagonal of every square's weights over its 30 coordinates.
         object.__setattr__(self, "_pieces", [(spline.x, np.moveaxis(spline.c, 0, 1)) for spline in self.splines])
-        blocks = [np.kron(weights, np.eye(3)) for weights, _ in self.weights]
+        blocks = [np.kron(part.weights, np.eye(3)) for part in self.masses]
         size = sum(b.shape[0] for b in blocks)
         matrix = np.zeros((size, size))
         for k, block in enumerate(blocks):
             matrix[k * block.shape[0]:(k + 1) * block.shape[0], k * block.shape[0]:(k + 1) * block.shape[0]] = block
         object.__setattr__(self, "_weight_matrix", matrix)
-        object.__setattr__(self, "_lumped_z", np.concatenate([np.kron(lumped, [0.0, 0.0, 1.0]) for _, lumped in self.weights]))
-        object.__setattr__(self, "_law", self.properties.fold_law(self.module.section))
 
     def _own(self, a: int, p: float):
         """(value, first, second derivative) of coordinate a's square points at p."""
@@ -144,109 +100,133 @@ class CoupledStepModel:
                 target[a, :k, :, 2] = derivative[_F, 2]
         return points, jac, curv
 
-    def _cord_terms(self, points, jac):
-        """(potential, generalized force (dof,)) of the taut cords and the retractor."""
-        energy, force = 0.0, np.zeros(self.dof)
-        origin = cord_attachment(self.module)
-        for kind, pair, length, stiffness in self.cords:
-            if kind == "od":
-                vector, rate = points[0, _D] - origin, jac[:, 0, _D]
-            else:
-                vector = points[pair + 1, INNER] - points[pair, OUTER]
-                rate = jac[:, pair + 1, INNER] - jac[:, pair, OUTER]
-            distance = float(np.linalg.norm(vector))
-            stretch = distance - length
-            if stretch > 0:
-                energy += 0.5 * stiffness * stretch * stretch
-                force -= stiffness * stretch * (rate @ vector) / distance
-        if self.retractor is not None:
-            radius = SQRT2 * points[-1, OUTER, 0]
-            energy += CORDS_PER_HALF_STRIP * self.retractor.potential(radius)
-            force += CORDS_PER_HALF_STRIP * self.retractor.tension(radius) * SQRT2 * jac[:, -1, OUTER, 0]
-        return energy, force
-
-    def _fold_rows(self, a: int, p: float):
-        rotation = full_fold_rotation if self.kinds[a] == "full" else partial_fold_rotation
-        return rotation(min(max(p, 0.0), 1.0))
-
-    def acceleration(self, p: np.ndarray, p_dot: np.ndarray, free: np.ndarray) -> np.ndarray:
-        """pddot of the free coordinates (the others held: latched or at the star)."""
+    def derivatives(self, p: np.ndarray, p_dot: np.ndarray, free: np.ndarray, formed: np.ndarray):
+        """(pddot of the free coordinates (the others held: latched, jammed or at the star), power
+        the hinge damping takes, power the drag takes); `formed`: per coordinate, whether the
+        folds it forms have snapped."""
         points, jac, curv = self.kinematics(p)
         flat_jac = jac.reshape(self.dof, -1)
         weighted = flat_jac @ self._weight_matrix
         mass = weighted @ flat_jac.T
-        bias = weighted @ (p_dot * p_dot @ curv.reshape(self.dof, -1))
-        gravity = self.properties.gravity_m_s2 * (flat_jac @ self._lumped_z)
-        _, force = self._cord_terms(points, jac)
-        force = force - gravity - bias
-        law, damping = self._law, self.properties.hinge_damping_nms_per_rad
-        for a in range(self.dof):
-            beta, slope = self._fold_rows(a, p[a])
-            force[a] += self.folds[a] * (law.moment(beta) * -slope - damping * slope * slope * p_dot[a])
+        drag = self.drag.force(points, jac, p_dot)
+        force = self.weight.force(flat_jac) + drag + cord_terms(self.cords, self.module, points, jac)[1]
+        if self.retractor is not None:
+            force += self.retractor.terms(points, jac)[1]
+        force -= weighted @ (p_dot * p_dot @ curv.reshape(self.dof, -1))
+        damping = 0.0
+        for a, drive in enumerate(self.drives):
+            elastic, resisting = drive.force(p[a], p_dot[a], bool(formed[a]))
+            force[a] += elastic + resisting
+            damping -= resisting * p_dot[a]
         result = np.zeros(self.dof)
         if free.any():
             result[free] = np.linalg.solve(mass[np.ix_(free, free)], force[free])
-        return result
+        return result, damping, -float(drag @ p_dot)
 
-    def energy(self, p: np.ndarray, p_dot: np.ndarray) -> float:
-        """Kinetic + gravity + fold + cord + retractor energy (J): conserved without damping."""
+    def acceleration(self, p: np.ndarray, p_dot: np.ndarray, free: np.ndarray, formed: np.ndarray) -> np.ndarray:
+        """pddot (see derivatives)."""
+        return self.derivatives(p, p_dot, free, formed)[0]
+
+    def mass_matrix(self, p: np.ndarray) -> np.ndarray:
+        """M(p) = J' W J (dof, dof)."""
+        flat_jac = self.kinematics(p)[1].reshape(self.dof, -1)
+        return flat_jac @ self._weight_matrix @ flat_jac.T
+
+    def kinetic(self, p: np.ndarray, p_dot: np.ndarray) -> float:
+        return 0.5 * float(p_dot @ self.mass_matrix(p) @ p_dot)
+
+    def held(self, p: np.ndarray, p_dot: np.ndarray, a: int, free: np.ndarray) -> np.ndarray:
+        """The rates just after coordinate `a` is stopped by an inelastic impulse on it alone (a
+        latch, a contact, the star): the free coordinates keep their generalized momentum,
+        M_ff pdot_f' = M_ff pdot_f + M_fa pdot_a, so the kinetic energy can only fall (Carnot)."""
+        rates = np.array(p_dot, dtype=float)
+        others = free.copy()
+        others[a] = False
+        if others.any():
+            mass = self.mass_matrix(p)
+            rates[others] += np.linalg.solve(mass[np.ix_(others, others)], mass[others, a] * rates[a])
+        rates[a] = 0.0
+        return rates
+
+    def potentials(self, p: np.ndarray, formed: np.ndarray) -> dict[str, float]:
+        """Every stored energy (J) at p: gravity, offload, retractor, cords, folds, forming folds, battens."""
         points, jac, _ = self.kinematics(p)
-        velocity = p_dot @ jac.reshape(self.dof, -1)
-        kinetic = 0.5 * velocity @ self._weight_matrix @ velocity
-        potential = self.properties.gravity_m_s2 * float(points.reshape(-1) @ self._lumped_z)
-        law = self._law
-        stored = sum(self.folds[a] * law.released_energy(self._fold_rows(a, p[a])[0]) for a in range(self.dof))
-        return kinetic + potential + stored + self._cord_terms(points, jac)[0]
+        gravity, offload = self.weight.potentials(points)
+        stored = {"gravity": gravity, "offload": offload,
+                  "retractor": self.retractor.terms(points, jac)[0] if self.retractor is not None else 0.0,
+                  "cords": cord_terms(self.cords, self.module, points, jac)[0]}
+        for a, drive in enumerate(self.drives):
+            for kind, value in drive.stored(p[a], bool(formed[a])).items():
+                stored[kind] = stored.get(kind, 0.0) + value
+        return stored
+
+    def energy(self, p: np.ndarray, p_dot: np.ndarray, formed: np.ndarray | None = None) -> float:
+        """Kinetic + stored energy (J): conserved without damping and drag."""
+        formed = np.zeros(self.dof, dtype=bool) if formed is None else formed
+        return self.kinetic(p, p_dot) + sum(self.potentials(p, formed).values())
+
+    def margins(self, p: np.ndarray) -> np.ndarray:
+        """Clearance margin (m) of every released square against every other square, (..., dof):
+        the least over the pairs it is in (kinematics.clearance.square_pair_margins)."""
+        p = np.atleast_2d(p)
+        points = np.array([self.kinematics(q)[0][:, :len(POINT_NAMES)] for q in p])
+        pair_margins, pairs = square_pair_margins(self.module, points)
+        return np.stack([pair_margins[:, [m for m, pair in enumerate(pairs) if k + 1 in pair]].min(axis=1)
+                         for k in self.released], axis=-1)
 
 
 def build_coupled_model(module: Module, scheme, step: int, properties: PrototypeProperties,
-                        cords: bool = True, retractor: bool = False, nodes: int = GRID_NODES) -> CoupledStepModel:
-    """The model of release step `step`: a coordinate per square it releases; `cords` adds the
-    tension-only cords, `retractor` the retractor's pull (properties give both)."""
+                        environment: Environment = FLIGHT, square_properties=None, cords: bool = True,
+                        nodes: int = GRID_NODES) -> CoupledStepModel:
+    """The model of release step `step` in `environment`: a coordinate per square it releases;
+    `square_properties` (one PrototypeProperties per square, None: `properties` for all) gives
+    each square's structure its own properties, `properties` the test rig's (offload, drag
+    coefficient, retractor) and the cords; `cords` adds the tension-only cords."""
     if not 0 <= step < len(scheme):
         raise ValueError(f"step must be in [0, {len(scheme) - 1}], got {step}")
+    per_square = tuple(square_properties) if square_properties is not None else (properties,) * module.n
+    if len(per_square) != module.n:
+        raise ValueError(f"square_properties must give one entry per square ({module.n}), got {len(per_square)}")
     partial, full = scheme_progress(module, scheme, step, 0.0)
     release = scheme[step]
     released = tuple(sorted(sq - 1 for sq in release.squares))
     kinds = tuple("full" if k + 1 in release.full else "partial" for k in released)
     grid = np.linspace(0.0, 1.0, nodes)
-    base_points = _with_connectors(module, module_from_progress(module, partial, full).points)
+    base_points = module_points(module, partial, full)
     splines = []
     for k, kind in zip(released, kinds):
         moving_partial, moving_full = np.repeat(partial[None], nodes, 0), np.repeat(full[None], nodes, 0)
         (moving_partial if kind == "partial" else moving_full)[:, k] = grid
-        points = _with_connectors(module, module_from_progress(module, moving_partial, moving_full).points)
+        points = with_connectors(module, module_from_progress(module, moving_partial, moving_full).points)
         splines.append(CubicSpline(grid, points[:, k], axis=0))
-    n = module.n
-    flat = _with_connectors(module, module_from_progress(module, np.ones(n), np.ones(n)).points)
-    weights = tuple(_weights(square_rods(module.squares[k], module.section, properties), properties, flat[k])
-                    for k in range(n))
-    folds = tuple(square_folds(module.squares[k], kind, module.section) for k, kind in zip(released, kinds))
-    terms = []
-    if cords:
-        folded = module_from_progress(module, np.zeros(n), np.zeros(n)).points
-        for kind, flat_lengths, star_lengths in (("od", [cord_lengths(module)[0]], [attachment_distance(module, folded)]),
-                                                 ("jd", cord_lengths(module)[1], joint_distances(module, folded))):
-            for pair, (length, star) in enumerate(zip(flat_lengths, star_lengths)):
-                rest = max(float(length), float(star))
-                terms.append((kind, pair, rest, CORDS_PER_HALF_STRIP * properties.cord_axial_stiffness_n / rest))
-    pull = None
-    if retractor:
-        folded = _with_connectors(module, module_from_progress(module, np.zeros(n), np.zeros(n)).points)
-        pull = Retractor(properties.retractor_tension_star_n, properties.retractor_tension_flat_n,
-                         float(SQRT2 * folded[-1, OUTER, 0]), float(SQRT2 * flat[-1, OUTER, 0]))
-    return CoupledStepModel(module, released, kinds, base_points, tuple(splines), weights, folds, properties,
-                            tuple(terms), pull)
+    flat = module_points(module, np.ones(module.n), np.ones(module.n))
+    masses = tuple(square_mass(module.squares[k], module.section, per_square[k], flat[k]) for k in range(module.n))
+    drives = tuple(fold_drive(module, [k + 1] if kind == "full" else [], [k + 1] if kind == "partial" else [],
+                              per_square[k]) for k, kind in zip(released, kinds))
+    weight = Weight(environment.gravity_m_s2, properties.offload_fraction if environment.offload else 0.0,
+                    np.concatenate([np.kron(part.lumped, [0.0, 0.0, 1.0]) for part in masses]))
+    return CoupledStepModel(module, released, kinds, base_points, tuple(splines), masses, drives, weight,
+                            panel_drag(module, flat, environment, properties),
+                            diagonal_cords(module, properties) if cords else (),
+                            retractor(module, properties) if environment.retractor else None, environment.label)
 
 
 @dataclass(frozen=True)
 class CoupledHistory:
-    """p_a(t), pdot_a(t) of every coordinate of a release step from release (t = 0)."""
+    """p_a(t), pdot_a(t) of every coordinate of a release step from release (t = 0).
+
+    latch_s: per coordinate, when it latched (inf: it did not); jammed: per coordinate, whether
+    it stopped against another square; absorbed: (t, what, coordinate, J) of every kinetic
+    energy a latch, a contact or a return to the star took, and of every snap; dissipated_j:
+    the work the hinge damping and the drag took."""
 
     t: np.ndarray
     p: np.ndarray  # (samples, dof)
     p_dot: np.ndarray
-    latch_s: tuple[float, ...]  # per coordinate; inf where it did not latch
+    latch_s: tuple[float, ...]
+    jammed: tuple[bool, ...]
+    absorbed: tuple[tuple[float, str, int, float], ...] = ()
+    dissipated_j: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self):
         object.__setattr__(self, "_curve", CubicHermiteSpline(self.t, self.p, self.p_dot, axis=0))
@@ -265,25 +245,62 @@ class CoupledHistory:
         elapsed = np.clip(np.asarray(elapsed_s, dtype=float), 0.0, self.t[-1])
         return np.clip(self._curve(elapsed), 0.0, 1.0)
 
+    def rate(self, elapsed_s) -> np.ndarray:
+        """(..., dof) dp/dt at times since release."""
+        return self._curve(np.clip(np.asarray(elapsed_s, dtype=float), 0.0, self.t[-1]), 1)
+
+
+def _first_contact(model: CoupledStepModel, sol, t0: float, t1: float, moving: np.ndarray, dof: int):
+    """(time, coordinates that stop) of the first contact of a moving coordinate in (t0, t1], or
+    None: the history scanned at CONTACT_SCAN configurations per unit progress, a crossing of a
+    margin from clear to interfering bisected in time."""
+    travel = float(np.max(np.abs(sol(t1)[:dof] - sol(t0)[:dof])))
+    times = np.linspace(t0, t1, max(2, int(math.ceil(travel * CONTACT_SCAN)) + 1))
+    margins = model.margins(np.array([sol(t)[:dof] for t in times]))
+    closing = (margins[1:] < 0) & (margins[:-1] >= 0) & moving
+    hits = np.argwhere(closing)
+    if not hits.size:
+        return None
+    first = int(hits[:, 0].min())
+    low, high = float(times[first]), float(times[first + 1])
+    while high - low > CONTACT_TIME_TOLERANCE_S:
+        middle = 0.5 * (low + high)
+        inside = (model.margins(sol(middle)[:dof])[0] < 0) & moving
+        low, high = (low, middle) if inside.any() else (middle, high)
+    return low, (model.margins(sol(high)[:dof])[0] < 0) & moving
+
 
 def integrate_coupled(model: CoupledStepModel, rtol: float = 1e-8, horizon_s: float = HORIZON_S,
-                      solver: str = "LSODA") -> CoupledHistory:
+                      solver: str = "LSODA", contact: bool = True) -> CoupledHistory:
     """Integrate from rest at the star: a coordinate reaching 1 latches (held flat from then on),
-    one falling back to 0 rests there while its net drive does not open it; the step ends when
-    every coordinate is latched or at rest, or at the horizon. LSODA switches to a stiff method
-    while a cord is taut."""
+    one falling back to 0 rests there while its net drive does not open it, one whose square
+    meets another (`contact`) stops there; folds a partial phase forms snap at the peak. The step
+    ends when every coordinate is latched or at rest, or at the horizon. LSODA switches to a stiff
+    method while a cord is taut."""
     dof = model.dof
-    y = np.zeros(2 * dof)
+    y = np.zeros(2 * dof + 2)  # p, dp/dt, and the work the hinge damping and the drag have taken
     free = np.ones(dof, dtype=bool)
+    formed = np.zeros(dof, dtype=bool)
+    jammed = np.zeros(dof, dtype=bool)
     latch = [math.inf] * dof
+    absorbed = []
     t0, times, states = 0.0, [np.zeros(1)], [y[None, :]]
 
     def rhs(_t, state):
-        accel = model.acceleration(state[:dof], state[dof:], free)
-        return np.concatenate([np.where(free, state[dof:], 0.0), accel])
+        rates = state[dof:2 * dof]
+        accel, damping, drag = model.derivatives(state[:dof], rates, free, formed)
+        return np.concatenate([np.where(free, rates, 0.0), accel, [damping, drag]])
+
+    def stop(a: int, p_value: float, what: str, t: float):
+        rates = y[dof:2 * dof]
+        before = model.kinetic(y[:dof], rates)
+        y[a] = p_value
+        y[dof:2 * dof] = model.held(y[:dof], rates, a, free)
+        absorbed.append((t, what, a, before - model.kinetic(y[:dof], y[dof:2 * dof])))
+        free[a] = False
 
     while free.any() and t0 < horizon_s:
-        events = []
+        events, owners = [], []
         for a in np.flatnonzero(free):
             def reach(_t, state, a=a):
                 return state[a] - 1.0
@@ -292,29 +309,51 @@ def integrate_coupled(model: CoupledStepModel, rtol: float = 1e-8, horizon_s: fl
             reach.terminal, reach.direction = True, 1.0
             fall.terminal, fall.direction = True, -1.0
             events += [reach, fall]
+            owners += [(a, "latch"), (a, "star")]
+            snap = model.drives[a].snap_progress
+            if snap is not None and not formed[a]:
+                def snaps(_t, state, a=a, snap=snap):
+                    return state[a] - snap
+                snaps.terminal, snaps.direction = True, 1.0
+                events.append(snaps)
+                owners.append((a, "snap"))
         sol = solve_ivp(rhs, (t0, horizon_s), y, method=solver, rtol=rtol, atol=rtol * 1e-2, events=events,
                         dense_output=True)
         if sol.status < 0:
             raise RuntimeError(f"{solver} failed: {sol.message}")
-        grid = np.append(np.arange(t0, sol.t[-1], DENSE_SAMPLE_S)[1:], sol.t[-1])
+        t_end, hit = float(sol.t[-1]), [k for k, e in enumerate(sol.t_events) if e.size]
+        found = _first_contact(model, sol.sol, t0, t_end, free.copy(), dof) if contact else None
+        if found is not None:
+            t_end, stops = found
+            hit = []
+        grid = np.append(np.arange(t0, t_end, DENSE_SAMPLE_S)[1:], t_end)
         times.append(grid)
         states.append(sol.sol(grid).T)
-        t0, y = float(sol.t[-1]), sol.y[:, -1].copy()
-        if sol.status != 1:
+        t0, y = t_end, sol.sol(t_end).copy()
+        if found is not None:
+            for a in np.flatnonzero(stops):
+                jammed[a] = True
+                stop(a, float(y[a]), "contact", t0)
+        elif sol.status != 1:
             break
-        for index, hit in enumerate(sol.t_events):
-            if hit.size:
-                a = np.flatnonzero(free)[index // 2]
-                y[a], y[dof + a] = (1.0, 0.0) if index % 2 == 0 else (0.0, 0.0)
-                if index % 2 == 0:
-                    latch[a] = t0
-                free[a] = False
-        at_rest = ~free & (y[:dof] <= 0.0)
+        for index in hit:
+            a, what = owners[index]
+            if what == "snap":
+                before = sum(model.potentials(y[:dof], formed).values())
+                formed[a] = True
+                absorbed.append((t0, "snap", a, before - sum(model.potentials(y[:dof], formed).values())))
+            elif what == "latch":
+                latch[a] = t0
+                stop(a, 1.0, "latch", t0)
+            else:
+                stop(a, 0.0, "star", t0)
+        at_rest = ~free & (y[:dof] <= 0.0) & ~jammed
         if at_rest.any():  # a square back at the star opens again where its drive does
             trial = free | at_rest
-            reopen = at_rest & (model.acceleration(y[:dof], y[dof:], trial) > 0)
+            reopen = at_rest & (model.acceleration(y[:dof], y[dof:2 * dof], trial, formed) > 0)
             free |= reopen
         states[-1][-1] = y
     t = np.concatenate(times)
     state = np.concatenate(states)
-    return CoupledHistory(t, state[:, :dof], state[:, dof:], tuple(latch))
+    return CoupledHistory(t, state[:, :dof], state[:, dof:2 * dof], tuple(latch), tuple(bool(j) for j in jammed),
+                          tuple(absorbed), (float(state[-1, -2]), float(state[-1, -1])))

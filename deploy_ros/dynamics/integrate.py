@@ -6,8 +6,9 @@ configuration stays flat. The folded star (p = 0) is a hard stop, the strips in 
 whose net force at the star does not open it, or that falls back to it, stalls there. Where the
 step's path jams (the model's contact_progress: two squares' longerons meet), the moving strips
 stop against the others and stay (an inelastic contact): the step stalls there, never latches. The kink
-of the fold law (plateau to straight branch) is located as an event too, so the adaptive
-integrators restart on a smooth right-hand side.
+of the fold law (plateau to straight branch) and the snap of folds a partial phase forms (the
+model changes branch there) are located as events too, so the adaptive integrators restart on a
+smooth right-hand side.
 """
 from __future__ import annotations
 
@@ -42,6 +43,9 @@ class ReleaseHistory:
     rhs_evaluations: int
     peak_fold_rate_rad_s: float
     jammed: bool = False  # stopped by contact short of the latch
+    end_rate: float = 0.0  # dp/dt arriving at the latch or the stop, before it is held
+    snapped_s: float = math.inf  # when folds the step forms snapped (inf: they did not)
+    dissipated_j: tuple[float, float] = (0.0, 0.0)  # work the hinge damping and the drag took, J
 
     def __post_init__(self):
         object.__setattr__(self, "_curve", CubicHermiteSpline(self.t, self.p, self.p_dot))
@@ -61,6 +65,10 @@ class ReleaseHistory:
         elapsed = np.clip(np.asarray(elapsed_s, dtype=float), 0.0, self.t[-1])
         return np.where(elapsed >= self.t[-1], self.p[-1], np.clip(self._curve(elapsed), 0.0, 1.0))
 
+    def rate(self, elapsed_s) -> np.ndarray:
+        """dp/dt at times since release (the history's own, unclipped)."""
+        return self._curve(np.clip(np.asarray(elapsed_s, dtype=float), 0.0, self.t[-1]), 1)
+
 
 def latch_time_error(latch_s: float, reference_latch_s: float) -> float:
     """|latch time - reference latch time| (s), inf standing for a stalled step: 0 if both
@@ -70,29 +78,36 @@ def latch_time_error(latch_s: float, reference_latch_s: float) -> float:
     return abs(latch_s - reference_latch_s)
 
 
+STATE = 4
+"""The integrated state: p, dp/dt and the work the hinge damping and the drag have taken (their
+power integrated along the history, for the energy balance)."""
+
+
 def _right_hand_side(model: ReleaseStepModel, counter: list[int]) -> Callable:
     def rhs(_t, y):
         counter[0] += 1
-        return np.array([y[1], model.acceleration(y[0], y[1])])
+        return np.array([y[1], *model.derivatives(y[0], y[1])])
     return rhs
 
 
 def _peak_fold_rate(model: ReleaseStepModel, p: np.ndarray, p_dot: np.ndarray) -> float:
-    return max((abs(slope * rate) for q, rate in zip(p, p_dot) for _, _, slope in model.fold_rotations(min(q, 1.0))),
-               default=0.0)
+    return max((model.fold_rate(min(q, 1.0), rate) for q, rate in zip(p, p_dot)), default=0.0)
 
 
-def _history(model, method, t, p, p_dot, latched, evaluations, horizon_s, jammed=False) -> ReleaseHistory:
-    """The history, its end on the latch (p = 1) or, stopped on the star or against the contact
-    (`jammed`), at rest there until the horizon."""
-    t, p, p_dot = (np.asarray(v, dtype=float) for v in (t, p, p_dot))
+def _history(model, method, t, y, latched, evaluations, horizon_s, jammed=False,
+             snapped_s=math.inf) -> ReleaseHistory:
+    """The history of states y (STATE, samples), its end on the latch (p = 1) or, stopped on
+    the star or against the contact (`jammed`), at rest there until the horizon."""
+    t, (p, p_dot) = np.asarray(t, dtype=float), np.array(y[:2], dtype=float)
+    end_rate = float(p_dot[-1])
     if latched:
         p[-1] = 1.0
     elif p[-1] <= 0.0 or jammed:
         p[-1], p_dot[-1] = (model.contact_progress if jammed else 0.0), 0.0
         if t[-1] < horizon_s:
             t, p, p_dot = np.append(t, horizon_s), np.append(p, p[-1]), np.append(p_dot, 0.0)
-    return ReleaseHistory(method, t, p, p_dot, latched, evaluations, _peak_fold_rate(model, p, p_dot), jammed)
+    return ReleaseHistory(method, t, p, p_dot, latched, evaluations, _peak_fold_rate(model, p, p_dot), jammed,
+                          end_rate, snapped_s, (float(y[2][-1]), float(y[3][-1])))
 
 
 def _stalled_at_star(model: ReleaseStepModel, method: str, horizon_s: float) -> ReleaseHistory | None:
@@ -100,13 +115,15 @@ def _stalled_at_star(model: ReleaseStepModel, method: str, horizon_s: float) -> 
     once; None if it opens."""
     if model.acceleration(0.0, 0.0) > 0.0 and model.contact_progress != 0.0:
         return None
-    return _history(model, method, [0.0], [0.0], [0.0], False, 1, horizon_s, jammed=model.contact_progress == 0.0)
+    return _history(model, method, [0.0], np.zeros((STATE, 1)), False, 1, horizon_s,
+                    jammed=model.contact_progress == 0.0)
 
 
 def integrate_with_events(model: ReleaseStepModel, solver: str = "RK45", rtol: float = 1e-8,
                           atol: float = 1e-10, horizon_s: float = HORIZON_S) -> ReleaseHistory:
     """Adaptive scipy integration (solver "RK45", "DOP853" explicit; "Radau", "BDF" implicit) with
-    the latch and the fold-law kinks located as events; restarts at each kink."""
+    the latch, the fold-law kinks and the forming folds' snap located as events; restarts at each
+    kink and continues on the snapped model after a snap."""
     name = f"{solver} events"
     stalled = _stalled_at_star(model, name, horizon_s)
     if stalled is not None:
@@ -127,8 +144,11 @@ def integrate_with_events(model: ReleaseStepModel, solver: str = "RK45", rtol: f
     contact.terminal, contact.direction = True, 1.0
     stops = [latch, back_at_star] + ([contact] if model.contact_progress is not None else [])
     pending = [k for k in model.kink_progress if model.contact_progress is None or k < model.contact_progress]
-    t0, y0 = 0.0, np.array([0.0, 0.0])
+    if model.snap_progress is not None:
+        pending.append(model.snap_progress)
+    t0, y0 = 0.0, np.zeros(STATE)
     samples_t, samples_y = [], []
+    snapped_s = math.inf
     while True:
         kinks = []
         for level in pending:
@@ -149,18 +169,22 @@ def integrate_with_events(model: ReleaseStepModel, solver: str = "RK45", rtol: f
         if not hit or hit[0] < len(stops):
             latched, jammed = hit[:1] == [0], hit[:1] == [2]
             break
-        pending.pop(hit[0] - len(stops))
+        level = pending.pop(hit[0] - len(stops))
+        if level == model.snap_progress:
+            model, snapped_s = model.snapped(), t_end
+            rhs = _right_hand_side(model, counter)
         t0, y0 = t_end, sol.y[:, -1]
         samples_t[-1], samples_y[-1] = samples_t[-1][:-1], samples_y[-1][:, :-1]  # the restart repeats it
     t = np.concatenate(samples_t)
     y = np.concatenate(samples_y, axis=1)
-    return _history(model, name, t, y[0], y[1], latched, counter[0], horizon_s, jammed)
+    return _history(model, name, t, y, latched, counter[0], horizon_s, jammed, snapped_s)
 
 
 def integrate_fixed_step(model: ReleaseStepModel, dt: float, horizon_s: float = HORIZON_S) -> ReleaseHistory:
     """Classical 4th-order Runge-Kutta at a fixed step; the latch is the first step ending at
-    p >= 1, a return to the star the first ending at p <= 0 and a jam the first ending at or past
-    the contact (no event location, so all are late by up to dt)."""
+    p >= 1, a return to the star the first ending at p <= 0, a jam the first ending at or past
+    the contact and a snap the first ending at or past it (no event location, so all are late by
+    up to dt)."""
     if not (math.isfinite(dt) and 0 < dt <= horizon_s):
         raise ValueError(f"dt must be in (0, {horizon_s}] s, got {dt}")
     name = f"RK4 dt={dt:g}"
@@ -169,9 +193,10 @@ def integrate_fixed_step(model: ReleaseStepModel, dt: float, horizon_s: float = 
         return stalled
     counter = [0]
     rhs = _right_hand_side(model, counter)
-    t, y = 0.0, np.array([0.0, 0.0])
+    t, y = 0.0, np.zeros(STATE)
     times, states = [t], [y]
     latched = jam = False
+    snapped_s = math.inf
     while t < horizon_s:
         k1 = rhs(t, y)
         k2 = rhs(t + dt / 2, y + dt / 2 * k1)
@@ -183,12 +208,15 @@ def integrate_fixed_step(model: ReleaseStepModel, dt: float, horizon_s: float = 
             raise FloatingPointError(f"fixed-step RK4 diverged at t = {t:.6g} s with dt = {dt:g} s")
         times.append(t)
         states.append(y)
+        if model.snap_progress is not None and y[0] >= model.snap_progress:
+            model, snapped_s = model.snapped(), t
+            rhs = _right_hand_side(model, counter)
         jam = model.contact_progress is not None and y[0] >= model.contact_progress
         if y[0] >= 1.0 or y[0] <= 0.0 or jam:
             latched = y[0] >= 1.0 and not jam
             break
     states = np.array(states)
-    return _history(model, name, times, states[:, 0], states[:, 1], latched, counter[0], horizon_s, jam)
+    return _history(model, name, times, states.T, latched, counter[0], horizon_s, jam, snapped_s)
 
 
 @dataclass(frozen=True)

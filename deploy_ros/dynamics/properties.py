@@ -22,8 +22,10 @@ def _spec(unit: str, source: str, note: str) -> dict:
     return {"unit": unit, "source": source, "note": note}
 
 
-CAN_BE_ZERO = ("hinge_damping_nms_per_rad", "gravity_m_s2", "retractor_tension_star_n", "retractor_tension_flat_n")
-"""Fields that may be 0: no damping, orbit, no retractor."""
+CAN_BE_ZERO = ("hinge_damping_nms_per_rad", "retractor_tension_star_n", "retractor_tension_flat_n", "offload_fraction")
+"""Fields that may be 0: no damping, a slack retractor, no offload."""
+FRACTIONS = ("offload_fraction",)
+"""Fields that are fractions (at most 1)."""
 
 
 @dataclass(frozen=True)
@@ -53,14 +55,20 @@ class PrototypeProperties:
         "rad", "nominal", "fold rotation where the straight-tape branch reaches M_peak"))
     hinge_damping_nms_per_rad: float = field(default=2e-5, metadata=_spec(
         "N m s/rad", "nominal", "viscous damping of each longeron fold"))
-    gravity_m_s2: float = field(default=0.0, metadata=_spec(
-        "m/s^2", "nominal", "0 in orbit; 9.81 for ground tests, along -z (central axis vertical)"))
+    sheet_areal_density_kg_m2: float = field(default=0.030, metadata=_spec(
+        "kg/m^2", "nominal", "the flexible sheet over each strip's panels with its adhesive and its share of the "
+                             "functional-element dummies (25 um polyimide alone is 35 g/m^2)"))
     cord_axial_stiffness_n: float = field(default=1e4, metadata=_spec(
         "N", "nominal", "EA of a diagonal cord with its connectors' compliance: stiffness EA/L once taut"))
     retractor_tension_star_n: float = field(default=3.0, metadata=_spec(
-        "N", "paper", "cord retractor tension with the structure folded: 'less than 4 N' (Sec. V)"))
+        "N", "paper", "ground test: cord retractor tension with the structure folded, 'less than 4 N' (Sec. V)"))
     retractor_tension_flat_n: float = field(default=1.0, metadata=_spec(
-        "N", "nominal", "retractor tension at flat: a spring retractor relaxes as it reels the cord in"))
+        "N", "nominal", "ground test: retractor tension at flat: a spring retractor relaxes as it reels the cord in"))
+    offload_fraction: float = field(default=0.9, metadata=_spec(
+        "-", "nominal", "ground test: share of every element's weight a constant-force offload carries (soft "
+                        "suspension lines of negligible mass, or helium: no added inertia or stiffness)"))
+    drag_coefficient: float = field(default=1.2, metadata=_spec(
+        "-", "nominal", "ground test: C_d of a panel moving normal to itself (a flat plate, Hoerner)"))
 
     def __post_init__(self):
         for spec in fields(self):
@@ -69,6 +77,9 @@ class PrototypeProperties:
                 raise ValueError(f"{spec.name} must be a finite number, got {value!r}")
             if value < 0 or (value == 0 and spec.name not in CAN_BE_ZERO):
                 raise ValueError(f"{spec.name} must be > 0, got {value!r}")
+        for name in FRACTIONS:
+            if getattr(self, name) > 1:
+                raise ValueError(f"{name} must be <= 1, got {getattr(self, name)!r}")
         if not self.laminate_poisson_ratio < 1:
             raise ValueError(f"laminate_poisson_ratio must be < 1, got {self.laminate_poisson_ratio}")
         if self.peak_to_propagation_moment < 1:
@@ -90,10 +101,6 @@ class PrototypeProperties:
         # One flange bends in opposite sense, the other in equal sense: (1 + nu) + (1 - nu) = 2.
         propagation = 2 * stiffness * section.flange_subtended_angle_rad
         return FoldMomentLaw(propagation, self.peak_to_propagation_moment * propagation, self.snap_rotation_rad)
-
-    def with_gravity(self, gravity_m_s2: float = 9.81) -> "PrototypeProperties":
-        """The same structure in a ground test."""
-        return replace(self, gravity_m_s2=gravity_m_s2)
 
 
 @dataclass(frozen=True)
@@ -170,11 +177,15 @@ PROPERTY_GUESSES: Mapping[str, tuple[float, float, str]] = {
     "snap_rotation_rad": (0.02, 0.1, "where the straight branch reaches the peak: a few degrees"),
     "hinge_damping_nms_per_rad": (5e-6, 5e-5, "viscous fold damping: no measured figure, a decade around 2e-5"),
     "cord_axial_stiffness_n": (2e3, 5e4, "EA of a 0.5-1 mm aramid or UHMWPE cord, softened by its connectors"),
-    "retractor_tension_star_n": (1.0, 4.0, "'less than 4 N' during unfolding (paper Sec. V); 1 N a guess"),
-    "retractor_tension_flat_n": (0.2, 2.0, "the retractor's tension once reeled in: no figure"),
+    "sheet_areal_density_kg_m2": (0.010, 0.060, "a bare 7.5 um film up to 25 um polyimide with adhesive and "
+                                                "dense functional-element dummies"),
+    "retractor_tension_star_n": (0.0, 4.0, "'less than 4 N' during unfolding (paper Sec. V): slack included"),
+    "retractor_tension_flat_n": (0.0, 4.0, "the retractor's tension once reeled in: 'less than 4 N', no other figure"),
+    "offload_fraction": (0.7, 1.0, "a gravity offload of a ground test carries most of the weight; its share is "
+                                   "not in the paper"),
+    "drag_coefficient": (1.0, 2.0, "flat plate normal to the flow: ~1.2 for a square plate, ~2 for a long strip"),
 }
-"""Plausible range (low, high) of every property but gravity (a test condition, not a guess)
-and where the range comes from."""
+"""Plausible range (low, high) of every property and where the range comes from."""
 
 PROPERTY_RANGES: Mapping[str, tuple[float, float]] = {name: PROPERTY_GUESSES[name][:2] for name in (
     "laminate_thickness_m", "laminate_bending_modulus_pa", "connector_mass_kg", "peak_to_propagation_moment",
@@ -189,12 +200,12 @@ LOG_UNIFORM_RATIO = 3.0
 def draw_properties(rng: np.random.Generator, ranges: Mapping[str, tuple[float, float]] = PROPERTY_RANGES,
                     base: PrototypeProperties = PROTOTYPE) -> PrototypeProperties:
     """`base` with every field of `ranges` drawn within its range: uniform, or log-uniform for a
-    wide one (LOG_UNIFORM_RATIO)."""
+    wide one not reaching 0 (LOG_UNIFORM_RATIO)."""
     drawn = {}
     for name, (low, high) in ranges.items():
-        if not 0 < low <= high:
-            raise ValueError(f"range of {name} = {(low, high)} must have 0 < low <= high")
-        if high / low >= LOG_UNIFORM_RATIO:
+        if not 0 <= low <= high:
+            raise ValueError(f"range of {name} = {(low, high)} must have 0 <= low <= high")
+        if low > 0 and high / low >= LOG_UNIFORM_RATIO:
             drawn[name] = float(math.exp(rng.uniform(math.log(low), math.log(high))))
         else:
             drawn[name] = float(rng.uniform(low, high))

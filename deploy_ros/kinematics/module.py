@@ -302,7 +302,7 @@ def module_height(points: np.ndarray) -> np.ndarray:
 
 def cord_lengths(module: Module) -> tuple[float, np.ndarray]:
     """Lengths of the O cord and of the inter-square cords: their distances in the flat module."""
-    flat = module_state(module, scheme_from_groups([range(1, module.n + 1)]), 1, 0.0).points
+    flat = module_from_progress(module, np.ones(module.n), np.ones(module.n)).points  # inner folds open too
     return float(attachment_distance(module, flat)), joint_distances(module, flat)
 
 

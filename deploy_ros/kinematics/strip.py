@@ -154,10 +154,15 @@ class StripMembers:
     panels: tuple[tuple[str, ...], ...]
 
     @property
+    def fans(self) -> tuple[tuple[str, str, str], ...]:
+        """The panels as triangles, each polygon fanned from its first point."""
+        return tuple((poly[0], poly[k], poly[k + 1]) for poly in self.panels for k in range(1, len(poly) - 1))
+
+    @property
     def triangles(self) -> tuple[tuple[str, str, str], ...]:
-        """The panels as PANEL_TRIANGLES triangles (fans), padded by repeating the last one."""
-        fans = [(poly[0], poly[k], poly[k + 1]) for poly in self.panels for k in range(1, len(poly) - 1)]
-        return tuple(fans + [fans[-1]] * (PANEL_TRIANGLES - len(fans)))
+        """The fans padded to PANEL_TRIANGLES by repeating the last one (one shape for every layout)."""
+        fans = self.fans
+        return fans + (fans[-1],) * (PANEL_TRIANGLES - len(fans))
 
 
 PANEL_TRIANGLES = 6
