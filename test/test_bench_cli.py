@@ -18,7 +18,7 @@ def bench(tmp_path_factory):
     directory = tmp_path_factory.mktemp("bench")
     scenes = directory / "scenes.yaml"
     scenes.write_text("scenes:\n  sequencing:\n    position_tolerance_m: 1.0e-6\n    timing_tolerance_s: null\n"
-                      "    rate_hz: 20\n")
+                      "    rate_hz: 20\n    environment: flight\n    level: reference\n    consumers: []\n")
     out = directory / "out"
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
@@ -42,9 +42,15 @@ def test_json_has_the_stable_keys_and_the_default_is_exact(bench):
     assert rows["newton-rigid"]["failures"] > 0  # the prototype's folds sit at the L2 tips: ED has no length
     assert rows["explicit-rk45-events"]["failures"] == 0 and rows["explicit-rk4-fixed-10ms"]["failures"] >= 1
     assert all(row["outside_zone"] == 0 for row in document["stability"]["kinematics"])
-    # Squares 2 and 3 lead and lag by millimetres when each has its own degree of freedom, so a
-    # micrometre on the path takes the most faithful level.
-    assert document["scenes"][0]["selected"] == "per-arm"
+    # Squares 2 and 3 lead and lag by centimetres when each has its own degree of freedom, so a
+    # micrometre on the path takes the reference.
+    fidelity = document["fidelity"]
+    assert fidelity["scenes"][0]["selected"] == "reference" and fidelity["scenes"][0]["agrees"]
+    [flight] = fidelity["environments"]
+    assert flight["environment"] == "flight" and flight["reference_strip_continuity_m"] <= 1e-3
+    for level in flight["levels"]:
+        assert level["cpu_s"] >= 0 and {"latch_error_s", "position_error_on_path_m"} <= level.keys()
+        assert [len(release["latch_s"]) for release in level["releases"]] == [1, 2]
     assert json.loads((out / "bench.json").read_text()) == document
 
 

@@ -1,89 +1,113 @@
-"""Fidelity per scene: the lowest level meeting a scene's accuracy, and what it saves."""
-import numpy as np
+"""Fidelity per scene: the scene table's levels are the ones the selection gives, the levels
+differ measurably, and the figures docs/fidelity.md states are the ones measured."""
+import math
+
 import pytest
 
 from deploy_ros.benchmark import fidelity as fd
-from deploy_ros.dynamics.properties import PROTOTYPE
+from deploy_ros.dynamics.levels import LEVEL_NAMES, REFERENCE
+from deploy_ros.dynamics.scenes import CONSUMERS, load_scenes, scene_for
 from deploy_ros.kinematics.structure_file import load_structure
-from deploy_ros.kinematics.module import module_from_progress, scheme_progress
 
 MODULE, SCHEME = load_structure()
 
 
-def test_each_arm_maps_onto_its_two_half_strips_and_the_eight_copies_tile_the_square():
-    step = len(SCHEME) - 1
-    partial, full = (np.broadcast_to(v, (3, 4, MODULE.n)).copy() for v in scheme_progress(MODULE, SCHEME, step, 0.0))
-    full[..., 1:] = np.linspace(0, 1, 3)[:, None, None]
-    same = fd.structure_points(MODULE, partial, full)
-    one = module_from_progress(MODULE, partial[:, 0], full[:, 0]).points
-    copies = fd.symmetry_copies()
-    assert same.shape == (3, 8, MODULE.n, 8, 3)
-    assert np.allclose(same, np.einsum("hij,snkj->shnki", copies, one))
-    assert np.allclose(np.einsum("hij,hkj->hik", copies, copies), np.eye(3))
-    assert sorted(np.round(np.linalg.det(copies)).tolist()) == [-1] * 4 + [1] * 4
-    # The flat outer square's tips C land on the four corners, one per arm (diagonal sqrt2 L1).
-    tips = same[-1, :, -1, 2]
-    assert np.allclose(np.linalg.norm(tips[:, :2], axis=-1), np.sqrt(2) * MODULE.squares[-1].L1 / 2)
-    arms = fd.arm_of_half_strip()
-    for arm in range(4):
-        assert len({tuple(np.round(p, 9)) for p in tips[arms == arm]}) == 1  # both halves meet at its corner
-    # An arm held back moves only its own two half-strips.
-    lagging = full.copy()
-    lagging[:, 2] = 0.0
-    moved = np.any(abs(fd.structure_points(MODULE, partial, lagging) - same) > 0, axis=(0, 2, 3, 4))
-    assert moved.tolist() == (arms == 2).tolist()
-
-
 @pytest.fixture(scope="module")
 def report():
-    scenes = [fd.Scene("sequencing", "", 1e-6, None, 20.0), fd.Scene("envelope", "", 1.0, 5e-2, 20.0),
-              fd.Scene("replay", "", 1e-6, 1e-6, 50.0)]
-    return {row["scene"]: row for row in fd.scene_report(MODULE, SCHEME, scenes, repeats=1)}
+    return fd.fidelity_report(MODULE, SCHEME, load_scenes(), repeats=1)
 
 
-def test_each_scene_gets_the_lowest_level_that_meets_it(report):
-    names = [level.name for level in fd.LEVELS]
-    assert report["envelope"]["selected"] == "cord-tension"  # the arms' scatter is within 50 ms
-    assert report["replay"]["selected"] == fd.FULL_MODEL.name
-    for row in report.values():
+def _level(report, environment, level):
+    where = next(e for e in report["environments"] if e["environment"] == environment)
+    return next(row for row in where["levels"] if row["level"] == level)
+
+
+def test_scene_table_levels_are_the_ones_the_selection_gives(report):
+    """The table is checked, not trusted: each scene's level is the cheapest meeting its
+    tolerances against the reference, none below it meets them."""
+    for row in report["scenes"]:
+        assert row["agrees"], f"{row['scene']}: the table says {row['table_level']}, the selection gives {row['selected']}"
         levels = {level["level"]: level for level in row["levels"]}
-        chosen = names.index(row["selected"])
-        assert levels[row["selected"]]["meets"] and not any(levels[n]["meets"] for n in names[:chosen])
-        assert levels[fd.FULL_MODEL.name]["position_error_m"] == 0.0
-        # measured, never asserted beyond "cheaper": every level below the full model costs less
-        assert all(levels[n]["cost_ratio"] < 1.0 for n in names[:-1])
+        chosen = LEVEL_NAMES.index(row["selected"])
+        assert not any(levels[name]["meets"] for name in LEVEL_NAMES[:chosen])
+        assert levels[REFERENCE]["position_error_m"] == 0.0 and levels[REFERENCE]["timing_error_s"] == 0.0
 
 
-def test_the_retractor_is_what_the_timing_misses_without_it(report):
-    levels = {level["level"]: level for level in report["envelope"]["levels"]}
-    # Nominal timing is off by the difference between its 2 s and the dynamics' latch times.
-    assert levels["nominal-path"]["timing_error_s"] > 1.0
-    # Without the retractor the second release latches near 0.6 s, with it near 0.12 s.
-    for name in ("one-dof", "dof-per-square"):
-        assert levels[name]["timing_error_s"] > 0.3
-    assert levels["cord-tension"]["timing_error_s"] < 0.05
+def test_every_consumer_has_its_scene_in_flight_and_on_the_ground():
+    for consumer in CONSUMERS:
+        scene = scene_for(consumer)
+        assert consumer in scene.consumers and scene.environment.name == "flight"
+        if consumer != "figures":
+            assert scene_for(consumer, "ground").environment.name == "ground"
+    with pytest.raises(ValueError, match="no scene in the scene table gives figures its level in ground"):
+        scene_for("figures", "ground")
 
 
-def test_per_arm_properties_scatter_about_the_base_and_zero_scatter_gives_identical_arms():
-    arms = fd.arm_properties()
-    for name, width in fd.ARM_SCATTER.items():
-        values = np.array([getattr(a, name) for a in arms]) / getattr(PROTOTYPE, name)
-        assert np.all(abs(values - 1) <= width) and np.ptp(values) > 0
-    assert set(fd.arm_properties(scatter={name: 0.0 for name in fd.ARM_SCATTER})) == {PROTOTYPE}
+def test_each_level_differs_measurably_from_the_next_simpler_one(report):
+    """nominal-path misses the dynamics by more than a second, one-dof misses squares 2 and 3
+    leading and lagging (and the latch impulse between them) by a fifth of a second."""
+    flight = {level: _level(report, "flight", level) for level in LEVEL_NAMES}
+    assert flight["nominal-path"]["latch_error_s"] > 1.0
+    assert 0.1 < flight["one-dof"]["latch_error_s"] < flight["nominal-path"]["latch_error_s"]
+    assert flight["one-dof"]["position_error_on_path_m"] > 0.01
+    for where in report["environments"]:
+        assert where["reference_strip_continuity_m"] <= 1e-3
+
+
+DOCUMENTED = [  # docs/fidelity.md: (environment, level, release, square index, latch s)
+    ("flight", "one-dof", 1, 0, 0.385), ("flight", "one-dof", 2, 0, 0.513),
+    ("flight", "reference", 1, 0, 0.385), ("flight", "reference", 2, 0, 0.456), ("flight", "reference", 2, 1, 0.718),
+    ("ground", "one-dof", 1, 0, 0.416), ("ground", "one-dof", 2, 0, 0.171),
+    ("ground", "reference", 2, 0, 0.164), ("ground", "reference", 2, 1, 0.180),
+    ("ground, retractor off", "one-dof", 2, 0, 0.552),
+    ("ground, retractor off", "reference", 2, 0, 0.525), ("ground, retractor off", "reference", 2, 1, 0.623),
+]
+DOCUMENTED_ERRORS = [  # docs/fidelity.md: (environment, level, key, value, relative tolerance)
+    ("flight", "nominal-path", "latch_error_s", 1.615, 0.01), ("flight", "one-dof", "latch_error_s", 0.205, 0.01),
+    ("flight", "one-dof", "position_error_on_path_m", 0.062, 0.02),
+    ("ground, retractor off", "one-dof", "latch_error_s", 0.071, 0.02),
+    ("ground, retractor off", "one-dof", "position_error_on_path_m", 0.035, 0.03),
+]
+
+
+@pytest.mark.parametrize("environment, level, release, column, latch", DOCUMENTED)
+def test_the_documented_latch_times_are_the_measured_ones(report, environment, level, release, column, latch):
+    row = _level(report, environment, level)["releases"][release - 1]
+    assert row["latch_s"][column] == pytest.approx(latch, abs=1e-3)
+
+
+@pytest.mark.parametrize("environment, level, key, value, tolerance", DOCUMENTED_ERRORS)
+def test_the_documented_errors_are_the_measured_ones(report, environment, level, key, value, tolerance):
+    assert _level(report, environment, level)[key] == pytest.approx(value, rel=tolerance)
+
+
+def test_no_level_predicts_release_2_of_a_ground_test_under_the_nominal_retractor(report):
+    for level in LEVEL_NAMES:
+        first, second = _level(report, "ground", level)["releases"]
+        assert first["credible"] and not second["credible"] and not second["pull"]["valid"]
+    ground_scenes = [row for row in report["scenes"] if row["environment"] == "ground"]
+    assert ground_scenes and all(not row["credible"] for row in ground_scenes)
+    assert all(row["credible"] for row in report["scenes"] if row["environment"] == "flight")
+    assert all(math.isfinite(t) for r in _level(report, "ground, retractor off", REFERENCE)["releases"] for t in r["latch_s"])
 
 
 def test_scene_files_are_validated(tmp_path):
-    assert [s.name for s in fd.load_scenes()] == ["sequencing_check", "figures", "monitor_envelope", "live_monitor",
-                                                  "test_replay"]
+    assert [s.name for s in load_scenes()][:4] == ["figures", "live_monitor", "monitor_envelope", "plant"]
     bad = tmp_path / "scenes.yaml"
-    bad.write_text("scenes:\n  quick:\n    position_tolerance_m: -1\n    rate_hz: 10\n")
-    with pytest.raises(ValueError, match="scene quick: position_tolerance_m must be a number > 0"):
-        fd.load_scenes(bad)
-    bad.write_text("scenes:\n  quick:\n    position_tolerance_m: 1.0e-3\n    rate_hz: 10\n    timing_tolerance_s: 0\n")
-    with pytest.raises(ValueError, match="timing_tolerance_s must be > 0 or null"):
-        fd.load_scenes(bad)
-    bad.write_text("nothing: here\n")
-    with pytest.raises(ValueError, match="non-empty `scenes` mapping"):
-        fd.load_scenes(bad)
+    good = "    environment: flight\n    level: reference\n    rate_hz: 10\n"
+    for text, message in (
+            ("scenes:\n  quick:\n    position_tolerance_m: -1\n" + good, "scene quick: position_tolerance_m must be a number > 0"),
+            ("scenes:\n  quick:\n    position_tolerance_m: 1.0e-3\n    timing_tolerance_s: 0\n" + good,
+             "timing_tolerance_s must be a number > 0"),
+            ("scenes:\n  quick:\n    position_tolerance_m: 1.0e-3\n" + good.replace("flight", "moon"), "unknown environment 'moon'"),
+            ("scenes:\n  quick:\n    position_tolerance_m: 1.0e-3\n" + good.replace("reference", "per-arm"),
+             "unknown level 'per-arm'"),
+            ("scenes:\n  quick:\n    position_tolerance_m: 1.0e-3\n    consumers: [planner]\n" + good, "consumers must be"),
+            ("scenes:\n" + "".join(f"  {n}:\n    position_tolerance_m: 1.0e-3\n    consumers: [figures]\n" + good
+                                   for n in ("a", "b")), "figures in flight already takes its level from scene a"),
+            ("nothing: here\n", "non-empty `scenes` mapping")):
+        bad.write_text(text)
+        with pytest.raises(ValueError, match=message):
+            load_scenes(bad)
     with pytest.raises(ValueError, match="cannot read scene file"):
-        fd.load_scenes(tmp_path / "missing.yaml")
+        load_scenes(tmp_path / "missing.yaml")

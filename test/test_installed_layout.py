@@ -96,7 +96,7 @@ def test_the_installed_package_runs_from_the_prefix_and_reads_the_installed_shar
     found = run_python(installed_env(ros_environ, prefix), tmp_path, """
         import json, sys
         import deploy_ros
-        from deploy_ros.benchmark.fidelity import DEFAULT_SCENES, load_scenes
+        from deploy_ros.dynamics.scenes import DEFAULT_SCENES, load_scenes
         from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, load_structure
         from deploy_ros.launcher.config import DEFAULT_CONFIG, load_launch_config
         from deploy_ros.model.files import config_dir

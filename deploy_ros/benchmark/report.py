@@ -8,10 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .fidelity import Scene, scene_report
+from .fidelity import fidelity_report
+from ..dynamics.environment import FLIGHT, GROUND
 from ..dynamics.integrate import DEFAULT_DYNAMICS_METHOD, dynamics_method
 from ..dynamics.model import build_step_model
 from ..dynamics.properties import PROTOTYPE, property_table
+from ..dynamics.scenes import Scene
 from ..kinematics import methods as km
 from ..kinematics.module import Module
 from .charts import release_chart, speed_accuracy_chart, stability_chart
@@ -47,7 +49,7 @@ class BenchRun:
     kinematic_map: KinematicMap
     dynamics_map: list[DynamicsSweep]
     releases: dict[str, list]
-    scenes: list[dict]
+    fidelity: dict  # benchmark.fidelity.fidelity_report
     properties: list[dict]  # dynamics.properties.property_table of the benched structure
 
 
@@ -60,19 +62,19 @@ def run_bench(module: Module, scheme, scenes: list[Scene], settings: BenchSettin
     dynamics_map = dynamics_stability_map(module, scheme)
     integrate = dynamics_method(DEFAULT_DYNAMICS_METHOD).integrate
     releases = {}
-    for condition, properties in (("orbit", PROTOTYPE), ("ground", PROTOTYPE.with_gravity())):
-        models = [build_step_model(module, scheme, step, properties) for step in range(len(scheme))]
-        releases[condition] = [(integrate(model), model) for model in models]
+    for where in (FLIGHT, GROUND, GROUND.without_retractor()):
+        models = [build_step_model(module, scheme, step, PROTOTYPE, where) for step in range(len(scheme))]
+        releases[where.label] = [(integrate(model), model) for model in models]
     return BenchRun([*kinematic, *dynamics], baseline, kinematic_map, dynamics_map, releases,
-                    scene_report(module, scheme, scenes, repeats=settings.repeats), property_table(module.section))
+                    fidelity_report(module, scheme, scenes, repeats=settings.repeats), property_table(module.section))
 
 
 def _release_rows(run: BenchRun) -> list[dict]:
-    return [{"condition": condition, "step": step + 1, "squares": list(model.squares), "latched": history.latched,
+    return [{"environment": condition, "step": step + 1, "squares": list(model.squares), "latched": history.latched,
              "time_to_latch_s": history.time_to_latch_s if history.latched else None,
              "final_progress": float(history.p[-1]),
              "peak_fold_rate_rad_s": history.peak_fold_rate_rad_s,
-             "peak_strip_rotation_rate_rad_s": np.pi / 2 * history.peak_progress_rate if model.full_folds else None}
+             "peak_strip_rotation_rate_rad_s": np.pi / 2 * history.peak_progress_rate if model.drive.full else None}
             for condition, rows in run.releases.items() for step, (history, model) in enumerate(rows)]
 
 
@@ -109,7 +111,7 @@ def as_json(run: BenchRun) -> dict:
                                     "latch_error_s": s.latch_error_s.tolist(),
                                     "failed": s.failed.tolist()} for s in run.dynamics_map]},
         "release_steps": _release_rows(run),
-        "scenes": run.scenes,
+        "fidelity": run.fidelity,
         "dynamics_properties": run.properties,
     })
 
@@ -134,20 +136,33 @@ def format_report(document: dict) -> str:
     lines += ["", f"default {document['default_method']}: {targets['default_ns_per_config']:.4g} ns/config "
                   f"(target <= 200), max error {targets['default_max_error_m']:.2e} m (<= 1e-12), "
                   f"{targets['default_speedup_vs_baseline']:.4g}x the fsolve baseline (>= 1000): "
-                  f"{'met' if targets['met'] else 'MISSED'}", "", "release steps (default dynamics):"]
+                  f"{'met' if targets['met'] else 'MISSED'}", "", "release steps (one-dof, default dynamics method):"]
     for row in document["release_steps"]:
         outcome = (f"latch {row['time_to_latch_s']:.4f} s" if row["latched"]
                    else f"stalled at progress {row['final_progress']:.2f} (no latch in 10 s)")
-        lines.append(f"  {row['condition']:6} step {row['step']} squares {row['squares']}: {outcome}, "
+        lines.append(f"  {row['environment']:21} step {row['step']} squares {row['squares']}: {outcome}, "
                      f"peak fold rate {row['peak_fold_rate_rad_s']:.3f} rad/s")
     lines += ["", "stability (kinematics map: failures / outside declared zone):"]
     for row in document["stability"]["kinematics"]:
         lines.append(f"  {row['name']:26} {row['failures']:4}/{row['inputs']} outside {row['outside_zone']}"
                      f"{'  ' + row['reason'] if row['reason'] else ''}")
+    fidelity = document["fidelity"]
+    lines += ["", "fidelity levels per environment (errors against the reference):"]
+    for where in fidelity["environments"]:
+        lines.append(f"  {where['environment']} (reference strip continuity "
+                     f"{where['reference_strip_continuity_m']:.1e} m):")
+        for level in where["levels"]:
+            latches = "; ".join(f"release {r['release']} " + "/".join(_number(t, ".3f") for t in r["latch_s"]) + " s"
+                                + ("" if r["credible"] else " (path invalid under the pull)") for r in level["releases"])
+            lines.append(f"    {level['level']:13} {1e3 * level['cpu_s']:8.1f} ms  latch error "
+                         f"{_number(level['latch_error_s'], '.4f')} s, key points {_number(level['position_error_at_equal_time_m'], '.2e')} m "
+                         f"at equal time, {_number(level['position_error_on_path_m'], '.2e')} m on the path; {latches}")
     lines += ["", "fidelity per scene:"]
-    for scene in document["scenes"]:
-        lines.append(f"  {scene['scene']:18} -> {scene['selected']:26} {1e3 * scene['cost_s']:9.2f} ms vs full model "
-                     f"{1e3 * scene['full_model_cost_s']:9.2f} ms: {scene['cost_saved_factor']:.3g}x saved")
+    for scene in fidelity["scenes"]:
+        agreement = "as the table" if scene["agrees"] else f"TABLE SAYS {scene['table_level']}"
+        lines.append(f"  {scene['scene']:24} {scene['environment']:7} -> {scene['selected']:13} ({agreement}) "
+                     f"{1e3 * scene['cost_s']:8.1f} ms vs reference {1e3 * scene['reference_cost_s']:8.1f} ms: "
+                     f"{scene['cost_saved_factor']:.3g}x saved")
     return "\n".join(lines)
 
 
@@ -160,5 +175,5 @@ def write_outputs(run: BenchRun, document: dict, directory: Path) -> list[Path]:
     paths.append(speed_accuracy_chart(run.records, run.baseline, directory / "speed_accuracy.png"))
     paths.append(stability_chart(run.kinematic_map, run.dynamics_map, directory / "stability_map.png"))
     paths.append(release_chart(run.releases, directory / "release_dynamics.png"))
-    paths.append(fidelity_chart(run.scenes, directory / "fidelity.png"))
+    paths.append(fidelity_chart(run.fidelity["scenes"], directory / "fidelity.png"))
     return paths

@@ -17,7 +17,7 @@ from typing import Mapping
 
 import numpy as np
 
-from .fidelity import LEVELS, predict
+from ..dynamics.levels import LEVEL_NAMES, REFERENCE, predict
 from ..dynamics.properties import LOG_UNIFORM_RATIO, PROPERTY_GUESSES, PROTOTYPE, PrototypeProperties
 from ..kinematics.analysis import max_height_ratio, with_fold_location
 from ..kinematics.structure_file import module_from_parameters, parse_scheme
@@ -101,8 +101,7 @@ def evaluate(design: Design, values: Mapping[str, float], level: str) -> dict:
     stall = [f.shortfall_m for f in flange_clearance(placed, groups, limits.flange_width_m) if f.square == 1]
     reports = classify_schemes(placed, limits)
     chosen = next((r.text for r in reports if r.admissible), "none")
-    fidelity = next(lvl for lvl in LEVELS if lvl.name == level)
-    latch = [float(np.max(step.latch_s)) for step in predict(fidelity, module, scheme, _properties(values))]
+    latch = [step.time_to_latch_s for step in predict(level, module, scheme, _properties(values))]
     return {"h_over_b_centre_fold": max_height_ratio(with_fold_location(module, 0.0), scheme),
             "square1_flange_stall_m": stall[0] if stall else 0.0,
             "planner_choice": chosen,
@@ -117,7 +116,7 @@ def _draw(rng: np.random.Generator, spec: InputRange) -> float:
     return float(rng.uniform(spec.low, spec.high))
 
 
-def run_study(design: Design, level: str = "cord-tension", samples: int = 200, seed: int = 0,
+def run_study(design: Design, level: str = REFERENCE, samples: int = 200, seed: int = 0,
               varied: tuple[str, ...] | None = None) -> dict:
     """The nominal figures, the tornado (each input at its low and high end, the rest nominal)
     and the Monte-Carlo spread of `samples` joint draws, as a JSON-ready dict. `varied` names
@@ -126,8 +125,8 @@ def run_study(design: Design, level: str = "cord-tension", samples: int = 200, s
     unknown = sorted(set(varied or ()) - set(every))
     if unknown:
         raise ValueError(f"unknown inputs {', '.join(unknown)}; choose from {', '.join(every)}")
-    if level not in {lvl.name for lvl in LEVELS}:
-        raise ValueError(f"unknown level {level!r}; choose one of {', '.join(lvl.name for lvl in LEVELS)}")
+    if level not in LEVEL_NAMES:
+        raise ValueError(f"unknown level {level!r}; choose one of {', '.join(LEVEL_NAMES)}")
     if samples < 1:
         raise ValueError(f"samples must be >= 1, got {samples}")
     nominal_values = {name: spec.nominal for name, spec in every.items()}

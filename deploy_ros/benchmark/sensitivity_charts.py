@@ -81,8 +81,8 @@ def spread_chart(study: dict, path: Path) -> Path:
 
 
 def fidelity_chart(scenes: list[dict], path: Path) -> Path:
-    """Per scene, each level's CPU cost relative to the full model against its key-point and
-    latch-time errors, the scene's tolerances dashed and its selected level ringed."""
+    """Per scene, each level's CPU cost relative to the reference against its key-point and
+    latch-time errors, the scene's tolerances dashed and its selected level filled."""
     fig, (ax_p, ax_t) = plt.subplots(1, 2, figsize=(12, 4.8))
     names = [level["level"] for level in scenes[0]["levels"]]
     for k, scene in enumerate(scenes):
@@ -95,16 +95,17 @@ def fidelity_chart(scenes: list[dict], path: Path) -> Path:
                 ax.plot(xi, yi, "o", color=f"C{k}", mfc="white" if name != scene["selected"] else f"C{k}",
                         ms=8 if name == scene["selected"] else 5)
             if tolerance is not None:
-                ax.axvline(tolerance, color=f"C{k}", ls="--", lw=0.8, label=f"{scene['scene']}: selects {scene['selected']}")
+                ax.axvline(tolerance, color=f"C{k}", ls="--", lw=0.8,
+                           label=f"{scene['scene']} ({scene['environment']}): selects {scene['selected']}")
     for xi, yi, name in zip([max(level["position_error_m"], 1e-9) for level in scenes[0]["levels"]],
                             [level["cost_ratio"] for level in scenes[0]["levels"]], names):
         ax_p.annotate(name, (xi, yi), fontsize=7, xytext=(4, 4), textcoords="offset points")
-    for ax, xlabel in ((ax_p, "worst key-point error vs the per-arm model [m] (1e-9: none)"),
-                       (ax_t, "worst latch-time error vs the per-arm model [s] (1e-9: none)")):
+    for ax, xlabel in ((ax_p, "worst key-point error vs the reference [m] (1e-9: none)"),
+                       (ax_t, "worst latch-time error vs the reference [s] (1e-9: none)")):
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(xlabel)
-        ax.set_ylabel("CPU time / per-arm model's")
+        ax.set_ylabel("CPU time / the reference's")
         ax.grid(alpha=0.3, which="both")
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)

@@ -6,7 +6,7 @@ import json
 import math
 from pathlib import Path
 
-from deploy_ros.benchmark.fidelity import DEFAULT_SCENES, load_scenes
+from deploy_ros.dynamics.scenes import DEFAULT_SCENES, load_scenes
 from deploy_ros.cli import InputError
 from deploy_ros.cli.structure_option import add_structure_option, load_structure_option
 

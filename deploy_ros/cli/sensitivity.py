@@ -18,8 +18,9 @@ def register(subparsers) -> None:
                     "and the latch-time factors the monitor's envelope could take.")
     parser.add_argument("--structure", type=Path, default=DEFAULT_STRUCTURE,
                         help=f"structure parameter file with structure and planning sections (default {DEFAULT_STRUCTURE.name})")
-    parser.add_argument("--level", default="cord-tension",
-                        help="fidelity level of the latch times (default cord-tension; see deploy-ros bench)")
+    parser.add_argument("--level", default="reference",
+                        help="fidelity level of the latch times: nominal-path, one-dof or reference (default; "
+                             "see deploy-ros bench)")
     parser.add_argument("--samples", type=int, default=200, help="Monte-Carlo draws (default 200)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
     parser.add_argument("--inputs", help="comma-separated inputs to vary (default: every input)")

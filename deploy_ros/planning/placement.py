@@ -3,7 +3,11 @@ that veto a placement, and the search that moves one hairpin set as the paper mo
 
 Placement: each square's fold as far from the strip centre as it goes with its whole arc on the
 L2 longeron (centre half an arc inside L2's tip; deploy_ros.kinematics.section), which keeps the
-deployment envelope and connector distances smallest without bending the diagonal batten.
+deployment envelope and connector distances smallest without bending the diagonal batten. The
+hairpin sets it: a hairpin clamps the end panel on the diagonal plane over the last c_h of the L2
+longeron (its clamp length) and the fold forms at its inner edge, so a fold lies c_h inside the
+tip, below 1 of L2/2 for any real hairpin; the placement is the hairpin whose inner edge is half
+a fold arc inside the tip (c_h = 3.9 mm for the nominal section, within HAIRPIN_CLAMP_RANGE_M).
 
 Moving a hairpin set outward buys clearance for the squares inside it and, once the folds' arcs
 reach the L2 tips, costs batten moment (placement_checks has both vetoes): the search charts that
@@ -30,10 +34,21 @@ CONNECTOR_CLEARANCE_M = 1e-3
 """How close to the inner strip-cord connector the search lets a fold cross the batten."""
 
 
+HAIRPIN_CLAMP_RANGE_M = (2e-3, 8e-3)
+"""Plausible clamp lengths of a hairpin on the folded strip end: nominal, no figure in the paper
+(a 1-2 mm bent wire bearing on a flat jaw, up to a small spring clip)."""
+
+
+def hairpin_fraction(square: SquareLoop, clamp_length_m: float) -> float:
+    """The fold location (of L2/2) a hairpin of clamp length `clamp_length_m` gives: it clamps the
+    last clamp_length_m of the L2 longeron and the fold forms at its inner edge."""
+    return 1.0 - clamp_length_m / (square.geometry.L2 / 2)
+
+
 def unbent_fraction(square: SquareLoop, module: Module) -> float:
-    """The outermost fold location (of L2/2) that keeps the whole fold arc on the L2 longeron."""
-    half_l2 = square.geometry.L2 / 2
-    return 1.0 - module.section.star_fold_arc_m / 2 / half_l2
+    """The outermost fold location (of L2/2) that keeps the whole fold arc on the L2 longeron: the
+    hairpin whose inner edge is half a fold arc inside the tip."""
+    return hairpin_fraction(square, module.section.star_fold_arc_m / 2)
 
 
 def unbent_placement(module: Module) -> Module:

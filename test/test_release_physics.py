@@ -1,0 +1,157 @@
+"""The release model's physics proved by its invariants: the energy balance of every release at
+every level with dynamics, the partial phase's fold transfer, the drag and the sheet, strip
+continuity, the retractor's pull on the path, and the fold location set by the hairpin."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from deploy_ros.benchmark.fidelity import strip_continuity_m
+from deploy_ros.dynamics.energy import release_balance
+from deploy_ros.dynamics.environment import FLIGHT, GROUND
+from deploy_ros.dynamics.levels import ONE_DOF, REFERENCE, predict, predict_step
+from deploy_ros.dynamics.loads import PanelDrag, module_points, sheet_triangles, square_mass, subdivided_centroids
+from deploy_ros.dynamics.properties import PROTOTYPE
+from deploy_ros.kinematics.module import ReleaseStep, module_from_progress
+from deploy_ros.kinematics.structure_file import load_structure
+from deploy_ros.planning.placement import HAIRPIN_CLAMP_RANGE_M, hairpin_fraction, unbent_fraction, with_set_fold
+
+MODULE, SCHEME = load_structure()
+TIGHT, _ = load_structure("config/prototype_1p7m_tight.yaml")
+ENVIRONMENTS = (FLIGHT, GROUND, GROUND.without_retractor())
+BALANCE_TOLERANCE = 2e-6
+"""Relative residual of a release's energy balance: the integrators run at rtol 1e-8."""
+
+
+@pytest.fixture(scope="module")
+def predictions():
+    """Every release of the default structure at both dynamics levels in every environment."""
+    return {(level, where.label): predict(level, MODULE, SCHEME, PROTOTYPE, where)
+            for level in (ONE_DOF, REFERENCE) for where in ENVIRONMENTS}
+
+
+def test_every_release_balances_its_energy_at_every_level_and_in_every_environment(predictions):
+    """The work of the folds, battens, gravity, offload, retractor, cords, damping and drag is the
+    kinetic energy the latches take, to the integrators' tolerance; each term has the sign its
+    physics gives it."""
+    for (level, where), steps in predictions.items():
+        for step in steps:
+            balance = release_balance(step)
+            assert balance.relative_residual < BALANCE_TOLERANCE, (level, where, step.squares, balance.as_dict())
+            work = balance.work_j
+            assert work["folds"] > 0 and work["damping"] < 0 and balance.absorbed_j["latch"] > 0
+            assert work["drag"] < 0 if where != "flight" else work["drag"] == 0
+            assert work["gravity"] == pytest.approx(-work["offload"] / PROTOTYPE.offload_fraction) if where != "flight" \
+                else work["gravity"] == 0
+            assert (work["retractor"] > 0) == (where == "ground" and 3 in step.squares)
+
+
+def test_a_jammed_release_balances_with_the_energy_the_contact_takes():
+    for level in (ONE_DOF, REFERENCE):
+        step = predict_step(level, TIGHT, SCHEME, 0, PROTOTYPE, FLIGHT)
+        balance = release_balance(step)
+        assert step.jammed and balance.absorbed_j["contact"] > 0 and "latch" not in balance.absorbed_j
+        assert balance.relative_residual < BALANCE_TOLERANCE
+
+
+def _with_inner_fold():
+    """The default module with an inner fold on square 1, released partially first."""
+    squares = (replace(MODULE.squares[0], d_inner=0.05),) + MODULE.squares[1:]
+    scheme = (ReleaseStep(full=frozenset(), partial=frozenset({1})), ReleaseStep(full=frozenset({1})),
+              ReleaseStep(full=frozenset({2, 3})))
+    return replace(MODULE, squares=squares), scheme
+
+
+@pytest.mark.parametrize("level", [ONE_DOF, REFERENCE])
+def test_a_partial_release_alone_stalls_at_the_barrier_of_the_fold_it_forms(level):
+    """While B'E' opens, BE forms: with rigid panels the fold transfers, and forming it needs the
+    peak moment, four times the plateau the opening fold drives with. The release rocks on the
+    straight branch and stops short of the snap; with a peak of 1.5 plateaus it snaps, loses the
+    drop from the peak, and then coasts on equal plateaus without reaching the latch."""
+    module, scheme = _with_inner_fold()
+    stalled = predict_step(level, module, scheme, 0, PROTOTYPE, FLIGHT)
+    snap_progress = 4 * PROTOTYPE.snap_rotation_rad / np.pi
+    assert not stalled.latched and np.max(stalled.history.p) < snap_progress
+    balance = release_balance(stalled)
+    assert balance.work_j["forming"] < 0 < balance.work_j["folds"] and "snap" not in balance.absorbed_j
+    assert balance.relative_residual < BALANCE_TOLERANCE
+    snapping = predict_step(level, module, scheme, 0, replace(PROTOTYPE, peak_to_propagation_moment=1.5), FLIGHT)
+    balance = release_balance(snapping)
+    assert not snapping.latched and np.max(snapping.history.p) > snap_progress
+    assert balance.absorbed_j["snap"] > 0 and balance.relative_residual < BALANCE_TOLERANCE
+
+
+def test_the_drag_of_a_plate_turning_about_its_edge_converges_to_the_integral():
+    """1/2 rho C_d omega^2 L b^4 / 4 about the edge; one centroid per triangle gives two thirds of it."""
+    b, length = 0.2, 0.85
+    corners = np.array([[0, 0, 0], [length, 0, 0], [length, b, 0], [0, b, 0]], dtype=float)
+    rate = np.zeros((1, 4, 3))
+    rate[0, :, 2] = corners[:, 1]  # turning about the x axis: normal velocity y
+    exact = -0.5 * length * b ** 4 / 4
+    ratios = []
+    for levels in (0, 3):
+        centroids = subdivided_centroids(levels)
+        drag = PanelDrag(0.5, np.array([[0, 1, 2], [0, 2, 3]]), np.full(2, b * length / 2) / len(centroids), centroids)
+        ratios.append(drag.force(corners, rate, np.ones(1))[0] / exact)
+    assert ratios[0] == pytest.approx(2 / 3) and ratios[1] == pytest.approx(1, abs=6e-3)
+
+
+def test_the_sheet_is_its_areal_density_over_the_panels():
+    flat = module_points(MODULE, np.ones(MODULE.n), np.ones(MODULE.n))
+    for k, square in enumerate(MODULE.squares):
+        mass = square_mass(square, MODULE.section, PROTOTYPE, flat[k])
+        area = (square.L1 + square.geometry.L2) / 2 * square.b / 2  # half a trapezoid
+        assert mass.sheet_kg == pytest.approx(PROTOTYPE.sheet_areal_density_kg_m2 * area, rel=1e-9)
+        assert len(sheet_triangles(square)) >= 4
+    without = predict_step(ONE_DOF, MODULE, SCHEME, 0, replace(PROTOTYPE, sheet_areal_density_kg_m2=1e-9))
+    with_sheet = predict_step(ONE_DOF, MODULE, SCHEME, 0)
+    assert with_sheet.time_to_latch_s > without.time_to_latch_s
+
+
+def test_every_strip_stays_continuous_under_a_per_square_scatter():
+    """Each square is one symmetric body: its eight half-strips share its progress and its
+    properties, so A and F of a strip's two halves coincide on the mid-plane. Two halves at
+    different progress (what per-arm properties did) are torn apart by centimetres."""
+    scatter = tuple(replace(PROTOTYPE, laminate_thickness_m=PROTOTYPE.laminate_thickness_m * f) for f in (0.95, 1.0, 1.05))
+    step = predict_step(REFERENCE, MODULE, SCHEME, 1, PROTOTYPE, FLIGHT, square_properties=scatter)
+    plain = predict_step(REFERENCE, MODULE, SCHEME, 1, PROTOTYPE, FLIGHT)
+    assert step.latch_s != plain.latch_s  # the scatter acts
+    partial, full = np.zeros((200, 3)), np.zeros((200, 3))
+    full[:, 0] = 1.0
+    full[:, 1:] = step.progress(np.linspace(0, step.duration_s, 200))
+    points = module_from_progress(MODULE, partial, full).points
+    assert strip_continuity_m(points) <= 1e-12
+    lagging = full.copy()
+    lagging[:, 1:] = np.clip(lagging[:, 1:] - 0.1, 0, 1)
+    assert strip_continuity_m(points, module_from_progress(MODULE, partial, lagging).points) > 0.01
+
+
+def test_the_retractor_pull_invalidates_the_path_over_most_of_its_range(predictions):
+    """The outer connector's pull, newtons on folds that carry millinewton-metres: the moment it
+    puts across square 3's fold beyond the fold axis grows with the tension and passes the
+    longerons' peak fold moment well inside 0-4 N; without the retractor nothing is checked."""
+    ground = {level: predictions[level, "ground"][1] for level in (ONE_DOF, REFERENCE)}
+    for step in ground.values():
+        assert not step.credible and not step.pull.valid
+        outer = next(square for square in step.pull.squares if square.square == 3)
+        assert outer.fold_moment_ratio > 1 and outer.fold_inplane_nm > outer.fold_twist_nm
+    assert all(predictions[REFERENCE, label][1].pull is None for label in ("flight", "ground, retractor off"))
+    ratios = []
+    for tension in (0.0, 0.5, 2.0):
+        pulled = replace(PROTOTYPE, retractor_tension_star_n=tension, retractor_tension_flat_n=tension / 3)
+        ratios.append(predict_step(REFERENCE, MODULE, SCHEME, 1, pulled, GROUND).pull.worst_ratio)
+    assert ratios[0] == 0.0 and ratios[1] < 1.0 < ratios[2]
+
+
+def test_the_hairpin_sets_a_fold_location_below_1_and_release_1_is_continuous_through_the_tip():
+    """The configured placement is the hairpin whose inner edge is half a fold arc inside the L2
+    tip; release 1's latch runs smoothly through a fold at the tip, where the batten takes half."""
+    for square in MODULE.squares:
+        arc = MODULE.section.star_fold_arc_m
+        assert hairpin_fraction(square, arc / 2) == pytest.approx(unbent_fraction(square, MODULE))
+        assert HAIRPIN_CLAMP_RANGE_M[0] < arc / 2 < HAIRPIN_CLAMP_RANGE_M[1]
+        assert square.d_outer / (square.geometry.L2 / 2) == pytest.approx(unbent_fraction(square, MODULE), abs=1e-5)
+    fractions = np.array([0.95, 0.98, 0.99, 0.999, 1.0, 1.001])
+    latch = np.array([predict_step(ONE_DOF, with_set_fold(MODULE, [1], f), SCHEME, 0).time_to_latch_s for f in fractions])
+    assert np.all(np.diff(latch) < 0)  # the bent batten adds drive as the fold moves out
+    assert abs(latch[4] - latch[3]) < 0.01 and abs(latch[5] - latch[4]) < 0.01  # no jump at the tip
