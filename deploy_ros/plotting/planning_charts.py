@@ -15,38 +15,49 @@ _NOMINAL = ("flange reach c = {c:.1f} mm each (TRAC chord), nominal section; mar
             "bottoming out at -2c")
 
 
+ZOOM_BEYOND_TIP = 0.03
+"""The right panel shows the fold locations up to this far beyond the L2 tip, where the trade is."""
+
+
 def placement_chart(search: PlacementSearch, path: Path) -> None:
-    """Least clearance margin over the sequence and the set's batten moment ratio against the set's
-    fold location, with the allowed ratio and the relocation the search picks."""
-    fig, ax = plt.subplots(figsize=(8, 4.8))
+    """Least clearance margin over the sequence and the moved square's batten moment ratio against
+    its fold location, with the allowed ratio and the relocation the search picks: the whole
+    sweep on the left, the region around the L2 tip on the right."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [3, 2]})
     f = search.fractions
-    ax.plot(f, search.margin_m * 1000, "C0-", lw=2, label="least clearance margin over the sequence")
-    ax.axhline(0.0, color="C0", lw=0.8, ls="--")
-    ax.set_xlabel(f"fold location of hairpin set {search.hairpin_set} on square {search.moved_square} "
-                  "(of L2/2): 1 = L2 tip, > 1 crosses the diagonal batten")
-    ax.set_ylabel("clearance margin [mm]", color="C0")
-    twin = ax.twinx()
-    twin.plot(f, search.set_ratio, "C3-", lw=2, label="batten moment / longeron peak fold moment")
-    twin.axhline(search.allowed_ratio, color="C3", ls="--", lw=1,
-                 label=f"allowed (1 / safety factor = {search.allowed_ratio:.2f})")
-    twin.set_ylabel("batten moment / peak fold moment [-]", color="C3")
-    ax.axvline(1.0, color="grey", lw=0.8)
-    ax.axvline(search.configured_fraction, color="m", lw=1.2, ls=":", label="configured placement")
     relocation = search.relocation()
-    if relocation["fraction"] is not None:
-        marker = "g*" if relocation["acceptable"] else "kx"
-        ax.plot(relocation["fraction"], relocation["margin_m"] * 1000, marker, ms=14,
-                label=f"search: {relocation['fraction']:.3f} ({'acceptable' if relocation['acceptable'] else 'not acceptable'})")
-    blocked = ~search.others_ok
-    if blocked.any():
-        ax.plot(f[blocked], search.margin_m[blocked] * 1000, "k.", ms=3, label="cords or envelope fail")
-    lines = ax.get_legend_handles_labels()
-    twin_lines = twin.get_legend_handles_labels()
-    ax.legend(lines[0] + twin_lines[0], lines[1] + twin_lines[1], fontsize=7, loc="lower right")
-    scheme = "|".join(",".join(str(s) for s in g) for g in search.groups)
-    ax.set_title(f"Scheme {scheme}: clearance bought with batten moment as set {search.hairpin_set} moves out", fontsize=9)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
+    for ax, zoom in zip(axes, (False, True)):
+        ax.plot(f, search.margin_m * 1000, "C0-", lw=2, label="least clearance margin over the sequence")
+        ax.axhline(0.0, color="C0", lw=0.8, ls="--")
+        ax.set_ylabel("clearance margin [mm]", color="C0")
+        twin = ax.twinx()
+        twin.plot(f, search.set_ratio, "C3-", lw=2, label="batten moment / longeron peak fold moment")
+        twin.axhline(search.allowed_ratio, color="C3", ls="--", lw=1,
+                     label=f"allowed (1 / safety factor = {search.allowed_ratio:.2f})")
+        twin.set_ylabel("batten moment / peak fold moment [-]", color="C3")
+        ax.axvline(1.0, color="grey", lw=0.8)
+        ax.axvline(search.configured_fraction, color="m", lw=1.2, ls=":", label="configured placement")
+        if relocation["fraction"] is not None:
+            marker = "g*" if relocation["acceptable"] else "kx"
+            ax.plot(relocation["fraction"], relocation["margin_m"] * 1000, marker, ms=14,
+                    label=f"search: {relocation['fraction']:.4f} "
+                          f"({'acceptable' if relocation['acceptable'] else 'not acceptable'})")
+        blocked = ~search.others_ok
+        if blocked.any():
+            ax.plot(f[blocked], search.margin_m[blocked] * 1000, "k.", ms=3, label="cords or envelope fail")
+        if zoom:
+            ax.set_xlim(search.configured_fraction - 0.002, 1.0 + ZOOM_BEYOND_TIP)
+            ax.set_title("around the L2 tip", fontsize=9)
+        else:
+            handles = ax.get_legend_handles_labels(), twin.get_legend_handles_labels()
+            scheme = "|".join(",".join(str(s) for s in g) for g in search.groups)
+            ax.set_title(f"Scheme {scheme}: clearance bought with batten moment as set {search.hairpin_set} moves out",
+                         fontsize=9)
+        ax.set_xlabel(f"fold location of set {search.hairpin_set} on square {search.moved_square} "
+                      "(of L2/2; > 1 crosses the batten)")
+        ax.grid(alpha=0.3)
+    fig.legend(handles[0][0] + handles[1][0], handles[0][1] + handles[1][1], fontsize=8, loc="lower center", ncol=3)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
