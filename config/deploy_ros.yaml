@@ -108,7 +108,10 @@ predictor:
   ros__parameters:
     sequence_file: sequence_default.yaml
     rate_hz: 50.0
-    release_duration_s: 2.0
+    environment: flight       # flight | ground: the config/scenes.yaml rows the levels come from
+    level: ""                 # the stream's level; "": the scene table's (reference in flight)
+    envelope_level: ""        # the envelope's level; "": the scene table's (reference in flight)
+    release_duration_s: 2.0   # the nominal-path level's snap
     envelope:                 # when each arm must have started and latched (docs/monitor.md)
       slowest: 2.0            # latest start / latch: this factor of the predicted times ...
       fastest: 0.5            # ... and a latch before this factor is early (reported, no fault)
@@ -124,7 +127,8 @@ structure_simulator:
     rate_hz: 50.0
     # the simulated structure's own truth, independent of the predictor's parameters:
     release_duration_s: 2.0   # each release's duration along smoothstep (timing nominal)
-    timing: nominal           # nominal | dynamics (properties drawn within PROPERTY_RANGES)
+    timing: dynamics          # nominal | dynamics (properties drawn within PROPERTY_RANGES): a structure
+                              # deploying in its own time, as the predictor's default levels expect
     arm_spread: 0.02          # each arm's release duration within +-2 % of its set's
     bias_fraction: 1.0        # constant sensor bias within +-this fraction of SENSOR_BIAS_SPEC
     noise_fold_deg: 0.2

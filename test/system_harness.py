@@ -2,8 +2,10 @@
 as a child process, and an observer on the test's own rclpy node that records what crosses DDS.
 
 Timings are shortened so that a whole mock deployment takes a few seconds: the drum pays out 6 rad
-at up to 2 rad/s and cords tension at 6 N/s; releases keep their nominal 2 s snap, since faster
-snaps turn the timing jitter of a loaded 2-core machine into residuals over the thresholds.
+at up to 2 rad/s and cords tension at 6 N/s; releases keep their nominal 2 s snap (the predictor
+at the nominal-path level, the simulated structure on its nominal timing, not the defaults' release
+dynamics), since faster snaps turn the timing jitter of a loaded 2-core machine into residuals over
+the thresholds. test_system_plant.py runs the defaults' levels over DDS.
 """
 from __future__ import annotations
 
@@ -84,6 +86,8 @@ FAST = {
     "sequencer": {"actuator_timeout_s": 3.5, "monitor_timeout_s": 1.5},
     "monitor": {"stale_timeout_s": 1.0},
     "coil_mechanism": {"arm_length_m": 0.6, "max_accel_rad_s2": 4.0, "tension_rate_n_s": 6.0},
+    "predictor": {"level": "nominal-path", "envelope_level": "nominal-path"},
+    "structure_simulator": {"timing": "nominal"},
 }
 
 

@@ -11,7 +11,7 @@ from deploy_ros.dynamics.environment import FLIGHT, GROUND
 from deploy_ros.dynamics.loads import sheet_triangles, square_rods
 from deploy_ros.dynamics.model import build_step_model
 from deploy_ros.dynamics.properties import PROTOTYPE, PrototypeProperties, property_table
-from deploy_ros.dynamics.timing import dynamics_timing
+from deploy_ros.dynamics.levels import level_timing
 from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.kinematics.module import module_state
 from deploy_ros.kinematics.strip import POINT_NAMES
@@ -95,7 +95,7 @@ def test_without_its_offload_gravity_holds_the_inner_square_and_the_offload_lets
 
 
 def test_timing_profile_runs_from_release_to_latch():
-    timing = dynamics_timing(MODULE, SCHEME)
+    timing = level_timing("one-dof", MODULE, SCHEME)
     for j in range(len(SCHEME)):
         duration = timing.duration_s(j)
         t = np.linspace(0, duration, 50)
@@ -121,10 +121,10 @@ def test_properties_are_documented_and_bad_values_refused():
         build_step_model(MODULE, SCHEME, 2, PROTOTYPE)
 
 
-def test_timeline_follows_the_dynamics_timing_when_chosen():
+def test_timeline_follows_a_level_s_timing_when_chosen():
     steps = load_sequence(Path(__file__).resolve().parents[1] / "config" / "sequence_default.yaml").steps
-    timeline = DeploymentTimeline(MODULE, steps, 2.0, timing="dynamics")
-    first = timeline.timing.histories[0]
+    timeline = DeploymentTimeline(MODULE, steps, 2.0, timing="one-dof")
+    first = timeline.timing.predictions[0].history
     latch = first.time_to_latch_s
     mid = timeline.progress(1, latch / 2)  # sequence step 1 is the first release
     assert np.all(mid.full[:, 0] == pytest.approx(float(first.progress(latch / 2)))) and np.all(mid.full[:, 1:] == 0)
@@ -132,7 +132,11 @@ def test_timeline_follows_the_dynamics_timing_when_chosen():
     latched = timeline.progress(1, latch + 1e-3)
     assert np.all(latched.full[:, 0] == 1.0) and latched.step_progress == 1.0
     nominal = DeploymentTimeline(MODULE, steps, 2.0)
-    assert nominal.progress(1, 1.0).full[0, 0] == 0.5  # smoothstep(1 s / 2 s), unchanged default
-    assert nominal.with_timing("dynamics").progress(1, latch / 2).full[0, 0] == mid.full[0, 0]
-    with pytest.raises(ValueError, match="timing must be one of nominal, dynamics"):
+    assert nominal.progress(1, 1.0).full[0, 0] == 0.5  # smoothstep(1 s / 2 s), the nominal-path default
+    assert nominal.with_timing("one-dof").progress(1, latch / 2).full[0, 0] == mid.full[0, 0]
+    # The reference gives squares 2 and 3 their own progress: the middle one leads.
+    reference = DeploymentTimeline(MODULE, steps, 2.0, timing="reference")
+    second = reference.progress(2, 0.3)
+    assert second.tau.shape == (4, 2) and np.all(second.full[:, 1] > second.full[:, 2]) and np.all(second.full[:, 0] == 1)
+    with pytest.raises(ValueError, match="unknown level 'fast'"):
         DeploymentTimeline(MODULE, steps, 2.0, timing="fast")

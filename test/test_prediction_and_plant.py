@@ -54,7 +54,7 @@ def test_timeline_refuses_a_sequence_that_does_not_fit_the_module():
         DeploymentTimeline(MODULE, SEQUENCE.steps, float("nan"))
 
 
-@pytest.mark.parametrize("timing", ["nominal", "dynamics"])
+@pytest.mark.parametrize("timing", ["nominal-path", "one-dof"])
 def test_noise_free_plant_matches_the_prediction(timeline, timing):
     timeline = timeline.with_timing(timing)
     sim = StructureSimulator(timeline, SEQUENCE.actuator_sets, Plant.as_predicted(timeline), noise_fold_deg=0.0, noise_size=0.0)

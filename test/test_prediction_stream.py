@@ -50,13 +50,17 @@ def test_held_configurations_are_exact_and_reused():
     assert_matches_exact(STREAM, TIMELINE, len(TIMELINE.steps) - 1, done, 0.0, 0.0)
 
 
-def test_tables_follow_another_geometry_and_timing():
+@pytest.mark.parametrize("level", ["one-dof", "reference"])
+def test_tables_follow_another_geometry_and_timing(level):
+    """The reference moves squares 2 and 3 each at its own progress: the tables add each one's
+    change to the release's start, which is the exact model."""
     moved = replace(MODULE, squares=tuple(replace(sq, d_outer=0.8 * sq.d_outer) for sq in MODULE.squares))
-    timeline = DeploymentTimeline(moved, SEQUENCE.steps, 2.0).with_timing("dynamics")
+    timeline = DeploymentTimeline(moved, SEQUENCE.steps, 2.0).with_timing(level)
     stream = PredictionStream(timeline, entries=129)
     step = max(timeline.release_of_step)
-    for elapsed in (0.05, 0.2, 0.3):
-        assert_matches_exact(stream, timeline, step, timeline.progress(step, elapsed), 1e-8, 1e-6)
+    for elapsed in (0.05, 0.2, 0.3, 0.45, 0.6):
+        progress = timeline.progress(step, elapsed + np.array([0.0, 0.01, 0.02, 0.03]))
+        assert_matches_exact(stream, timeline, step, progress, 1e-8, 1e-6)
 
 
 def test_a_table_needs_a_grid():

@@ -1,9 +1,11 @@
-"""The predictor node's `timing` parameter over real DDS: dynamics timing latches the release in
-the dynamics' time to latch; an unknown timing is refused at start."""
+"""The predictor node's level over real DDS: at the level the scene table gives it (the
+reference, in flight) it latches the release in that level's time to latch; an unknown level is
+refused at start."""
 import sys
 
 from lifecycle_harness import bring_up, transition
-from deploy_ros.dynamics.timing import dynamics_timing
+from deploy_ros.dynamics.levels import level_timing
+from deploy_ros.dynamics.scenes import scene_for
 from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.model import topics
 from deploy_ros.nodes.qos import topic_qos
@@ -11,13 +13,13 @@ from deploy_ros.nodes.translate import from_time
 from deploy_ros.sequencing import DEFAULT_SEQUENCE, load_sequence
 
 
-def test_dynamics_timing_streams_the_release_and_latches_it_on_time(spawn, ros_node):
+def test_the_scene_table_level_streams_the_release_and_latches_it_on_time(spawn, ros_node):
     from deploy_ros_msgs.msg import SequenceState, StructureConfiguration
 
     module, scheme = load_structure()
-    latch = dynamics_timing(module, scheme).duration_s(0)
-    spawn([sys.executable, "-m", "deploy_ros.nodes.predictor", "--ros-args", "-p", "timing:=dynamics",
-           "-p", "rate_hz:=200.0"], name="predictor")
+    latch = level_timing(scene_for("predictor").level, module, scheme).duration_s(0)
+    spawn([sys.executable, "-m", "deploy_ros.nodes.predictor", "--ros-args", "-p", "rate_hz:=200.0"],
+          name="predictor")
     bring_up(ros_node, "predictor")
     received = []
     ros_node.node.create_subscription(StructureConfiguration, topics.EXPECTED_CONFIGURATION.name,
@@ -45,8 +47,9 @@ def test_dynamics_timing_streams_the_release_and_latches_it_on_time(spawn, ros_n
     assert all(abs(sq.deployed_size - 1.0) < 1e-9 for sq in inner)
 
 
-def test_an_unknown_timing_is_refused_at_configure(spawn, ros_node):
-    child = spawn([sys.executable, "-m", "deploy_ros.nodes.predictor", "--ros-args", "-p", "timing:=fast"],
+def test_an_unknown_level_is_refused_at_configure(spawn, ros_node):
+    child = spawn([sys.executable, "-m", "deploy_ros.nodes.predictor", "--ros-args", "-p", "level:=fast"],
                   name="predictor")
     assert not transition(ros_node, "predictor", "configure")
-    child.wait_for_output("configure failed: .*timing must be one of nominal, dynamics", timeout=10)
+    child.wait_for_output("configure failed: .*unknown level 'fast'; choose one of nominal-path, one-dof, reference",
+                          timeout=10)

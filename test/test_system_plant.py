@@ -1,8 +1,8 @@
 """The monitor against structures that are not the model, over real DDS (`deploy-ros launch`): a
 structure twice as fast or twice as slow as the predictor's 2 s release, or timed by its own
-dynamics, deploys with no WARN or FATAL, and the predictor learns its time scale; a stuck
-hairpin of set 1 on a structure 1.5 times slower than predicted still stops the deployment
-before set 2 is fired."""
+dynamics, deploys with no WARN or FATAL, and the predictor learns its time scale, also at the
+levels the scene table gives it by default; a stuck hairpin of set 1 on a structure 1.5 times
+slower than predicted still stops the deployment before set 2 is fired."""
 import pytest
 
 from system_harness import ALL_ACTUATORS, launch, observe, run_to_exit, system_config
@@ -10,14 +10,21 @@ from system_harness import ALL_ACTUATORS, launch, observe, run_to_exit, system_c
 NOT_OK = (1, 2)  # DivergenceReport WARN, FATAL
 
 
-@pytest.mark.parametrize("plant, time_scale", [
-    ({"release_duration_s": 1.0}, (0.4, 0.6)),
-    ({"release_duration_s": 4.0}, (1.7, 2.3)),
-    ({"timing": "dynamics"}, (0.05, 0.5)),
-], ids=["1 s release", "4 s release", "dynamics-timed"])
-def test_a_healthy_structure_off_the_model_deploys_without_an_alarm(tmp_path, spawn, ros_node, plant, time_scale):
+DEFAULT_LEVELS = {"level": "", "envelope_level": ""}
+"""The predictor's levels from config/scenes.yaml (the reference in flight), not the harness's nominal path."""
+
+
+@pytest.mark.parametrize("plant, predictor, time_scale", [
+    ({"release_duration_s": 1.0}, {}, (0.4, 0.6)),
+    ({"release_duration_s": 4.0}, {}, (1.7, 2.3)),
+    ({"timing": "dynamics"}, {}, (0.05, 0.5)),
+    ({"timing": "dynamics"}, DEFAULT_LEVELS, (0.5, 1.5)),
+], ids=["1 s release", "4 s release", "dynamics-timed", "dynamics-timed, default levels"])
+def test_a_healthy_structure_off_the_model_deploys_without_an_alarm(tmp_path, spawn, ros_node, plant, predictor,
+                                                                    time_scale):
     seen = observe(ros_node)
-    config = system_config(tmp_path, {"structure_simulator": plant, "predictor": {"release_duration_s": 2.0}})
+    config = system_config(tmp_path, {"structure_simulator": plant,
+                                      "predictor": {"release_duration_s": 2.0, **predictor}})
     launcher = launch(spawn, config, tmp_path / "run")
     assert run_to_exit(ros_node, launcher) == 0, launcher.output()
     alarms = [r.summary for _, r in seen.reports if r.level in NOT_OK]

@@ -24,7 +24,7 @@ from ..dynamics.integrate import latch_time_error
 from ..dynamics.levels import LEVEL_NAMES, NOMINAL_RELEASE_S, REFERENCE, StepPrediction, predict
 from ..dynamics.properties import PROTOTYPE, PrototypeProperties
 from ..dynamics.scenes import Scene
-from ..kinematics.module import Module, module_from_progress, scheme_progress
+from ..kinematics.module import Module, module_from_progress, release_progress
 
 PATH_SAMPLES = 101
 """Mean-progress values a path-only comparison takes per release step."""
@@ -46,21 +46,16 @@ def strip_continuity_m(half_points: np.ndarray, mirror_points: np.ndarray | None
     return float(np.max(np.linalg.norm(ends - other, axis=-1), initial=0.0))
 
 
-def configurations(module: Module, scheme, step: int, squares, released: np.ndarray) -> np.ndarray:
-    """Key points (samples, N, 8, 3) of step `step` with its `squares` at progress (samples, squares)."""
-    partial, full = (np.repeat(v[None], released.shape[0], 0) for v in scheme_progress(module, scheme, step, 0.0))
-    for column, square in enumerate(squares):
-        (full if square in scheme[step].full else partial)[:, square - 1] = released[:, column]
-    return module_from_progress(module, partial, full).points
+def configurations(module: Module, scheme, step: int, released: np.ndarray) -> np.ndarray:
+    """Key points (samples, N, 8, 3) of step `step` with its squares at progress (samples, squares)."""
+    return module_from_progress(module, *release_progress(module, scheme, step, released)).points
 
 
-def at_mean_progress(prediction: StepPrediction, samples: int = PATH_SAMPLES) -> np.ndarray:
-    """Released progress (samples, squares) at evenly spaced mean progress of the released squares."""
-    t = np.linspace(0.0, prediction.duration_s, 2001)
-    released = prediction.progress(t)
-    mean = np.maximum.accumulate(released.mean(axis=-1))
-    index = np.minimum(np.searchsorted(mean, np.linspace(0.0, mean[-1], samples)), t.size - 1)
-    return released[index]
+def on_path(prediction: StepPrediction, samples: int = PATH_SAMPLES) -> np.ndarray:
+    """Released progress (samples, squares) at evenly spaced mean progress of the released
+    squares, up to the mean the release ends at."""
+    end = float(prediction.progress(prediction.duration_s).mean())
+    return prediction.at_mean_progress(np.linspace(0.0, end, samples))
 
 
 @dataclass(frozen=True)
@@ -95,9 +90,8 @@ def _positions(module, scheme, run: LevelRun, rate_hz: float | None, horizons) -
     """The level's key points per step: at `rate_hz` up to each horizon, or on the path (None)."""
     points = []
     for step, (prediction, horizon) in enumerate(zip(run.predictions, horizons)):
-        released = (at_mean_progress(prediction) if rate_hz is None
-                    else prediction.progress(np.arange(0.0, horizon, 1.0 / rate_hz)))
-        points.append(configurations(module, scheme, step, prediction.squares, released))
+        released = on_path(prediction) if rate_hz is None else prediction.progress(np.arange(0.0, horizon, 1.0 / rate_hz))
+        points.append(configurations(module, scheme, step, released))
     return points
 
 

@@ -47,6 +47,8 @@ LEVELS = (
 LEVEL_NAMES = tuple(level.name for level in LEVELS)
 NOMINAL_RELEASE_S = 2.0
 """The timeline's nominal release duration (the predictor's release_duration_s default)."""
+MEAN_PROGRESS_SAMPLES = 2001
+"""Times along a release at which its mean progress is looked up."""
 
 
 def check_level(name: str) -> str:
@@ -103,6 +105,14 @@ class StepPrediction:
         else:
             return self.history.progress(elapsed)
         return np.repeat(shared[..., None], len(self.squares), axis=-1)
+
+    def at_mean_progress(self, means) -> np.ndarray:
+        """Each released square's progress (len(means), squares) where their mean progress first
+        reaches each of `means` (the end of the history for a mean it never reaches)."""
+        t = np.linspace(0.0, self.duration_s, MEAN_PROGRESS_SAMPLES)
+        released = self.progress(t)
+        mean = np.maximum.accumulate(released.mean(axis=-1))
+        return released[np.minimum(np.searchsorted(mean, np.asarray(means, dtype=float)), t.size - 1)]
 
 
 def predict_step(level: str, module: Module, scheme, step: int, properties: PrototypeProperties = PROTOTYPE,

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kinematics.module import Module, cord_attachment, scheme_progress
+from ..kinematics.module import Module, cord_attachment, release_progress
 from ..kinematics.strip import SQRT2
 from .environment import Environment
 from .loads import INDEX, INNER, OUTER, diagonal_cords, module_points, retractor
@@ -112,10 +112,7 @@ def pull_check(module: Module, scheme, step: int, properties: PrototypePropertie
     pull, cords = retractor(module, properties), diagonal_cords(module, properties)
     sample_times = np.linspace(float(times[0]), float(times[-1]), PULL_SAMPLES)
     released = np.clip(np.asarray(progress(sample_times), dtype=float), 0.0, 1.0)
-    partial, full = (np.repeat(v[None], PULL_SAMPLES, 0) for v in scheme_progress(module, scheme, step, 0.0))
-    for column, square in enumerate(squares):
-        (full if square in scheme[step].full else partial)[:, square - 1] = released[:, column]
-    configurations = module_points(module, partial, full)
+    configurations = module_points(module, *release_progress(module, scheme, step, released))
     peak = properties.fold_law(module.section).peak_nm
     ei = properties.batten_bending_modulus_pa * properties.batten_width_m * properties.batten_thickness_m ** 3 / 12
     worst = np.zeros((module.n, 6))

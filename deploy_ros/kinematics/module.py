@@ -253,6 +253,17 @@ def module_state(module: Module, scheme, step: int, tau) -> ModuleState:
     return module_from_progress(module, *scheme_progress(module, scheme, step, tau))
 
 
+def release_progress(module: Module, scheme, step: int, released) -> tuple[np.ndarray, np.ndarray]:
+    """Per-square (partial, full) fold progress (..., N) during release step `step` with each
+    square it releases (ascending) at its own progress, released (..., squares)."""
+    released = np.asarray(released, dtype=float)
+    partial, full = (np.broadcast_to(v, released.shape[:-1] + (module.n,)).copy()
+                     for v in scheme_progress(module, scheme, step, 0.0))
+    for column, square in enumerate(sorted(scheme[step].squares)):
+        (full if square in scheme[step].full else partial)[..., square - 1] = released[..., column]
+    return partial, full
+
+
 def _stack_vertically(module: Module, points: np.ndarray) -> None:
     """Place each square in z (in place): alternate orientation, A level with the next F."""
     n = module.n

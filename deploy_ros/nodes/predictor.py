@@ -36,11 +36,12 @@ class PredictorNode(ManagedNode):
         release's timing envelope (deploy_ros.prediction.envelope) and what was learned;
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every state or measured
         configuration refused (of another sequence, a step out of range, a bad stamp, malformed).
-    Parameters: rate_hz (float, 50.0); release_duration_s (float, 2.0: nominal snap duration);
-        timing (string, "nominal": smoothstep over release_duration_s; "dynamics": the
-        reduced-order dynamics of deploy_ros.dynamics, nominal material properties; the
-        structure simulator's parameters of the same names describe the simulated structure,
-        not this prediction);
+    Parameters: rate_hz (float, 50.0); release_duration_s (float, 2.0: the nominal-path level's
+        snap duration); environment (string, "flight" | "ground"); level and envelope_level
+        (string, "": the levels config/scenes.yaml gives the stream and the envelope in that
+        environment; a level name overrides: nominal-path, one-dof, reference), nominal
+        material properties; the structure simulator's parameters of the same names describe
+        the simulated structure, not this prediction);
         sequence_file (string); structure.<name> (see config/prototype_1p7m.yaml);
         envelope.fastest (float, 0.5), envelope.slowest (float, 2.0): a latch before (after)
         this factor of the predicted time is early (late); envelope.arm_spread (float, 0.05):
@@ -80,10 +81,15 @@ class PredictorNode(ManagedNode):
         if not (math.isfinite(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
         self._rate_hz = rate
-        self.timeline, self.sequence = read_timeline(self)
+        self.timeline, self.sequence, envelope_timing = read_timeline(self)
         self._model_timing = self.timeline.timing
+        for release, prediction in enumerate(getattr(self._model_timing, "predictions", ())):
+            if not prediction.credible:
+                self.get_logger().warning(
+                    f"release {release + 1}: the retractor's pull invalidates the path the model assumes "
+                    f"({prediction.pull.worst_ratio:.1f} x the longerons' peak fold moment): its timing is not a prediction")
         settings = EnvelopeSettings(**{name: value(self, f"envelope.{name}") for name in vars(EnvelopeSettings())})
-        self._envelopes = EnvelopeModel(self.timeline.timing, len(self.timeline.scheme), settings)
+        self._envelopes = EnvelopeModel(envelope_timing, len(self.timeline.scheme), settings)
         self._learn = value(self, "learn")
         self._paths = AdmissiblePaths(self.timeline)
         self._observer = ReleaseObserver(np.hypot(SENSOR_NOISE_SPEC, SENSOR_BIAS_SPEC))

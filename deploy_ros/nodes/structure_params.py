@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from dataclasses import fields
 
+from deploy_ros.dynamics.environment import environment
+from deploy_ros.dynamics.levels import check_level, level_timing
+from deploy_ros.dynamics.scenes import scene_for
 from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, module_from_parameters, structure_section
 from deploy_ros.kinematics.module import Module
 from deploy_ros.nodes.common import declare, value
@@ -59,15 +62,27 @@ def read_structure(node):
 
 
 def declare_timeline(node, release_duration_default: float = 2.0) -> None:
-    """declare_structure's, plus release_duration_s (float, nominal duration of a release's snap)
-    and timing (string, "nominal": smoothstep over release_duration_s; "dynamics": the
-    reduced-order dynamics of deploy_ros.dynamics, nominal material properties)."""
+    """declare_structure's, plus release_duration_s (float, nominal duration of a release's snap:
+    the nominal-path level's), environment (string, "flight" or "ground": where the release
+    happens), level and envelope_level (string, "": the level config/scenes.yaml gives the
+    predictor's stream and its envelope in that environment; or a level of
+    deploy_ros.dynamics.levels to override it)."""
     declare_structure(node)
     declare(node, "release_duration_s", release_duration_default, "nominal duration of a release's snap, s")
-    declare(node, "timing", "nominal", "nominal (smoothstep) or dynamics")
+    declare(node, "environment", "flight", "flight or ground: the scene table row the levels come from")
+    declare(node, "level", "", "stream's level; empty: the scene table's for the predictor")
+    declare(node, "envelope_level", "", "envelope's level; empty: the scene table's for the envelope")
 
 
 def read_timeline(node):
-    """The predictor's (timeline, sequence) from the parameters of declare_timeline."""
+    """The predictor's (timeline, sequence, envelope timing) from the parameters of declare_timeline:
+    the timeline at the stream's level, the envelope's timing at its own (the same profile when
+    the levels agree)."""
     module, sequence = read_structure(node)
-    return DeploymentTimeline(module, sequence.steps, value(node, "release_duration_s"), value(node, "timing")), sequence
+    where = environment(value(node, "environment"))
+    stream = check_level(value(node, "level") or scene_for("predictor", where.name).level)
+    envelope = check_level(value(node, "envelope_level") or scene_for("envelope", where.name).level)
+    timeline = DeploymentTimeline(module, sequence.steps, value(node, "release_duration_s"), stream, where)
+    envelope_timing = timeline.timing if envelope == stream else level_timing(
+        envelope, module, timeline.scheme, environment=where, release_duration_s=timeline.release_duration_s)
+    return timeline, sequence, envelope_timing

@@ -11,7 +11,7 @@ from ..kinematics import strip as ks
 from ..kinematics.analysis import (attachment_trace, joint_excess, max_height_ratio,
                                    scheme_points, with_fold_location)
 from ..kinematics.structure_file import parse_scheme
-from ..kinematics.module import Module, ModuleState, module_from_progress, module_state
+from ..kinematics.module import Module, ModuleState, module_from_progress, release_progress
 from ..model.structure import FOLDED, PARTIAL
 from .structure3d import ARMS, arm_halves, draw_fold_lines, draw_module
 
@@ -191,9 +191,31 @@ PACKAGED_PANEL, HAIRPIN_HELD_PANEL = 0, 2
 """Indices in fig12_panels of the packaged star (as drawn) and of the star the releases start from."""
 
 
-def fig12_panels(module: Module, scheme) -> list[Snapshot]:
+@dataclass(frozen=True)
+class ReleaseFrames:
+    """What Fig. 12 draws of each release: its released squares' progress (ascending) half way
+    (their mean progress 1/2) and at its end, and the level they come from."""
+
+    half_way: tuple[np.ndarray, ...]
+    end: tuple[np.ndarray, ...]
+    level: str
+
+    @classmethod
+    def nominal(cls, scheme) -> "ReleaseFrames":
+        """The kinematic path: every released square of a release at one progress."""
+        return cls(tuple(np.full(len(step.squares), 0.5) for step in scheme),
+                   tuple(np.ones(len(step.squares)) for step in scheme), "nominal-path")
+
+
+def _progress_text(progress: np.ndarray) -> str:
+    return "/".join(f"{p:.2f}" for p in progress)
+
+
+def fig12_panels(module: Module, scheme, frames: ReleaseFrames | None = None) -> list[Snapshot]:
     """The packaged star, the uncoil that opens the centre folds, the hairpin-held star, then each
-    release step half way and at its end."""
+    release step half way and at its end (`frames`: the squares' progress there; default the
+    kinematic path)."""
+    frames = frames or ReleaseFrames.nominal(scheme)
     packaged, half_way = uncoil_state(module, 0.0), uncoil_state(module, 0.5)
     panels = [_snapshot(f"packaged star (squares drawn {PACKAGED_LAYER_PITCH_M * 1000:g} mm apart)\n"
                         "arms on the diagonals, centre folds closed", packaged,
@@ -203,18 +225,21 @@ def fig12_panels(module: Module, scheme) -> list[Snapshot]:
               _snapshot("hairpin-held star:\nend of uncoil, centre folds flat", uncoil_state(module, 1.0))]
     for step, release in enumerate(scheme):
         squares = ("squares " if len(release.squares) > 1 else "square ") + ",".join(map(str, sorted(release.squares)))
-        for tau, what in ((0.5, "half way"), (1.0, "flat" if step == len(scheme) - 1 else "done")):
-            panels.append(_snapshot(f"release {step + 1} (hairpin set {step + 1}):\n{squares} {what}",
-                                    module_state(module, scheme, step, tau)))
+        last = step == len(scheme) - 1
+        for progress, what in ((frames.half_way[step], "half way"), (frames.end[step], "flat" if last else "done")):
+            state = module_from_progress(module, *release_progress(module, scheme, step, progress))
+            panels.append(_snapshot(f"release {step + 1} (hairpin set {step + 1}):\n{squares} {what} "
+                                    f"(p {_progress_text(progress)})", state))
     return panels
 
 
-def fig12_snapshots(module: Module, scheme, path: Path) -> None:
+def fig12_snapshots(module: Module, scheme, path: Path, frames: ReleaseFrames | None = None) -> None:
     """3-D snapshots from the packaged star through every release, as the paper's Figs. 1 C and 12."""
-    panels = fig12_panels(module, scheme)
+    frames = frames or ReleaseFrames.nominal(scheme)
+    panels = fig12_panels(module, scheme, frames)
     cols = 4
     rows = -(-(len(panels) + 1) // cols)  # and the plan view
-    fig = plt.figure(figsize=(3.6 * cols, 3.4 * rows + 0.6))
+    fig = plt.figure(figsize=(3.6 * cols, 3.6 * rows + 0.8))
     limit = max(sq.L1 for sq in module.squares) / np.sqrt(2) * 1.02
     for i, panel in enumerate(panels):
         ax = fig.add_subplot(rows, cols, i + 1, projection="3d")
@@ -230,15 +255,16 @@ def fig12_snapshots(module: Module, scheme, path: Path) -> None:
     handles += [plt.Line2D([], [], color="red", lw=1.6), plt.Line2D([], [], color="k", ls="--", lw=1.0)]
     labels = [f"square {k + 1}" for k in range(module.n)] + ["hairpin (held fold BE)", "closed inner fold B'E'"]
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8)
-    fig.suptitle(f"Kinematic deployment sequence from the packaged star, scheme {_scheme_text(scheme)}: "
+    fig.suptitle(f"Deployment sequence from the packaged star, scheme {_scheme_text(scheme)}: "
                  f"(a)-(c) the coil pays the arms out and every strip's centre fold opens "
-                 f"({ks.STAR_FOLD_DEG:g} -> {ks.FLAT_FOLD_DEG:g} deg), "
-                 "then the hairpin sets release", fontsize=9)
+                 f"({ks.STAR_FOLD_DEG:g} -> {ks.FLAT_FOLD_DEG:g} deg), then the hairpin sets release\n"
+                 f"releases at level {frames.level}, half way = the released squares' mean fold progress 1/2 "
+                 "(p: each one's)", fontsize=9)
     fig.text(0.5, 0.045, "(a) The zero-thickness model puts every square's arm on the diagonal plane; they are "
              f"drawn {PACKAGED_LAYER_PITCH_M * 1000:g} mm apart for visibility (the real stack's thickness is "
              "the shells' finite width). Arms drawn straight: the coil itself is not modelled.",
              ha="center", fontsize=7)
-    fig.tight_layout(rect=(0, 0.07, 1, 0.97), w_pad=3.0)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.95), w_pad=3.0, h_pad=2.5)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -290,15 +316,15 @@ def _scheme_text(scheme) -> str:
     return "|".join(",".join(str(s) for s in sorted(step.squares)) for step in scheme)
 
 
-def write_all(module: Module, scheme, outdir: Path) -> list[Path]:
-    """Write every figure into outdir; returns the paths."""
+def write_all(module: Module, scheme, outdir: Path, frames: ReleaseFrames | None = None) -> list[Path]:
+    """Write every figure into outdir (`frames`: Fig. 12's releases, default the kinematic path); returns the paths."""
     outdir.mkdir(parents=True, exist_ok=True)
     jobs = (("fig06_partial_fold_angles.png", lambda p: fig06_partial(module, p)),
             ("fig08_full_fold_angle.png", lambda p: fig08_full(module, p)),
             ("fig10_attachment_distance.png", lambda p: fig10_attachment(module, p)),
             ("fig11b_max_height.png", lambda p: fig11b_height(module, scheme, p)),
             ("fig11c_joint_distance.png", lambda p: fig11c_joints(module, scheme, p)),
-            ("fig12_module_snapshots.png", lambda p: fig12_snapshots(module, scheme, p)))
+            ("fig12_module_snapshots.png", lambda p: fig12_snapshots(module, scheme, p, frames)))
     paths = []
     for name, job in jobs:
         job(outdir / name)
@@ -306,4 +332,5 @@ def write_all(module: Module, scheme, outdir: Path) -> list[Path]:
     return paths
 
 
-__all__ = ["fig12_panels", "packaged_module", "scheme_points", "star_footprint", "uncoil_state", "write_all"]
+__all__ = ["ReleaseFrames", "fig12_panels", "packaged_module", "scheme_points", "star_footprint", "uncoil_state",
+           "write_all"]

@@ -20,6 +20,7 @@ import numpy as np
 from ..model.structure import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS, ReleaseEnvelope
 from ..model.validation import require_finite_fields
 from .path import StepPath
+from .timeline import per_square
 
 
 @dataclass(frozen=True)
@@ -56,10 +57,12 @@ class EnvelopeSettings:
 
 
 def crossing_time_s(timing, release_index: int, level: float, resolution_s: float = 1e-3) -> float:
-    """When release `release_index` of a timing profile first reaches progress `level`."""
+    """When release `release_index` of a timing profile first reaches progress `level`: every
+    released square, for a per-square profile."""
     horizon = timing.duration_s(release_index)
     grid = np.arange(0.0, horizon + resolution_s, resolution_s)
-    reached = np.flatnonzero(timing.progress(release_index, grid) >= level)
+    progress = np.asarray(timing.progress(release_index, grid))
+    reached = np.flatnonzero((progress.min(axis=-1) if per_square(timing) else progress) >= level)
     return float(grid[reached[0]]) if reached.size else float(horizon)
 
 
@@ -170,6 +173,10 @@ class ScaledTiming:
 
     base: object
     scale: float
+
+    @property
+    def per_square(self) -> bool:
+        return per_square(self.base)
 
     def progress(self, release_index: int, elapsed_s) -> np.ndarray:
         return self.base.progress(release_index, np.asarray(elapsed_s, dtype=float) / self.scale)

@@ -1,10 +1,12 @@
 """Map a deployment sequence onto the module model and predict its configuration against time.
 
-Timing within a release step comes from a timing profile: "nominal" (the default) opens the
-released folds along the kinematic path with progress smoothstep(t / T), T the nominal release
-duration, so fold rates are zero at release and at the latch; "dynamics" follows the reduced-order
-dynamics of deploy_ros.dynamics (time to latch from the folds' strain energy). Before a step's
-release (while commands are acknowledged) the structure is where the previous step left it.
+Timing within a release step comes from a timing profile: a fidelity level of
+deploy_ros.dynamics.levels in an environment ("nominal-path", the default, opens the released
+folds along the kinematic path with progress smoothstep(t / T), T the nominal release duration;
+"one-dof" and "reference" follow the release dynamics), or any profile with progress() and
+duration_s(). A per-square profile (`per_square`, the reference) gives each released square its
+own progress. Before a step's release (while commands are acknowledged) the structure is where
+the previous step left it.
 """
 from __future__ import annotations
 
@@ -12,15 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..dynamics.environment import FLIGHT, Environment
+from ..dynamics.levels import NOMINAL_PATH, check_level, level_timing, smoothstep
 from ..model.structure import ARMS, StructureSample
 from ..kinematics.module import Module, ModuleState, module_from_progress, scheme_from_groups
 from ..kinematics.strip import GeometryError
-
-
-def smoothstep(u) -> np.ndarray:
-    """Nominal progress 3u^2 - 2u^3 of a release, u = elapsed / duration clipped to [0, 1]."""
-    u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-    return u * u * (3 - 2 * u)
 
 
 @dataclass(frozen=True)
@@ -39,13 +37,19 @@ class NominalTiming:
 TIMINGS = ("nominal", "dynamics")
 
 
+def per_square(timing) -> bool:
+    """Whether a timing profile gives each released square its own progress."""
+    return bool(getattr(timing, "per_square", False))
+
+
 @dataclass(frozen=True)
 class StepProgress:
     """Per-square fold progress (arms, N) and how far along its nominal path the step is.
 
     During a release step, `release_index` is its index in the scheme and `tau` (arms,) the
-    progress of its folds on each arm; both are None when nothing moves (the configuration then
-    depends only on `partial` and `full`, which are the timeline's `release_path` at `tau`).
+    progress of its folds on each arm, (arms, squares) for a per-square timing; both are None
+    when nothing moves (the configuration then depends only on `partial` and `full`, which are
+    the timeline's `release_path` at `tau`).
     """
 
     partial: np.ndarray
@@ -59,15 +63,18 @@ class DeploymentTimeline:
     """A sequence (uncoil, release steps, tension) mapped onto a module's release scheme, and by a
     timing profile onto time."""
 
-    def __init__(self, module: Module, steps, release_duration_s: float, timing="nominal"):
+    def __init__(self, module: Module, steps, release_duration_s: float, timing=NOMINAL_PATH,
+                 environment: Environment = FLIGHT):
         """`steps`: objects with `kind` and, for releases, `squares` (deploy_ros.sequencing Step).
-        `timing`: "nominal", "dynamics", or a profile with progress(release_index, elapsed_s)
-        (elementwise over an array of times) and duration_s(release_index)."""
+        `timing`: a level name, predicted in `environment` with the nominal properties, or a
+        profile with progress(release_index, elapsed_s) (elementwise over an array of times)
+        and duration_s(release_index)."""
         if not np.isfinite(release_duration_s) or release_duration_s <= 0:
             raise GeometryError(f"release_duration_s must be > 0, got {release_duration_s}")
-        if isinstance(timing, str) and timing not in TIMINGS:
-            raise ValueError(f"timing must be one of {', '.join(TIMINGS)} or a timing profile, got {timing!r}")
+        if isinstance(timing, str):
+            check_level(timing)
         self.module = module
+        self.environment = environment
         self.steps = tuple(steps)
         self.release_duration_s = float(release_duration_s)
         self.release_of_step: dict[int, int] = {}
@@ -78,17 +85,14 @@ class DeploymentTimeline:
                 groups.append(tuple(step.squares))
         self.scheme = scheme_from_groups(groups)
         module.check_scheme(self.scheme)  # every square released exactly once, none unknown
-        if timing == "nominal":
-            timing = NominalTiming(self.release_duration_s)
-        elif timing == "dynamics":
-            from ..dynamics.timing import dynamics_timing  # scipy's integrators load only when chosen
-
-            timing = dynamics_timing(module, self.scheme)
+        if isinstance(timing, str):
+            timing = level_timing(timing, module, self.scheme, environment=environment,
+                                  release_duration_s=self.release_duration_s)
         self.timing = timing
 
     def with_timing(self, timing) -> "DeploymentTimeline":
         """The same timeline with another timing profile (see __init__)."""
-        return DeploymentTimeline(self.module, self.steps, self.release_duration_s, timing)
+        return DeploymentTimeline(self.module, self.steps, self.release_duration_s, timing, self.environment)
 
     def releases_done_before(self, step_index: int) -> int:
         """How many release steps precede sequence step `step_index`."""
@@ -105,27 +109,29 @@ class DeploymentTimeline:
             return StepProgress(partial, full, 1.0)
         elapsed = np.broadcast_to(np.nan if elapsed_s is None else np.asarray(elapsed_s, dtype=float), (ARMS,))
         elapsed = np.where(np.isnan(elapsed), 0.0, np.maximum(elapsed, 0.0))
-        tau = self.timing.progress(current, elapsed)
-        partial, full = self.release_path(current, current, tau)
+        tau = np.asarray(self.timing.progress(current, elapsed), dtype=float)
+        partial, full = self.release_path(current, current, tau, per_square(self.timing))
         step_progress = float(min(elapsed.min() / self.timing.duration_s(current), 1.0))
         return StepProgress(partial, full, step_progress, current, tau)
 
-    def release_path(self, releases_done: int, current: int | None, tau) -> tuple[np.ndarray, np.ndarray]:
+    def release_path(self, releases_done: int, current: int | None, tau,
+                     each_square: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Per-square (partial, full) fold progress, shape tau.shape + (N,): the first
-        `releases_done` releases flat, release `current` (None: none) at progress tau, others held."""
+        `releases_done` releases flat, release `current` (None: none) at progress tau, others held.
+        `each_square`: tau's last axis is the released squares' own progress (ascending), replaced by N."""
         tau = np.asarray(tau, dtype=float)
-        full = np.zeros(tau.shape + (self.module.n,))
+        moving = () if current is None else sorted(self.scheme[current].squares)
+        each = each_square and current is not None
+        shape = tau.shape[:-1] if each else tau.shape
+        full = np.zeros(shape + (self.module.n,))
         partial = np.zeros_like(full)
         for release in self.scheme[:releases_done]:
             for sq in release.full:
                 full[..., sq - 1] = 1.0
             for sq in release.partial:
                 partial[..., sq - 1] = 1.0
-        if current is not None:
-            for sq in self.scheme[current].full:
-                full[..., sq - 1] = tau
-            for sq in self.scheme[current].partial:
-                partial[..., sq - 1] = tau
+        for column, sq in enumerate(moving):
+            (full if sq in self.scheme[current].full else partial)[..., sq - 1] = tau[..., column] if each else tau
         return partial, full
 
     def sample(self, stamp_s: float, step_index: int, partial, full) -> StructureSample:
