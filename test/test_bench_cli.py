@@ -51,6 +51,8 @@ def test_json_has_the_stable_keys_and_the_default_is_exact(bench):
     for level in flight["levels"]:
         assert level["cpu_s"] >= 0 and {"latch_error_s", "position_error_on_path_m"} <= level.keys()
         assert [len(release["latch_s"]) for release in level["releases"]] == [1, 2]
+    sweep = document["retractor"]["sweep"]
+    assert sweep[0]["tension_star_n"] == 0.0 and sweep[0]["valid"] and not sweep[-1]["valid"]
     assert json.loads((out / "bench.json").read_text()) == document
 
 
@@ -58,7 +60,7 @@ def test_table_and_charts_are_written(bench):
     _, out = bench
     table = (out / "bench.txt").read_text()
     assert "x fsolve" in table and km.DEFAULT_METHOD in table and "fidelity per scene" in table
-    for name in ("speed_accuracy.png", "stability_map.png", "release_dynamics.png", "fidelity.png"):
+    for name in ("speed_accuracy.png", "stability_map.png", "release_dynamics.png", "fidelity.png", "retractor.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
 
 

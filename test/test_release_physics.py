@@ -126,7 +126,16 @@ def test_every_strip_stays_continuous_under_a_per_square_scatter():
     assert strip_continuity_m(points, module_from_progress(MODULE, partial, lagging).points) > 0.01
 
 
-def test_the_retractor_pull_invalidates_the_path_over_most_of_its_range(predictions):
+@pytest.fixture(scope="module")
+def pull_sweep(predictions):
+    """Release 2 at the reference in a ground test at a few folded tensions (flat a third of it)."""
+    sweep = {tension: predict_step(REFERENCE, MODULE, SCHEME, 1, replace(
+        PROTOTYPE, retractor_tension_star_n=tension, retractor_tension_flat_n=tension / 3), GROUND)
+        for tension in (0.0, 0.25, 0.5, 0.68, 0.7)}
+    return sweep | {PROTOTYPE.retractor_tension_star_n: predictions[REFERENCE, "ground"][1]}
+
+
+def test_the_retractor_pull_invalidates_the_path_over_most_of_its_range(predictions, pull_sweep):
     """The outer connector's pull, newtons on folds that carry millinewton-metres: the moment it
     puts across square 3's fold beyond the fold axis grows with the tension and passes the
     longerons' peak fold moment well inside 0-4 N; without the retractor nothing is checked."""
@@ -136,10 +145,7 @@ def test_the_retractor_pull_invalidates_the_path_over_most_of_its_range(predicti
         outer = next(square for square in step.pull.squares if square.square == 3)
         assert outer.fold_moment_ratio > 1 and outer.fold_inplane_nm > outer.fold_twist_nm
     assert all(predictions[REFERENCE, label][1].pull is None for label in ("flight", "ground, retractor off"))
-    ratios = []
-    for tension in (0.0, 0.5, 2.0):
-        pulled = replace(PROTOTYPE, retractor_tension_star_n=tension, retractor_tension_flat_n=tension / 3)
-        ratios.append(predict_step(REFERENCE, MODULE, SCHEME, 1, pulled, GROUND).pull.worst_ratio)
+    ratios = [pull_sweep[tension].pull.worst_ratio for tension in (0.0, 0.5, 3.0)]
     assert ratios[0] == 0.0 and ratios[1] < 1.0 < ratios[2]
 
 
@@ -155,3 +161,63 @@ def test_the_hairpin_sets_a_fold_location_below_1_and_release_1_is_continuous_th
     latch = np.array([predict_step(ONE_DOF, with_set_fold(MODULE, [1], f), SCHEME, 0).time_to_latch_s for f in fractions])
     assert np.all(np.diff(latch) < 0)  # the bent batten adds drive as the fold moves out
     assert abs(latch[4] - latch[3]) < 0.01 and abs(latch[5] - latch[4]) < 0.01  # no jump at the tip
+
+
+def test_the_documented_pull_figures_are_the_measured_ones(pull_sweep):
+    """docs/fidelity.md, "Retractor and the path"."""
+    nominal = {square.square: square for square in pull_sweep[3.0].pull.squares}
+    peak = pull_sweep[3.0].pull.peak_moment_nm
+    assert peak == pytest.approx(8.3e-3, abs=0.05e-3)
+    assert nominal[3].fold_moment_nm == pytest.approx(36.8e-3, abs=0.1e-3)
+    assert nominal[3].fold_moment_ratio == pytest.approx(4.41, abs=0.01)
+    assert nominal[3].batten_moment_ratio == pytest.approx(0.63, abs=0.01)
+    assert nominal[2].fold_moment_ratio == pytest.approx(0.99, abs=0.01)
+    assert nominal[3].fold_inplane_nm / MODULE.squares[2].b == pytest.approx(0.18, abs=0.005)  # the axial couple, N
+    assert nominal[3].fold_twist_nm / peak == pytest.approx(0.17, abs=0.01)
+    assert pull_sweep[0.68].pull.valid and not pull_sweep[0.7].pull.valid
+    for tension, latch in ((0.5, (0.334, 0.338)), (0.25, (0.399, 0.407)), (0.0, (0.525, 0.623))):
+        assert pull_sweep[tension].latch_s == pytest.approx(latch, abs=1e-3)
+
+
+def test_the_documented_sheet_fold_and_partial_phase_figures_are_the_measured_ones():
+    """docs/fidelity.md, "The physics under the figures"."""
+    flat = module_points(MODULE, np.ones(MODULE.n), np.ones(MODULE.n))
+    masses = [square_mass(sq, MODULE.section, PROTOTYPE, flat[k]) for k, sq in enumerate(MODULE.squares)]
+    assert [m.sheet_kg * 1e3 for m in masses] == pytest.approx([1.56, 3.03, 4.50], abs=0.005)
+    assert [m.rods_kg * 1e3 for m in masses] == pytest.approx([4.23, 6.21, 8.18], abs=0.005)
+    bare = predict(REFERENCE, MODULE, SCHEME, replace(PROTOTYPE, sheet_areal_density_kg_m2=1e-12))
+    sheet = predict(REFERENCE, MODULE, SCHEME)
+    assert bare[0].time_to_latch_s == pytest.approx(0.350, abs=1e-3)
+    assert sheet[0].time_to_latch_s / bare[0].time_to_latch_s - 1 == pytest.approx(0.099, abs=0.001)
+    assert bare[1].latch_s[1] == pytest.approx(0.599, abs=1e-3)
+    assert sheet[1].latch_s[1] / bare[1].latch_s[1] - 1 == pytest.approx(0.20, abs=0.005)
+    assert sheet[1].latch_s[1] - sheet[1].latch_s[0] == pytest.approx(0.262, abs=1e-3)
+    added_mass = 1.225 * np.pi * (MODULE.squares[2].b / 2) ** 2  # kg per metre of strip, normal to it
+    strip = (masses[2].rods_kg + masses[2].sheet_kg) / (MODULE.squares[2].L1 / 2)
+    assert added_mass == pytest.approx(0.038, abs=0.001) and added_mass / strip == pytest.approx(2.6, abs=0.05)
+    for fraction, latch in ((0.95, 0.391), (0.98, 0.378), (0.99, 0.301), (0.999, 0.230), (1.0, 0.223), (1.001, 0.217)):
+        assert predict_step(ONE_DOF, with_set_fold(MODULE, [1], fraction), SCHEME, 0).time_to_latch_s == \
+            pytest.approx(latch, abs=1e-3)
+    assert predict_step(ONE_DOF, replace(MODULE, squares=tuple(replace(sq, d_outer=0.95 * sq.geometry.L2 / 2)
+                                                                for sq in MODULE.squares)), SCHEME, 0).jammed
+    module, scheme = _with_inner_fold()
+    stalled = predict_step(ONE_DOF, module, scheme, 0)
+    assert float(stalled.history.p[-1]) == pytest.approx(0.016, abs=5e-4)
+    assert float(np.max(stalled.history.p)) == pytest.approx(0.032, abs=5e-4)
+    snapping = predict_step(ONE_DOF, module, scheme, 0, replace(PROTOTYPE, peak_to_propagation_moment=1.5))
+    assert float(np.max(snapping.history.p)) == pytest.approx(0.96, abs=0.005)
+
+
+def test_the_documented_energy_figures_are_the_measured_ones(predictions):
+    """docs/fidelity.md, "Energy balance"."""
+    first, second = (release_balance(step) for step in predictions[REFERENCE, "flight"])
+    assert first.work_j["folds"] == pytest.approx(3.249e-3, abs=1e-6)
+    assert first.work_j["damping"] == pytest.approx(-0.076e-3, abs=1e-6)
+    assert first.absorbed_j["latch"] == pytest.approx(3.172e-3, abs=1e-6)
+    assert second.work_j["folds"] == pytest.approx(6.497e-3, abs=1e-6)
+    assert second.work_j["damping"] == pytest.approx(-0.115e-3, abs=1e-6)
+    assert second.absorbed_j["latch"] == pytest.approx(6.382e-3, abs=1e-6)
+    ground = release_balance(predictions[REFERENCE, "ground"][1]).work_j
+    for name, value in (("gravity", 29.3e-3), ("offload", -26.4e-3), ("retractor", 46.0e-3), ("drag", -38.5e-3)):
+        assert ground[name] == pytest.approx(value, abs=0.05e-3), name
+    assert ground["retractor"] / ground["folds"] == pytest.approx(7, abs=0.1)

@@ -158,3 +158,34 @@ def release_chart(histories: dict[str, list], path: Path) -> Path:
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path
+
+
+def retractor_chart(sweep: list[dict], environment: str, path: Path) -> Path:
+    """The last release's latch per square and the pull's worst moment ratios against the
+    retractor's star tension; the ratio 1 above which the path is invalid dashed."""
+    fig, (ax_t, ax_r) = plt.subplots(1, 2, figsize=(12, 4.5))
+    tension = [row["tension_star_n"] for row in sweep]
+    for column, square in enumerate(sweep[0]["squares"]):
+        ax_t.plot(tension, [row["latch_s"][column] for row in sweep], "o-", color=f"C{column}",
+                  label=f"square {square} latch")
+        ax_r.plot(tension, [row["fold_moment_ratio"][column] for row in sweep], "o-", color=f"C{column}",
+                  label=f"square {square}: moment across its fold, not about its axis")
+        ax_r.plot(tension, [row["batten_moment_ratio"][column] for row in sweep], "s--", color=f"C{column}",
+                  mfc="white", label=f"square {square}: batten joint moment")
+    invalid = [row["tension_star_n"] for row in sweep if not row["valid"]]
+    for ax in (ax_t, ax_r):
+        if invalid:
+            ax.axvspan(min(invalid), max(tension), color="red", alpha=0.1, lw=0, label="path invalid under the pull")
+        ax.set_xlabel(f"retractor tension folded [N] (flat: {sweep[-1]['tension_flat_n'] / sweep[-1]['tension_star_n']:.2g} x)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    ax_r.axhline(1.0, color="k", ls=":", lw=1)
+    ax_t.set_ylabel("time to latch [s]")
+    ax_r.set_ylabel("over the longerons' peak fold moment [-]")
+    fig.suptitle(f"The last release under the cord retractor ({environment}, reference level): shaded from the "
+                 "first tension where a ratio reaches 1, the path the model assumes is invalid and no latch time is a "
+                 "prediction", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

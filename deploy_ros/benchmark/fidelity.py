@@ -14,14 +14,14 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..dynamics.energy import release_balance
 from ..dynamics.environment import Environment
 from ..dynamics.integrate import latch_time_error
-from ..dynamics.levels import LEVEL_NAMES, NOMINAL_RELEASE_S, REFERENCE, StepPrediction, predict
+from ..dynamics.levels import LEVEL_NAMES, NOMINAL_RELEASE_S, REFERENCE, StepPrediction, predict, predict_step
 from ..dynamics.properties import PROTOTYPE, PrototypeProperties
 from ..dynamics.scenes import Scene
 from ..kinematics.module import Module, module_from_progress, release_progress
@@ -197,3 +197,24 @@ def fidelity_report(module: Module, scheme, scenes: list[Scene], properties: Pro
                                 for m in measured]})
     return {"environments": [environment_summary(module, scheme, runs[where.label]) for where in environments],
             "scenes": rows}
+
+
+RETRACTOR_TENSIONS_N = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0)
+"""Star tensions the retractor sweep takes, over the paper's "less than 4 N"."""
+
+
+def retractor_sweep(module: Module, scheme, environment: Environment, properties: PrototypeProperties = PROTOTYPE,
+                    tensions=RETRACTOR_TENSIONS_N) -> list[dict]:
+    """The last release at the reference with the retractor's star tension over `tensions` (its
+    flat tension keeping the nominal flat/star ratio): each square's latch and the pull's check."""
+    ratio = properties.retractor_tension_flat_n / properties.retractor_tension_star_n
+    step = len(scheme) - 1
+    rows = []
+    for tension in tensions:
+        pulled = replace(properties, retractor_tension_star_n=tension, retractor_tension_flat_n=ratio * tension)
+        prediction = predict_step(REFERENCE, module, scheme, step, pulled, environment)
+        rows.append({"tension_star_n": tension, "tension_flat_n": ratio * tension, "squares": list(prediction.squares),
+                     "latch_s": list(prediction.latch_s), "valid": prediction.pull.valid,
+                     "fold_moment_ratio": [s.fold_moment_ratio for s in prediction.pull.squares],
+                     "batten_moment_ratio": [s.batten_moment_ratio for s in prediction.pull.squares]})
+    return rows

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .fidelity import fidelity_report
+from .fidelity import fidelity_report, retractor_sweep
 from ..dynamics.environment import FLIGHT, GROUND
 from ..dynamics.integrate import DEFAULT_DYNAMICS_METHOD, dynamics_method
 from ..dynamics.model import build_step_model
@@ -16,7 +16,7 @@ from ..dynamics.properties import PROTOTYPE, property_table
 from ..dynamics.scenes import Scene
 from ..kinematics import methods as km
 from ..kinematics.module import Module
-from .charts import release_chart, speed_accuracy_chart, stability_chart
+from .charts import release_chart, retractor_chart, speed_accuracy_chart, stability_chart
 from .sensitivity_charts import fidelity_chart
 from .speed_accuracy import TIMED_CALL_S, MethodRecord, bench_dynamics, bench_kinematics
 from .stability import DynamicsSweep, KinematicMap, dynamics_stability_map, kinematic_stability_map
@@ -50,6 +50,7 @@ class BenchRun:
     dynamics_map: list[DynamicsSweep]
     releases: dict[str, list]
     fidelity: dict  # benchmark.fidelity.fidelity_report
+    retractor: list[dict]  # benchmark.fidelity.retractor_sweep in a ground test
     properties: list[dict]  # dynamics.properties.property_table of the benched structure
 
 
@@ -66,7 +67,8 @@ def run_bench(module: Module, scheme, scenes: list[Scene], settings: BenchSettin
         models = [build_step_model(module, scheme, step, PROTOTYPE, where) for step in range(len(scheme))]
         releases[where.label] = [(integrate(model), model) for model in models]
     return BenchRun([*kinematic, *dynamics], baseline, kinematic_map, dynamics_map, releases,
-                    fidelity_report(module, scheme, scenes, repeats=settings.repeats), property_table(module.section))
+                    fidelity_report(module, scheme, scenes, repeats=settings.repeats),
+                    retractor_sweep(module, scheme, GROUND), property_table(module.section))
 
 
 def _release_rows(run: BenchRun) -> list[dict]:
@@ -112,6 +114,7 @@ def as_json(run: BenchRun) -> dict:
                                     "failed": s.failed.tolist()} for s in run.dynamics_map]},
         "release_steps": _release_rows(run),
         "fidelity": run.fidelity,
+        "retractor": {"environment": GROUND.label, "sweep": run.retractor},
         "dynamics_properties": run.properties,
     })
 
@@ -157,6 +160,12 @@ def format_report(document: dict) -> str:
             lines.append(f"    {level['level']:13} {1e3 * level['cpu_s']:8.1f} ms  latch error "
                          f"{_number(level['latch_error_s'], '.4f')} s, key points {_number(level['position_error_at_equal_time_m'], '.2e')} m "
                          f"at equal time, {_number(level['position_error_on_path_m'], '.2e')} m on the path; {latches}")
+    lines += ["", f"the last release under the retractor ({document['retractor']['environment']}, reference):"]
+    for row in document["retractor"]["sweep"]:
+        latches = "/".join(_number(t, ".3f") for t in row["latch_s"])
+        ratios = "/".join(f"{r:.2f}" for r in row["fold_moment_ratio"])
+        lines.append(f"  {row['tension_star_n']:4.2f} N folded: latch {latches} s, fold moment ratio {ratios}: "
+                     f"{'valid' if row['valid'] else 'PATH INVALID'}")
     lines += ["", "fidelity per scene:"]
     for scene in fidelity["scenes"]:
         agreement = "as the table" if scene["agrees"] else f"TABLE SAYS {scene['table_level']}"
@@ -167,7 +176,7 @@ def format_report(document: dict) -> str:
 
 
 def write_outputs(run: BenchRun, document: dict, directory: Path) -> list[Path]:
-    """bench.json, bench.txt and the four charts in `directory` (created)."""
+    """bench.json, bench.txt and the five charts in `directory` (created)."""
     directory.mkdir(parents=True, exist_ok=True)
     paths = [directory / "bench.json", directory / "bench.txt"]
     paths[0].write_text(json.dumps(document, indent=2) + "\n")
@@ -176,4 +185,5 @@ def write_outputs(run: BenchRun, document: dict, directory: Path) -> list[Path]:
     paths.append(stability_chart(run.kinematic_map, run.dynamics_map, directory / "stability_map.png"))
     paths.append(release_chart(run.releases, directory / "release_dynamics.png"))
     paths.append(fidelity_chart(run.fidelity["scenes"], directory / "fidelity.png"))
+    paths.append(retractor_chart(run.retractor, GROUND.label, directory / "retractor.png"))
     return paths
