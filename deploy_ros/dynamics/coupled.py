@@ -29,7 +29,7 @@ from ..kinematics.clearance import square_pair_margins
 from ..kinematics.module import Module, module_from_progress, scheme_progress
 from ..kinematics.strip import POINT_NAMES
 from .environment import FLIGHT, Environment
-from .integrate import DENSE_SAMPLE_S, HORIZON_S
+from .integrate import DENSE_SAMPLE_S, HORIZON_S, SquareLatches
 from .loads import (FoldDrive, PanelDrag, Retractor, Weight, cord_terms, diagonal_cords, fold_drive, module_points,
                     panel_drag, retractor, square_mass, with_connectors)
 from .properties import PrototypeProperties
@@ -212,7 +212,7 @@ def build_coupled_model(module: Module, scheme, step: int, properties: Prototype
 
 
 @dataclass(frozen=True)
-class CoupledHistory:
+class CoupledHistory(SquareLatches):
     """p_a(t), pdot_a(t) of every coordinate of a release step from release (t = 0).
 
     latch_s: per coordinate, when it latched (inf: it did not); jammed: per coordinate, whether
@@ -230,15 +230,6 @@ class CoupledHistory:
 
     def __post_init__(self):
         object.__setattr__(self, "_curve", CubicHermiteSpline(self.t, self.p, self.p_dot, axis=0))
-
-    @property
-    def latched(self) -> bool:
-        return all(math.isfinite(t) for t in self.latch_s)
-
-    @property
-    def time_to_latch_s(self) -> float:
-        """When the last of the step's squares latched; inf if one did not."""
-        return max(self.latch_s)
 
     def progress(self, elapsed_s) -> np.ndarray:
         """(..., dof) progress at times since release, held at the end of the history."""

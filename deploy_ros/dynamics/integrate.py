@@ -70,6 +70,21 @@ class ReleaseHistory:
         return self._curve(np.clip(np.asarray(elapsed_s, dtype=float), 0.0, self.t[-1]), 1)
 
 
+class SquareLatches:
+    """What `latch_s` (per released square, when it latched; inf where it did not) says of a release."""
+
+    latch_s: tuple[float, ...]
+
+    @property
+    def latched(self) -> bool:
+        return all(math.isfinite(t) for t in self.latch_s)
+
+    @property
+    def time_to_latch_s(self) -> float:
+        """When the last released square latched; inf if one did not."""
+        return max(self.latch_s)
+
+
 def latch_time_error(latch_s: float, reference_latch_s: float) -> float:
     """|latch time - reference latch time| (s), inf standing for a stalled step: 0 if both
     stalled, inf if only one did."""

@@ -16,7 +16,6 @@ timing profile deploy_ros.prediction.timeline follows.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +23,7 @@ import numpy as np
 from ..kinematics.module import Module
 from .coupled import build_coupled_model, integrate_coupled
 from .environment import FLIGHT, Environment
-from .integrate import DEFAULT_DYNAMICS_METHOD, HORIZON_S, dynamics_method
+from .integrate import DEFAULT_DYNAMICS_METHOD, HORIZON_S, SquareLatches, dynamics_method
 from .model import build_step_model
 from .properties import PROTOTYPE, PrototypeProperties
 from .pull import PullCheck, pull_check
@@ -65,7 +64,7 @@ def smoothstep(u) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class StepPrediction:
+class StepPrediction(SquareLatches):
     """One release step at one level: each released square's progress against time since the
     release, when each latched (inf: it did not), whether the step jammed against a contact,
     when its history ends, and under a retractor the pull's check of the path (None: no pull)."""
@@ -80,15 +79,6 @@ class StepPrediction:
     model: object = None
     pull: PullCheck | None = None
     release_duration_s: float = NOMINAL_RELEASE_S
-
-    @property
-    def latched(self) -> bool:
-        return all(math.isfinite(t) for t in self.latch_s)
-
-    @property
-    def time_to_latch_s(self) -> float:
-        """When the last released square latched; inf if one did not."""
-        return max(self.latch_s)
 
     @property
     def credible(self) -> bool:
