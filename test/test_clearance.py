@@ -1,13 +1,17 @@
 """Non-penetration: the strips of neighbouring squares keep their longerons' flanges apart along
 every step, a structure that cannot lie flat is refused, and a jammed step is found where it jams."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from deploy_ros.cli.main import main
 from deploy_ros.kinematics.clearance import (contact_progress, point_triangle_distance, segment_segment_distance,
                                              segment_triangle_distance, sequence_clearance, square_pair_margins,
                                              wedge_violation)
-from deploy_ros.kinematics.strip import GeometryError
+from deploy_ros.kinematics.module import module_from_progress
+from deploy_ros.kinematics.strip import GeometryError, gather, member_index, strip_members
 from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.model.structure import ARMS
 from deploy_ros.planning.placement import with_set_fold
@@ -65,6 +69,42 @@ def test_distances_agree_with_dense_sampling_including_degenerate_shapes():
         == pytest.approx(0.5)
     assert segment_triangle_distance(np.array([0.2, 0.2, -1]), np.array([0.2, 0.2, 1]), np.zeros(3),
                                      np.eye(3)[0], np.eye(3)[1]) == 0.0  # pierced
+
+
+def _every_member_pair(module, points):
+    """The margins by brute force: every longeron against every longeron (less 2c) and every
+    panel triangle with all its edges (less c) of every other square, both ways round."""
+    layouts = [strip_members(sq.geometry) for sq in module.squares]
+    seg, tri = gather(points, member_index(layouts, "longerons")), gather(points, member_index(layouts, "triangles"))
+    margins = []
+    for i, j in zip(*np.triu_indices(module.n, k=1)):
+        least = np.inf
+        for mover, target in ((i, j), (j, i)):
+            p0, p1 = (seg[..., mover, :, None, k, :] for k in range(2))
+            q0, q1 = (seg[..., target, None, :, k, :] for k in range(2))
+            a, b, c = (tri[..., target, None, :, k, :] for k in range(3))
+            least = np.minimum(least, np.minimum(
+                segment_segment_distance(p0, p1, q0, q1).min(axis=(-1, -2)) - 2 * module.section.reach_m,
+                segment_triangle_distance(p0, p1, a, b, c).min(axis=(-1, -2)) - module.section.reach_m))
+        margins.append(least)
+    return np.stack(margins, axis=-1)
+
+
+def test_the_margins_are_those_of_every_member_pair():
+    """square_pair_margins skips the member pairs that cannot be the closest (a panel edge that is a
+    longeron, a diagonal inside a flat panel): its margins are still those of every pair, for folds
+    inside the tips, beyond them (with and without an inner fold), squares off the nominal path, and
+    square 2 turned and moved as a rigid body (its panels stay flat) so that any member comes closest."""
+    rng = np.random.default_rng(3)
+    inner = replace(MODULE, squares=tuple(replace(sq, d_inner=0.5 * sq.d_outer) for sq in MODULE.squares))
+    for module in (MODULE, TIGHT, with_set_fold(TIGHT, [2, 3], 1.05), with_set_fold(MODULE, [1, 2, 3], 0.5),
+                   with_set_fold(inner, [2, 3], 1.05)):
+        points = module_from_progress(module, rng.uniform(0, 1, (60, module.n)), rng.uniform(0, 1, (60, module.n))).points
+        moved = points[20:, 1]
+        centre = moved.mean(axis=1, keepdims=True)
+        turn = Rotation.random(40, random_state=rng.integers(1 << 31)).as_matrix()
+        points[20:, 1] = np.einsum("sij,skj->ski", turn, moved - centre) + centre + rng.normal(scale=0.05, size=(40, 1, 3))
+        assert square_pair_margins(module, points)[0] == pytest.approx(_every_member_pair(module, points), abs=1e-12)
 
 
 def _streamed_margins(module):

@@ -20,13 +20,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .module import Module, module_state
-from .strip import gather, member_index, strip_members
+from .strip import POINT_NAMES, gather, member_index, strip_members
 
 _EPS = 1e-15
 
 
 def _dot(u, v):
-    return np.einsum("...i,...i->...", u, v)
+    """u . v over the last axis (3), component by component: broadcast operands are not expanded."""
+    return u[..., 0] * v[..., 0] + u[..., 1] * v[..., 1] + u[..., 2] * v[..., 2]
 
 
 def segment_segment_distance(p0, p1, q0, q1) -> np.ndarray:
@@ -49,18 +50,44 @@ def segment_segment_distance(p0, p1, q0, q1) -> np.ndarray:
     return np.linalg.norm(r + u * s[..., None] - v * t[..., None], axis=-1)
 
 
-def _over_triangle(p, a, b, c, n) -> np.ndarray:
-    """Whether the foot of p on the plane of triangle abc (normal n) lies inside it."""
-    inside = _dot(n, n) > _EPS
+def _triangle_frames(a, b, c):
+    """What the tests against triangles abc need, computed once per triangle: the normal
+    n = (b - a) x (c - a) with n . a, and per edge uv its in-plane normal m = n x (v - u) with
+    m . u. The foot of p lies inside when p . m >= m . u for every edge (the triple product
+    ((v - u) x (p - u)) . n), at height (p . n - n . a) / |n| over the plane."""
+    n = np.cross(b - a, c - a)
+    edges = []
     for u, v in ((a, b), (b, c), (c, a)):
-        inside = inside & (_dot(np.cross(v - u, p - u), n) >= 0)
+        inward = np.cross(n, v - u)
+        edges.append((inward, _dot(inward, u)))
+    return n, _dot(n, a), edges
+
+
+def _over_triangle(p, n, edges) -> np.ndarray:
+    """Whether the foot of p on the plane of a triangle (its _triangle_frames) lies inside it."""
+    inside = _dot(n, n) > _EPS
+    for inward, offset in edges:
+        inside = inside & (_dot(p, inward) >= offset)
     return inside
 
 
-def _face_distance(p, a, b, c, n) -> np.ndarray:
-    """Distance from p to the plane of triangle abc (normal n) where p's foot lies inside it, else inf."""
-    height = np.abs(_dot(p - a, n)) / np.sqrt(np.maximum(_dot(n, n), _EPS))
-    return np.where(_over_triangle(p, a, b, c, n), height, np.inf)
+def _face_distance(p, frames) -> np.ndarray:
+    """Distance from p to the plane of a triangle (its _triangle_frames) where p's foot lies inside it, else inf."""
+    n, offset, edges = frames
+    height = np.abs(_dot(p, n) - offset) / np.sqrt(np.maximum(_dot(n, n), _EPS))
+    return np.where(_over_triangle(p, n, edges), height, np.inf)
+
+
+def _pierced(p0, p1, frames) -> np.ndarray:
+    """Whether segments p0-p1 cross the plane of a triangle (its _triangle_frames) inside it."""
+    n, offset, edges = frames
+    h0, h1 = _dot(p0, n) - offset, _dot(p1, n) - offset
+    crossing = h0 * h1 < 0
+    weight = np.where(crossing, h0 / np.where(crossing, h0 - h1, 1.0), 0.0)
+    inside = crossing & (_dot(n, n) > _EPS)
+    for inward, along in edges:  # the crossing point's foot, p0 + (p1 - p0) weight, by linearity
+        inside = inside & ((1 - weight) * _dot(p0, inward) + weight * _dot(p1, inward) >= along)
+    return inside
 
 
 def _edge_distance(p0, p1, a, b, c) -> np.ndarray:
@@ -70,26 +97,53 @@ def _edge_distance(p0, p1, a, b, c) -> np.ndarray:
 def point_triangle_distance(p, a, b, c) -> np.ndarray:
     """Least distance from points p to triangles abc (arrays (..., 3)); degenerate triangles
     fall back to their edges."""
-    return np.minimum(_face_distance(p, a, b, c, np.cross(b - a, c - a)), _edge_distance(p, p, a, b, c))
+    return np.minimum(_face_distance(p, _triangle_frames(a, b, c)), _edge_distance(p, p, a, b, c))
 
 
 def segment_triangle_distance(p0, p1, a, b, c) -> np.ndarray:
     """Least distance between segments p0-p1 and triangles abc; zero where the segment pierces one.
     Otherwise the closest pair has an end of the segment over the face or an edge of the triangle."""
-    n = np.cross(b - a, c - a)
-    h0, h1 = _dot(p0 - a, n), _dot(p1 - a, n)
-    crossing = h0 * h1 < 0
-    weight = np.where(crossing, h0 / np.where(crossing, h0 - h1, 1.0), 0.0)
-    pierced = crossing & _over_triangle(p0 + (p1 - p0) * weight[..., None], a, b, c, n)
-    least = np.minimum.reduce([_face_distance(p0, a, b, c, n), _face_distance(p1, a, b, c, n),
-                               _edge_distance(p0, p1, a, b, c)])
-    return np.where(pierced, 0.0, least)
+    frames = _triangle_frames(a, b, c)
+    least = np.minimum.reduce([_face_distance(p0, frames), _face_distance(p1, frames), _edge_distance(p0, p1, a, b, c)])
+    return np.where(_pierced(p0, p1, frames), 0.0, least)
+
+
+def _free_edges(layout) -> tuple[tuple[str, str], ...]:
+    """The panels' boundary edges that are not longerons (folds, battens, the centre edge), each once."""
+    longerons = {frozenset(segment) for segment in layout.longerons}
+    edges = {frozenset(edge): edge for poly in layout.panels for edge in zip(poly, poly[1:] + poly[:1])}
+    return tuple(edge for key, edge in edges.items() if key not in longerons)
 
 
 def _members(module: Module):
-    """(longeron segments (N, 6, 2), panel triangles (N, 6, 3)) of every square's layout."""
+    """Of every square's layout: longeron segments (N, 6, 2), panel triangles (N, 6, 3), the
+    panels' free edges (N, E, 2, padded by repeating the last) and which key points end a
+    longeron (N, 8)."""
     layouts = [strip_members(sq.geometry) for sq in module.squares]
-    return member_index(layouts, "longerons"), member_index(layouts, "triangles")
+    free = [_free_edges(layout) for layout in layouts]
+    width = max(len(edges) for edges in free)
+    free_index = np.array([[[POINT_NAMES.index(name) for name in edge] for edge in padded]
+                           for padded in (edges + edges[-1:] * (width - len(edges)) for edges in free)])
+    segments = member_index(layouts, "longerons")
+    ends = np.zeros((len(layouts), len(POINT_NAMES)), dtype=bool)
+    ends[np.arange(len(layouts))[:, None], segments.reshape(len(layouts), -1)] = True
+    return segments, member_index(layouts, "triangles"), free_index, ends
+
+
+def _longerons_to_panels(seg, points, ends, tri, free) -> np.ndarray:
+    """Least distance from the longerons (segments seg (..., Q, S, 2, 3), key points (..., Q, 8, 3)
+    of which `ends` (Q, 8) end one) to the panels (triangles tri (..., Q, T, 3, 3), free edges
+    free (..., Q, E, 2, 3)) of another square: 0 where a longeron pierces a panel, else the least
+    of a longeron end over a face and a longeron to a free edge, (..., Q). The panels' other edges
+    are longerons, which the longeron-longeron distance covers with the larger allowance, or
+    diagonals inside a flat convex panel, where the face or a boundary edge is as close."""
+    frames = _triangle_frames(*(tri[..., None, :, k, :] for k in range(3)))  # each (..., Q, 1, T, ...)
+    faces = np.where(ends[..., None], _face_distance(points[..., :, None, :], frames), np.inf)
+    p0, p1 = seg[..., :, None, 0, :], seg[..., :, None, 1, :]  # (..., Q, S, 1, 3)
+    pierced = _pierced(p0, p1, frames).any(axis=(-1, -2))
+    to_edges = segment_segment_distance(p0, p1, free[..., None, :, 0, :], free[..., None, :, 1, :])
+    least = np.minimum(faces.min(axis=(-1, -2)), to_edges.min(axis=(-1, -2)))
+    return np.where(pierced, 0.0, least)
 
 
 def square_pair_margins(module: Module, points: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]]]:
@@ -98,19 +152,17 @@ def square_pair_margins(module: Module, points: np.ndarray) -> tuple[np.ndarray,
     least, both ways round: (margins (..., pairs), the pairs (i, j) of 1-based squares, i < j)."""
     n = points.shape[-3]
     reach = module.section.reach_m
-    segments, triangles = _members(module)
-    seg, tri = gather(points, segments), gather(points, triangles)  # (..., N, 6, 2, 3), (..., N, 6, 3, 3)
+    segments, triangles, free, on_longeron = _members(module)
+    seg, tri, edge = gather(points, segments), gather(points, triangles), gather(points, free)
     rows, cols = np.triu_indices(n, k=1)
     movers, targets = np.concatenate([rows, cols]), np.concatenate([cols, rows])  # both ways round
     ends = [seg[..., k, :] for k in range(2)]  # each (..., N, 6, 3)
-    corners = [tri[..., k, :] for k in range(3)]
-    p0, p1 = (end[..., movers, :, None, :] for end in ends)  # (..., pairs, 6, 1, 3)
-    q0, q1 = (end[..., targets, None, :, :] for end in ends)  # (..., pairs, 1, 6, 3)
-    a, b, c = (corner[..., targets, None, :, :] for corner in corners)
-    to_longerons = segment_segment_distance(p0, p1, q0, q1).min(axis=(-1, -2)) - 2 * reach
-    to_panels = segment_triangle_distance(p0, p1, a, b, c).min(axis=(-1, -2)) - reach
-    least = np.minimum(to_longerons, to_panels)
-    margins = np.minimum(least[..., :rows.size], least[..., rows.size:])
+    p0, p1 = (end[..., rows, :, None, :] for end in ends)  # (..., pairs, 6, 1, 3)
+    q0, q1 = (end[..., cols, None, :, :] for end in ends)  # (..., pairs, 1, 6, 3)
+    to_longerons = segment_segment_distance(p0, p1, q0, q1).min(axis=(-1, -2)) - 2 * reach  # symmetric: once a pair
+    to_panels = _longerons_to_panels(seg[..., movers, :, :, :], points[..., movers, :, :], on_longeron[movers],
+                                     tri[..., targets, :, :, :], edge[..., targets, :, :, :]) - reach
+    margins = np.minimum(to_longerons, np.minimum(to_panels[..., :rows.size], to_panels[..., rows.size:]))
     return margins, [(int(i) + 1, int(j) + 1) for i, j in zip(rows, cols)]
 
 
