@@ -16,6 +16,7 @@ its hairpin, a joint and not an interference.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -202,15 +203,23 @@ class SequenceClearance:
         return float(self.progress[sample]), self.pairs[pair]
 
 
+@lru_cache(maxsize=64)
+def _step_margins(module: Module, scheme: tuple, step: int, samples: int) -> tuple[np.ndarray, tuple]:
+    """Margins (samples, pairs) along release step `step` at `samples` evenly spaced progress values,
+    and the pairs. Memoized (read-only): a study of drawn structures asks for a step's margins, and
+    the dynamics it runs ask for the same step's contact."""
+    tau = np.linspace(0.0, 1.0, samples)
+    margins, pairs = square_pair_margins(module, module_state(module, scheme, step, tau).points)
+    margins.flags.writeable = False
+    return margins, tuple(pairs)
+
+
 def sequence_clearance(module: Module, scheme, samples_per_step: int = 65) -> SequenceClearance:
     """Clearance margins of every configuration along every step's nominal path."""
     tau = np.linspace(0.0, 1.0, samples_per_step)
-    progress, margins, pairs = [], [], ()
-    for step in range(len(scheme)):
-        step_margins, pairs = square_pair_margins(module, module_state(module, scheme, step, tau).points)
-        progress.append(step + tau)
-        margins.append(step_margins)
-    return SequenceClearance(np.concatenate(progress), np.concatenate(margins), tuple(pairs), module.section.reach_m)
+    steps = [_step_margins(module, tuple(scheme), step, samples_per_step) for step in range(len(scheme))]
+    return SequenceClearance(np.concatenate([step + tau for step in range(len(scheme))]),
+                             np.concatenate([margins for margins, _ in steps]), steps[-1][1], module.section.reach_m)
 
 
 CONTACT_SAMPLES = 129
@@ -225,7 +234,7 @@ def contact_progress(module: Module, scheme, step: int, samples: int = CONTACT_S
     A pair already interfering at the step's start that the step draws apart does not jam it."""
     released = scheme[step].squares
     tau = np.linspace(0.0, 1.0, samples)
-    margins, pairs = square_pair_margins(module, module_state(module, scheme, step, tau).points)
+    margins, pairs = _step_margins(module, tuple(scheme), step, samples)
     moving = [p for p, (i, j) in enumerate(pairs) if i in released or j in released]
     if not moving:
         return None
