@@ -92,9 +92,10 @@ def _every_member_pair(module, points):
 
 def test_the_margins_are_those_of_every_member_pair():
     """square_pair_margins skips the member pairs that cannot be the closest (a panel edge that is a
-    longeron, a diagonal inside a flat panel): its margins are still those of every pair, for folds
-    inside the tips, beyond them (with and without an inner fold), squares off the nominal path, and
-    square 2 turned and moved as a rigid body (its panels stay flat) so that any member comes closest."""
+    longeron, a diagonal inside a flat panel, a member that a missing inner fold makes a point): its
+    margins are still those of every pair, for folds inside the tips, beyond them (with and without
+    an inner fold), squares off the nominal path, and square 2 turned and moved as a rigid body (its
+    panels stay flat) so that any member comes closest."""
     rng = np.random.default_rng(3)
     inner = replace(MODULE, squares=tuple(replace(sq, d_inner=0.5 * sq.d_outer) for sq in MODULE.squares))
     for module in (MODULE, TIGHT, with_set_fold(TIGHT, [2, 3], 1.05), with_set_fold(MODULE, [1, 2, 3], 0.5),

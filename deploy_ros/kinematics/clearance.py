@@ -21,7 +21,7 @@ from functools import lru_cache
 import numpy as np
 
 from .module import Module, module_state
-from .strip import POINT_NAMES, gather, member_index, strip_members
+from .strip import POINT_NAMES, gather, strip_members
 
 _EPS = 1e-15
 
@@ -109,26 +109,49 @@ def segment_triangle_distance(p0, p1, a, b, c) -> np.ndarray:
     return np.where(_pierced(p0, p1, frames), 0.0, least)
 
 
-def _free_edges(layout) -> tuple[tuple[str, str], ...]:
-    """The panels' boundary edges that are not longerons (folds, battens, the centre edge), each once."""
-    longerons = {frozenset(segment) for segment in layout.longerons}
-    edges = {frozenset(edge): edge for poly in layout.panels for edge in zip(poly, poly[1:] + poly[:1])}
-    return tuple(edge for key, edge in edges.items() if key not in longerons)
+_SINGLE_FOLD_POINTS = {"B'": "B", "E'": "E"}
+"""Without an inner fold (d1 = d2) B' is B and E' is E, point for point."""
+
+
+def _distinct(members) -> list[tuple[str, ...]]:
+    """Members that span something (no point repeated: a repeated point pads a member that does
+    not exist, or is one made a point by a missing inner fold), each once."""
+    seen, kept = set(), []
+    for member in members:
+        key = frozenset(member)
+        if len(key) == len(member) and key not in seen:
+            seen.add(key)
+            kept.append(member)
+    return kept
+
+
+def _square_members(square) -> tuple[list, list, list]:
+    """(longeron segments, panel triangles, free edges) of a square's layout by point name. Free
+    edges: the panels' boundary edges that are not longerons (folds, battens, the centre edge)."""
+    layout = strip_members(square.geometry)
+    names = _SINGLE_FOLD_POINTS if square.geometry.single_fold else {}
+    renamed = [[tuple(names.get(name, name) for name in member) for member in members]
+               for members in (layout.longerons, layout.triangles,
+                               [edge for poly in layout.panels for edge in zip(poly, poly[1:] + poly[:1])])]
+    longerons, triangles, edges = (_distinct(members) for members in renamed)
+    along = {frozenset(segment) for segment in longerons}
+    return longerons, triangles, [edge for edge in edges if frozenset(edge) not in along]
 
 
 def _members(module: Module):
-    """Of every square's layout: longeron segments (N, 6, 2), panel triangles (N, 6, 3), the
-    panels' free edges (N, E, 2, padded by repeating the last) and which key points end a
-    longeron (N, 8)."""
-    layouts = [strip_members(sq.geometry) for sq in module.squares]
-    free = [_free_edges(layout) for layout in layouts]
-    width = max(len(edges) for edges in free)
-    free_index = np.array([[[POINT_NAMES.index(name) for name in edge] for edge in padded]
-                           for padded in (edges + edges[-1:] * (width - len(edges)) for edges in free)])
-    segments = member_index(layouts, "longerons")
-    ends = np.zeros((len(layouts), len(POINT_NAMES)), dtype=bool)
-    ends[np.arange(len(layouts))[:, None], segments.reshape(len(layouts), -1)] = True
-    return segments, member_index(layouts, "triangles"), free_index, ends
+    """Of every square: longeron segments (N, S, 2), panel triangles (N, T, 3) and free edges
+    (N, E, 2) as key-point indices, each padded to the most any square has by repeating its last,
+    and which key points end a longeron (N, 8)."""
+    per_square = list(zip(*(_square_members(sq) for sq in module.squares)))
+    index = []
+    for kind in per_square:
+        width = max(len(members) for members in kind)
+        index.append(np.array([[[POINT_NAMES.index(name) for name in member]
+                                for member in members + members[-1:] * (width - len(members))] for members in kind]))
+    segments, triangles, free = index
+    ends = np.zeros((module.n, len(POINT_NAMES)), dtype=bool)
+    ends[np.arange(module.n)[:, None], segments.reshape(module.n, -1)] = True
+    return segments, triangles, free, ends
 
 
 def _longerons_to_panels(seg, points, ends, tri, free) -> np.ndarray:
@@ -137,7 +160,8 @@ def _longerons_to_panels(seg, points, ends, tri, free) -> np.ndarray:
     free (..., Q, E, 2, 3)) of another square: 0 where a longeron pierces a panel, else the least
     of a longeron end over a face and a longeron to a free edge, (..., Q). The panels' other edges
     are longerons, which the longeron-longeron distance covers with the larger allowance, or
-    diagonals inside a flat convex panel, where the face or a boundary edge is as close."""
+    diagonals inside a flat convex panel, where the face or a boundary edge is as close; the
+    members a missing inner fold makes points lie on the others."""
     frames = _triangle_frames(*(tri[..., None, :, k, :] for k in range(3)))  # each (..., Q, 1, T, ...)
     faces = np.where(ends[..., None], _face_distance(points[..., :, None, :], frames), np.inf)
     p0, p1 = seg[..., :, None, 0, :], seg[..., :, None, 1, :]  # (..., Q, S, 1, 3)
@@ -157,9 +181,9 @@ def square_pair_margins(module: Module, points: np.ndarray) -> tuple[np.ndarray,
     seg, tri, edge = gather(points, segments), gather(points, triangles), gather(points, free)
     rows, cols = np.triu_indices(n, k=1)
     movers, targets = np.concatenate([rows, cols]), np.concatenate([cols, rows])  # both ways round
-    ends = [seg[..., k, :] for k in range(2)]  # each (..., N, 6, 3)
-    p0, p1 = (end[..., rows, :, None, :] for end in ends)  # (..., pairs, 6, 1, 3)
-    q0, q1 = (end[..., cols, None, :, :] for end in ends)  # (..., pairs, 1, 6, 3)
+    ends = [seg[..., k, :] for k in range(2)]  # each (..., N, S, 3)
+    p0, p1 = (end[..., rows, :, None, :] for end in ends)  # (..., pairs, S, 1, 3)
+    q0, q1 = (end[..., cols, None, :, :] for end in ends)  # (..., pairs, 1, S, 3)
     to_longerons = segment_segment_distance(p0, p1, q0, q1).min(axis=(-1, -2)) - 2 * reach  # symmetric: once a pair
     to_panels = _longerons_to_panels(seg[..., movers, :, :, :], points[..., movers, :, :], on_longeron[movers],
                                      tri[..., targets, :, :, :], edge[..., targets, :, :, :]) - reach
