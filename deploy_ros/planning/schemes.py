@@ -142,9 +142,11 @@ def rank_key(report: SchemeReport, limits: PlanningLimits):
     return (not report.admissible, len(report.groups), -margin)
 
 
-def classify_schemes(module: Module, limits: PlanningLimits) -> list[SchemeReport]:
-    """Every ordered release scheme of the module, best first."""
+def classify_schemes(module: Module, limits: PlanningLimits,
+                     properties: PrototypeProperties = PROTOTYPE) -> list[SchemeReport]:
+    """Every ordered release scheme of the module (battens of `properties`), best first."""
     if module.n > MAX_ENUMERATED_SQUARES:
         raise ValueError(f"{module.n} squares give too many schemes to enumerate (at most {MAX_ENUMERATED_SQUARES})")
-    reports = [evaluate_scheme(module, groups, limits) for groups in ordered_partitions(tuple(range(1, module.n + 1)))]
+    reports = [evaluate_scheme(module, groups, limits, properties)
+               for groups in ordered_partitions(tuple(range(1, module.n + 1)))]
     return sorted(reports, key=lambda r: rank_key(r, limits))
