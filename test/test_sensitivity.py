@@ -1,5 +1,6 @@
-"""`deploy-ros sensitivity`: every input has a documented range, the figures move as the geometry
-says they must, and the latch-time spread can set the monitor's envelope."""
+"""`deploy-ros sensitivity` and the plan's uncertainty: the design stays as configured, every
+uncertain input has a documented range, the figures move as the geometry says they must, a
+release that jams is a stall at every level, and the latch-time spread can set the envelope."""
 import contextlib
 import io
 import json
@@ -9,11 +10,25 @@ import numpy as np
 import pytest
 
 from deploy_ros.benchmark import sensitivity as sv
+from deploy_ros.benchmark.fidelity import LEVELS, predict
 from deploy_ros.cli.main import main
 from deploy_ros.dynamics.properties import PROPERTY_GUESSES, PROPERTY_RANGES, PROTOTYPE
+from deploy_ros.kinematics.clearance import contact_progress
+from deploy_ros.kinematics.section import LongeronSection
+from deploy_ros.kinematics.structure_file import structure_section
 from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings
 
-QUICK = ["--samples", "3", "--level", "one-dof", "--inputs", "strip_width_m,square_gap_m,flange_width_m"]
+CONFIG, TIGHT_CONFIG = "config/prototype_1p7m.yaml", "config/prototype_1p7m_tight.yaml"
+QUICK = ["--samples", "3", "--level", "one-dof", "--inputs",
+         "hairpin_offset_square_2_m,flange_arc_length_m,flange_subtended_angle_rad"]
+
+
+def design(path: str) -> sv.Design:
+    section = structure_section(path)
+    return sv.Design(section["structure"], section["planning"])
+
+
+DESIGN, TIGHT = design(CONFIG), design(TIGHT_CONFIG)
 
 
 @pytest.fixture(scope="module")
@@ -26,32 +41,94 @@ def study(tmp_path_factory):
     return json.loads(printed.getvalue()), out
 
 
-def test_every_property_but_gravity_has_a_range_around_its_nominal_and_a_source():
-    ranges = sv.input_ranges()
+def test_every_uncertain_input_has_a_range_around_its_nominal_and_a_source():
+    ranges = DESIGN.input_ranges()
     assert {f.name for f in fields(PROTOTYPE)} - set(PROPERTY_GUESSES) == {"gravity_m_s2"}
     for name, spec in ranges.items():
         assert spec.low <= spec.nominal <= spec.high and spec.source, name
     assert all(PROPERTY_RANGES[name] == PROPERTY_GUESSES[name][:2] for name in PROPERTY_RANGES)
+    # The TRAC section's ranges are the ones its laminate once had, about the structure file's section.
+    section = DESIGN.module.section
+    assert ranges["flange_arc_length_m"].nominal == section.flange_arc_length_m
+    assert (ranges["flange_arc_length_m"].low, ranges["flange_arc_length_m"].high) == pytest.approx((0.012, 0.020))
+    assert (ranges["flange_subtended_angle_rad"].low, ranges["flange_subtended_angle_rad"].high) == \
+        pytest.approx((1.3, 1.9))
+    assert {sv.hairpin_input(k) for k in (1, 2, 3)} <= set(ranges)
+
+
+def test_the_design_stays_as_configured_in_every_draw():
+    """The gap between the squares, their sizes, widths and connector spacing are design inputs:
+    no draw changes them, only the fold locations move (by the hairpin offsets) and the section."""
+    assert not {"square_gap_m", "strip_width_m", "joint_spacing_m", "envelope_height_m"} & set(DESIGN.input_ranges())
+    configured = DESIGN.module
+    values = {**DESIGN.nominal_values(), sv.hairpin_input(2): 0.002, "flange_subtended_angle_rad": 1.4}
+    built = DESIGN.as_built(values)
+    assert [(sq.L1, sq.b) for sq in built.squares] == [(sq.L1, sq.b) for sq in configured.squares]
+    assert built.joint_spacing == configured.joint_spacing
+    assert [b.d_outer - c.d_outer for b, c in zip(built.squares, configured.squares)] == pytest.approx([0, 0.002, 0])
+    assert DESIGN.as_built(DESIGN.nominal_values()) == configured
 
 
 def test_the_figures_move_as_the_geometry_says(study):
     document, out = study
     nominal, tornado = document["nominal"], {row["input"]: row for row in document["tornado"]}
-    # With the squares touching, square 1's flange reaches into square 2's folded wall by the whole
-    # flange width w (square to square, kinematics.clearance); a gap of w or more clears it.
-    assert nominal["square1_flange_stall_m"] == pytest.approx(0.01, rel=1e-9)
-    assert tornado["flange_width_m"]["at_high"]["square1_flange_stall_m"] == pytest.approx(0.012)
-    assert tornado["square_gap_m"]["at_high"]["square1_flange_stall_m"] == 0.0
-    # A narrower strip stands taller relative to its width with the folds at the centre.
-    widths = tornado["strip_width_m"]
-    assert widths["at_low"]["h_over_b_centre_fold"] > nominal["h_over_b_centre_fold"] > widths["at_high"]["h_over_b_centre_fold"]
-    assert nominal["planner_choice"] == "1|2,3" and sum(document["planner_choice"].values()) == pytest.approx(1.0)
+    module = DESIGN.module
+    reach = module.section.reach_m
+    # Tightest where square 1 lies flat against square 2's folded wall at square 2's fold: their
+    # distance less both flanges' reach (as kinematics/clearance.py's tests derive it).
+    wall = module.squares[1].d_outer - module.squares[0].L1 / 2
+    assert nominal["least_clearance_m"] == pytest.approx(wall - 2 * reach, abs=1e-9)
+    assert not nominal["interference"] and nominal["planner_choice"] == "1|2,3"
+    # Square 2's hairpins move its folded wall, and the margin, by as much.
+    hairpin = tornado[sv.hairpin_input(2)]
+    for end, sign in (("at_low", -1), ("at_high", 1)):
+        assert hairpin[end]["least_clearance_m"] == pytest.approx(nominal["least_clearance_m"] + sign * 0.003, abs=1e-9)
+    # A longer flange arc reaches further out of both longerons: the margin loses twice the reach gained.
+    arc = tornado["flange_arc_length_m"]
+    wider = LongeronSection(arc["high"], module.section.flange_subtended_angle_rad).reach_m
+    assert arc["at_high"]["least_clearance_m"] == pytest.approx(nominal["least_clearance_m"] - 2 * (wider - reach),
+                                                                abs=1e-9)
+    # An outward hairpin puts the fold's arc past the L2 tip: the diagonal batten bends (none does as placed).
+    assert nominal["batten_moment_ratio"] == 0 and hairpin["at_high"]["batten_moment_ratio"] > 0
     spread = document["monte_carlo"]["latch_s_release_1"]
     assert spread["min"] <= spread["p05"] <= spread["median"] <= spread["p95"] <= spread["max"]
-    assert len(document["draws"]) == 3
+    assert spread["latched"] + spread["stalls"] == len(document["draws"]) == 3
+    assert sum(document["planner_choice"].values()) == pytest.approx(1.0)
     for name in ("sensitivity.json", "tornado.png", "spread.png"):
         assert (out / name).stat().st_size > 0
     assert (out / "tornado.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_release_whose_path_jams_is_a_stall_with_no_latch_time_at_every_level():
+    """The tight prototype's release 1 meets square 2's folded wall (contact_progress inside the
+    step). The per-square levels do not know contact and let the square latch through the wall; the
+    study counts the release as a stall at every level and keeps it out of the latch spread."""
+    module, scheme = TIGHT.module, TIGHT.scheme
+    assert contact_progress(module, scheme, 0) is not None and contact_progress(module, scheme, 1) is None
+    cord_tension = next(level for level in LEVELS if level.name == "cord-tension")
+    assert np.isfinite(predict(cord_tension, module, scheme)[0].latch_s).all()  # what the level alone says
+    clear = sv.evaluate(DESIGN, DESIGN.nominal_values(), "one-dof", planner=False)
+    for level in ("one-dof", "cord-tension"):
+        jammed = sv.evaluate(TIGHT, TIGHT.nominal_values(), level, planner=False)
+        assert jammed["interference"] and jammed["least_clearance_m"] < 0
+        assert jammed["stall_release_1"] is True and jammed["latch_s_release_1"] is None
+        assert jammed["stall_release_2"] is False and jammed["latch_s_release_2"] > 0
+    band = sv.release_bands([jammed, clear], 2)[0]
+    assert (band["latched"], band["stalls"], band["stall_fraction"]) == (1, 1, 0.5)
+    assert band["median"] == band["min"] == band["max"] == clear["latch_s_release_1"]
+
+
+def test_flanges_wider_than_the_gap_cannot_lie_flat_and_interfere():
+    """At the wide end of the section's range the flanges reach 2 x 18.6 mm, more than the tight
+    prototype's 30 mm gap: that structure is not built, interferes, and has neither latch nor stall."""
+    values = {**TIGHT.nominal_values(), "flange_arc_length_m": 0.020, "flange_subtended_angle_rad": 1.3}
+    assert TIGHT.as_built(values) is None
+    figures = sv.evaluate(TIGHT, values, "one-dof")
+    assert figures["interference"] and figures["least_clearance_m"] is None
+    assert figures["planner_choice"] == "cannot lie flat"
+    assert figures["latch_s_release_1"] is None and figures["stall_release_1"] is None
+    assert sv.release_bands([figures], 2)[0]["stall_fraction"] is None
+    assert sv.interference([figures]) == {"probability": 1.0, "draws": 1, "cannot_lie_flat": 1}
 
 
 def test_the_latch_spread_sets_each_release_envelope_when_asked(study):
@@ -70,7 +147,8 @@ def test_the_latch_spread_sets_each_release_envelope_when_asked(study):
 
 
 @pytest.mark.parametrize("argv, option", [(["--inputs", "nothing"], "--inputs"), (["--level", "best"], "--level"),
-                                          (["--samples", "0"], "--samples")])
+                                          (["--samples", "0"], "--samples"),
+                                          (["--structure", "test/data/contiguous_1p7m.yaml"], "--structure")])
 def test_bad_options_are_refused_naming_the_option(argv, option, capsys):
     assert main(["sensitivity", *argv]) == 2
     assert option in capsys.readouterr().err

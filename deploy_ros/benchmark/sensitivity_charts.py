@@ -6,10 +6,10 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-FIGURE_LABELS = {
-    "h_over_b_centre_fold": ("h/b at the centre fold [-]", 1.0),
-    "square1_flange_stall_m": ("square 1 flange stall [mm]", 1e3),
-}
+from .sensitivity import tornado_movement
+
+FIGURE_LABELS = {"least_clearance_m": ("least clearance margin of the scheme [mm]", 1e3),
+                 "batten_moment_ratio": ("largest batten moment / peak fold moment [-]", 1.0)}
 
 
 def _label(key: str) -> tuple[str, float]:
@@ -18,32 +18,57 @@ def _label(key: str) -> tuple[str, float]:
     return FIGURE_LABELS[key]
 
 
+def _end_notes(row: dict, key: str, nominal: dict) -> list[str]:
+    """What the bar cannot show at an input's ends: a stall or no flat structure, another plan."""
+    notes = []
+    for end in ("low", "high"):
+        at = row["at_" + end]
+        if at["least_clearance_m"] is None:
+            notes.append(f"{end}: cannot lie flat")
+            continue
+        if at[key] is None:
+            notes.append(f"{end}: stalls")
+        if at["planner_choice"] != nominal["planner_choice"]:
+            notes.append(f"{end}: plan {at['planner_choice']}")
+    return notes
+
+
 def tornado_chart(study: dict, path: Path, bars: int = 10) -> Path:
-    """Per figure, the `bars` inputs that move it most, each bar from its value at the input's
-    low end to its value at the high end, about the nominal."""
+    """Per figure, the `bars` inputs that move it most (of those that move it), each bar from its
+    value at the input's low end to its value at the high end, about the nominal; an end where the
+    release stalls or the structure cannot lie flat is named instead of drawn."""
     figures = list(study["monte_carlo"])
-    fig, axes = plt.subplots(1, len(figures), figsize=(5.2 * len(figures), 5.2))
+    fig, axes = plt.subplots(1, len(figures), figsize=(5.6 * len(figures), 5.4))
     for ax, key in zip(np.atleast_1d(axes), figures):
         label, scale = _label(key)
+        ax.set_xlabel(label)
+        if study["nominal"][key] is None:
+            ax.text(0.5, 0.5, "stalls at the nominal inputs", ha="center", va="center", transform=ax.transAxes)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            continue
         nominal = study["nominal"][key] * scale
-        rows = sorted(study["tornado"], key=lambda r: abs(r["at_high"][key] - r["at_low"][key]))[-bars:]
-        names = []
+        rows = sorted((r for r in study["tornado"] if tornado_movement(r, key) > 0),
+                      key=lambda r: tornado_movement(r, key))[-bars:]
+        names, labelled = [], set()
         for y, row in enumerate(rows):
-            low, high = row["at_low"][key] * scale, row["at_high"][key] * scale
-            ax.barh(y, low - nominal, left=nominal, color="C0", alpha=0.8, label="input at low end" if y == 0 else None)
-            ax.barh(y, high - nominal, left=nominal, color="C3", alpha=0.8, label="input at high end" if y == 0 else None)
-            plan = [f"{end}: {row['at_' + end]['planner_choice']}" for end in ("low", "high")
-                    if row["at_" + end]["planner_choice"] != study["nominal"]["planner_choice"]]
-            names.append(row["input"] + (f" [plan {', '.join(plan)}]" if plan else ""))
+            for end, color in (("low", "C0"), ("high", "C3")):
+                value = row["at_" + end][key]
+                if value is not None:
+                    ax.barh(y, value * scale - nominal, left=nominal, color=color, alpha=0.8,
+                            label=None if end in labelled else f"input at {end} end")
+                    labelled.add(end)
+            notes = _end_notes(row, key, study["nominal"])
+            names.append(row["input"] + (f" [{', '.join(notes)}]" if notes else ""))
         ax.axvline(nominal, color="k", lw=0.8)
+        if key == "batten_moment_ratio":
+            ax.axvline(study["allowed_batten_moment_ratio"], color="k", lw=1, ls="--", label="allowed")
         ax.ticklabel_format(axis="x", useOffset=False)
         ax.set_yticks(range(len(rows)), names, fontsize=6)
-        ax.set_xlabel(label)
         ax.grid(axis="x", alpha=0.3)
         ax.legend(fontsize=7, loc="lower right")
-    fig.suptitle(f"Tornado: one input at a time to each end of its range (latch times at level {study['level']}; "
-                 f"[plan ...]: the planner's choice at that end where it is not {study['nominal']['planner_choice']})",
-                 fontsize=9)
+    fig.suptitle(f"Tornado of scheme {study['scheme']}: one input at a time to each end of its range (latch times at "
+                 f"level {study['level']}; [...]: what the bar cannot show at an end)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -51,29 +76,46 @@ def tornado_chart(study: dict, path: Path, bars: int = 10) -> Path:
 
 
 def spread_chart(study: dict, path: Path) -> Path:
-    """Monte-Carlo histogram of every figure with its nominal and 5-95 % band, and the share of
-    draws for which the planner chose each scheme."""
+    """Monte-Carlo histogram of every figure with its nominal and 5-95 % band (clearance over the
+    draws that lie flat, latch times over the draws that latch, stalls counted in the title), the
+    share of draws that clear, interfere or cannot lie flat, and the planner's choices."""
     figures = list(study["monte_carlo"])
-    fig, axes = plt.subplots(1, len(figures) + 1, figsize=(3.9 * (len(figures) + 1), 4))
+    fig, axes = plt.subplots(1, len(figures) + 2, figsize=(3.9 * (len(figures) + 2), 4))
     for ax, key in zip(axes, figures):
         label, scale = _label(key)
-        values = np.array([draw[key] for draw in study["draws"]], dtype=float) * scale
         row = study["monte_carlo"][key]
-        ax.hist(values[np.isfinite(values)], bins=20, color="C0", alpha=0.8)
-        ax.axvline(row["nominal"] * scale, color="k", lw=1, label=f"nominal {row['nominal'] * scale:.3g}")
+        values = np.array([draw[key] for draw in study["draws"] if draw[key] is not None], dtype=float) * scale
+        ax.hist(values, bins=20, color="C0", alpha=0.8)
+        if row["nominal"] is not None:
+            ax.axvline(row["nominal"] * scale, color="k", lw=1, label=f"nominal {row['nominal'] * scale:.3g}")
         if row["p05"] is not None:
             ax.axvspan(row["p05"] * scale, row["p95"] * scale, color="C1", alpha=0.2,
                        label=f"5-95 %: {row['p05'] * scale:.3g}-{row['p95'] * scale:.3g}")
+        if key == "least_clearance_m":
+            ax.axvline(0.0, color="C3", lw=1, ls="--", label="interference below")
+        elif key == "batten_moment_ratio":
+            ax.axvline(study["allowed_batten_moment_ratio"], color="C3", lw=1, ls="--", label="allowed")
+        else:
+            share = 100 * (row["stall_fraction"] or 0)
+            ax.set_title(f"{row['stalls']} stalls ({share:.0f} % of the draws that lie flat)", fontsize=8)
         ax.set_xlabel(label)
         ax.set_ylabel("draws")
         ax.legend(fontsize=7)
+    inter, draws = study["interference"], study["draws"]
+    interfering = sum(d["interference"] and d["least_clearance_m"] is not None for d in draws)
+    shares = {"clears": 1 - inter["probability"], "interferes": interfering / len(draws),
+              "cannot lie flat": inter["cannot_lie_flat"] / len(draws)}
+    axes[-2].bar(range(3), list(shares.values()), color=["C2", "C3", "C7"])
+    axes[-2].set_xticks(range(3), list(shares), fontsize=8)
+    axes[-2].set_ylabel("share of draws")
+    axes[-2].set_title(f"scheme {study['scheme']}: interference {100 * inter['probability']:.0f} %", fontsize=9)
     choices = study["planner_choice"]
     axes[-1].bar(range(len(choices)), list(choices.values()), color="C2")
     axes[-1].set_xticks(range(len(choices)), list(choices), fontsize=8)
     axes[-1].set_ylabel("share of draws")
     axes[-1].set_title("planner's choice", fontsize=9)
-    fig.suptitle(f"Monte-Carlo spread over every input's range ({study['samples']} draws, seed {study['seed']}, "
-                 f"latch times at level {study['level']})", fontsize=9)
+    fig.suptitle(f"Monte-Carlo spread over every uncertain input's range ({study['samples']} draws, seed "
+                 f"{study['seed']}, latch times at level {study['level']})", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

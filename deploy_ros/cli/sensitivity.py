@@ -1,5 +1,6 @@
-"""`deploy-ros sensitivity`: how far h/b, the flange stall, the planner's choice and each latch
-time move over the plausible range of every nominal input (tornado and Monte-Carlo)."""
+"""`deploy-ros sensitivity`: how far the configured scheme's clearance margin, its interference,
+the planner's choice and each latch time (or stall) move over the plausible range of what the
+design leaves open: the as-built section and hairpin placement, mounting, cords, materials."""
 from __future__ import annotations
 
 import json
@@ -8,14 +9,19 @@ from pathlib import Path
 from deploy_ros.cli import InputError
 from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, structure_section
 from deploy_ros.kinematics.strip import GeometryError
+from deploy_ros.planning.limits import PlanningLimits
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "sensitivity", help="tornado and Monte-Carlo spread of the headline figures over every input's range",
-        description="Vary every nominal input of the structure file and of the material properties within its "
-                    "documented range: one at a time (tornado) and all at once (Monte-Carlo); print the spread "
-                    "and the latch-time factors the monitor's envelope could take.")
+        "sensitivity", help="tornado and Monte-Carlo spread of the configured design's figures over every "
+                            "uncertain input's range",
+        description="Keep the structure file's design (squares, gaps, widths, fold locations, scheme) and vary what "
+                    "it leaves open within its documented range: the TRAC section, each square's hairpin placement, "
+                    "the attachment's mounting, the cords' tolerance and the material properties; one at a time "
+                    "(tornado) and all at once (Monte-Carlo). Print the least clearance margin and the interference "
+                    "probability of the configured scheme, the planner's choice, each release's latch spread over the "
+                    "draws that latch with its stalls, and the latch-time factors the monitor's envelope could take.")
     parser.add_argument("--structure", type=Path, default=DEFAULT_STRUCTURE,
                         help=f"structure parameter file with structure and planning sections (default {DEFAULT_STRUCTURE.name})")
     parser.add_argument("--level", default="cord-tension",
@@ -34,13 +40,16 @@ def run(args) -> int:
 
     try:
         section = structure_section(args.structure)
+        if "planning" not in section:
+            raise GeometryError(f"{args.structure} has no planning section")
+        design = Design(section["structure"], section["planning"])
+        PlanningLimits.from_parameters(design.planning)
+        design.module.check_scheme(design.scheme)
     except GeometryError as error:
         raise InputError("--structure", str(error)) from None
-    if "planning" not in section:
-        raise InputError("--structure", f"{args.structure} has no planning section")
     varied = tuple(name.strip() for name in args.inputs.split(",") if name.strip()) if args.inputs else None
     try:
-        study = run_study(Design(section["structure"], section["planning"]), args.level, args.samples, args.seed, varied)
+        study = run_study(design, args.level, args.samples, args.seed, varied)
     except ValueError as error:
         option = next((o for o, word in (("--inputs", "inputs"), ("--level", "level"), ("--samples", "samples"))
                        if word in str(error)), "--structure")
