@@ -41,6 +41,18 @@ def study(tmp_path_factory):
     return json.loads(printed.getvalue()), out
 
 
+@pytest.fixture(scope="module")
+def plans(tmp_path_factory):
+    """`deploy-ros plan --json` of the default and the tight structure: {config: JSON printed}."""
+    documents = {}
+    for config, code in ((CONFIG, 0), (TIGHT_CONFIG, 1)):
+        printed = io.StringIO()
+        with contextlib.redirect_stdout(printed):
+            assert main(["plan", config, "--json", "--out", str(tmp_path_factory.mktemp("plan") / "seq.yaml")]) == code
+        documents[config] = json.loads(printed.getvalue())
+    return documents
+
+
 def test_every_uncertain_input_has_a_range_around_its_nominal_and_a_source():
     ranges = DESIGN.input_ranges()
     assert {f.name for f in fields(PROTOTYPE)} - set(PROPERTY_GUESSES) == {"gravity_m_s2"}
@@ -129,6 +141,49 @@ def test_flanges_wider_than_the_gap_cannot_lie_flat_and_interfere():
     assert figures["latch_s_release_1"] is None and figures["stall_release_1"] is None
     assert sv.release_bands([figures], 2)[0]["stall_fraction"] is None
     assert sv.interference([figures]) == {"probability": 1.0, "draws": 1, "cannot_lie_flat": 1}
+
+
+def _wall_interference_probability(design: sv.Design, rng) -> float:
+    """The share of the input ranges over which square 1, flat, meets square 2's folded wall: the
+    wall at square 2's fold, moved by its hairpin offset, less square 1's flat edge, less both
+    flanges' reach (a structure whose flanges do not fit the gap is counted in too: it lies below)."""
+    ranges, module = design.input_ranges(), design.module
+    s, alpha, offset = (rng.uniform(ranges[name].low, ranges[name].high, 200_000)
+                        for name in ("flange_arc_length_m", "flange_subtended_angle_rad", sv.hairpin_input(2)))
+    reach = 2 * s / alpha * np.sin(alpha / 2)
+    wall = module.squares[1].d_outer + offset - module.squares[0].L1 / 2
+    return float(np.mean(wall - 2 * reach < 0))
+
+
+def test_plan_reports_the_probability_of_interference_over_the_input_ranges(plans):
+    """The tight prototype (30 mm gap) interferes at nominal by 2.6 mm and its flanges do not fit the
+    gap over much of the section's range, so its release 1 meets square 2's wall for most of the
+    ranges; the default (45 mm) clears even at the worst corner (reach 18.6 mm, square 2's hairpins
+    3 mm inward: 0.8 mm left), so no draw interferes. The plan's seeded estimate agrees with that
+    wall criterion within three binomial standard errors of its draw count."""
+    rng = np.random.default_rng(1)
+    for config, plan_design in ((CONFIG, DESIGN), (TIGHT_CONFIG, TIGHT)):
+        document = plans[config]
+        draws, share = document["interference_draws"], document["interference_probability"]
+        assert draws == sv.PLAN_DRAWS and document["interference_seed"] == sv.PLAN_SEED
+        expected = _wall_interference_probability(plan_design, rng)
+        assert abs(share - expected) <= 3 * np.sqrt(max(expected * (1 - expected), 1e-12) / draws) + 1e-12, config
+        bands = document["latch_bands"]
+        assert [band["release"] for band in bands] == [1, 2] and document["latch_level"] == "one-dof"
+        for band in bands:
+            assert band["latched"] + band["stalls"] + document["cannot_lie_flat_draws"] == draws
+            if band["latched"]:
+                assert band["p05"] <= band["median"] <= band["p95"]
+    assert plans[CONFIG]["interference_probability"] == 0.0 and plans[CONFIG]["cannot_lie_flat_draws"] == 0
+    assert plans[TIGHT_CONFIG]["interference_probability"] > 0.5 and plans[TIGHT_CONFIG]["cannot_lie_flat_draws"] > 0
+    assert all(band["stalls"] == 0 for band in plans[CONFIG]["latch_bands"])
+
+
+def test_the_plan_prints_the_interference_and_the_latch_bands(capsys, tmp_path):
+    assert main(["plan", CONFIG, "--out", str(tmp_path / "seq.yaml")]) == 0
+    printed = capsys.readouterr().out
+    assert f"{sv.PLAN_DRAWS} draws, seed {sv.PLAN_SEED}): interference probability 0 %" in printed
+    assert "release 1 latch (one-dof):" in printed and "release 2 latch (one-dof):" in printed
 
 
 def test_the_latch_spread_sets_each_release_envelope_when_asked(study):

@@ -344,3 +344,21 @@ def tornado_movement(row: dict, key: str) -> float:
         return 0.0 if low is high else math.inf
     return abs(high - low)
 
+
+PLAN_DRAWS = 48
+"""Draws `deploy-ros plan` makes of the inputs: some 50 ms each on the default structure (one-DOF
+latch times), 2.4 s of the 3.6 s a plan takes, and a probability to within about 7 %."""
+PLAN_SEED = 0
+PLAN_LEVEL = "one-dof"
+"""The predictor's level: the bands are the spread of what it predicts."""
+
+
+def plan_uncertainty(design: Design, draws: int = PLAN_DRAWS, seed: int = PLAN_SEED) -> dict:
+    """What the planner reports beside its verdict on the judged scheme at the configured placement:
+    the probability of interference over the input ranges with its draw count and seed, how many of
+    the draws cannot lie flat, and per release the latch band (one-DOF) and the stalls."""
+    runs = monte_carlo(design, PLAN_LEVEL, draws, seed, planner=False)
+    share = interference(runs)
+    return {"interference_probability": share["probability"], "interference_draws": share["draws"],
+            "interference_seed": seed, "cannot_lie_flat_draws": share["cannot_lie_flat"],
+            "latch_level": PLAN_LEVEL, "latch_bands": release_bands(runs, len(design.scheme))}

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from deploy_ros.benchmark.sensitivity import Design, plan_uncertainty
 from deploy_ros.cli import InputError
 from deploy_ros.kinematics.structure_file import module_from_parameters, parse_scheme, structure_section
 from deploy_ros.kinematics.strip import GeometryError
@@ -44,11 +45,12 @@ def _load(path: Path):
                               module.n)
     except GeometryError as error:
         raise InputError("CONFIG", str(error)) from None
-    return module, limits, params.get("planning", {}), tuple(tuple(step.full) for step in scheme)
+    return module, limits, params, tuple(tuple(step.full) for step in scheme)
 
 
 def run(args) -> int:
-    module, limits, planning, configured = _load(args.config)
+    module, limits, params, configured = _load(args.config)
+    planning = params.get("planning", {})
     placement = [sq.d_outer for sq in module.squares]
     if args.scheme is not None:
         try:
@@ -68,6 +70,10 @@ def run(args) -> int:
               "allowed_batten_moment_ratio": judged.placement.allowed_ratio}
     if chosen is None:
         result["reason"] = (f"no release scheme passes; scheme {judged.text}: " + "; ".join(judged.violations + judged.policy))
+    try:
+        result.update(plan_uncertainty(Design(params["structure"], planning, judged.groups)))
+    except GeometryError as error:  # a hairpin's placement range reaches past its strip-cord connector
+        raise InputError("CONFIG", str(error)) from None
     if args.search and len(judged.groups) > 1:
         result["search"] = _search(module, judged.groups, limits, args.charts)
     if chosen and args.scheme is None:
@@ -100,8 +106,24 @@ def _print(result: dict, reports, out: Path) -> None:
           f"{least['squares'][1]}, step {least['step']}); batten moment / peak fold moment per square: "
           + ", ".join(f"{r:.2f}" for r in result["batten_moment_ratio"])
           + f" (allowed {result['allowed_batten_moment_ratio']:.2f})")
+    _print_uncertainty(result)
     if "search" in result:
         _print_search(result["search"])
+
+
+def _print_uncertainty(result: dict) -> None:
+    flat = result["cannot_lie_flat_draws"]
+    share = 100 * result["interference_probability"]
+    print(f"over the uncertain inputs' ranges (those of deploy-ros sensitivity; {result['interference_draws']} draws, "
+          f"seed {result['interference_seed']}): interference probability {share:.0f} %"
+          + (f" ({flat} draws cannot lie flat: flanges wider than the gap)" if flat else ""))
+    for band in result["latch_bands"]:
+        spread = ("no draw latches" if band["median"] is None else
+                  f"{band['p05']:.3f}-{band['p95']:.3f} s (5-95 %, median {band['median']:.3f} s) over the "
+                  f"{band['latched']} draws that latch")
+        stalls = ("" if band["stall_fraction"] is None else
+                  f"; stalls {band['stalls']} ({100 * band['stall_fraction']:.0f} %)")
+        print(f"  release {band['release']} latch ({result['latch_level']}): {spread}{stalls}")
 
 
 def _search(module, groups, limits, charts) -> dict:
