@@ -1,7 +1,7 @@
 # The 1.7 m prototype spaced as tightly as it lies flat: inner squares 30 mm apart, 1.3 mm more
 # than the two flanges' reach (2 x 14.3 mm). A model of the paper's prototype as Sec. V found it:
-# with the hairpins as far out as their folds go unbent, the inner square meets the folded middle
-# square's wall in release 1 and stops short of flat (docs/kinematics.md). `deploy-ros plan
+# with the hairpins placed as far out as their folds go unbent, the inner square meets the folded
+# middle square's wall in release 1 and stops short of flat (docs/kinematics.md). `deploy-ros plan
 # --search` moves hairpin set 2 beyond the L2 tips, as the paper did, which bends the diagonal
 # battens. Everything else as config/prototype_1p7m.yaml.
 /**:
@@ -21,9 +21,9 @@
       # Constrained (hairpin) fold of each square, normalized as in the paper's Fig. 11:
       # 0 = strip centre, 1 = tip of the shorter longeron (L2/2); beyond 1 the fold crosses the
       # diagonal batten and bends it. The placement `deploy-ros plan` makes: as far out as the
-      # fold goes with its whole arc on the L2 longeron (centre half an arc inside the tip), so
-      # that no batten bends (smallest envelope and connector distances).
-      fold_location: [0.97933, 0.99065, 0.99395]
+      # fold goes with its whole arc on the L2 longeron wherever within its placement tolerance
+      # the hairpin sits (centre half an arc plus 3 mm inside the tip), so that no batten bends.
+      fold_location: [0.96354, 0.9835, 0.98934]
       # Optional inner folds released in an earlier step (partial deployment); < 0 = none.
       inner_fold_location: [-1.0, -1.0, -1.0]
       # j_s, distance between the two strip-cord connectors on each diagonal batten. Nominal:
@@ -45,6 +45,9 @@
       # Safety factor on the longerons' peak fold moment against the moment a bent diagonal
       # batten puts on them (buckling of the strips, paper Sec. V). Nominal.
       batten_moment_safety_factor: 1.5
+      # How far from where it is placed a hairpin may end up along its longeron: placed by hand,
+      # +-3 mm (nominal). The planner keeps the fold's arc off the batten over all of it.
+      hairpin_placement_tolerance_m: 0.003
       # The sequence file it writes.
       sequence_id: sspp-1p7m-3sq
       uncoil_rate_rad_s: 0.5

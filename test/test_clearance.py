@@ -24,6 +24,7 @@ TIGHT, _ = load_structure("config/prototype_1p7m_tight.yaml")
 CONTIGUOUS = "test/data/contiguous_1p7m.yaml"
 REACH = MODULE.section.reach_m
 HALF_ARC = MODULE.section.star_fold_arc_m / 2
+PLACEMENT = 0.003  # planning.hairpin_placement_tolerance_m of both files
 STEPS = load_sequence("config/sequence_default.yaml").steps
 TAU = np.linspace(0.0, 1.0, 32 * ARMS)
 
@@ -38,10 +39,10 @@ def wall_margin(module):
     return module.squares[1].d_outer - module.squares[0].L1 / 2 - 2 * REACH
 
 
-def test_the_configured_hairpins_sit_half_a_fold_arc_inside_the_tips():
+def test_the_configured_hairpins_sit_half_a_fold_arc_and_their_tolerance_inside_the_tips():
     for module in (MODULE, TIGHT):
         for square in module.squares:
-            assert square.d_outer == pytest.approx(square.geometry.L2 / 2 - HALF_ARC, abs=1e-5)  # config rounding
+            assert square.d_outer == pytest.approx(square.geometry.L2 / 2 - HALF_ARC - PLACEMENT, abs=1e-5)
 
 
 def _sampled(p0, p1, a, b, c, n=120):
@@ -148,9 +149,9 @@ def test_every_streamed_configuration_of_the_default_structure_is_clear():
     margins = _streamed_margins(MODULE)
     least = min(m.min() for m in margins.values())
     # Tightest where square 1 lies flat against square 2's folded wall, which stands half a fold
-    # arc inside square 2's flat L2 edge: the gap less both flanges less that half arc.
+    # arc and the placement tolerance inside square 2's flat L2 edge: the gap less both flanges less those.
     assert least == pytest.approx(wall_margin(MODULE), abs=1e-9)
-    assert least == pytest.approx(gap(MODULE) - 2 * REACH - HALF_ARC, abs=1e-5)  # 12.4 mm
+    assert least == pytest.approx(gap(MODULE) - 2 * REACH - HALF_ARC - PLACEMENT, abs=1e-5)  # 14.4 mm
     assert margins["release_set1"][-1, 0] == pytest.approx(least, abs=1e-6)
 
 
@@ -165,7 +166,7 @@ def test_with_the_fold_at_the_tip_the_end_of_release_1_is_the_flat_layout():
 def test_the_tight_prototype_jams_in_release_1_where_square_1_meets_square_2s_wall():
     clearance = sequence_clearance(TIGHT, SCHEME, samples_per_step=65)
     assert clearance.step_pair_least(0)[0] == pytest.approx(wall_margin(TIGHT), abs=1e-9)
-    assert clearance.step_pair_least(0)[0] == pytest.approx(-0.0026, abs=1e-4)
+    assert clearance.step_pair_least(0)[0] == pytest.approx(-0.0056, abs=1e-4)
     at = contact_progress(TIGHT, SCHEME, 0)
     assert 0.8 < at < 0.95  # the last tenth of the strip's rotation is blocked
     margins, pairs = square_pair_margins(TIGHT, TIGHT_STATE(at))

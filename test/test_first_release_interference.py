@@ -30,13 +30,13 @@ def relocated():
 
 def test_the_original_placement_jams_and_leaves_the_inner_square_partly_deployed():
     """Contact, not a latch: the release stops where square 1's L1 longeron meets square 2's
-    folded wall, the strip still turned about 10 deg from flat."""
+    folded wall, the strip still turned some 15 deg from flat."""
     history = di.integrate_with_events(build_step_model(TIGHT, SCHEME, 0, PROTOTYPE))
     assert history.jammed and not history.latched and history.time_to_latch_s == np.inf
     stall = contact_progress(TIGHT, SCHEME, 0)
-    assert history.progress(di.HORIZON_S) == pytest.approx(stall) and 0.85 < stall < 0.95
+    assert history.progress(di.HORIZON_S) == pytest.approx(stall) and 0.8 < stall < 0.95
     state = module_state(TIGHT, SCHEME, 0, stall)
-    assert 5 < np.degrees(state.phi[0]) < 15  # square 1 not flat ...
+    assert 5 < np.degrees(state.phi[0]) < 20  # square 1 not flat ...
     assert state.size[0] < 1.0 and np.degrees(state.outer_fold[0]) < 179  # ... its fold not straight
     # The structure that the default file describes, 45 mm apart, clears the same release.
     assert di.integrate_with_events(build_step_model(DEFAULT, SCHEME, 0, PROTOTYPE)).latched

@@ -49,14 +49,14 @@ def test_a_low_attachment_point_overstretches_the_centre_cord():
 
 
 def test_the_configured_placement_is_the_unbent_one():
-    placed = unbent_placement(MODULE)
+    placed = unbent_placement(MODULE, LIMITS.hairpin_placement_tolerance_m)
     assert [sq.d_outer for sq in MODULE.squares] == pytest.approx([sq.d_outer for sq in placed.squares], abs=1e-5)
 
 
 def test_clearance_is_a_physical_veto_with_its_margin_in_mm():
     report = evaluate_scheme(TIGHT, [[1], [2, 3]], LIMITS)
     assert not report.admissible
-    assert "squares 1 and 2 interfere in step 1: flange clearance -2.6 mm" in report.violations
+    assert "squares 1 and 2 interfere in step 1: flange clearance -5.6 mm" in report.violations
     rows = report.placement.entries()
     assert len(rows) == 2 * 3  # every step and pair of squares
     jammed = next(r for r in rows if r["step"] == 1 and r["squares"] == [1, 2])
@@ -84,7 +84,7 @@ def test_the_search_trades_clearance_for_batten_moment():
     assert relocation["fraction"] is not None and relocation["margin_m"] >= 0
     assert not relocation["acceptable"] and relocation["batten_moment_ratio"][1] > tight.allowed_ratio
     default = search_placement(MODULE, [[1], [2, 3]], LIMITS, points=21).relocation()
-    assert default["acceptable"] and default["margin_m"] > evaluate_scheme(MODULE, [[1], [2, 3]], LIMITS).placement.least_margin_m
+    assert default["acceptable"] and default["margin_m"] >= evaluate_scheme(MODULE, [[1], [2, 3]], LIMITS).placement.least_margin_m
 
 
 def test_reasons_name_the_physics_and_the_policy_apart():
@@ -107,7 +107,7 @@ def test_plan_cli_writes_the_default_sequence(tmp_path, capsys):
     assert {"groups", "admissible", "violations", "od_margin_m", "jd_margin_m", "max_height_m", "clearance",
             "batten_moment_ratio"} <= set(data["schemes"][0])
     assert len(data["clearance"]) == 6 and all(row["shortfall_m"] == 0 for row in data["clearance"])
-    assert min(row["margin_m"] for row in data["clearance"]) == pytest.approx(0.0124, abs=1e-4)
+    assert min(row["margin_m"] for row in data["clearance"]) == pytest.approx(0.0144, abs=1e-4)
     assert data["batten_moment_ratio"] == [0.0, 0.0, 0.0]
     written = load_validated(out)  # checksummed and valid
     default = load_sequence("config/sequence_default.yaml")

@@ -100,8 +100,9 @@ def test_the_figures_move_as_the_geometry_says(study):
     wider = LongeronSection(arc["high"], module.section.flange_subtended_angle_rad).reach_m
     assert arc["at_high"]["least_clearance_m"] == pytest.approx(nominal["least_clearance_m"] - 2 * (wider - reach),
                                                                 abs=1e-9)
-    # An outward hairpin puts the fold's arc past the L2 tip: the diagonal batten bends (none does as placed).
-    assert nominal["batten_moment_ratio"] == 0 and hairpin["at_high"]["batten_moment_ratio"] > 0
+    # The planner placed the folds so that the arc stays off the batten over the whole placement
+    # tolerance: a hairpin at either end of it bends no batten.
+    assert nominal["batten_moment_ratio"] == 0 and hairpin["at_high"]["batten_moment_ratio"] == 0
     spread = document["monte_carlo"]["latch_s_release_1"]
     assert spread["min"] <= spread["p05"] <= spread["median"] <= spread["p95"] <= spread["max"]
     assert spread["latched"] + spread["stalls"] == len(document["draws"]) == 3

@@ -56,8 +56,6 @@ FLANGE_ARC_TOLERANCE = 0.25
 """Half-width of the flange's developed length, relative to the configured one."""
 FLANGE_ANGLE_TOLERANCE_RAD = 0.3
 """Half-width of the flange's subtended angle about the configured one."""
-HAIRPIN_PLACEMENT_M = 0.003
-"""Half-width of a hairpin's as-built placement along its longeron (nominal)."""
 ATTACHMENT_MOUNTING_M = 0.01
 """Half-width of the attachment point's as-built height about the configured one."""
 CORD_TOLERANCE_FACTOR = 2.0
@@ -94,6 +92,7 @@ class Design:
         """Every input the study varies: the as-built geometry and planning inputs, then the
         material properties."""
         section, tolerance = self.module.section, float(self.planning["cord_tolerance_m"])
+        placement = float(self.planning["hairpin_placement_tolerance_m"])
         s, alpha = section.flange_arc_length_m, section.flange_subtended_angle_rad
         ranges = {
             "flange_arc_length_m": InputRange(
@@ -105,10 +104,10 @@ class Design:
                 f"flange cross-section of TRAC longerons, 75-110 deg: +-{FLANGE_ANGLE_TOLERANCE_RAD} rad about the "
                 "structure file's"),
             **{hairpin_input(k): InputRange(
-                0.0, -HAIRPIN_PLACEMENT_M, HAIRPIN_PLACEMENT_M,
+                0.0, -placement, placement,
                 f"square {k}'s hairpins placed by hand along the longeron about the configured fold location: "
-                f"+-{HAIRPIN_PLACEMENT_M * 1000:.0f} mm nominal ({HAIRPIN_PLACEMENT_M / section.star_fold_arc_m:.1f} "
-                "of the star fold's arc); outward +")
+                f"+-{placement * 1000:.0f} mm (planning.hairpin_placement_tolerance_m, nominal; "
+                f"{placement / section.star_fold_arc_m:.1f} of the star fold's arc); outward +")
                for k in range(1, self.module.n + 1)},
             "attachment_offset_m": InputRange(0.0, -ATTACHMENT_MOUNTING_M, ATTACHMENT_MOUNTING_M,
                                               "height of O about the configured one: mounting on the central "

@@ -14,12 +14,15 @@ class PlanningLimits:
     compliance). max_squares_per_release: squares one release may free at once; more is an
     uncontrolled deployment. batten_moment_safety_factor: how far below the longerons' peak fold
     moment the moment of a bent diagonal batten must stay (deploy_ros.dynamics.batten).
+    hairpin_placement_tolerance_m: how far along its longeron a hairpin may sit from where it is
+    placed (the planner keeps the fold's arc off the batten over all of it).
     """
 
     envelope_height_m: float
     cord_tolerance_m: float
     max_squares_per_release: int
     batten_moment_safety_factor: float
+    hairpin_placement_tolerance_m: float
 
     def __post_init__(self):
         for f in fields(self):

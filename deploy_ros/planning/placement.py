@@ -2,8 +2,9 @@
 that veto a placement, and the search that moves one hairpin set as the paper moved set 2.
 
 Placement: each square's fold as far from the strip centre as it goes with its whole arc on the
-L2 longeron (centre half an arc inside L2's tip; deploy_ros.kinematics.section), which keeps the
-deployment envelope and connector distances smallest without bending the diagonal batten.
+L2 longeron wherever within the placement tolerance the hairpin ends up (centre half an arc plus
+the tolerance inside L2's tip; deploy_ros.kinematics.section), which keeps the deployment
+envelope and connector distances smallest without bending the diagonal batten.
 
 Moving a hairpin set outward buys clearance for the squares inside it and, once the folds' arcs
 reach the L2 tips, costs batten moment (placement_checks has both vetoes): the search charts that
@@ -30,16 +31,17 @@ CONNECTOR_CLEARANCE_M = 1e-3
 """How close to the inner strip-cord connector the search lets a fold cross the batten."""
 
 
-def unbent_fraction(square: SquareLoop, module: Module) -> float:
-    """The outermost fold location (of L2/2) that keeps the whole fold arc on the L2 longeron."""
+def unbent_fraction(square: SquareLoop, module: Module, tolerance_m: float) -> float:
+    """The outermost fold location (of L2/2) that keeps the whole fold arc on the L2 longeron
+    with the hairpin up to `tolerance_m` further out."""
     half_l2 = square.geometry.L2 / 2
-    return 1.0 - module.section.star_fold_arc_m / 2 / half_l2
+    return 1.0 - (module.section.star_fold_arc_m / 2 + tolerance_m) / half_l2
 
 
-def unbent_placement(module: Module) -> Module:
+def unbent_placement(module: Module, tolerance_m: float) -> Module:
     """Every square's constrained fold as far out as it goes unbent (unbent_fraction)."""
-    return replace(module, squares=tuple(replace(sq, d_outer=unbent_fraction(sq, module) * sq.geometry.L2 / 2)
-                                         for sq in module.squares))
+    return replace(module, squares=tuple(
+        replace(sq, d_outer=unbent_fraction(sq, module, tolerance_m) * sq.geometry.L2 / 2) for sq in module.squares))
 
 
 def fold_fraction(square: SquareLoop) -> float:
@@ -134,14 +136,13 @@ def search_placement(module: Module, groups, limits: PlanningLimits, hairpin_set
                      properties: PrototypeProperties = PROTOTYPE, points: int = SEARCH_POINTS,
                      samples_per_step: int = SEARCH_SAMPLES_PER_STEP) -> PlacementSearch:
     """Move the hairpins of set `hairpin_set` (from 1) on its innermost square, the one whose folded
-    wall faces the squares released before it, from the unbent placement to just short of its
+    wall faces the squares released before it, from its configured placement to just short of its
     strip-cord connectors, and measure clearance and batten moment at each fold location."""
     groups = tuple(tuple(sorted(g)) for g in groups)
     if not 1 <= hairpin_set <= len(groups):
         raise ValueError(f"hairpin_set must be in 1..{len(groups)}, got {hairpin_set}")
     held = groups[hairpin_set - 1][:1]
-    start = min(unbent_fraction(module.squares[k - 1], module) for k in held)
-    fractions = np.linspace(start, connector_fraction(module, held), points)
+    fractions = np.linspace(fold_fraction(module.squares[held[0] - 1]), connector_fraction(module, held), points)
     margin, ratio = np.empty(points), np.empty((points, module.n))
     others_ok = np.empty(points, dtype=bool)
     for f, fraction in enumerate(fractions):

@@ -37,6 +37,7 @@
       # Squares one release may free at once; more is an uncontrolled deployment.
       max_squares_per_release: 2
       batten_moment_safety_factor: 1.5
+      hairpin_placement_tolerance_m: 0.003
       # The sequence file it writes.
       sequence_id: sspp-1p7m-3sq
       uncoil_rate_rad_s: 0.5
