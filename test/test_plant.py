@@ -1,4 +1,6 @@
-"""The mock plant's own truth: its timing, per-arm spread and sensor bias, apart from the predictor's."""
+"""The mock plant's own truth: its timing, per-arm spread, sensor bias and geometry, apart from the
+predictor's; a geometry that jams stops its release where it does and finishes with the next."""
+import dataclasses
 import re
 import sys
 
@@ -8,16 +10,24 @@ import pytest
 from lifecycle_harness import bring_up, transition
 from deploy_ros.dynamics.properties import PROPERTY_RANGES, PROTOTYPE, draw_properties
 from deploy_ros.dynamics.timing import dynamics_timing
+from deploy_ros.kinematics.clearance import contact_progress, square_pair_margins
 from deploy_ros.kinematics.structure_file import load_structure
-from deploy_ros.mock.structure import PlantSpec, StructureSimulator
-from deploy_ros.model.structure import ARMS, CHANNELS, SENSOR_BIAS_SPEC
-from deploy_ros.prediction.timeline import DeploymentTimeline
+from deploy_ros.mock.structure import INCOMPLETE_PROGRESS, Plant, PlantSpec, StructureFaults, StructureSimulator
+from deploy_ros.model.messages import DivergenceLevel
+from deploy_ros.model.structure import ARMS, CHANNELS, DEPLOYED, SENSOR_BIAS_SPEC, ReleaseEnvelope
+from deploy_ros.monitoring.alignment import ExpectedPoint
+from deploy_ros.monitoring.monitor import DivergenceMonitor
+from deploy_ros.prediction.envelope import EnvelopeModel
+from deploy_ros.prediction.path import AdmissiblePaths
+from deploy_ros.prediction.timeline import DeploymentTimeline, NominalTiming, sample_from_progress
 from deploy_ros.sequencing.sequence import load_sequence
 
 MODULE, _ = load_structure()
+JAMMING, _ = load_structure("config/plant_1p7m_jams_release1.yaml")
 SEQUENCE = load_sequence("config/sequence_default.yaml")
 TIMELINE = DeploymentTimeline(MODULE, SEQUENCE.steps, 2.0)
 SCHEME = TIMELINE.scheme
+SIZE = CHANNELS.index("deployed_size")
 
 
 @pytest.fixture(scope="module")
@@ -134,6 +144,106 @@ def test_a_plant_drawn_for_another_module_is_refused():
     plant = PlantSpec().draw(MODULE, three_releases, np.random.default_rng())
     with pytest.raises(ValueError, match="does not fit"):
         StructureSimulator(TIMELINE, SEQUENCE.actuator_sets, plant)
+
+
+def jamming(timing="nominal", faults=None, bias=None):
+    """A simulator of the jamming structure, arms alike, noise-free sensors (bias: none unless given)."""
+    plant = PlantSpec(timing=timing, arm_spread=0.0, bias_fraction=0.0).draw(JAMMING, SCHEME, np.random.default_rng(2))
+    if bias is not None:
+        plant = dataclasses.replace(plant, bias=bias)
+    return StructureSimulator(TIMELINE, SEQUENCE.actuator_sets, plant, noise_fold_deg=0.0, noise_size=0.0,
+                              faults=faults)
+
+
+def release(sim, set_id, at_s):
+    for actuator in SEQUENCE.actuator_sets[set_id]:
+        sim.on_released(actuator, at_s)
+
+
+def least_clearance(sim, times) -> float:
+    """The least clearance margin (m) between any two squares on any arm along the plant's motion."""
+    return min(float(square_pair_margins(sim.plant.module, sim.true_sample(t, 1).points)[0].min()) for t in times)
+
+
+@pytest.mark.parametrize("timing", ["nominal", "dynamics"])
+def test_a_release_stops_where_the_plants_own_geometry_jams(timing):
+    sim = jamming(timing)
+    contact = contact_progress(JAMMING, SCHEME, 0)
+    assert contact is not None and 0.8 < contact < 0.95 and contact_progress(MODULE, SCHEME, 0) is None
+    assert sim.stops.tolist() == [contact, 1.0]
+    release(sim, "set1", 0.0)
+    times = np.linspace(0.0, 8.0, 81)
+    _, full = sim.fold_progress(times)
+    assert np.all(np.diff(full[:, :, 0], axis=0) >= 0) and np.all(full[:, :, 1:] == 0)
+    assert full[:, :, 0].max() <= contact and full[-1, :, 0] == pytest.approx(contact, abs=1e-9)  # there, and stays
+    assert np.all(sim.true_sample(8.0, 1).phases[:, 0] != DEPLOYED)
+    assert least_clearance(sim, times) >= -1e-9  # up to square 2's wall, never into it
+
+
+def test_a_jammed_release_completes_with_the_next_one_along_a_clear_path():
+    sim = jamming()
+    contact = sim.stops[0]
+    release(sim, "set1", 0.0)
+    release(sim, "set2", 3.0)
+    times = np.linspace(0.0, 6.0, 121)
+    _, full = sim.fold_progress(times)
+    second = full[:, :, 1]  # squares 2 and 3 open on their own drive
+    np.testing.assert_allclose(full[times >= 3.0, :, 0], contact + (1 - contact) * second[times >= 3.0])
+    assert np.all(sim.true_sample(6.0, 2).phases == DEPLOYED)
+    assert least_clearance(sim, times) >= -1e-9  # the geometry lets square 1 finish beside square 2
+
+
+def test_the_fault_and_the_geometry_stop_a_release_the_same_way():
+    fault = StructureFaults(inner_square_incomplete=True)
+    model = StructureSimulator(TIMELINE, SEQUENCE.actuator_sets, Plant.as_predicted(TIMELINE), noise_fold_deg=0.0,
+                               noise_size=0.0, faults=fault)
+    jam = jamming(faults=dataclasses.replace(fault))
+    times = np.linspace(0.0, 6.0, 121)
+    for sim in (model, jam):
+        release(sim, "set1", 0.0)
+        release(sim, "set2", 3.0)
+        _, full = sim.fold_progress(times)
+        later = times >= 3.0
+        assert full[~later, :, 0].max() == pytest.approx(INCOMPLETE_PROGRESS)  # the earlier stop holds
+        freed = INCOMPLETE_PROGRESS + (1 - INCOMPLETE_PROGRESS) * full[later, :, 1]
+        np.testing.assert_allclose(full[later, :, 0], freed)  # then with set 2, as the geometry's jam
+    jam.faults.inner_square_incomplete = False  # the obstruction cleared: the geometry still stops it
+    assert jam.fold_progress(2.9)[1][:, 0] == pytest.approx(jam.stops[0])
+
+
+def test_measurements_come_from_the_plants_own_geometry():
+    sim = jamming()
+    star = sim.true_sample(0.0, 0)
+    progress = sim.fold_progress(0.0)
+    np.testing.assert_array_equal(star.points, sample_from_progress(JAMMING, 0.0, 0, *progress).points)
+    difference = star.values - TIMELINE.sample(0.0, 0, *progress).values
+    assert not np.delete(difference, [SIZE], axis=0).any() and not difference[SIZE][:, [0, 2]].any()
+    assert 0 < -difference[SIZE, :, 1].max() <= 0.6 * SENSOR_BIAS_SPEC[SIZE]  # square 2 a little smaller
+
+
+def test_the_monitor_passes_the_jamming_star_and_flags_square_1_where_it_stops():
+    """In process: the flight side's monitor (the model's paths and prediction) on the jamming
+    structure, its sensors at their noise spec and biased to the spec's edge where that adds to
+    the geometry's difference, 12 s in the star (the default uncoil's length), then release 1."""
+    bias = np.zeros((len(CHANNELS), ARMS, MODULE.n))
+    bias[SIZE, :, 1] = -SENSOR_BIAS_SPEC[SIZE]
+    sim = StructureSimulator(TIMELINE, SEQUENCE.actuator_sets, jamming(bias=bias).plant, seed=4)
+    monitor = DivergenceMonitor(AdmissiblePaths(TIMELINE))
+    released_at = 12.0
+    envelope = EnvelopeModel(NominalTiming(2.0), len(SCHEME)).envelope(0, np.full(ARMS, released_at))
+    release(sim, "set1", released_at)
+    verdicts = []
+    for t in np.arange(1, 1000) * 0.02:
+        step = int(t >= released_at)
+        monitor.add_expected(ExpectedPoint(t, step, 0.0, envelope if step else ReleaseEnvelope.none()), now=t)
+        monitor.add_measured(sim.sample(t, step), now=t)
+        verdicts.append((t, monitor.verdict(t)))
+    stopped_at = min(t for t, _ in verdicts if sim.fold_progress(t)[1][:, 0].min() >= sim.stops[0] - 1e-9)
+    assert {v.level for t, v in verdicts if t < stopped_at} == {DivergenceLevel.OK}  # star, uncoil, release
+    alarms = [(t, v) for t, v in verdicts if v.level in (DivergenceLevel.WARN, DivergenceLevel.FATAL)]
+    assert alarms and alarms[-1][1].level == DivergenceLevel.FATAL
+    flagged = {(c.arm, c.square) for _, v in alarms for c in v.channels if c.level != DivergenceLevel.OK}
+    assert flagged == {(arm, 1) for arm in range(ARMS)}, flagged
 
 
 NODE = [sys.executable, "-m", "deploy_ros.nodes.structure_simulator", "--ros-args"]

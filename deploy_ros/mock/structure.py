@@ -4,9 +4,11 @@ The simulated structure has its own truth (Plant), independent of the predictor'
 each arm deploys on its own once its hairpin of a set is released, along the plant's own
 timing (PlantTiming: a nominal smoothstep or the reduced-order dynamics of its own material
 properties, stretched per arm), and its sensors carry a constant bias within spec besides
-Gaussian noise. PlantSpec describes how simulated structures vary and draws one. Injectable
-faults (see StructureFaults) reproduce what the paper's FE model and tests found, and sensor
-failures.
+Gaussian noise. Its geometry is its own too (Plant.module, the as-built structure; the model's
+by default): measurements come from it, and a release stops where that geometry jams (the
+clearance's contact_progress). PlantSpec describes how simulated structures vary and draws one.
+Injectable faults (see StructureFaults) reproduce what the paper's FE model and tests found, and
+sensor failures.
 """
 from __future__ import annotations
 
@@ -18,11 +20,38 @@ import numpy as np
 
 from ..model.structure import ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, StructureSample
 from ..dynamics.properties import PROPERTY_RANGES, PROTOTYPE, PrototypeProperties, draw_properties
+from ..kinematics.clearance import contact_progress
 from ..kinematics.module import Module
-from ..prediction.timeline import TIMINGS, DeploymentTimeline, NominalTiming
+from ..prediction.timeline import TIMINGS, DeploymentTimeline, NominalTiming, sample_from_progress
 
 INCOMPLETE_PROGRESS = 0.8
 """Where the inner square stalls in its own step under the flange-interference fault."""
+
+
+def release_stops(module: Module, scheme) -> np.ndarray:
+    """Where each release of `scheme` stops against `module`'s own geometry (releases,): the
+    progress at which two of its squares, one of them released, meet (contact_progress); 1 where
+    the release's path stays clear."""
+    stops = [contact_progress(module, scheme, step) for step in range(len(scheme))]
+    return np.array([1.0 if stop is None else stop for stop in stops])
+
+
+def stalled_progress(progress: np.ndarray, stops: np.ndarray) -> np.ndarray:
+    """Progress (..., releases, arms) of releases stopped at `stops` (releases,; 1 = not stopped).
+
+    A release runs on its own drive up to its stop and the rest of the way with the next release,
+    which frees it: min(p_j, stop_j) + (1 - stop_j) x the next release's own (stalled) progress;
+    the last release stays where it stopped. Where square 1 jams against square 2's folded wall
+    (config/plant_1p7m_jams_release1.yaml) the geometry allows this: along release 2 their
+    clearance rises from 0 at the contact to the flat gap's 1.3 mm, while square 1 flat at once
+    would penetrate 2.6 mm until square 2 is 47 % open (test_plant.py checks the clearance along
+    the plant's own motion)."""
+    stopped = np.array(progress, dtype=float)
+    freed = 0.0
+    for j in reversed(range(stopped.shape[-2])):
+        stopped[..., j, :] = np.minimum(stopped[..., j, :], stops[j]) + (1 - stops[j]) * freed
+        freed = stopped[..., j, :]
+    return stopped
 
 
 @dataclass
@@ -30,7 +59,8 @@ class StructureFaults:
     """Faults, changeable at run time.
 
     inner_square_incomplete: the first released squares stop at INCOMPLETE_PROGRESS of their step
-    and finish only when the next set releases (the paper's FE result and first experiments).
+    (or where the plant's own geometry stops them, if earlier) and finish only when the next set
+    releases (the paper's FE result and first experiments), an obstruction of unknown cause.
     lagging_arm / lag_s: that arm starts every release lag_s late (-1: none).
     stuck_hairpin: that actuator reports released but its arm's squares do not move.
     snag_arm / snag_at_s: from time snag_at_s on, that arm's squares stay where they are, caught
@@ -91,24 +121,28 @@ class PlantTiming:
 @dataclass(frozen=True)
 class Plant:
     """One simulated structure: its timing, the constant bias of its sensors (channels, arms,
-    squares; channel units) and the material properties its dynamics came from (None: nominal)."""
+    squares; channel units), its as-built geometry and the material properties its dynamics
+    came from (None: nominal)."""
 
     timing: PlantTiming
     bias: np.ndarray
+    module: Module
     properties: PrototypeProperties | None = None
 
     def __post_init__(self):
         bias = np.array(self.bias, dtype=float)
         if bias.ndim != 3 or bias.shape[:2] != (len(CHANNELS), ARMS) or not np.all(np.isfinite(bias)):
             raise ValueError(f"bias must be finite, shaped ({len(CHANNELS)}, {ARMS}, squares), got {bias.shape}")
+        if bias.shape[2] != self.module.n:
+            raise ValueError(f"bias has {bias.shape[2]} squares, the plant's module {self.module.n}")
         bias.flags.writeable = False  # constant over a run
         object.__setattr__(self, "bias", bias)
 
     @classmethod
     def as_predicted(cls, timeline: DeploymentTimeline) -> "Plant":
-        """The structure `timeline` predicts: its timing on every arm, unbiased sensors."""
+        """The structure `timeline` predicts: its geometry, its timing on every arm, unbiased sensors."""
         return cls(PlantTiming(timeline.timing, np.ones((len(timeline.scheme), ARMS))),
-                   np.zeros((len(CHANNELS), ARMS, timeline.module.n)))
+                   np.zeros((len(CHANNELS), ARMS, timeline.module.n)), timeline.module)
 
     def describe(self) -> str:
         """One line for a log: per release each arm's duration, the largest bias per channel as a
@@ -156,9 +190,10 @@ class PlantSpec:
 
     def draw(self, module: Module, scheme, rng: np.random.Generator,
              library: tuple[tuple[PrototypeProperties, object], ...] = ()) -> Plant:
-        """One structure of `module` released along `scheme`. With timing "dynamics" its
-        properties and their timing come from `library` (see dynamics_library) when given, else
-        they are drawn and integrated (deploy_ros.dynamics.timing.dynamics_timing)."""
+        """One structure of geometry `module` (its as-built one) released along `scheme`. With
+        timing "dynamics" its properties and their timing come from `library` (see
+        dynamics_library) when given, else they are drawn and integrated on `module`
+        (deploy_ros.dynamics.timing.dynamics_timing)."""
         properties = None
         if self.timing == "nominal":
             base = NominalTiming(self.release_duration_s)
@@ -168,7 +203,7 @@ class PlantSpec:
             properties, base = self._draw_dynamics(module, scheme, rng)
         scale = 1 + rng.uniform(-self.arm_spread, self.arm_spread, (len(scheme), ARMS))
         within_spec = rng.uniform(-1, 1, (len(CHANNELS), ARMS, module.n)) * SENSOR_BIAS_SPEC[:, None, None]
-        return Plant(PlantTiming(base, scale), self.bias_fraction * within_spec, properties)
+        return Plant(PlantTiming(base, scale), self.bias_fraction * within_spec, module, properties)
 
     def dynamics_library(self, module: Module, scheme, size: int, seed: int = 0):
         """`size` (properties, timing profile) pairs drawn and integrated once, for draw() to
@@ -190,14 +225,16 @@ class StructureSimulator:
                  noise_fold_deg: float = float(SENSOR_NOISE_SPEC[0]),
                  noise_size: float = float(SENSOR_NOISE_SPEC[CHANNELS.index("deployed_size")]),
                  seed=0, faults: StructureFaults | None = None):
-        """`timeline`: the module and the sequence's release steps (its timing is the predictor's, not
-        used here); `actuator_sets`: set id -> actuator ids in arm order (the sequence's
-        `actuators`); `plant`: how this structure moves and its sensors' bias; `seed`: of the
-        sensor noise (anything numpy.random.default_rng takes)."""
-        if plant.timing.arm_scale.shape[0] != len(timeline.scheme) or plant.bias.shape[2] != timeline.module.n:
+        """`timeline`: the sequence's release steps on the model's module (its timing is the
+        predictor's, not used here); `actuator_sets`: set id -> actuator ids in arm order (the
+        sequence's `actuators`); `plant`: this structure's geometry, how it moves and its sensors'
+        bias; `seed`: of the sensor noise (anything numpy.random.default_rng takes)."""
+        if plant.timing.arm_scale.shape[0] != len(timeline.scheme) or plant.module.n != timeline.module.n:
             raise ValueError("the plant does not fit the timeline: drawn for another module or scheme")
         self.timeline = timeline
         self.plant = plant
+        self.stops = release_stops(plant.module, timeline.scheme)
+        """Where each release stops against the plant's own geometry (1: it does not)."""
         self.faults = faults or StructureFaults()
         self.noise = np.array([noise_fold_deg, noise_fold_deg, noise_fold_deg, noise_size])
         if np.any(~np.isfinite(self.noise) | (self.noise < 0)):
@@ -238,26 +275,29 @@ class StructureSimulator:
                             axis=-2)
         return np.where(np.isnan(start), 0.0, progress)
 
+    def _stops(self) -> np.ndarray:
+        """Where each release stops: against the plant's geometry, or the fault's obstruction."""
+        stops = self.stops.copy()
+        if self.faults.inner_square_incomplete:
+            stops[0] = min(stops[0], INCOMPLETE_PROGRESS)
+        return stops
+
     def fold_progress(self, t) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free (partial, full) fold progress, shaped np.shape(t) + (arms, squares), at
         time(s) t: one call covers a whole time series."""
-        progress = self._release_progress(t)
+        progress = stalled_progress(self._release_progress(t), self._stops())
         shape = np.shape(t) + (ARMS, self.timeline.module.n)
         partial, full = np.zeros(shape), np.zeros(shape)
         for j, release in enumerate(self.timeline.scheme):
-            p = progress[..., j, :]
-            if self.faults.inner_square_incomplete and j == 0:
-                later = progress[..., 1, :] if len(self.timeline.scheme) > 1 else 0.0
-                p = np.minimum(p, INCOMPLETE_PROGRESS) + (1 - INCOMPLETE_PROGRESS) * later * (p >= 1)
             for sq in release.full:
-                full[..., sq - 1] = p
+                full[..., sq - 1] = progress[..., j, :]
             for sq in release.partial:
-                partial[..., sq - 1] = p
+                partial[..., sq - 1] = progress[..., j, :]
         return partial, full
 
     def true_sample(self, t: float, step_index: int) -> StructureSample:
-        """The noise-free configuration at time t."""
-        return self.timeline.sample(t, step_index, *self.fold_progress(t))
+        """The noise-free configuration of the plant's own geometry at time t."""
+        return sample_from_progress(self.plant.module, t, step_index, *self.fold_progress(t))
 
     def sample(self, t: float, step_index: int) -> StructureSample | None:
         """What the sensors report at time t (truth + bias + noise), or None while they drop out."""
