@@ -123,6 +123,8 @@ structure_simulator:
     sequence_file: sequence_default.yaml
     rate_hz: 50.0
     # the simulated structure's own truth, independent of the predictor's parameters:
+    plant_structure_file: ""  # its geometry as built ("" = launcher.structure_file's); e.g.
+                              # plant_1p7m_jams_release1.yaml: release 1 jams, set 2 must not fire
     release_duration_s: 2.0   # each release's duration along smoothstep (timing nominal)
     timing: nominal           # nominal | dynamics (properties drawn within PROPERTY_RANGES)
     arm_spread: 0.02          # each arm's release duration within +-2 % of its set's

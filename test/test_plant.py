@@ -3,6 +3,7 @@ predictor's; a geometry that jams stops its release where it does and finishes w
 import dataclasses
 import re
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -247,10 +248,15 @@ def test_the_monitor_passes_the_jamming_star_and_flags_square_1_where_it_stops()
 
 
 NODE = [sys.executable, "-m", "deploy_ros.nodes.structure_simulator", "--ros-args"]
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "test" / "data"
 
 
 @pytest.mark.parametrize("value, reason", [("arm_spread:=0.6", "arm_spread = 0.6 must be within [0, 0.5)"),
-                                           ("bias_fraction:=.nan", "bias_fraction = nan must be within [0, 1]")])
+                                           ("bias_fraction:=.nan", "bias_fraction = nan must be within [0, 1]"),
+                                           (f"plant_structure_file:={DATA / 'contiguous_1p7m.yaml'}",
+                                            f"plant_structure_file {DATA / 'contiguous_1p7m.yaml'}: squares 1 and 2 "
+                                            "overlap by 28.7 mm when flat")])
 def test_the_node_refuses_a_bad_plant_at_configure(spawn, ros_node, value, reason):
     node = spawn(NODE + ["-p", value], name="bad_plant")
     assert not transition(ros_node, "structure_simulator", "configure")
@@ -258,7 +264,10 @@ def test_the_node_refuses_a_bad_plant_at_configure(spawn, ros_node, value, reaso
 
 
 def test_the_node_logs_the_plant_it_simulates(spawn, ros_node):
-    node = spawn(NODE + ["-p", "release_duration_s:=2.3", "-p", "bias_fraction:=0.2"], name="plant")
+    jams = ROOT / "config" / "plant_1p7m_jams_release1.yaml"
+    node = spawn(NODE + ["-p", "release_duration_s:=2.3", "-p", "bias_fraction:=0.2", "-p",
+                         f"plant_structure_file:={jams}"], name="plant")
     bring_up(ros_node, "structure_simulator")
     line = node.wait_for_output(r"simulated structure \(nominal\): .*", timeout=30).group(0)
     assert "release 0: 2.2" in line or "release 0: 2.3" in line
+    assert line.endswith(f"geometry {jams}; release 0 stops at 0.890 against it"), line

@@ -8,6 +8,8 @@ import numpy as np
 from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfiguration
 from rcl_interfaces.msg import SetParametersResult
 
+from deploy_ros.kinematics.strip import GeometryError
+from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.mock.structure import PlantSpec, StructureFaults, StructureSimulator
 from deploy_ros.model import topics
 from deploy_ros.nodes import translate
@@ -50,9 +52,12 @@ class StructureSimulatorNode(ManagedNode):
         parameter refused (an unknown actuator, another sequence, a bad stamp or value).
     Parameters: rate_hz (float, 50.0); noise_fold_deg (float, 0.2); noise_size (float, 0.002);
         seed (int, 0: draws the simulated structure and its sensor noise); sequence_file
-        (string) and structure.<name> (the geometry and sequence, as the predictor's);
+        (string) and structure.<name> (the model's geometry and the sequence, as the predictor's);
         the simulated structure's own truth, independent of the predictor's parameters of the
-        same names (deploy_ros.mock.structure.PlantSpec): release_duration_s (float, 2.0);
+        same names: plant_structure_file (string, "": the model's structure.<name>; else a
+        structure file whose geometry is the simulated one's, as built, measured and stopping
+        where it jams; a file that cannot lie flat fails configure), and
+        (deploy_ros.mock.structure.PlantSpec) release_duration_s (float, 2.0);
         timing (string, "nominal" | "dynamics": smoothstep over release_duration_s, or the
         reduced-order dynamics of material properties drawn within PROPERTY_RANGES);
         arm_spread (float, 0.02: each arm's release duration within ±that fraction of its
@@ -74,6 +79,7 @@ class StructureSimulatorNode(ManagedNode):
         self._time = NodeClock(self)
         declare(self, "rate_hz", 50.0, "measured configuration rate, Hz (up to 1000)")
         declare_structure(self)
+        declare(self, "plant_structure_file", "", "the simulated structure's own geometry (\"\": the model's)")
         for name, text in PLANT_PARAMETERS.items():
             declare(self, name, getattr(PlantSpec, name), text)
         for name, (_, default) in FAULT_PARAMETERS.items():
@@ -88,15 +94,23 @@ class StructureSimulatorNode(ManagedNode):
         if not (math.isfinite(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
         module, sequence = read_structure(self)
+        plant_file = value(self, "plant_structure_file")
+        try:
+            as_built = load_structure(plant_file)[0] if plant_file else module
+        except GeometryError as error:
+            raise GeometryError(f"plant_structure_file {plant_file}: {error}") from None
         spec = PlantSpec(**{name: value(self, name) for name in PLANT_PARAMETERS})
         faults = StructureFaults(**{field: value(self, name) for name, (field, _) in FAULT_PARAMETERS.items()})
         timeline = DeploymentTimeline(module, sequence.steps, spec.release_duration_s)  # geometry and steps only
         plant_seed, noise_seed = np.random.SeedSequence(value(self, "seed")).spawn(2)
-        plant = spec.draw(module, timeline.scheme, np.random.default_rng(plant_seed))
-        self.get_logger().info(f"simulated structure ({spec.timing}): {plant.describe()}")
+        plant = spec.draw(as_built, timeline.scheme, np.random.default_rng(plant_seed))
         self.sim = StructureSimulator(
             timeline, sequence.actuator_sets, plant, noise_fold_deg=value(self, "noise_fold_deg"),
             noise_size=value(self, "noise_size"), seed=noise_seed, faults=faults)
+        stops = "".join(f"; release {j} stops at {stop:.3f} against it" for j, stop in enumerate(self.sim.stops)
+                        if stop < 1)
+        self.get_logger().info(f"simulated structure ({spec.timing}): {plant.describe()}; "
+                               f"geometry {plant_file or 'the model'}{stops}")
         self._actuator_sets = sequence.actuator_sets
         self._step_index = 0
         self._releases = ReleaseInstants(sequence.actuator_sets)
