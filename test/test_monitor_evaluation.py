@@ -28,7 +28,7 @@ def runs_of(class_name, count, fault):
     return runs, cases
 
 
-@pytest.mark.parametrize("fault", [None, "stuck_hairpin", "snag"])
+@pytest.mark.parametrize("fault", [None, "stuck_hairpin", "snag", "geometry_jam"])
 def test_batch_evaluation_agrees_with_the_divergence_monitor(fault):
     runs, cases = runs_of("nominal x0.5-2", 3, fault)
     row = 0
@@ -61,7 +61,7 @@ def test_batch_evaluation_agrees_with_the_divergence_monitor(fault):
 def test_fault_onsets_are_where_the_plant_departs_from_healthy():
     runs, healthy = runs_of("nominal x0.5-2", 1, None)
     t = np.arange(-0.5, 6.0, 0.01)
-    for fault in ("stuck_hairpin", "inner_square_incomplete", "lagging_arm", "coil_jam", "snag"):
+    for fault in ("stuck_hairpin", "inner_square_incomplete", "lagging_arm", "coil_jam", "snag", "geometry_jam"):
         _, (case,) = runs_of("nominal x0.5-2", 1, fault)
         departed = np.abs(true_progress(runs[0], case, case.row, t)
                           - true_progress(runs[0], healthy[0], case.row, t)).max(axis=1) > 1e-9
@@ -110,3 +110,18 @@ def test_evaluate_monitor_refuses_bad_arguments(capsys):
         evaluate([Setting("a"), Setting("a")], runs=1)
     with pytest.raises(ValueError, match="plant classes"):
         evaluate([DEFAULT], runs=1, classes=["rigid"])
+
+
+def test_the_jamming_structure_is_measured_on_its_own_geometry():
+    runs, jammed = runs_of("nominal x1", 2, "geometry_jam")
+    _, healthy = runs_of("nominal x1", 2, None)
+    steps = [simulate_step(DEPLOYMENT, [DEFAULT], runs, cases, 0, "nominal", np.random.default_rng(5))
+             for cases in (jammed, healthy)]
+    star = [step.measured(0) for step in steps]  # before the release: the same bias and noise draws
+    geometry = DEPLOYMENT.jamming_paths.step(1).values[0] - DEPLOYMENT.paths.step(1).values[0]
+    np.testing.assert_allclose(star[0] - star[1], np.broadcast_to(geometry[None, :, None, :], star[0].shape),
+                               atol=1e-12)
+    assert abs(geometry[-1, 1]) > 1e-3 and not geometry[:, [0, 2]].any()  # square 2's size only
+    assert all(case.stall_progress == DEPLOYMENT.jamming_stops[0] < 1 for case in jammed)
+    with pytest.raises(ValueError, match="apart"):
+        simulate_step(DEPLOYMENT, [DEFAULT], runs, [jammed[0], healthy[1]], 0, "nominal", np.random.default_rng(5))

@@ -9,7 +9,8 @@ of the envelope's latest latch and the plant's; the predictor contributes what t
 of it, the step and its release envelope, learning from the first release as the predictor node
 does. The monitor's cores judge a batch of runs per sample: the projection and the shape
 detectors once (ShapeJudge), the progress tests per setting (ProgressJudge).
-docs/monitor.md describes the plant classes and the fault models.
+docs/monitor.md describes the plant classes and the fault models; one of them, geometry_jam, is
+a structure of another geometry than the model's (JAMMING_STRUCTURE), measured on its own.
 """
 from __future__ import annotations
 
@@ -22,7 +23,8 @@ from typing import Sequence
 import numpy as np
 
 from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, load_structure
-from deploy_ros.mock.structure import INCOMPLETE_PROGRESS, Plant, PlantSpec
+from deploy_ros.mock.structure import INCOMPLETE_PROGRESS, Plant, PlantSpec, release_stops, stalled_progress
+from deploy_ros.model.files import config_path
 from deploy_ros.model.messages import DivergenceLevel
 from deploy_ros.model.structure import ARMS, LATCHED_PROGRESS, SENSOR_NOISE_SPEC
 from deploy_ros.model.validation import require_finite_fields
@@ -35,8 +37,12 @@ from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
 _WARN = int(DivergenceLevel.WARN)
 
-FAULTS = ("stuck_hairpin", "inner_square_incomplete", "lagging_arm", "dropout", "coil_jam", "snag", "set_stuck")
+FAULTS = ("stuck_hairpin", "inner_square_incomplete", "lagging_arm", "dropout", "coil_jam", "snag", "set_stuck",
+          "geometry_jam")
 """Fault classes, each simulated at random onsets (see fault_case)."""
+
+JAMMING_STRUCTURE = config_path("plant_1p7m_jams_release1.yaml")
+"""The as-built structure of the geometry_jam fault: release 1 stops against its own geometry."""
 
 NOMINAL_LATCH_FRACTION = 0.5 - math.sin(math.asin(1 - 2 * LATCHED_PROGRESS) / 3)
 """Fraction of a smoothstep release's duration at which it reaches LATCHED_PROGRESS."""
@@ -115,12 +121,12 @@ class Setting:
 
 class Deployment:
     """The structure, the sequence, the admissible paths, both predictor timings and the library
-    of dynamics plants: what every run shares."""
+    of dynamics plants: what every run shares; and the jamming structure's paths and stops."""
 
     def __init__(self, scenario: Scenario = Scenario(), structure_file: Path = DEFAULT_STRUCTURE,
-                 sequence_file: Path = DEFAULT_SEQUENCE):
+                 sequence_file: Path = DEFAULT_SEQUENCE, jamming_file: Path = JAMMING_STRUCTURE):
         self.scenario = scenario
-        self.files = (Path(structure_file), Path(sequence_file))
+        self.files = (Path(structure_file), Path(sequence_file), Path(jamming_file))
         module, _ = load_structure(structure_file)
         self.sequence = load_validated(sequence_file)
         nominal = DeploymentTimeline(module, self.sequence.steps, scenario.release_duration_s)
@@ -128,6 +134,9 @@ class Deployment:
         self.timeline = nominal
         self.paths = AdmissiblePaths(nominal)
         self.release_steps = sorted(nominal.release_of_step)
+        jamming, _ = load_structure(jamming_file)
+        self.jamming_paths = AdmissiblePaths(DeploymentTimeline(jamming, nominal.steps, nominal.release_duration_s))
+        self.jamming_stops = release_stops(jamming, nominal.scheme)
         self._library = None
 
     @property
@@ -205,6 +214,13 @@ def reach_time_s(plant: Plant, row: int, arm: int, progress: float, resolution_s
     return float(grid[reached[0]]) if reached.size else float(horizon)
 
 
+RELEASE_1_STOPS = ("inner_square_incomplete", "geometry_jam")
+"""Faults that stop release 1 on every arm (mock.structure.stalled_progress): an obstruction at
+INCOMPLETE_PROGRESS, or the jamming structure's own contact. The dynamics plants' timing is the
+model's; release 1 moves square 1 alone, which the jamming structure has as the model, so up to
+its contact its release is the model's."""
+
+
 def fault_case(fault: str | None, deployment: Deployment, run: Run, rng: np.random.Generator) -> FaultCase:
     """A fault of class `fault` (None: healthy) at a random place; onset = when the plant first
     departs from its healthy behaviour (a stuck or lagging arm: its release)."""
@@ -219,9 +235,10 @@ def fault_case(fault: str | None, deployment: Deployment, run: Run, rng: np.rand
         return FaultCase(fault, row, arm, onset_s=run.release_s[row].min())
     if fault == "lagging_arm":
         return FaultCase(fault, 0, arm, lag_s=lag, onset_s=run.release_s[0, arm])
-    if fault == "inner_square_incomplete":
-        onset = min(run.release_s[0, a] + reach_time_s(run.plant, 0, a, INCOMPLETE_PROGRESS) for a in range(ARMS))
-        return FaultCase(fault, 0, arm, stall_progress=INCOMPLETE_PROGRESS, onset_s=onset)
+    if fault in RELEASE_1_STOPS:
+        stop = INCOMPLETE_PROGRESS if fault == "inner_square_incomplete" else float(deployment.jamming_stops[0])
+        onset = min(run.release_s[0, a] + reach_time_s(run.plant, 0, a, stop) for a in range(ARMS))
+        return FaultCase(fault, 0, arm, stall_progress=stop, onset_s=onset)
     if fault == "coil_jam":
         onset = min(run.release_s[row, a] + reach_time_s(run.plant, row, a, stall) for a in range(ARMS))
         return FaultCase(fault, row, arm, stall_progress=stall, onset_s=onset)
@@ -246,8 +263,8 @@ def true_progress(run: Run, case: FaultCase, row: int, t: np.ndarray) -> np.ndar
         tau[:, case.arm] = 0.0
     if case.fault == "set_stuck" and case.row == row:
         tau[:] = 0.0
-    if case.fault == "inner_square_incomplete" and row == 0:
-        tau = np.minimum(tau, INCOMPLETE_PROGRESS)
+    if case.fault in RELEASE_1_STOPS and row == 0:  # the release simulated alone: none frees it
+        tau = stalled_progress(tau[:, None, :], np.array([case.stall_progress]))[:, 0, :]
     return tau
 
 
@@ -307,7 +324,10 @@ def simulate_step(deployment: Deployment, settings: Sequence[Setting], runs: Seq
     bias = np.stack([run.plant.bias for run in runs])
     sigma = np.array([run.noise_fraction for run in runs])[:, None, None, None] * SENSOR_NOISE_SPEC[None, :, None, None]
     step_index = deployment.release_steps[row]
-    path = deployment.paths.step(step_index)
+    faults = {case.fault for case in cases}
+    if "geometry_jam" in faults and len(faults) > 1:
+        raise ValueError(f"the jamming structure's runs are simulated apart, got {sorted(faults, key=str)}")
+    path = (deployment.jamming_paths if "geometry_jam" in faults else deployment.paths).step(step_index)
 
     def measured(k: int) -> np.ndarray:
         return path.at(tau[k]) + bias + sigma * noise_rng.standard_normal(bias.shape)
