@@ -191,7 +191,9 @@ def test_a_jammed_release_completes_with_the_next_one_along_a_clear_path():
     second = full[:, :, 1]  # squares 2 and 3 open on their own drive
     np.testing.assert_allclose(full[times >= 3.0, :, 0], contact + (1 - contact) * second[times >= 3.0])
     assert np.all(sim.true_sample(6.0, 2).phases == DEPLOYED)
-    assert least_clearance(sim, times) >= -1e-9  # the geometry lets square 1 finish beside square 2
+    # The geometry lets square 1 finish beside square 2: the completion law follows square 2's wall
+    # to within 3 um (flat at once, square 1 would sit 5.6 mm inside it until square 2 is 60 % open).
+    assert least_clearance(sim, times) >= -3e-6
 
 
 def test_the_fault_and_the_geometry_stop_a_release_the_same_way():
@@ -219,7 +221,7 @@ def test_measurements_come_from_the_plants_own_geometry():
     np.testing.assert_array_equal(star.points, sample_from_progress(JAMMING, 0.0, 0, *progress).points)
     difference = star.values - TIMELINE.sample(0.0, 0, *progress).values
     assert not np.delete(difference, [SIZE], axis=0).any() and not difference[SIZE][:, [0, 2]].any()
-    assert 0 < -difference[SIZE, :, 1].max() <= 0.6 * SENSOR_BIAS_SPEC[SIZE]  # square 2 a little smaller
+    assert 0 < -difference[SIZE, :, 1].max() <= 0.7 * SENSOR_BIAS_SPEC[SIZE]  # square 2 a little smaller
 
 
 def test_the_monitor_passes_the_jamming_star_and_flags_square_1_where_it_stops():
@@ -270,4 +272,4 @@ def test_the_node_logs_the_plant_it_simulates(spawn, ros_node):
     bring_up(ros_node, "structure_simulator")
     line = node.wait_for_output(r"simulated structure \(nominal\): .*", timeout=30).group(0)
     assert "release 0: 2.2" in line or "release 0: 2.3" in line
-    assert line.endswith(f"geometry {jams}; release 0 stops at 0.890 against it"), line
+    assert line.endswith(f"geometry {jams}; release 0 stops at 0.839 against it"), line

@@ -43,9 +43,9 @@ def stalled_progress(progress: np.ndarray, stops: np.ndarray) -> np.ndarray:
     which frees it: min(p_j, stop_j) + (1 - stop_j) x the next release's own (stalled) progress;
     the last release stays where it stopped. Where square 1 jams against square 2's folded wall
     (config/plant_1p7m_jams_release1.yaml) the geometry allows this: along release 2 their
-    clearance rises from 0 at the contact to the flat gap's 1.3 mm, while square 1 flat at once
-    would penetrate 2.6 mm until square 2 is 47 % open (test_plant.py checks the clearance along
-    the plant's own motion)."""
+    clearance rises from 0 at the contact to the flat gap's 1.3 mm (never below -3 um on the way),
+    while square 1 flat at once would penetrate 5.6 mm until square 2 is 60 % open (test_plant.py
+    checks the clearance along the plant's own motion)."""
     stopped = np.array(progress, dtype=float)
     freed = 0.0
     for j in reversed(range(stopped.shape[-2])):
