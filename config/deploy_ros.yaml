@@ -126,6 +126,8 @@ structure_simulator:
     sequence_file: sequence_default.yaml
     rate_hz: 50.0
     # the simulated structure's own truth, independent of the predictor's parameters:
+    plant_structure_file: ""  # its geometry as built ("" = launcher.structure_file's); e.g.
+                              # plant_1p7m_jams_release1.yaml: release 1 jams, set 2 must not fire
     release_duration_s: 2.0   # each release's duration along smoothstep (timing nominal)
     timing: dynamics          # nominal | dynamics (properties drawn within PROPERTY_RANGES): a structure
                               # deploying in its own time, as the predictor's default levels expect

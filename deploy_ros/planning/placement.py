@@ -2,12 +2,14 @@
 that veto a placement, and the search that moves one hairpin set as the paper moved set 2.
 
 Placement: each square's fold as far from the strip centre as it goes with its whole arc on the
-L2 longeron (centre half an arc inside L2's tip; deploy_ros.kinematics.section), which keeps the
-deployment envelope and connector distances smallest without bending the diagonal batten. The
-hairpin sets it: a hairpin clamps the end panel on the diagonal plane over the last c_h of the L2
-longeron (its clamp length) and the fold forms at its inner edge, so a fold lies c_h inside the
-tip, below 1 of L2/2 for any real hairpin; the placement is the hairpin whose inner edge is half
-a fold arc inside the tip (c_h = 3.9 mm for the nominal section, within HAIRPIN_CLAMP_RANGE_M).
+L2 longeron wherever within the placement tolerance the hairpin ends up (centre half an arc plus
+the tolerance inside L2's tip; deploy_ros.kinematics.section), which keeps the deployment
+envelope and connector distances smallest without bending the diagonal batten. The hairpin
+sets it: a hairpin clamps the end panel on the diagonal plane from its inner edge outward over
+its clamp length c_h and the fold forms at that inner edge, so a hairpin whose clamp ends at the
+L2 tip puts the fold c_h inside it, below 1 of L2/2 (hairpin_fraction); the placement is the
+hairpin whose inner edge is half a fold arc plus the placement tolerance inside the tip (c_h =
+6.9 mm for the nominal section and tolerance, within HAIRPIN_CLAMP_RANGE_M).
 
 Moving a hairpin set outward buys clearance for the squares inside it and, once the folds' arcs
 reach the L2 tips, costs batten moment (placement_checks has both vetoes): the search charts that
@@ -40,21 +42,22 @@ HAIRPIN_CLAMP_RANGE_M = (2e-3, 8e-3)
 
 
 def hairpin_fraction(square: SquareLoop, clamp_length_m: float) -> float:
-    """The fold location (of L2/2) a hairpin of clamp length `clamp_length_m` gives: it clamps the
-    last clamp_length_m of the L2 longeron and the fold forms at its inner edge."""
+    """The fold location (of L2/2) of a hairpin of clamp length `clamp_length_m` whose clamp ends
+    at the L2 tip: the fold forms at its inner edge, clamp_length_m inside the tip."""
     return 1.0 - clamp_length_m / (square.geometry.L2 / 2)
 
 
-def unbent_fraction(square: SquareLoop, module: Module) -> float:
-    """The outermost fold location (of L2/2) that keeps the whole fold arc on the L2 longeron: the
-    hairpin whose inner edge is half a fold arc inside the tip."""
-    return hairpin_fraction(square, module.section.star_fold_arc_m / 2)
+def unbent_fraction(square: SquareLoop, module: Module, tolerance_m: float) -> float:
+    """The outermost fold location (of L2/2) that keeps the whole fold arc on the L2 longeron
+    with the hairpin up to `tolerance_m` further out: the hairpin whose inner edge is half a fold
+    arc and the tolerance inside the tip."""
+    return hairpin_fraction(square, module.section.star_fold_arc_m / 2 + tolerance_m)
 
 
-def unbent_placement(module: Module) -> Module:
+def unbent_placement(module: Module, tolerance_m: float) -> Module:
     """Every square's constrained fold as far out as it goes unbent (unbent_fraction)."""
-    return replace(module, squares=tuple(replace(sq, d_outer=unbent_fraction(sq, module) * sq.geometry.L2 / 2)
-                                         for sq in module.squares))
+    return replace(module, squares=tuple(
+        replace(sq, d_outer=unbent_fraction(sq, module, tolerance_m) * sq.geometry.L2 / 2) for sq in module.squares))
 
 
 def fold_fraction(square: SquareLoop) -> float:
@@ -149,14 +152,13 @@ def search_placement(module: Module, groups, limits: PlanningLimits, hairpin_set
                      properties: PrototypeProperties = PROTOTYPE, points: int = SEARCH_POINTS,
                      samples_per_step: int = SEARCH_SAMPLES_PER_STEP) -> PlacementSearch:
     """Move the hairpins of set `hairpin_set` (from 1) on its innermost square, the one whose folded
-    wall faces the squares released before it, from the unbent placement to just short of its
+    wall faces the squares released before it, from its configured placement to just short of its
     strip-cord connectors, and measure clearance and batten moment at each fold location."""
     groups = tuple(tuple(sorted(g)) for g in groups)
     if not 1 <= hairpin_set <= len(groups):
         raise ValueError(f"hairpin_set must be in 1..{len(groups)}, got {hairpin_set}")
     held = groups[hairpin_set - 1][:1]
-    start = min(unbent_fraction(module.squares[k - 1], module) for k in held)
-    fractions = np.linspace(start, connector_fraction(module, held), points)
+    fractions = np.linspace(fold_fraction(module.squares[held[0] - 1]), connector_fraction(module, held), points)
     margin, ratio = np.empty(points), np.empty((points, module.n))
     others_ok = np.empty(points, dtype=bool)
     for f, fraction in enumerate(fractions):
