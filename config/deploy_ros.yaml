@@ -131,6 +131,8 @@ structure_simulator:
     release_duration_s: 2.0   # each release's duration along smoothstep (timing nominal)
     timing: dynamics          # nominal | dynamics (properties drawn within PROPERTY_RANGES): a structure
                               # deploying in its own time, as the predictor's default levels expect
+    environment: flight       # flight | ground: where it deploys (timing dynamics)
+    level: ""                 # its dynamics' level; "": config/scenes.yaml's (reference in flight)
     arm_spread: 0.02          # each arm's release duration within +-2 % of its set's
     bias_fraction: 1.0        # constant sensor bias within +-this fraction of SENSOR_BIAS_SPEC
     noise_fold_deg: 0.2

@@ -10,10 +10,11 @@ import pytest
 from deploy_ros.model.structure import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS
 from deploy_ros.prediction.envelope import (
     EnvelopeModel, EnvelopeSettings, ReleaseObserver, ScaledTiming, crossing_time_s)
-from deploy_ros.prediction.timeline import NominalTiming
+from deploy_ros.dynamics.levels import level_timing
+from deploy_ros.kinematics.structure_file import load_structure
 from test_monitor_core import PATHS, SET1
 
-TIMING = NominalTiming(2.0)
+TIMING = level_timing("nominal-path", *load_structure(), release_duration_s=2.0)
 START_U = 0.5 - math.sin(math.asin(1 - 2 * STARTED_PROGRESS) / 3)  # smoothstep's time fraction at STARTED
 LATCH_U = 0.5 - math.sin(math.asin(1 - 2 * LATCHED_PROGRESS) / 3)
 

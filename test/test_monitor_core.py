@@ -17,7 +17,8 @@ from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig, Moni
 from deploy_ros.monitoring.progress import ProgressLimits
 from deploy_ros.prediction.envelope import EnvelopeModel
 from deploy_ros.prediction.path import AdmissiblePaths
-from deploy_ros.prediction.timeline import DeploymentTimeline, smoothstep
+from deploy_ros.dynamics.levels import smoothstep
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
 OK, WARN, FATAL, STALE = DivergenceLevel.OK, DivergenceLevel.WARN, DivergenceLevel.FATAL, DivergenceLevel.STALE

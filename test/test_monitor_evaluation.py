@@ -34,11 +34,11 @@ def test_batch_evaluation_agrees_with_the_divergence_monitor(fault):
     row = 0
     members = [k for k, case in enumerate(cases) if fault is None or case.row == row] or [0]
     runs, cases = [runs[k] for k in members], [cases[k] for k in members]
-    batch = _judge_step(DEPLOYMENT, [DEFAULT], simulate_step(DEPLOYMENT, [DEFAULT], runs, cases, row, "nominal",
+    batch = _judge_step(DEPLOYMENT, [DEFAULT], simulate_step(DEPLOYMENT, [DEFAULT], runs, cases, row, "nominal-path",
                                                               np.random.default_rng(5)))["default"][0]
-    step = simulate_step(DEPLOYMENT, [DEFAULT], runs, cases, row, "nominal", np.random.default_rng(5))
+    step = simulate_step(DEPLOYMENT, [DEFAULT], runs, cases, row, "nominal-path", np.random.default_rng(5))
     monitors = [DivergenceMonitor(DEPLOYMENT.paths) for _ in runs]
-    envelopes = [EnvelopeModel(DEPLOYMENT.predictors["nominal"], 2).envelope(row, run.release_s[row]) for run in runs]
+    envelopes = [EnvelopeModel(DEPLOYMENT.predictors["nominal-path"], 2).envelope(row, run.release_s[row]) for run in runs]
     first = np.full(len(runs), np.nan)
     for k, now in enumerate(step.t):
         measured = step.measured(k)
@@ -72,7 +72,7 @@ def test_fault_onsets_are_where_the_plant_departs_from_healthy():
 @pytest.mark.parametrize("class_name", list(PLANT_CLASSES))
 def test_every_plant_class_latches_before_the_envelope_says_it_must(class_name):
     runs, _ = runs_of(class_name, 20, None)
-    predictor = PLANT_CLASSES[class_name].predictor_timing
+    predictor = PLANT_CLASSES[class_name].predictor_level
     for row in range(len(DEPLOYMENT.release_steps)):
         _, _, latest_latch = learned_envelopes(DEPLOYMENT, DEFAULT, runs, predictor, row)
         latest_plant = np.array([np.max(run.latch_s[row]) for run in runs])
@@ -83,7 +83,7 @@ def test_every_plant_class_latches_before_the_envelope_says_it_must(class_name):
 
 def test_evaluation_of_a_few_runs_has_the_stable_keys_and_sane_values():
     settings = sweep_settings()[:2]
-    classes = ["nominal x2", "dynamics plant, nominal predictor"]
+    classes = ["nominal x2", "dynamics plant, nominal-path predictor"]
     result = json.loads(json.dumps(evaluate(settings, runs=3, seed=SEED, workers=1, classes=classes)))
     assert {"detectors", "default", "plant_classes", "runs", "seed"} <= set(result)
     assert [entry["name"] for entry in result["detectors"]] == [setting.name for setting in settings]
@@ -115,7 +115,7 @@ def test_evaluate_monitor_refuses_bad_arguments(capsys):
 def test_the_jamming_structure_is_measured_on_its_own_geometry():
     runs, jammed = runs_of("nominal x1", 2, "geometry_jam")
     _, healthy = runs_of("nominal x1", 2, None)
-    steps = [simulate_step(DEPLOYMENT, [DEFAULT], runs, cases, 0, "nominal", np.random.default_rng(5))
+    steps = [simulate_step(DEPLOYMENT, [DEFAULT], runs, cases, 0, "nominal-path", np.random.default_rng(5))
              for cases in (jammed, healthy)]
     star = [step.measured(0) for step in steps]  # before the release: the same bias and noise draws
     geometry = DEPLOYMENT.jamming_paths.step(1).values[0] - DEPLOYMENT.paths.step(1).values[0]
@@ -124,4 +124,4 @@ def test_the_jamming_structure_is_measured_on_its_own_geometry():
     assert abs(geometry[-1, 1]) > 1e-3 and not geometry[:, [0, 2]].any()  # square 2's size only
     assert all(case.stall_progress == DEPLOYMENT.jamming_stops[0] < 1 for case in jammed)
     with pytest.raises(ValueError, match="apart"):
-        simulate_step(DEPLOYMENT, [DEFAULT], runs, [jammed[0], healthy[1]], 0, "nominal", np.random.default_rng(5))
+        simulate_step(DEPLOYMENT, [DEFAULT], runs, [jammed[0], healthy[1]], 0, "nominal-path", np.random.default_rng(5))

@@ -10,7 +10,7 @@ import pytest
 
 from lifecycle_harness import bring_up, transition
 from deploy_ros.dynamics.properties import PROPERTY_RANGES, PROTOTYPE, draw_properties
-from deploy_ros.dynamics.timing import dynamics_timing
+from deploy_ros.dynamics.levels import level_timing
 from deploy_ros.kinematics.clearance import contact_progress, square_pair_margins
 from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.mock.structure import INCOMPLETE_PROGRESS, Plant, PlantSpec, StructureFaults, StructureSimulator
@@ -20,7 +20,7 @@ from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.monitor import DivergenceMonitor
 from deploy_ros.prediction.envelope import EnvelopeModel
 from deploy_ros.prediction.path import AdmissiblePaths
-from deploy_ros.prediction.timeline import DeploymentTimeline, NominalTiming, sample_from_progress
+from deploy_ros.prediction.timeline import DeploymentTimeline, sample_from_progress
 from deploy_ros.sequencing.sequence import load_sequence
 
 MODULE, _ = load_structure()
@@ -120,10 +120,16 @@ def test_drawn_properties_lie_within_their_ranges_and_keep_the_others():
 
 
 def test_dynamics_plants_latch_apart_from_the_nominal_properties_dynamics(library):
-    nominal = dynamics_timing(MODULE, SCHEME)
+    """At the structure simulator's level (the reference in flight), along the shared path: the
+    released squares' mean progress, 1 when the last latches."""
+    nominal = level_timing(PlantSpec().dynamics_level, MODULE, SCHEME)
     nominal_latch = np.array([nominal.duration_s(j) for j in range(len(SCHEME))])
     latches = np.array([[timing.duration_s(j) for j in range(len(SCHEME))] for _, timing in library])
-    assert all(timing.histories[j].latched for _, timing in library for j in range(len(SCHEME)))
+    assert all(timing.base.predictions[j].latched for _, timing in library for j in range(len(SCHEME)))
+    for _, timing in library:
+        squares = timing.base.progress(1, np.linspace(0, timing.duration_s(1), 50))
+        assert np.allclose(timing.progress(1, np.linspace(0, timing.duration_s(1), 50)), squares.mean(axis=-1))
+        assert timing.progress(1, timing.duration_s(1)) == 1.0
     assert np.all(abs(latches / nominal_latch - 1) > 1e-3)
     assert len({properties for properties, _ in library}) == len(library)
     plant = draw(PlantSpec(timing="dynamics", arm_spread=0.0), library=library)
@@ -233,7 +239,7 @@ def test_the_monitor_passes_the_jamming_star_and_flags_square_1_where_it_stops()
     sim = StructureSimulator(TIMELINE, SEQUENCE.actuator_sets, jamming(bias=bias).plant, seed=4)
     monitor = DivergenceMonitor(AdmissiblePaths(TIMELINE))
     released_at = 12.0
-    envelope = EnvelopeModel(NominalTiming(2.0), len(SCHEME)).envelope(0, np.full(ARMS, released_at))
+    envelope = EnvelopeModel(TIMELINE.timing, len(SCHEME)).envelope(0, np.full(ARMS, released_at))
     release(sim, "set1", released_at)
     verdicts = []
     for t in np.arange(1, 1000) * 0.02:

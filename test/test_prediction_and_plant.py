@@ -6,7 +6,8 @@ from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.kinematics.strip import GeometryError
 from deploy_ros.mock.structure import Plant, StructureFaults, StructureSimulator
 from deploy_ros.model.structure import CHANNELS, DEPLOYED, FOLDED, FULL
-from deploy_ros.prediction.timeline import DeploymentTimeline, smoothstep
+from deploy_ros.dynamics.levels import smoothstep
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.sequencing.sequence import load_sequence
 
 MODULE, _ = load_structure()

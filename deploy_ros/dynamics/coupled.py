@@ -25,7 +25,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
-from ..kinematics.clearance import square_pair_margins
+from ..kinematics.clearance import CONTACT_TOLERANCE, square_pair_margins
 from ..kinematics.module import Module, module_from_progress, scheme_progress
 from ..kinematics.strip import POINT_NAMES
 from .environment import FLIGHT, Environment
@@ -39,8 +39,6 @@ GRID_NODES = 257
 """Progress values each square's local points are sampled at for their spline."""
 CONTACT_SCAN = 64
 """Configurations per unit of progress at which a history is scanned for contact before bisecting a crossing."""
-CONTACT_TIME_TOLERANCE_S = 1e-7
-"""A contact is located to this time (the square then stops on the clear side of it)."""
 
 
 @dataclass(frozen=True)
@@ -244,7 +242,8 @@ class CoupledHistory(SquareLatches):
 def _first_contact(model: CoupledStepModel, sol, t0: float, t1: float, moving: np.ndarray, dof: int):
     """(time, coordinates that stop) of the first contact of a moving coordinate in (t0, t1], or
     None: the history scanned at CONTACT_SCAN configurations per unit progress, a crossing of a
-    margin from clear to interfering bisected in time."""
+    margin from clear to interfering bisected in time until the progress is within the clearance's
+    CONTACT_TOLERANCE (the coordinates then stop on the clear side)."""
     travel = float(np.max(np.abs(sol(t1)[:dof] - sol(t0)[:dof])))
     times = np.linspace(t0, t1, max(2, int(math.ceil(travel * CONTACT_SCAN)) + 1))
     margins = model.margins(np.array([sol(t)[:dof] for t in times]))
@@ -254,7 +253,7 @@ def _first_contact(model: CoupledStepModel, sol, t0: float, t1: float, moving: n
         return None
     first = int(hits[:, 0].min())
     low, high = float(times[first]), float(times[first + 1])
-    while high - low > CONTACT_TIME_TOLERANCE_S:
+    while np.max(np.abs(sol(high)[:dof] - sol(low)[:dof])) > CONTACT_TOLERANCE:
         middle = 0.5 * (low + high)
         inside = (model.margins(sol(middle)[:dof])[0] < 0) & moving
         low, high = (low, middle) if inside.any() else (middle, high)

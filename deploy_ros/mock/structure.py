@@ -2,8 +2,9 @@
 
 The simulated structure has its own truth (Plant), independent of the predictor's parameters:
 each arm deploys on its own once its hairpin of a set is released, along the plant's own
-timing (PlantTiming: a nominal smoothstep or the reduced-order dynamics of its own material
-properties, stretched per arm), and its sensors carry a constant bias within spec besides
+timing (PlantTiming: a nominal smoothstep or the release dynamics of its own material
+properties at the level config/scenes.yaml gives the structure simulator, stretched per arm),
+and its sensors carry a constant bias within spec besides
 Gaussian noise. Its geometry is its own too (Plant.module, the as-built structure; the model's
 by default): measurements come from it, and a release stops where that geometry jams (the
 clearance's contact_progress). PlantSpec describes how simulated structures vary and draws one.
@@ -19,10 +20,13 @@ from typing import Mapping
 import numpy as np
 
 from ..model.structure import ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, StructureSample
+from ..dynamics.environment import ENVIRONMENTS, environment
+from ..dynamics.levels import LEVEL_NAMES, NOMINAL_PATH, level_timing
 from ..dynamics.properties import PROPERTY_RANGES, PROTOTYPE, PrototypeProperties, draw_properties
+from ..dynamics.scenes import scene_for
 from ..kinematics.clearance import contact_progress
 from ..kinematics.module import Module
-from ..prediction.timeline import TIMINGS, DeploymentTimeline, NominalTiming, sample_from_progress
+from ..prediction.timeline import DeploymentTimeline, per_square, sample_from_progress
 
 INCOMPLETE_PROGRESS = 0.8
 """Where the inner square stalls in its own step under the flange-interference fault."""
@@ -86,6 +90,30 @@ class StructureFaults:
             raise ValueError("snag_at_s must not be NaN")
 
 
+PLANT_TIMINGS = ("nominal", "dynamics")
+"""A simulated structure's timing: smoothstep over its release duration, or its own dynamics."""
+
+
+@dataclass(frozen=True)
+class AlongPath:
+    """A level's timing as the plant moves: along the path on which a release's squares share
+    one progress (the monitor's admissible path), a per-square timing's squares at their mean
+    progress, which reaches 1 when the last one latches."""
+
+    base: object
+
+    @property
+    def level(self) -> str:
+        return self.base.level
+
+    def progress(self, release_index: int, elapsed_s) -> np.ndarray:
+        progress = self.base.progress(release_index, elapsed_s)
+        return progress.mean(axis=-1) if per_square(self.base) else progress
+
+    def duration_s(self, release_index: int) -> float:
+        return self.base.duration_s(release_index)
+
+
 MAX_ARM_SPREAD = 0.5
 """arm_spread must stay below this: an arm's duration factor 1 ± arm_spread stays well above 0."""
 
@@ -94,9 +122,9 @@ MAX_ARM_SPREAD = 0.5
 class PlantTiming:
     """The plant's own release timing: each release's base profile, stretched per arm.
 
-    base: a timing profile with progress(release_index, elapsed_s) and duration_s(release_index)
-    (NominalTiming, DynamicsTiming). arm_scale (releases, arms): arm a takes arm_scale[j, a]
-    times as long as the base through release j.
+    base: a timing profile with progress(release_index, elapsed_s) and duration_s(release_index),
+    one progress per arm (dynamics.levels.LevelTiming of a shared level, AlongPath). arm_scale
+    (releases, arms): arm a takes arm_scale[j, a] times as long as the base through release j.
     """
 
     base: object
@@ -152,7 +180,7 @@ class Plant:
             for j in range(len(self.timing.arm_scale)))
         worst = np.abs(self.bias).reshape(len(CHANNELS), -1).max(axis=1) / SENSOR_BIAS_SPEC
         bias = " ".join(f"{name} {fraction:.2f}" for name, fraction in zip(CHANNELS, worst))
-        text = f"{type(self.timing.base).__name__}; arm durations {durations}; largest bias / spec: {bias}"
+        text = f"{self.timing.base.level} timing; arm durations {durations}; largest bias / spec: {bias}"
         if self.properties is not None:
             drawn = {spec.name: getattr(self.properties, spec.name) for spec in fields(self.properties)}
             text += "; properties " + " ".join(f"{name}={value:.3g}" for name, value in drawn.items()
@@ -165,8 +193,10 @@ class PlantSpec:
     """How simulated structures vary; draw() gives one of them.
 
     release_duration_s: each release's duration along smoothstep (timing "nominal" only).
-    timing: "nominal" (smoothstep), or "dynamics": the reduced-order dynamics of material
-        properties drawn within property_ranges (deploy_ros.dynamics.properties).
+    timing: "nominal" (smoothstep), or "dynamics": the release dynamics of material properties
+        drawn within property_ranges (deploy_ros.dynamics.properties) in `environment` (flight,
+        ground) at `level` ("": the level config/scenes.yaml gives the structure simulator
+        there), along the path on which a release's squares share one progress (AlongPath).
     arm_spread: each arm's duration factor is drawn uniformly within 1 ± arm_spread of its release's.
     bias_fraction: each channel element's constant sensor bias is drawn uniformly within
         ± bias_fraction × SENSOR_BIAS_SPEC (1, the default: anywhere within spec).
@@ -174,6 +204,8 @@ class PlantSpec:
 
     release_duration_s: float = 2.0
     timing: str = "nominal"
+    environment: str = "flight"
+    level: str = ""
     arm_spread: float = 0.02
     bias_fraction: float = 1.0
     property_ranges: Mapping[str, tuple[float, float]] = field(default_factory=PROPERTY_RANGES.copy)
@@ -181,8 +213,12 @@ class PlantSpec:
     def __post_init__(self):
         if not (math.isfinite(self.release_duration_s) and self.release_duration_s > 0):
             raise ValueError(f"release_duration_s = {self.release_duration_s!r} must be finite and > 0")
-        if self.timing not in TIMINGS:
-            raise ValueError(f"timing = {self.timing!r} must be one of {', '.join(TIMINGS)}")
+        if self.timing not in PLANT_TIMINGS:
+            raise ValueError(f"timing = {self.timing!r} must be one of {', '.join(PLANT_TIMINGS)}")
+        if self.environment not in ENVIRONMENTS:
+            raise ValueError(f"environment = {self.environment!r} must be one of {', '.join(ENVIRONMENTS)}")
+        if self.level and self.level not in LEVEL_NAMES:
+            raise ValueError(f"level = {self.level!r} must be empty (the scene table's) or one of {', '.join(LEVEL_NAMES)}")
         if not 0 <= self.arm_spread < MAX_ARM_SPREAD:  # False for NaN too
             raise ValueError(f"arm_spread = {self.arm_spread!r} must be within [0, {MAX_ARM_SPREAD})")
         if not 0 <= self.bias_fraction <= 1:
@@ -192,11 +228,10 @@ class PlantSpec:
              library: tuple[tuple[PrototypeProperties, object], ...] = ()) -> Plant:
         """One structure of geometry `module` (its as-built one) released along `scheme`. With
         timing "dynamics" its properties and their timing come from `library` (see
-        dynamics_library) when given, else they are drawn and integrated on `module`
-        (deploy_ros.dynamics.timing.dynamics_timing)."""
+        dynamics_library) when given, else they are drawn and integrated on `module`."""
         properties = None
         if self.timing == "nominal":
-            base = NominalTiming(self.release_duration_s)
+            base = level_timing(NOMINAL_PATH, module, scheme, release_duration_s=self.release_duration_s)
         elif library:
             properties, base = library[rng.integers(len(library))]
         else:
@@ -211,11 +246,15 @@ class PlantSpec:
         rng = np.random.default_rng(seed)
         return tuple(self._draw_dynamics(module, scheme, rng) for _ in range(size))
 
-    def _draw_dynamics(self, module: Module, scheme, rng: np.random.Generator):
-        from ..dynamics.timing import dynamics_timing  # scipy's integrators load only when chosen
+    @property
+    def dynamics_level(self) -> str:
+        """The level of a dynamics timing: `level`, or the scene table's for the structure simulator."""
+        return self.level or scene_for("structure_simulator", self.environment).level
 
+    def _draw_dynamics(self, module: Module, scheme, rng: np.random.Generator):
         properties = draw_properties(rng, self.property_ranges)
-        return properties, dynamics_timing(module, scheme, properties)
+        return properties, AlongPath(level_timing(self.dynamics_level, module, scheme, properties,
+                                                  environment(self.environment)))
 
 
 class StructureSimulator:

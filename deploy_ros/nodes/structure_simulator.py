@@ -26,6 +26,8 @@ from deploy_ros.sequencing.liveness import ReleaseInstants
 PLANT_PARAMETERS = {
     "release_duration_s": "each release's duration along smoothstep, s (timing nominal)",
     "timing": "nominal or dynamics",
+    "environment": "flight or ground: where the simulated structure deploys (timing dynamics)",
+    "level": "the dynamics timing's level; empty: config/scenes.yaml's for the structure simulator",
     "arm_spread": "each arm's release duration within +-this fraction of its set's",
     "bias_fraction": "constant sensor bias within +-this fraction of SENSOR_BIAS_SPEC",
 }
@@ -59,7 +61,10 @@ class StructureSimulatorNode(ManagedNode):
         where it jams; a file that cannot lie flat fails configure), and
         (deploy_ros.mock.structure.PlantSpec) release_duration_s (float, 2.0);
         timing (string, "nominal" | "dynamics": smoothstep over release_duration_s, or the
-        reduced-order dynamics of material properties drawn within PROPERTY_RANGES);
+        release dynamics of material properties drawn within PROPERTY_RANGES); environment
+        (string, "flight" | "ground") and level (string, "": the level config/scenes.yaml gives
+        the structure simulator in that environment; a level name overrides) of the dynamics
+        timing, whose squares move along the path of one shared progress (AlongPath);
         arm_spread (float, 0.02: each arm's release duration within ±that fraction of its
         set's); bias_fraction (float, 1.0: constant sensor bias per channel, arm and square
         within ±that fraction of SENSOR_BIAS_SPEC);

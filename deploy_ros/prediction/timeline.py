@@ -15,26 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..dynamics.environment import FLIGHT, Environment
-from ..dynamics.levels import NOMINAL_PATH, check_level, level_timing, smoothstep
+from ..dynamics.levels import NOMINAL_PATH, check_level, level_timing
 from ..model.structure import ARMS, StructureSample
 from ..kinematics.module import Module, ModuleState, module_from_progress, scheme_from_groups
 from ..kinematics.strip import GeometryError
-
-
-@dataclass(frozen=True)
-class NominalTiming:
-    """Every release takes release_duration_s along smoothstep."""
-
-    release_duration_s: float
-
-    def progress(self, release_index: int, elapsed_s) -> np.ndarray:
-        return smoothstep(np.asarray(elapsed_s, dtype=float) / self.release_duration_s)
-
-    def duration_s(self, release_index: int) -> float:
-        return self.release_duration_s
-
-
-TIMINGS = ("nominal", "dynamics")
 
 
 def per_square(timing) -> bool:

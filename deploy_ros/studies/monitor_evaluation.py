@@ -22,6 +22,8 @@ from typing import Sequence
 
 import numpy as np
 
+from deploy_ros.dynamics.levels import NOMINAL_PATH
+from deploy_ros.dynamics.scenes import scene_for
 from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, load_structure
 from deploy_ros.mock.structure import INCOMPLETE_PROGRESS, Plant, PlantSpec, release_stops, stalled_progress
 from deploy_ros.model.files import config_path
@@ -51,26 +53,31 @@ NOMINAL_LATCH_FRACTION = 0.5 - math.sin(math.asin(1 - 2 * LATCHED_PROGRESS) / 3)
 @dataclass(frozen=True)
 class PlantClass:
     """Simulated structures of one kind against one predictor: the plant's timing ("nominal":
-    smoothstep; "dynamics": the dynamics of properties drawn within PROPERTY_RANGES), the
-    predictor's timing, and for a nominal plant its latch over the predictor's, log-uniform
-    within `scale`."""
+    smoothstep; "dynamics": the dynamics of properties drawn within PROPERTY_RANGES, at the
+    structure simulator's level of config/scenes.yaml), the predictor's level, and for a nominal
+    plant its latch over the predictor's, log-uniform within `scale`."""
 
     plant_timing: str
-    predictor_timing: str
+    predictor_level: str
     scale: tuple[float, float] = (1.0, 1.0)
 
 
+PREDICTOR_LEVELS = (NOMINAL_PATH, scene_for("envelope").level)
+"""The predictor's levels evaluated: the nominal path (2 s snaps) and the scene table's default."""
 PLANT_CLASSES = {
-    "nominal x1": PlantClass("nominal", "nominal"),
-    "nominal x0.5": PlantClass("nominal", "nominal", (0.5, 0.5)),
-    "nominal x2": PlantClass("nominal", "nominal", (2.0, 2.0)),
-    "nominal x0.5-2": PlantClass("nominal", "nominal", (0.5, 2.0)),
-    "dynamics plant, nominal predictor": PlantClass("dynamics", "nominal"),
-    "dynamics plant, dynamics predictor": PlantClass("dynamics", "dynamics"),
-    "nominal x0.5-2, dynamics predictor": PlantClass("nominal", "dynamics", (0.5, 2.0)),
+    "nominal x1": PlantClass("nominal", NOMINAL_PATH),
+    "nominal x0.5": PlantClass("nominal", NOMINAL_PATH, (0.5, 0.5)),
+    "nominal x2": PlantClass("nominal", NOMINAL_PATH, (2.0, 2.0)),
+    "nominal x0.5-2": PlantClass("nominal", NOMINAL_PATH, (0.5, 2.0)),
+    "dynamics plant, nominal-path predictor": PlantClass("dynamics", NOMINAL_PATH),
+    f"dynamics plant, {PREDICTOR_LEVELS[1]} predictor": PlantClass("dynamics", PREDICTOR_LEVELS[1]),
+    f"nominal x0.7-1.4, {PREDICTOR_LEVELS[1]} predictor": PlantClass("nominal", PREDICTOR_LEVELS[1], (0.7, 1.4)),
 }
 """The plant classes evaluated, every one inside the default envelope (a dynamics plant against
-the nominal predictor latches early: reported, no fault)."""
+the nominal-path predictor latches early: reported, no fault). A nominal plant has one release
+duration; the reference predicts release 2 to latch 1.8 times later than release 1 (0.38 s,
+0.70 s), so its smoothstep stays within both releases' x0.5..x2 only within x0.7..x1.4 of their
+mean latch."""
 
 
 @dataclass(frozen=True)
@@ -120,7 +127,7 @@ class Setting:
 
 
 class Deployment:
-    """The structure, the sequence, the admissible paths, both predictor timings and the library
+    """The structure, the sequence, the admissible paths, the predictor's timing at each level and the library
     of dynamics plants: what every run shares; and the jamming structure's paths and stops."""
 
     def __init__(self, scenario: Scenario = Scenario(), structure_file: Path = DEFAULT_STRUCTURE,
@@ -130,7 +137,7 @@ class Deployment:
         module, _ = load_structure(structure_file)
         self.sequence = load_validated(sequence_file)
         nominal = DeploymentTimeline(module, self.sequence.steps, scenario.release_duration_s)
-        self.predictors = {"nominal": nominal.timing, "dynamics": nominal.with_timing("dynamics").timing}
+        self.predictors = {level: nominal.with_timing(level).timing for level in PREDICTOR_LEVELS}
         self.timeline = nominal
         self.paths = AdmissiblePaths(nominal)
         self.release_steps = sorted(nominal.release_of_step)
@@ -156,7 +163,7 @@ class Deployment:
             return spec.draw(self.timeline.module, self.timeline.scheme, rng, library=self.library)
         low, high = plant_class.scale
         factor = math.exp(rng.uniform(math.log(low), math.log(high)))
-        predictor = self.predictors[plant_class.predictor_timing]
+        predictor = self.predictors[plant_class.predictor_level]
         latch = np.mean([crossing_time_s(predictor, j, LATCHED_PROGRESS) for j in range(len(self.release_steps))])
         spec = PlantSpec(release_duration_s=factor * latch / NOMINAL_LATCH_FRACTION, arm_spread=s.arm_spread,
                          bias_fraction=s.bias_fraction)
@@ -392,7 +399,7 @@ def evaluate_batch(settings: Sequence[Setting], class_name: str, runs: Sequence[
         for row in rows:
             members = [i for i, case in enumerate(cases) if fault is None or case.row == row]
             step = simulate_step(deployment, settings, [drawn[i] for i in members], [cases[i] for i in members],
-                                 row, plant_class.predictor_timing, np.random.default_rng(noise_seed + [row]))
+                                 row, plant_class.predictor_level, np.random.default_rng(noise_seed + [row]))
             judged = _judge_step(deployment, settings, step)
             for name, (first, count) in judged.items():
                 if fault is None:
