@@ -55,18 +55,23 @@ def test_each_level_differs_measurably_from_the_next_simpler_one(report):
 
 
 DOCUMENTED = [  # docs/fidelity.md: (environment, level, release, square index, latch s)
-    ("flight", "one-dof", 1, 0, 0.385), ("flight", "one-dof", 2, 0, 0.513),
-    ("flight", "reference", 1, 0, 0.385), ("flight", "reference", 2, 0, 0.456), ("flight", "reference", 2, 1, 0.718),
-    ("ground", "one-dof", 1, 0, 0.416), ("ground", "one-dof", 2, 0, 0.171),
-    ("ground", "reference", 2, 0, 0.164), ("ground", "reference", 2, 1, 0.180),
-    ("ground, retractor off", "one-dof", 2, 0, 0.552),
-    ("ground, retractor off", "reference", 2, 0, 0.525), ("ground, retractor off", "reference", 2, 1, 0.623),
+    ("flight", "one-dof", 1, 0, 0.385), ("flight", "one-dof", 2, 0, 0.518),
+    ("flight", "reference", 1, 0, 0.385), ("flight", "reference", 2, 0, 0.461), ("flight", "reference", 2, 1, 0.725),
+    ("ground", "one-dof", 1, 0, 0.417), ("ground", "one-dof", 2, 0, 0.171),
+    ("ground", "reference", 2, 0, 0.165), ("ground", "reference", 2, 1, 0.177),
+    ("ground, retractor off", "one-dof", 2, 0, 0.558),
+    ("ground, retractor off", "reference", 2, 0, 0.530), ("ground, retractor off", "reference", 2, 1, 0.633),
 ]
-DOCUMENTED_ERRORS = [  # docs/fidelity.md: (environment, level, key, value, relative tolerance)
-    ("flight", "nominal-path", "latch_error_s", 1.615, 0.01), ("flight", "one-dof", "latch_error_s", 0.205, 0.01),
-    ("flight", "one-dof", "position_error_on_path_m", 0.062, 0.02),
-    ("ground, retractor off", "one-dof", "latch_error_s", 0.071, 0.02),
-    ("ground, retractor off", "one-dof", "position_error_on_path_m", 0.035, 0.03),
+DOCUMENTED_ERRORS = [  # docs/fidelity.md: (environment, level, key, value, absolute tolerance)
+    ("flight", "nominal-path", "latch_error_s", 1.615, 1e-3), ("flight", "one-dof", "latch_error_s", 0.207, 1e-3),
+    ("flight", "nominal-path", "position_error_at_equal_time_m", 0.20, 5e-3),
+    ("flight", "nominal-path", "position_error_on_path_m", 0.063, 1e-3),
+    ("flight", "one-dof", "position_error_at_equal_time_m", 0.063, 1e-3),
+    ("flight", "one-dof", "position_error_on_path_m", 0.063, 1e-3),
+    ("ground, retractor off", "one-dof", "latch_error_s", 0.075, 1e-3),
+    ("ground, retractor off", "one-dof", "position_error_at_equal_time_m", 0.036, 1e-3),
+    ("ground, retractor off", "one-dof", "position_error_on_path_m", 0.037, 1e-3),
+    ("ground", "one-dof", "position_error_on_path_m", 0.008, 1e-3), ("ground", "one-dof", "latch_error_s", 0.007, 1e-3),
 ]
 
 
@@ -78,7 +83,7 @@ def test_the_documented_latch_times_are_the_measured_ones(report, environment, l
 
 @pytest.mark.parametrize("environment, level, key, value, tolerance", DOCUMENTED_ERRORS)
 def test_the_documented_errors_are_the_measured_ones(report, environment, level, key, value, tolerance):
-    assert _level(report, environment, level)[key] == pytest.approx(value, rel=tolerance)
+    assert _level(report, environment, level)[key] == pytest.approx(value, abs=tolerance)
 
 
 def test_no_level_predicts_release_2_of_a_ground_test_under_the_nominal_retractor(report):

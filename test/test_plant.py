@@ -279,3 +279,11 @@ def test_the_node_logs_the_plant_it_simulates(spawn, ros_node):
     line = node.wait_for_output(r"simulated structure \(nominal\): .*", timeout=30).group(0)
     assert "release 0: 2.2" in line or "release 0: 2.3" in line
     assert line.endswith(f"geometry {jams}; release 0 stops at 0.839 against it"), line
+
+
+def test_the_documented_spread_of_dynamics_plants_is_the_measured_one():
+    """docs/performance.md: 20 dynamics plants' latch times at the structure simulator's level."""
+    library = PlantSpec(timing="dynamics").dynamics_library(MODULE, SCHEME, 20, seed=0)
+    latches = np.array([[timing.duration_s(j) for j in range(len(SCHEME))] for _, timing in library])
+    assert latches.min(axis=0) == pytest.approx([0.20, 0.40], abs=0.005)
+    assert latches.max(axis=0) == pytest.approx([0.52, 0.94], abs=0.005)

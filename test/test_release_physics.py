@@ -12,8 +12,9 @@ from deploy_ros.dynamics.environment import FLIGHT, GROUND
 from deploy_ros.dynamics.levels import ONE_DOF, REFERENCE, predict, predict_step
 from deploy_ros.dynamics.loads import PanelDrag, module_points, sheet_triangles, square_mass, subdivided_centroids
 from deploy_ros.dynamics.properties import PROTOTYPE
-from deploy_ros.kinematics.module import ReleaseStep, module_from_progress
-from deploy_ros.kinematics.structure_file import load_structure
+from deploy_ros.kinematics.module import ReleaseStep, module_from_progress, release_progress
+from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE, load_structure, structure_section
+from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.planning.placement import HAIRPIN_CLAMP_RANGE_M, hairpin_fraction, unbent_fraction, with_set_fold
 
 MODULE, SCHEME = load_structure()
@@ -131,7 +132,7 @@ def pull_sweep(predictions):
     """Release 2 at the reference in a ground test at a few folded tensions (flat a third of it)."""
     sweep = {tension: predict_step(REFERENCE, MODULE, SCHEME, 1, replace(
         PROTOTYPE, retractor_tension_star_n=tension, retractor_tension_flat_n=tension / 3), GROUND)
-        for tension in (0.0, 0.25, 0.5, 0.68, 0.7)}
+        for tension in (0.0, 0.25, 0.5, 0.66, 0.67)}
     return sweep | {PROTOTYPE.retractor_tension_star_n: predictions[REFERENCE, "ground"][1]}
 
 
@@ -150,13 +151,15 @@ def test_the_retractor_pull_invalidates_the_path_over_most_of_its_range(predicti
 
 
 def test_the_hairpin_sets_a_fold_location_below_1_and_release_1_is_continuous_through_the_tip():
-    """The configured placement is the hairpin whose inner edge is half a fold arc inside the L2
-    tip; release 1's latch runs smoothly through a fold at the tip, where the batten takes half."""
+    """The configured placement is the hairpin whose inner edge is half a fold arc and the
+    placement tolerance inside the L2 tip (clamp 6.9 mm); release 1's latch runs smoothly through
+    a fold at the tip, where the batten takes half."""
+    tolerance = PlanningLimits.from_parameters(structure_section(DEFAULT_STRUCTURE)["planning"]).hairpin_placement_tolerance_m
+    clamp = MODULE.section.star_fold_arc_m / 2 + tolerance
+    assert clamp == pytest.approx(6.9e-3, abs=0.05e-3) and HAIRPIN_CLAMP_RANGE_M[0] < clamp < HAIRPIN_CLAMP_RANGE_M[1]
     for square in MODULE.squares:
-        arc = MODULE.section.star_fold_arc_m
-        assert hairpin_fraction(square, arc / 2) == pytest.approx(unbent_fraction(square, MODULE))
-        assert HAIRPIN_CLAMP_RANGE_M[0] < arc / 2 < HAIRPIN_CLAMP_RANGE_M[1]
-        assert square.d_outer / (square.geometry.L2 / 2) == pytest.approx(unbent_fraction(square, MODULE), abs=1e-5)
+        assert hairpin_fraction(square, clamp) == pytest.approx(unbent_fraction(square, MODULE, tolerance))
+        assert square.d_outer / (square.geometry.L2 / 2) == pytest.approx(hairpin_fraction(square, clamp), abs=1e-5)
     fractions = np.array([0.95, 0.98, 0.99, 0.999, 1.0, 1.001])
     latch = np.array([predict_step(ONE_DOF, with_set_fold(MODULE, [1], f), SCHEME, 0).time_to_latch_s for f in fractions])
     assert np.all(np.diff(latch) < 0)  # the bent batten adds drive as the fold moves out
@@ -168,14 +171,14 @@ def test_the_documented_pull_figures_are_the_measured_ones(pull_sweep):
     nominal = {square.square: square for square in pull_sweep[3.0].pull.squares}
     peak = pull_sweep[3.0].pull.peak_moment_nm
     assert peak == pytest.approx(8.3e-3, abs=0.05e-3)
-    assert nominal[3].fold_moment_nm == pytest.approx(36.8e-3, abs=0.1e-3)
-    assert nominal[3].fold_moment_ratio == pytest.approx(4.41, abs=0.01)
+    assert nominal[3].fold_moment_nm == pytest.approx(37.9e-3, abs=0.1e-3)
+    assert nominal[3].fold_moment_ratio == pytest.approx(4.54, abs=0.01)
     assert nominal[3].batten_moment_ratio == pytest.approx(0.63, abs=0.01)
-    assert nominal[2].fold_moment_ratio == pytest.approx(0.99, abs=0.01)
-    assert nominal[3].fold_inplane_nm / MODULE.squares[2].b == pytest.approx(0.18, abs=0.005)  # the axial couple, N
+    assert nominal[2].fold_moment_ratio == pytest.approx(1.00, abs=0.01)
+    assert nominal[3].fold_inplane_nm / MODULE.squares[2].b == pytest.approx(0.19, abs=0.005)  # the axial couple, N
     assert nominal[3].fold_twist_nm / peak == pytest.approx(0.17, abs=0.01)
-    assert pull_sweep[0.68].pull.valid and not pull_sweep[0.7].pull.valid
-    for tension, latch in ((0.5, (0.334, 0.338)), (0.25, (0.399, 0.407)), (0.0, (0.525, 0.623))):
+    assert pull_sweep[0.66].pull.valid and not pull_sweep[0.67].pull.valid
+    for tension, latch in ((0.5, (0.330, 0.345)), (0.25, (0.398, 0.412)), (0.0, (0.530, 0.633))):
         assert pull_sweep[tension].latch_s == pytest.approx(latch, abs=1e-3)
 
 
@@ -183,27 +186,25 @@ def test_the_documented_sheet_fold_and_partial_phase_figures_are_the_measured_on
     """docs/fidelity.md, "The physics under the figures"."""
     flat = module_points(MODULE, np.ones(MODULE.n), np.ones(MODULE.n))
     masses = [square_mass(sq, MODULE.section, PROTOTYPE, flat[k]) for k, sq in enumerate(MODULE.squares)]
-    assert [m.sheet_kg * 1e3 for m in masses] == pytest.approx([1.56, 3.03, 4.50], abs=0.005)
-    assert [m.rods_kg * 1e3 for m in masses] == pytest.approx([4.23, 6.21, 8.18], abs=0.005)
+    assert [m.sheet_kg * 1e3 for m in masses] == pytest.approx([1.50, 3.00, 4.50], abs=0.005)
+    assert [m.rods_kg * 1e3 for m in masses] == pytest.approx([4.15, 6.17, 8.18], abs=0.005)
     bare = predict(REFERENCE, MODULE, SCHEME, replace(PROTOTYPE, sheet_areal_density_kg_m2=1e-12))
     sheet = predict(REFERENCE, MODULE, SCHEME)
-    assert bare[0].time_to_latch_s == pytest.approx(0.350, abs=1e-3)
-    assert sheet[0].time_to_latch_s / bare[0].time_to_latch_s - 1 == pytest.approx(0.099, abs=0.001)
-    assert bare[1].latch_s[1] == pytest.approx(0.599, abs=1e-3)
+    assert bare[0].time_to_latch_s == pytest.approx(0.351, abs=1e-3)
+    assert sheet[0].time_to_latch_s / bare[0].time_to_latch_s - 1 == pytest.approx(0.097, abs=0.001)
+    assert bare[1].latch_s[1] == pytest.approx(0.604, abs=1e-3)
     assert sheet[1].latch_s[1] / bare[1].latch_s[1] - 1 == pytest.approx(0.20, abs=0.005)
-    assert sheet[1].latch_s[1] - sheet[1].latch_s[0] == pytest.approx(0.262, abs=1e-3)
+    assert sheet[1].latch_s[1] - sheet[1].latch_s[0] == pytest.approx(0.264, abs=1e-3)
     added_mass = 1.225 * np.pi * (MODULE.squares[2].b / 2) ** 2  # kg per metre of strip, normal to it
     strip = (masses[2].rods_kg + masses[2].sheet_kg) / (MODULE.squares[2].L1 / 2)
     assert added_mass == pytest.approx(0.038, abs=0.001) and added_mass / strip == pytest.approx(2.6, abs=0.05)
-    for fraction, latch in ((0.95, 0.391), (0.98, 0.378), (0.99, 0.301), (0.999, 0.230), (1.0, 0.223), (1.001, 0.217)):
+    for fraction, latch in ((0.95, 0.386), (0.98, 0.368), (0.99, 0.292), (0.999, 0.227), (1.0, 0.221), (1.001, 0.215)):
         assert predict_step(ONE_DOF, with_set_fold(MODULE, [1], fraction), SCHEME, 0).time_to_latch_s == \
             pytest.approx(latch, abs=1e-3)
-    assert predict_step(ONE_DOF, replace(MODULE, squares=tuple(replace(sq, d_outer=0.95 * sq.geometry.L2 / 2)
-                                                                for sq in MODULE.squares)), SCHEME, 0).jammed
     module, scheme = _with_inner_fold()
     stalled = predict_step(ONE_DOF, module, scheme, 0)
     assert float(stalled.history.p[-1]) == pytest.approx(0.016, abs=5e-4)
-    assert float(np.max(stalled.history.p)) == pytest.approx(0.032, abs=5e-4)
+    assert float(np.max(stalled.history.p)) == pytest.approx(0.031, abs=5e-4)
     snapping = predict_step(ONE_DOF, module, scheme, 0, replace(PROTOTYPE, peak_to_propagation_moment=1.5))
     assert float(np.max(snapping.history.p)) == pytest.approx(0.96, abs=0.005)
 
@@ -215,9 +216,21 @@ def test_the_documented_energy_figures_are_the_measured_ones(predictions):
     assert first.work_j["damping"] == pytest.approx(-0.076e-3, abs=1e-6)
     assert first.absorbed_j["latch"] == pytest.approx(3.172e-3, abs=1e-6)
     assert second.work_j["folds"] == pytest.approx(6.497e-3, abs=1e-6)
-    assert second.work_j["damping"] == pytest.approx(-0.115e-3, abs=1e-6)
-    assert second.absorbed_j["latch"] == pytest.approx(6.382e-3, abs=1e-6)
+    assert second.work_j["damping"] == pytest.approx(-0.114e-3, abs=1e-6)
+    assert second.absorbed_j["latch"] == pytest.approx(6.383e-3, abs=1e-6)
     ground = release_balance(predictions[REFERENCE, "ground"][1]).work_j
-    for name, value in (("gravity", 29.3e-3), ("offload", -26.4e-3), ("retractor", 46.0e-3), ("drag", -38.5e-3)):
+    for name, value in (("gravity", 29.3e-3), ("offload", -26.3e-3), ("retractor", 47.2e-3), ("drag", -39.5e-3)):
         assert ground[name] == pytest.approx(value, abs=0.05e-3), name
-    assert ground["retractor"] / ground["folds"] == pytest.approx(7, abs=0.1)
+    assert ground["retractor"] / ground["folds"] == pytest.approx(7.3, abs=0.05)
+
+
+def test_the_documented_lead_and_lag_of_release_2_is_the_measured_one(predictions):
+    """docs/fidelity.md: squares 2 and 3 of release 2 apart (flight, reference), what a plant on
+    the one-progress path leaves out."""
+    step = predictions[REFERENCE, "flight"][1]
+    t = np.linspace(0.0, step.duration_s, 2000)
+    progress = step.progress(t)
+    state = module_from_progress(MODULE, *release_progress(MODULE, SCHEME, 1, progress))
+    assert np.abs(progress[:, 0] - progress[:, 1]).max() == pytest.approx(0.20, abs=0.005)
+    assert np.degrees(np.abs(state.outer_fold[:, 1] - state.outer_fold[:, 2])).max() == pytest.approx(7.7, abs=0.05)
+    assert np.degrees(np.abs(state.phi[:, 1] - state.phi[:, 2])).max() == pytest.approx(18, abs=0.5)
