@@ -21,7 +21,7 @@ import numpy as np
 from ..dynamics.energy import release_balance
 from ..dynamics.environment import Environment
 from ..dynamics.integrate import latch_time_error
-from ..dynamics.levels import LEVEL_NAMES, NOMINAL_RELEASE_S, REFERENCE, StepPrediction, predict, predict_step
+from ..dynamics.levels import LEVEL_NAMES, LEVELS, NOMINAL_RELEASE_S, REFERENCE, StepPrediction, predict, predict_step
 from ..dynamics.properties import PROTOTYPE, PrototypeProperties
 from ..dynamics.scenes import Scene
 from ..kinematics.module import Module, module_from_progress, release_progress
@@ -123,7 +123,8 @@ def environment_summary(module: Module, scheme, runs: dict[str, LevelRun]) -> di
                     "valid": prediction.pull.valid, "peak_moment_nm": prediction.pull.peak_moment_nm,
                     "squares": [vars(square) for square in prediction.pull.squares]},
                 "energy": None if balance is None else balance.as_dict()})
-        levels.append({"level": level, "cpu_s": run.cpu_s, "releases": releases,
+        levels.append({"level": level, "physics": next(lvl.physics for lvl in LEVELS if lvl.name == level),
+                       "cpu_s": run.cpu_s, "releases": releases,
                        "latch_error_s": latch_error_s(run, reference),
                        "position_error_at_equal_time_m": _worst(_positions(module, scheme, run, TIMED_RATE_HZ, horizons),
                                                                 timed_ref),

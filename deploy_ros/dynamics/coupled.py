@@ -31,7 +31,7 @@ from ..kinematics.strip import POINT_NAMES
 from .environment import FLIGHT, Environment
 from .integrate import DENSE_SAMPLE_S, HORIZON_S, SquareLatches
 from .loads import (FoldDrive, PanelDrag, Retractor, Weight, cord_terms, diagonal_cords, fold_drive, module_points,
-                    panel_drag, retractor, square_mass, with_connectors)
+                    panel_drag, retractor, square_mass, weight_of, with_connectors)
 from .properties import PrototypeProperties
 
 _F = POINT_NAMES.index("F")
@@ -56,7 +56,6 @@ class CoupledStepModel:
     drag: PanelDrag
     cords: tuple  # loads.Cord
     retractor: Retractor | None
-    environment: str  # Environment.label
 
     @property
     def dof(self) -> int:
@@ -201,12 +200,11 @@ def build_coupled_model(module: Module, scheme, step: int, properties: Prototype
     masses = tuple(square_mass(module.squares[k], module.section, per_square[k], flat[k]) for k in range(module.n))
     drives = tuple(fold_drive(module, [k + 1] if kind == "full" else [], [k + 1] if kind == "partial" else [],
                               per_square[k]) for k, kind in zip(released, kinds))
-    weight = Weight(environment.gravity_m_s2, properties.offload_fraction if environment.offload else 0.0,
-                    np.concatenate([np.kron(part.lumped, [0.0, 0.0, 1.0]) for part in masses]))
+    weight = weight_of(environment, properties, masses)
     return CoupledStepModel(module, released, kinds, base_points, tuple(splines), masses, drives, weight,
                             panel_drag(module, flat, environment, properties),
                             diagonal_cords(module, properties) if cords else (),
-                            retractor(module, properties) if environment.retractor else None, environment.label)
+                            retractor(module, properties) if environment.retractor else None)
 
 
 @dataclass(frozen=True)

@@ -111,6 +111,8 @@ def predict_step(level: str, module: Module, scheme, step: int, properties: Prot
     """Release step `step` of `scheme` at `level` in `environment`; `square_properties` (the
     reference only) gives each square its own structure properties."""
     check_level(level)
+    if square_properties is not None and level != REFERENCE:
+        raise ValueError(f"square_properties need the {REFERENCE} level: {level} has one body for the release")
     squares = tuple(sorted(scheme[step].squares))
     if level == NOMINAL_PATH:
         def nominal(t):

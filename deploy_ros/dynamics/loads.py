@@ -133,6 +133,12 @@ class Weight:
         return -(1.0 - self.offload) * self.gravity_m_s2 * (flat_jac @ self.lumped_z)
 
 
+def weight_of(environment: Environment, properties: PrototypeProperties, masses) -> Weight:
+    """The Weight of squares of `masses` (SquareMass each) in `environment`."""
+    return Weight(environment.gravity_m_s2, properties.offload_fraction if environment.offload else 0.0,
+                  np.concatenate([np.kron(part.lumped, [0.0, 0.0, 1.0]) for part in masses]))
+
+
 @dataclass(frozen=True)
 class PanelDrag:
     """Quadratic drag on the panels: per sub-triangle, its area (m^2), the corners of its panel

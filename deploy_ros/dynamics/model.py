@@ -23,7 +23,7 @@ from scipy.interpolate import CubicSpline
 from ..kinematics.clearance import contact_progress
 from ..kinematics.module import Module, module_from_progress, scheme_progress
 from .environment import FLIGHT, Environment
-from .loads import (FoldDrive, Weight, fold_drive, module_points, panel_drag, retractor, square_mass,
+from .loads import (FoldDrive, fold_drive, module_points, panel_drag, retractor, square_mass, weight_of,
                     with_connectors)
 from .properties import PrototypeProperties
 
@@ -58,7 +58,6 @@ class ReleaseStepModel:
     squares: tuple[int, ...]
     drive: FoldDrive
     profile: CubicSpline  # the PROFILE columns against p in [0, 1]
-    environment: str  # Environment.label
     contact_progress: float | None = None  # where the step's path jams (kinematics.clearance), None if clear
     formed: bool = False
 
@@ -142,8 +141,7 @@ def build_step_model(module: Module, scheme, step: int, properties: PrototypePro
     flat = module_points(module, np.ones(module.n), np.ones(module.n))
     masses = [square_mass(square, module.section, properties, flat[k]) for k, square in enumerate(module.squares)]
     mass = sum(np.einsum("gic,ij,gjc->g", velocity[:, k], part.weights, velocity[:, k]) for k, part in enumerate(masses))
-    weight = Weight(environment.gravity_m_s2, properties.offload_fraction if environment.offload else 0.0,
-                    np.concatenate([np.kron(part.lumped, [0.0, 0.0, 1.0]) for part in masses]))
+    weight = weight_of(environment, properties, masses)
     gravity, offload = np.array([weight.potentials(x) for x in position]).T
     pull = np.zeros(nodes)
     if environment.retractor:
@@ -154,4 +152,4 @@ def build_step_model(module: Module, scheme, step: int, properties: PrototypePro
     profile = CubicSpline(grid, np.stack([mass, gravity, offload, pull, drag], axis=-1), axis=0)
     release = scheme[step]
     return ReleaseStepModel(step, tuple(sorted(release.squares)), fold_drive(module, release.full, release.partial, properties),
-                            profile, environment.label, contact_progress(module, scheme, step))
+                            profile, contact_progress(module, scheme, step))
