@@ -182,9 +182,9 @@ def retractor_chart(sweep: list[dict], environment: str, path: Path) -> Path:
     ax_r.axhline(1.0, color="k", ls=":", lw=1)
     ax_t.set_ylabel("time to latch [s]")
     ax_r.set_ylabel("over the longerons' peak fold moment [-]")
-    fig.suptitle(f"The last release under the cord retractor ({environment}, reference level): shaded from the "
-                 "first tension where a ratio reaches 1, the path the model assumes is invalid and no latch time is a "
-                 "prediction", fontsize=9)
+    fig.suptitle(f"The last release under the cord retractor ({environment}, reference level)\nshaded from the "
+                 "first tension where a ratio reaches 1: the path the model assumes is invalid, no latch time there "
+                 "is a prediction", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
