@@ -6,7 +6,8 @@ from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.kinematics.strip import GeometryError
 from deploy_ros.mock.structure import Plant, StructureFaults, StructureSimulator
 from deploy_ros.model.structure import CHANNELS, DEPLOYED, FOLDED, FULL
-from deploy_ros.prediction.timeline import DeploymentTimeline, smoothstep
+from deploy_ros.dynamics.levels import smoothstep
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.sequencing.sequence import load_sequence
 
 MODULE, _ = load_structure()
@@ -54,7 +55,7 @@ def test_timeline_refuses_a_sequence_that_does_not_fit_the_module():
         DeploymentTimeline(MODULE, SEQUENCE.steps, float("nan"))
 
 
-@pytest.mark.parametrize("timing", ["nominal", "dynamics"])
+@pytest.mark.parametrize("timing", ["nominal-path", "one-dof"])
 def test_noise_free_plant_matches_the_prediction(timeline, timing):
     timeline = timeline.with_timing(timing)
     sim = StructureSimulator(timeline, SEQUENCE.actuator_sets, Plant.as_predicted(timeline), noise_fold_deg=0.0, noise_size=0.0)

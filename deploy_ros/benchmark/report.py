@@ -8,13 +8,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .fidelity import Scene, scene_report
+from .fidelity import fidelity_report, retractor_sweep
+from ..dynamics.environment import FLIGHT, GROUND
 from ..dynamics.integrate import DEFAULT_DYNAMICS_METHOD, dynamics_method
 from ..dynamics.model import build_step_model
 from ..dynamics.properties import PROTOTYPE, property_table
+from ..dynamics.scenes import Scene
 from ..kinematics import methods as km
 from ..kinematics.module import Module
-from .charts import release_chart, speed_accuracy_chart, stability_chart
+from .charts import release_chart, retractor_chart, speed_accuracy_chart, stability_chart
 from .sensitivity_charts import fidelity_chart
 from .speed_accuracy import TIMED_CALL_S, MethodRecord, bench_dynamics, bench_kinematics
 from .stability import DynamicsSweep, KinematicMap, dynamics_stability_map, kinematic_stability_map
@@ -47,7 +49,9 @@ class BenchRun:
     kinematic_map: KinematicMap
     dynamics_map: list[DynamicsSweep]
     releases: dict[str, list]
-    scenes: list[dict]
+    fidelity: dict  # benchmark.fidelity.fidelity_report
+    retractor: list[dict]  # benchmark.fidelity.retractor_sweep in a ground test
+    properties: list[dict]  # dynamics.properties.property_table of the benched structure
 
 
 def run_bench(module: Module, scheme, scenes: list[Scene], settings: BenchSettings = BenchSettings()) -> BenchRun:
@@ -59,19 +63,20 @@ def run_bench(module: Module, scheme, scenes: list[Scene], settings: BenchSettin
     dynamics_map = dynamics_stability_map(module, scheme)
     integrate = dynamics_method(DEFAULT_DYNAMICS_METHOD).integrate
     releases = {}
-    for condition, properties in (("orbit", PROTOTYPE), ("ground", PROTOTYPE.with_gravity())):
-        models = [build_step_model(module, scheme, step, properties) for step in range(len(scheme))]
-        releases[condition] = [(integrate(model), model) for model in models]
+    for where in (FLIGHT, GROUND, GROUND.without_retractor()):
+        models = [build_step_model(module, scheme, step, PROTOTYPE, where) for step in range(len(scheme))]
+        releases[where.label] = [(integrate(model), model) for model in models]
     return BenchRun([*kinematic, *dynamics], baseline, kinematic_map, dynamics_map, releases,
-                    scene_report(module, scheme, scenes, repeats=settings.repeats))
+                    fidelity_report(module, scheme, scenes, repeats=settings.repeats),
+                    retractor_sweep(module, scheme, GROUND), property_table(module.section))
 
 
 def _release_rows(run: BenchRun) -> list[dict]:
-    return [{"condition": condition, "step": step + 1, "squares": list(model.squares), "latched": history.latched,
+    return [{"environment": condition, "step": step + 1, "squares": list(model.squares), "latched": history.latched,
              "time_to_latch_s": history.time_to_latch_s if history.latched else None,
              "final_progress": float(history.p[-1]),
              "peak_fold_rate_rad_s": history.peak_fold_rate_rad_s,
-             "peak_strip_rotation_rate_rad_s": np.pi / 2 * history.peak_progress_rate if model.full_folds else None}
+             "peak_strip_rotation_rate_rad_s": np.pi / 2 * history.peak_progress_rate if model.drive.full else None}
             for condition, rows in run.releases.items() for step, (history, model) in enumerate(rows)]
 
 
@@ -108,8 +113,9 @@ def as_json(run: BenchRun) -> dict:
                                     "latch_error_s": s.latch_error_s.tolist(),
                                     "failed": s.failed.tolist()} for s in run.dynamics_map]},
         "release_steps": _release_rows(run),
-        "scenes": run.scenes,
-        "dynamics_properties": property_table(),
+        "fidelity": run.fidelity,
+        "retractor": {"environment": GROUND.label, "sweep": run.retractor},
+        "dynamics_properties": run.properties,
     })
 
 
@@ -133,25 +139,44 @@ def format_report(document: dict) -> str:
     lines += ["", f"default {document['default_method']}: {targets['default_ns_per_config']:.4g} ns/config "
                   f"(target <= 200), max error {targets['default_max_error_m']:.2e} m (<= 1e-12), "
                   f"{targets['default_speedup_vs_baseline']:.4g}x the fsolve baseline (>= 1000): "
-                  f"{'met' if targets['met'] else 'MISSED'}", "", "release steps (default dynamics):"]
+                  f"{'met' if targets['met'] else 'MISSED'}", "", "release steps (one-dof, default dynamics method):"]
     for row in document["release_steps"]:
         outcome = (f"latch {row['time_to_latch_s']:.4f} s" if row["latched"]
                    else f"stalled at progress {row['final_progress']:.2f} (no latch in 10 s)")
-        lines.append(f"  {row['condition']:6} step {row['step']} squares {row['squares']}: {outcome}, "
+        lines.append(f"  {row['environment']:21} step {row['step']} squares {row['squares']}: {outcome}, "
                      f"peak fold rate {row['peak_fold_rate_rad_s']:.3f} rad/s")
     lines += ["", "stability (kinematics map: failures / outside declared zone):"]
     for row in document["stability"]["kinematics"]:
         lines.append(f"  {row['name']:26} {row['failures']:4}/{row['inputs']} outside {row['outside_zone']}"
                      f"{'  ' + row['reason'] if row['reason'] else ''}")
+    fidelity = document["fidelity"]
+    lines += ["", "fidelity levels per environment (errors against the reference):"]
+    for where in fidelity["environments"]:
+        lines.append(f"  {where['environment']} (reference strip continuity "
+                     f"{where['reference_strip_continuity_m']:.1e} m):")
+        for level in where["levels"]:
+            latches = "; ".join(f"release {r['release']} " + "/".join(_number(t, ".3f") for t in r["latch_s"]) + " s"
+                                + ("" if r["credible"] else " (path invalid under the pull)") for r in level["releases"])
+            lines.append(f"    {level['level']:13} {1e3 * level['cpu_s']:8.1f} ms  latch error "
+                         f"{_number(level['latch_error_s'], '.4f')} s, key points {_number(level['position_error_at_equal_time_m'], '.2e')} m "
+                         f"at equal time, {_number(level['position_error_on_path_m'], '.2e')} m on the path; {latches}")
+    lines += ["", f"the last release under the retractor ({document['retractor']['environment']}, reference):"]
+    for row in document["retractor"]["sweep"]:
+        latches = "/".join(_number(t, ".3f") for t in row["latch_s"])
+        ratios = "/".join(f"{r:.2f}" for r in row["fold_moment_ratio"])
+        lines.append(f"  {row['tension_star_n']:4.2f} N folded: latch {latches} s, fold moment ratio {ratios}: "
+                     f"{'valid' if row['valid'] else 'PATH INVALID'}")
     lines += ["", "fidelity per scene:"]
-    for scene in document["scenes"]:
-        lines.append(f"  {scene['scene']:18} -> {scene['selected']:26} {1e3 * scene['cost_s']:9.2f} ms vs full model "
-                     f"{1e3 * scene['full_model_cost_s']:9.2f} ms: {scene['cost_saved_factor']:.3g}x saved")
+    for scene in fidelity["scenes"]:
+        agreement = "as the table" if scene["agrees"] else f"TABLE SAYS {scene['table_level']}"
+        lines.append(f"  {scene['scene']:24} {scene['environment']:7} -> {scene['selected']:13} ({agreement}) "
+                     f"{1e3 * scene['cost_s']:8.1f} ms vs reference {1e3 * scene['reference_cost_s']:8.1f} ms: "
+                     f"{scene['cost_saved_factor']:.3g}x saved")
     return "\n".join(lines)
 
 
 def write_outputs(run: BenchRun, document: dict, directory: Path) -> list[Path]:
-    """bench.json, bench.txt and the four charts in `directory` (created)."""
+    """bench.json, bench.txt and the five charts in `directory` (created)."""
     directory.mkdir(parents=True, exist_ok=True)
     paths = [directory / "bench.json", directory / "bench.txt"]
     paths[0].write_text(json.dumps(document, indent=2) + "\n")
@@ -159,5 +184,6 @@ def write_outputs(run: BenchRun, document: dict, directory: Path) -> list[Path]:
     paths.append(speed_accuracy_chart(run.records, run.baseline, directory / "speed_accuracy.png"))
     paths.append(stability_chart(run.kinematic_map, run.dynamics_map, directory / "stability_map.png"))
     paths.append(release_chart(run.releases, directory / "release_dynamics.png"))
-    paths.append(fidelity_chart(run.scenes, directory / "fidelity.png"))
+    paths.append(fidelity_chart(run.fidelity["scenes"], directory / "fidelity.png"))
+    paths.append(retractor_chart(run.retractor, GROUND.label, directory / "retractor.png"))
     return paths

@@ -15,13 +15,17 @@ from typing import Mapping
 
 import numpy as np
 
+from ..kinematics.section import LongeronSection
+
 
 def _spec(unit: str, source: str, note: str) -> dict:
     return {"unit": unit, "source": source, "note": note}
 
 
-CAN_BE_ZERO = ("hinge_damping_nms_per_rad", "gravity_m_s2", "retractor_tension_star_n", "retractor_tension_flat_n")
-"""Fields that may be 0: no damping, orbit, no retractor."""
+CAN_BE_ZERO = ("hinge_damping_nms_per_rad", "retractor_tension_star_n", "retractor_tension_flat_n", "offload_fraction")
+"""Fields that may be 0: no damping, a slack retractor, no offload."""
+FRACTIONS = ("offload_fraction",)
+"""Fields that are fractions (at most 1)."""
 
 
 @dataclass(frozen=True)
@@ -32,16 +36,16 @@ class PrototypeProperties:
         "m", "nominal", "TRAC flange laminate [+-45GF/0CF/+-45GF] (paper Sec. IV, ref. 15): three thin plies"))
     laminate_density_kg_m3: float = field(default=1800.0, metadata=_spec(
         "kg/m^3", "nominal", "glass-dominated GFRP/CFRP laminate"))
-    flange_arc_length_m: float = field(default=0.016, metadata=_spec(
-        "m", "nominal", "developed width of each of the two TRAC flanges, web included"))
-    flange_subtended_angle_rad: float = field(default=1.6, metadata=_spec(
-        "rad", "nominal", "alpha of each flange's cross-section"))
     laminate_bending_modulus_pa: float = field(default=20e9, metadata=_spec(
         "Pa", "nominal", "bending modulus, +-45 glass outer plies dominate"))
     laminate_poisson_ratio: float = field(default=0.35, metadata=_spec("-", "nominal", "nu of the laminate"))
     batten_thickness_m: float = field(default=600e-6, metadata=_spec(
         "m", "paper", "Sec. V: the 600 um-thick battens"))
     batten_width_m: float = field(default=6e-3, metadata=_spec("m", "nominal", "rectangular batten section"))
+    batten_bending_modulus_pa: float = field(default=70e9, metadata=_spec(
+        "Pa", "nominal", "CFRP strip in bending: woven or quasi-isotropic carbon"))
+    batten_shear_modulus_pa: float = field(default=4.5e9, metadata=_spec(
+        "Pa", "nominal", "in-plane shear modulus of the CFRP strip (its torsion)"))
     batten_density_kg_m3: float = field(default=1550.0, metadata=_spec("kg/m^3", "nominal", "CFRP"))
     connector_mass_kg: float = field(default=2e-3, metadata=_spec(
         "kg", "nominal", "each strip-cord connector, two per diagonal batten (paper Sec. II)"))
@@ -51,14 +55,20 @@ class PrototypeProperties:
         "rad", "nominal", "fold rotation where the straight-tape branch reaches M_peak"))
     hinge_damping_nms_per_rad: float = field(default=2e-5, metadata=_spec(
         "N m s/rad", "nominal", "viscous damping of each longeron fold"))
-    gravity_m_s2: float = field(default=0.0, metadata=_spec(
-        "m/s^2", "nominal", "0 in orbit; 9.81 for ground tests, along -z (central axis vertical)"))
+    sheet_areal_density_kg_m2: float = field(default=0.030, metadata=_spec(
+        "kg/m^2", "nominal", "the flexible sheet over each strip's panels with its adhesive and its share of the "
+                             "functional-element dummies (25 um polyimide alone is 35 g/m^2)"))
     cord_axial_stiffness_n: float = field(default=1e4, metadata=_spec(
         "N", "nominal", "EA of a diagonal cord with its connectors' compliance: stiffness EA/L once taut"))
     retractor_tension_star_n: float = field(default=3.0, metadata=_spec(
-        "N", "paper", "cord retractor tension with the structure folded: 'less than 4 N' (Sec. V)"))
+        "N", "paper", "ground test: cord retractor tension with the structure folded, 'less than 4 N' (Sec. V)"))
     retractor_tension_flat_n: float = field(default=1.0, metadata=_spec(
-        "N", "nominal", "retractor tension at flat: a spring retractor relaxes as it reels the cord in"))
+        "N", "nominal", "ground test: retractor tension at flat: a spring retractor relaxes as it reels the cord in"))
+    offload_fraction: float = field(default=0.9, metadata=_spec(
+        "-", "nominal", "ground test: share of every element's weight a constant-force offload carries (soft "
+                        "suspension lines of negligible mass, or helium: no added inertia or stiffness)"))
+    drag_coefficient: float = field(default=1.2, metadata=_spec(
+        "-", "nominal", "ground test: C_d of a panel moving normal to itself (a flat plate, Hoerner)"))
 
     def __post_init__(self):
         for spec in fields(self):
@@ -67,39 +77,30 @@ class PrototypeProperties:
                 raise ValueError(f"{spec.name} must be a finite number, got {value!r}")
             if value < 0 or (value == 0 and spec.name not in CAN_BE_ZERO):
                 raise ValueError(f"{spec.name} must be > 0, got {value!r}")
+        for name in FRACTIONS:
+            if getattr(self, name) > 1:
+                raise ValueError(f"{name} must be <= 1, got {getattr(self, name)!r}")
         if not self.laminate_poisson_ratio < 1:
             raise ValueError(f"laminate_poisson_ratio must be < 1, got {self.laminate_poisson_ratio}")
         if self.peak_to_propagation_moment < 1:
             raise ValueError("peak_to_propagation_moment must be >= 1: the peak is never below the propagation moment")
 
-    @property
-    def longeron_mass_per_length(self) -> float:
-        """kg/m of one TRAC longeron: two flanges of laminate."""
-        return 2 * self.flange_arc_length_m * self.laminate_thickness_m * self.laminate_density_kg_m3
+    def longeron_mass_per_length(self, section: LongeronSection) -> float:
+        """kg/m of one TRAC longeron of `section`: two flanges of laminate."""
+        return 2 * section.flange_arc_length_m * self.laminate_thickness_m * self.laminate_density_kg_m3
 
     @property
     def batten_mass_per_length(self) -> float:
         """kg/m of a batten."""
         return self.batten_thickness_m * self.batten_width_m * self.batten_density_kg_m3
 
-    @property
-    def flange_radius_m(self) -> float:
-        """Transverse radius of a flange's cross-section, which a localized fold takes as its
-        longitudinal radius (ref. 4)."""
-        return self.flange_arc_length_m / self.flange_subtended_angle_rad
-
-    @property
-    def fold_law(self) -> "FoldMomentLaw":
-        """The moment-rotation law of one longeron fold."""
+    def fold_law(self, section: LongeronSection) -> "FoldMomentLaw":
+        """The moment-rotation law of one fold of a longeron of `section`."""
         nu = self.laminate_poisson_ratio
         stiffness = self.laminate_bending_modulus_pa * self.laminate_thickness_m ** 3 / (12 * (1 - nu ** 2))
         # One flange bends in opposite sense, the other in equal sense: (1 + nu) + (1 - nu) = 2.
-        propagation = 2 * stiffness * self.flange_subtended_angle_rad
+        propagation = 2 * stiffness * section.flange_subtended_angle_rad
         return FoldMomentLaw(propagation, self.peak_to_propagation_moment * propagation, self.snap_rotation_rad)
-
-    def with_gravity(self, gravity_m_s2: float = 9.81) -> "PrototypeProperties":
-        """The same structure in a ground test."""
-        return replace(self, gravity_m_s2=gravity_m_s2)
 
 
 @dataclass(frozen=True)
@@ -141,12 +142,13 @@ PROTOTYPE = PrototypeProperties()
 """The 1.7 m prototype's properties as assumed here (see each field's source)."""
 
 
-def property_table(properties: PrototypeProperties = PROTOTYPE) -> list[dict]:
-    """Every assumed property and the derived ones, as rows {name, value, unit, source, note}."""
+def property_table(section: LongeronSection, properties: PrototypeProperties = PROTOTYPE) -> list[dict]:
+    """Every assumed property and the derived ones for longerons of `section`, as rows
+    {name, value, unit, source, note}."""
     rows = [{"name": spec.name, "value": getattr(properties, spec.name), **spec.metadata} for spec in fields(properties)]
-    law = properties.fold_law
+    law = properties.fold_law(section)
     derived = (
-        ("longeron_mass_per_length", properties.longeron_mass_per_length, "kg/m", "2 flanges x arc x t x rho"),
+        ("longeron_mass_per_length", properties.longeron_mass_per_length(section), "kg/m", "2 flanges x arc x t x rho"),
         ("batten_mass_per_length", properties.batten_mass_per_length, "kg/m", "t x w x rho"),
         ("fold_propagation_moment", law.propagation_nm, "N m", "ref. 4: (1+nu) D alpha + (1-nu) D alpha"),
         ("fold_peak_moment", law.peak_nm, "N m", "ratio x M*"),
@@ -160,13 +162,14 @@ def property_table(properties: PrototypeProperties = PROTOTYPE) -> list[dict]:
 PROPERTY_GUESSES: Mapping[str, tuple[float, float, str]] = {
     "laminate_thickness_m": (50e-6, 100e-6, "TRAC flange laminates of two to four thin plies, 17-30 um each (ref. 15)"),
     "laminate_density_kg_m3": (1500.0, 2000.0, "glass/carbon fibre laminates, resin-rich to fibre-rich"),
-    "flange_arc_length_m": (0.012, 0.020, "TRAC flanges of 10 mm width and the web share, +-25%"),
-    "flange_subtended_angle_rad": (1.3, 1.9, "flange cross-section of TRAC longerons, 75-110 deg"),
     "laminate_bending_modulus_pa": (12e9, 30e9, "+-45 glass outside (~12 GPa) up to a stiffer carbon share "
                                                 "(~30 GPa); no measured figure for this laminate"),
     "laminate_poisson_ratio": (0.25, 0.45, "a +-45-dominated laminate: 0.3-0.5 in-plane, lower in bending"),
     "batten_thickness_m": (570e-6, 630e-6, "the paper's 600 um, +-5% laminate tolerance"),
     "batten_width_m": (4e-3, 8e-3, "rectangular batten section: nominal, no figure in the paper"),
+    "batten_bending_modulus_pa": (40e9, 130e9, "a woven or glass-rich strip (~40 GPa) up to unidirectional "
+                                               "carbon (~130 GPa); the paper gives only the thickness"),
+    "batten_shear_modulus_pa": (3e9, 6e9, "in-plane shear modulus of CFRP laminates"),
     "batten_density_kg_m3": (1450.0, 1650.0, "CFRP"),
     "connector_mass_kg": (1e-3, 4e-3, "a printed or machined strip-cord clip with its share of cord, half to twice 2 g"),
     "peak_to_propagation_moment": (2.0, 8.0, "ref. 4: the peak moment of a tape-spring fold is several times its "
@@ -174,15 +177,19 @@ PROPERTY_GUESSES: Mapping[str, tuple[float, float, str]] = {
     "snap_rotation_rad": (0.02, 0.1, "where the straight branch reaches the peak: a few degrees"),
     "hinge_damping_nms_per_rad": (5e-6, 5e-5, "viscous fold damping: no measured figure, a decade around 2e-5"),
     "cord_axial_stiffness_n": (2e3, 5e4, "EA of a 0.5-1 mm aramid or UHMWPE cord, softened by its connectors"),
-    "retractor_tension_star_n": (1.0, 4.0, "'less than 4 N' during unfolding (paper Sec. V); 1 N a guess"),
-    "retractor_tension_flat_n": (0.2, 2.0, "the retractor's tension once reeled in: no figure"),
+    "sheet_areal_density_kg_m2": (0.010, 0.060, "a bare 7.5 um film up to 25 um polyimide with adhesive and "
+                                                "dense functional-element dummies"),
+    "retractor_tension_star_n": (0.0, 4.0, "'less than 4 N' during unfolding (paper Sec. V): slack included"),
+    "retractor_tension_flat_n": (0.0, 4.0, "the retractor's tension once reeled in: 'less than 4 N', no other figure"),
+    "offload_fraction": (0.7, 1.0, "a gravity offload of a ground test carries most of the weight; its share is "
+                                   "not in the paper"),
+    "drag_coefficient": (1.0, 2.0, "flat plate normal to the flow: ~1.2 for a square plate, ~2 for a long strip"),
 }
-"""Plausible range (low, high) of every property but gravity (a test condition, not a guess)
-and where the range comes from."""
+"""Plausible range (low, high) of every property and where the range comes from."""
 
 PROPERTY_RANGES: Mapping[str, tuple[float, float]] = {name: PROPERTY_GUESSES[name][:2] for name in (
     "laminate_thickness_m", "laminate_bending_modulus_pa", "connector_mass_kg", "peak_to_propagation_moment",
-    "snap_rotation_rad", "hinge_damping_nms_per_rad", "flange_subtended_angle_rad")}
+    "snap_rotation_rad", "hinge_damping_nms_per_rad")}
 """The properties a simulated structure draws its own values of (draw_properties), each within
 its PROPERTY_GUESSES range; every other field keeps its PROTOTYPE value."""
 
@@ -193,12 +200,12 @@ LOG_UNIFORM_RATIO = 3.0
 def draw_properties(rng: np.random.Generator, ranges: Mapping[str, tuple[float, float]] = PROPERTY_RANGES,
                     base: PrototypeProperties = PROTOTYPE) -> PrototypeProperties:
     """`base` with every field of `ranges` drawn within its range: uniform, or log-uniform for a
-    wide one (LOG_UNIFORM_RATIO)."""
+    wide one not reaching 0 (LOG_UNIFORM_RATIO)."""
     drawn = {}
     for name, (low, high) in ranges.items():
-        if not 0 < low <= high:
-            raise ValueError(f"range of {name} = {(low, high)} must have 0 < low <= high")
-        if high / low >= LOG_UNIFORM_RATIO:
+        if not 0 <= low <= high:
+            raise ValueError(f"range of {name} = {(low, high)} must have 0 <= low <= high")
+        if low > 0 and high / low >= LOG_UNIFORM_RATIO:
             drawn[name] = float(math.exp(rng.uniform(math.log(low), math.log(high))))
         else:
             drawn[name] = float(rng.uniform(low, high))

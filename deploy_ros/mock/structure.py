@@ -2,11 +2,14 @@
 
 The simulated structure has its own truth (Plant), independent of the predictor's parameters:
 each arm deploys on its own once its hairpin of a set is released, along the plant's own
-timing (PlantTiming: a nominal smoothstep or the reduced-order dynamics of its own material
-properties, stretched per arm), and its sensors carry a constant bias within spec besides
-Gaussian noise. PlantSpec describes how simulated structures vary and draws one. Injectable
-faults (see StructureFaults) reproduce what the paper's FE model and tests found, and sensor
-failures.
+timing (PlantTiming: a nominal smoothstep or the release dynamics of its own material
+properties at the level config/scenes.yaml gives the structure simulator, stretched per arm),
+and its sensors carry a constant bias within spec besides
+Gaussian noise. Its geometry is its own too (Plant.module, the as-built structure; the model's
+by default): measurements come from it, and a release stops where that geometry jams (the
+clearance's contact_progress). PlantSpec describes how simulated structures vary and draws one.
+Injectable faults (see StructureFaults) reproduce what the paper's FE model and tests found, and
+sensor failures.
 """
 from __future__ import annotations
 
@@ -17,12 +20,42 @@ from typing import Mapping
 import numpy as np
 
 from ..model.structure import ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, StructureSample
+from ..dynamics.environment import ENVIRONMENTS, environment
+from ..dynamics.levels import LEVEL_NAMES, NOMINAL_PATH, level_timing
 from ..dynamics.properties import PROPERTY_RANGES, PROTOTYPE, PrototypeProperties, draw_properties
+from ..dynamics.scenes import scene_for
+from ..kinematics.clearance import contact_progress
 from ..kinematics.module import Module
-from ..prediction.timeline import TIMINGS, DeploymentTimeline, NominalTiming
+from ..prediction.timeline import DeploymentTimeline, per_square, sample_from_progress
 
 INCOMPLETE_PROGRESS = 0.8
 """Where the inner square stalls in its own step under the flange-interference fault."""
+
+
+def release_stops(module: Module, scheme) -> np.ndarray:
+    """Where each release of `scheme` stops against `module`'s own geometry (releases,): the
+    progress at which two of its squares, one of them released, meet (contact_progress); 1 where
+    the release's path stays clear."""
+    stops = [contact_progress(module, scheme, step) for step in range(len(scheme))]
+    return np.array([1.0 if stop is None else stop for stop in stops])
+
+
+def stalled_progress(progress: np.ndarray, stops: np.ndarray) -> np.ndarray:
+    """Progress (..., releases, arms) of releases stopped at `stops` (releases,; 1 = not stopped).
+
+    A release runs on its own drive up to its stop and the rest of the way with the next release,
+    which frees it: min(p_j, stop_j) + (1 - stop_j) x the next release's own (stalled) progress;
+    the last release stays where it stopped. Where square 1 jams against square 2's folded wall
+    (config/plant_1p7m_jams_release1.yaml) the geometry allows this: along release 2 their
+    clearance rises from 0 at the contact to the flat gap's 1.3 mm (never below -3 um on the way),
+    while square 1 flat at once would penetrate 5.6 mm until square 2 is 60 % open (test_plant.py
+    checks the clearance along the plant's own motion)."""
+    stopped = np.array(progress, dtype=float)
+    freed = 0.0
+    for j in reversed(range(stopped.shape[-2])):
+        stopped[..., j, :] = np.minimum(stopped[..., j, :], stops[j]) + (1 - stops[j]) * freed
+        freed = stopped[..., j, :]
+    return stopped
 
 
 @dataclass
@@ -30,7 +63,8 @@ class StructureFaults:
     """Faults, changeable at run time.
 
     inner_square_incomplete: the first released squares stop at INCOMPLETE_PROGRESS of their step
-    and finish only when the next set releases (the paper's FE result and first experiments).
+    (or where the plant's own geometry stops them, if earlier) and finish only when the next set
+    releases (the paper's FE result and first experiments), an obstruction of unknown cause.
     lagging_arm / lag_s: that arm starts every release lag_s late (-1: none).
     stuck_hairpin: that actuator reports released but its arm's squares do not move.
     snag_arm / snag_at_s: from time snag_at_s on, that arm's squares stay where they are, caught
@@ -56,6 +90,30 @@ class StructureFaults:
             raise ValueError("snag_at_s must not be NaN")
 
 
+PLANT_TIMINGS = ("nominal", "dynamics")
+"""A simulated structure's timing: smoothstep over its release duration, or its own dynamics."""
+
+
+@dataclass(frozen=True)
+class AlongPath:
+    """A level's timing as the plant moves: along the path on which a release's squares share
+    one progress (the monitor's admissible path), a per-square timing's squares at their mean
+    progress, which reaches 1 when the last one latches."""
+
+    base: object
+
+    @property
+    def level(self) -> str:
+        return self.base.level
+
+    def progress(self, release_index: int, elapsed_s) -> np.ndarray:
+        progress = self.base.progress(release_index, elapsed_s)
+        return progress.mean(axis=-1) if per_square(self.base) else progress
+
+    def duration_s(self, release_index: int) -> float:
+        return self.base.duration_s(release_index)
+
+
 MAX_ARM_SPREAD = 0.5
 """arm_spread must stay below this: an arm's duration factor 1 ± arm_spread stays well above 0."""
 
@@ -64,9 +122,9 @@ MAX_ARM_SPREAD = 0.5
 class PlantTiming:
     """The plant's own release timing: each release's base profile, stretched per arm.
 
-    base: a timing profile with progress(release_index, elapsed_s) and duration_s(release_index)
-    (NominalTiming, DynamicsTiming). arm_scale (releases, arms): arm a takes arm_scale[j, a]
-    times as long as the base through release j.
+    base: a timing profile with progress(release_index, elapsed_s) and duration_s(release_index),
+    one progress per arm (dynamics.levels.LevelTiming of a shared level, AlongPath). arm_scale
+    (releases, arms): arm a takes arm_scale[j, a] times as long as the base through release j.
     """
 
     base: object
@@ -91,24 +149,28 @@ class PlantTiming:
 @dataclass(frozen=True)
 class Plant:
     """One simulated structure: its timing, the constant bias of its sensors (channels, arms,
-    squares; channel units) and the material properties its dynamics came from (None: nominal)."""
+    squares; channel units), its as-built geometry and the material properties its dynamics
+    came from (None: nominal)."""
 
     timing: PlantTiming
     bias: np.ndarray
+    module: Module
     properties: PrototypeProperties | None = None
 
     def __post_init__(self):
         bias = np.array(self.bias, dtype=float)
         if bias.ndim != 3 or bias.shape[:2] != (len(CHANNELS), ARMS) or not np.all(np.isfinite(bias)):
             raise ValueError(f"bias must be finite, shaped ({len(CHANNELS)}, {ARMS}, squares), got {bias.shape}")
+        if bias.shape[2] != self.module.n:
+            raise ValueError(f"bias has {bias.shape[2]} squares, the plant's module {self.module.n}")
         bias.flags.writeable = False  # constant over a run
         object.__setattr__(self, "bias", bias)
 
     @classmethod
     def as_predicted(cls, timeline: DeploymentTimeline) -> "Plant":
-        """The structure `timeline` predicts: its timing on every arm, unbiased sensors."""
+        """The structure `timeline` predicts: its geometry, its timing on every arm, unbiased sensors."""
         return cls(PlantTiming(timeline.timing, np.ones((len(timeline.scheme), ARMS))),
-                   np.zeros((len(CHANNELS), ARMS, timeline.module.n)))
+                   np.zeros((len(CHANNELS), ARMS, timeline.module.n)), timeline.module)
 
     def describe(self) -> str:
         """One line for a log: per release each arm's duration, the largest bias per channel as a
@@ -118,7 +180,7 @@ class Plant:
             for j in range(len(self.timing.arm_scale)))
         worst = np.abs(self.bias).reshape(len(CHANNELS), -1).max(axis=1) / SENSOR_BIAS_SPEC
         bias = " ".join(f"{name} {fraction:.2f}" for name, fraction in zip(CHANNELS, worst))
-        text = f"{type(self.timing.base).__name__}; arm durations {durations}; largest bias / spec: {bias}"
+        text = f"{self.timing.base.level} timing; arm durations {durations}; largest bias / spec: {bias}"
         if self.properties is not None:
             drawn = {spec.name: getattr(self.properties, spec.name) for spec in fields(self.properties)}
             text += "; properties " + " ".join(f"{name}={value:.3g}" for name, value in drawn.items()
@@ -131,8 +193,10 @@ class PlantSpec:
     """How simulated structures vary; draw() gives one of them.
 
     release_duration_s: each release's duration along smoothstep (timing "nominal" only).
-    timing: "nominal" (smoothstep), or "dynamics": the reduced-order dynamics of material
-        properties drawn within property_ranges (deploy_ros.dynamics.properties).
+    timing: "nominal" (smoothstep), or "dynamics": the release dynamics of material properties
+        drawn within property_ranges (deploy_ros.dynamics.properties) in `environment` (flight,
+        ground) at `level` ("": the level config/scenes.yaml gives the structure simulator
+        there), along the path on which a release's squares share one progress (AlongPath).
     arm_spread: each arm's duration factor is drawn uniformly within 1 ± arm_spread of its release's.
     bias_fraction: each channel element's constant sensor bias is drawn uniformly within
         ± bias_fraction × SENSOR_BIAS_SPEC (1, the default: anywhere within spec).
@@ -140,6 +204,8 @@ class PlantSpec:
 
     release_duration_s: float = 2.0
     timing: str = "nominal"
+    environment: str = "flight"
+    level: str = ""
     arm_spread: float = 0.02
     bias_fraction: float = 1.0
     property_ranges: Mapping[str, tuple[float, float]] = field(default_factory=PROPERTY_RANGES.copy)
@@ -147,8 +213,12 @@ class PlantSpec:
     def __post_init__(self):
         if not (math.isfinite(self.release_duration_s) and self.release_duration_s > 0):
             raise ValueError(f"release_duration_s = {self.release_duration_s!r} must be finite and > 0")
-        if self.timing not in TIMINGS:
-            raise ValueError(f"timing = {self.timing!r} must be one of {', '.join(TIMINGS)}")
+        if self.timing not in PLANT_TIMINGS:
+            raise ValueError(f"timing = {self.timing!r} must be one of {', '.join(PLANT_TIMINGS)}")
+        if self.environment not in ENVIRONMENTS:
+            raise ValueError(f"environment = {self.environment!r} must be one of {', '.join(ENVIRONMENTS)}")
+        if self.level and self.level not in LEVEL_NAMES:
+            raise ValueError(f"level = {self.level!r} must be empty (the scene table's) or one of {', '.join(LEVEL_NAMES)}")
         if not 0 <= self.arm_spread < MAX_ARM_SPREAD:  # False for NaN too
             raise ValueError(f"arm_spread = {self.arm_spread!r} must be within [0, {MAX_ARM_SPREAD})")
         if not 0 <= self.bias_fraction <= 1:
@@ -156,19 +226,19 @@ class PlantSpec:
 
     def draw(self, module: Module, scheme, rng: np.random.Generator,
              library: tuple[tuple[PrototypeProperties, object], ...] = ()) -> Plant:
-        """One structure of `module` released along `scheme`. With timing "dynamics" its
-        properties and their timing come from `library` (see dynamics_library) when given, else
-        they are drawn and integrated (deploy_ros.dynamics.timing.dynamics_timing)."""
+        """One structure of geometry `module` (its as-built one) released along `scheme`. With
+        timing "dynamics" its properties and their timing come from `library` (see
+        dynamics_library) when given, else they are drawn and integrated on `module`."""
         properties = None
         if self.timing == "nominal":
-            base = NominalTiming(self.release_duration_s)
+            base = level_timing(NOMINAL_PATH, module, scheme, release_duration_s=self.release_duration_s)
         elif library:
             properties, base = library[rng.integers(len(library))]
         else:
             properties, base = self._draw_dynamics(module, scheme, rng)
         scale = 1 + rng.uniform(-self.arm_spread, self.arm_spread, (len(scheme), ARMS))
         within_spec = rng.uniform(-1, 1, (len(CHANNELS), ARMS, module.n)) * SENSOR_BIAS_SPEC[:, None, None]
-        return Plant(PlantTiming(base, scale), self.bias_fraction * within_spec, properties)
+        return Plant(PlantTiming(base, scale), self.bias_fraction * within_spec, module, properties)
 
     def dynamics_library(self, module: Module, scheme, size: int, seed: int = 0):
         """`size` (properties, timing profile) pairs drawn and integrated once, for draw() to
@@ -176,11 +246,15 @@ class PlantSpec:
         rng = np.random.default_rng(seed)
         return tuple(self._draw_dynamics(module, scheme, rng) for _ in range(size))
 
-    def _draw_dynamics(self, module: Module, scheme, rng: np.random.Generator):
-        from ..dynamics.timing import dynamics_timing  # scipy's integrators load only when chosen
+    @property
+    def dynamics_level(self) -> str:
+        """The level of a dynamics timing: `level`, or the scene table's for the structure simulator."""
+        return self.level or scene_for("structure_simulator", self.environment).level
 
+    def _draw_dynamics(self, module: Module, scheme, rng: np.random.Generator):
         properties = draw_properties(rng, self.property_ranges)
-        return properties, dynamics_timing(module, scheme, properties)
+        return properties, AlongPath(level_timing(self.dynamics_level, module, scheme, properties,
+                                                  environment(self.environment)))
 
 
 class StructureSimulator:
@@ -190,14 +264,16 @@ class StructureSimulator:
                  noise_fold_deg: float = float(SENSOR_NOISE_SPEC[0]),
                  noise_size: float = float(SENSOR_NOISE_SPEC[CHANNELS.index("deployed_size")]),
                  seed=0, faults: StructureFaults | None = None):
-        """`timeline`: the module and the sequence's release steps (its timing is the predictor's, not
-        used here); `actuator_sets`: set id -> actuator ids in arm order (the sequence's
-        `actuators`); `plant`: how this structure moves and its sensors' bias; `seed`: of the
-        sensor noise (anything numpy.random.default_rng takes)."""
-        if plant.timing.arm_scale.shape[0] != len(timeline.scheme) or plant.bias.shape[2] != timeline.module.n:
+        """`timeline`: the sequence's release steps on the model's module (its timing is the
+        predictor's, not used here); `actuator_sets`: set id -> actuator ids in arm order (the
+        sequence's `actuators`); `plant`: this structure's geometry, how it moves and its sensors'
+        bias; `seed`: of the sensor noise (anything numpy.random.default_rng takes)."""
+        if plant.timing.arm_scale.shape[0] != len(timeline.scheme) or plant.module.n != timeline.module.n:
             raise ValueError("the plant does not fit the timeline: drawn for another module or scheme")
         self.timeline = timeline
         self.plant = plant
+        self.stops = release_stops(plant.module, timeline.scheme)
+        """Where each release stops against the plant's own geometry (1: it does not)."""
         self.faults = faults or StructureFaults()
         self.noise = np.array([noise_fold_deg, noise_fold_deg, noise_fold_deg, noise_size])
         if np.any(~np.isfinite(self.noise) | (self.noise < 0)):
@@ -238,26 +314,29 @@ class StructureSimulator:
                             axis=-2)
         return np.where(np.isnan(start), 0.0, progress)
 
+    def _stops(self) -> np.ndarray:
+        """Where each release stops: against the plant's geometry, or the fault's obstruction."""
+        stops = self.stops.copy()
+        if self.faults.inner_square_incomplete:
+            stops[0] = min(stops[0], INCOMPLETE_PROGRESS)
+        return stops
+
     def fold_progress(self, t) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free (partial, full) fold progress, shaped np.shape(t) + (arms, squares), at
         time(s) t: one call covers a whole time series."""
-        progress = self._release_progress(t)
+        progress = stalled_progress(self._release_progress(t), self._stops())
         shape = np.shape(t) + (ARMS, self.timeline.module.n)
         partial, full = np.zeros(shape), np.zeros(shape)
         for j, release in enumerate(self.timeline.scheme):
-            p = progress[..., j, :]
-            if self.faults.inner_square_incomplete and j == 0:
-                later = progress[..., 1, :] if len(self.timeline.scheme) > 1 else 0.0
-                p = np.minimum(p, INCOMPLETE_PROGRESS) + (1 - INCOMPLETE_PROGRESS) * later * (p >= 1)
             for sq in release.full:
-                full[..., sq - 1] = p
+                full[..., sq - 1] = progress[..., j, :]
             for sq in release.partial:
-                partial[..., sq - 1] = p
+                partial[..., sq - 1] = progress[..., j, :]
         return partial, full
 
     def true_sample(self, t: float, step_index: int) -> StructureSample:
-        """The noise-free configuration at time t."""
-        return self.timeline.sample(t, step_index, *self.fold_progress(t))
+        """The noise-free configuration of the plant's own geometry at time t."""
+        return sample_from_progress(self.plant.module, t, step_index, *self.fold_progress(t))
 
     def sample(self, t: float, step_index: int) -> StructureSample | None:
         """What the sensors report at time t (truth + bias + noise), or None while they drop out."""

@@ -20,6 +20,7 @@ import numpy as np
 from ..model.structure import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS, ReleaseEnvelope
 from ..model.validation import require_finite_fields
 from .path import StepPath
+from .timeline import per_square
 
 
 @dataclass(frozen=True)
@@ -57,20 +58,26 @@ class EnvelopeSettings:
 
 def crossing_time_s(timing, release_index: int, level: float, resolution_s: float = 1e-3,
                     max_points: int = 100_000) -> float:
-    """When release `release_index` of a timing profile first reaches progress `level`, to
-    resolution_s: on a grid of at most `max_points` over its duration, then to resolution_s
-    within the grid step it crosses in (a release of 10^6 s is not 10^9 points)."""
+    """When release `release_index` of a timing profile first reaches progress `level` (every
+    released square, for a per-square profile), to resolution_s: on a grid of at most
+    `max_points` over its duration, then to resolution_s within the grid step it crosses in (a
+    release of 10^6 s is not 10^9 points)."""
     horizon = timing.duration_s(release_index)
+
+    def reached(times):
+        progress = np.asarray(timing.progress(release_index, times))
+        return np.flatnonzero((progress.min(axis=-1) if per_square(timing) else progress) >= level)
+
     step = max(resolution_s, horizon / max_points)
     grid = np.arange(0.0, horizon + step, step)
-    reached = np.flatnonzero(timing.progress(release_index, grid) >= level)
-    if not reached.size:
+    coarse = reached(grid)
+    if not coarse.size:
         return float(horizon)
-    first = reached[0]
+    first = coarse[0]
     if first == 0 or step == resolution_s:
         return float(grid[first])
     fine = np.arange(grid[first - 1], grid[first] + resolution_s, resolution_s)
-    return float(fine[np.flatnonzero(timing.progress(release_index, fine) >= level)[0]])
+    return float(fine[reached(fine)[0]])
 
 
 @dataclass(frozen=True)
@@ -180,6 +187,10 @@ class ScaledTiming:
 
     base: object
     scale: float
+
+    @property
+    def per_square(self) -> bool:
+        return per_square(self.base)
 
     def progress(self, release_index: int, elapsed_s) -> np.ndarray:
         return self.base.progress(release_index, np.asarray(elapsed_s, dtype=float) / self.scale)
