@@ -21,7 +21,7 @@ LATCH_U = 0.5 - math.sin(math.asin(1 - 2 * LATCHED_PROGRESS) / 3)
 
 def test_a_crossing_is_found_to_the_millisecond_however_long_the_release():
     for duration in (2.0, 1e6):  # the predictor's worst case of tools/predictor_cpu.py: a 10^6 s snap
-        timing = NominalTiming(duration)
+        timing = level_timing("nominal-path", *load_structure(), release_duration_s=duration)
         for level, fraction in ((STARTED_PROGRESS, START_U), (LATCHED_PROGRESS, LATCH_U)):
             assert crossing_time_s(timing, 0, level) == pytest.approx(duration * fraction, abs=1e-3)
 

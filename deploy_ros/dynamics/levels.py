@@ -23,7 +23,7 @@ import numpy as np
 from ..kinematics.module import Module
 from .coupled import build_coupled_model, integrate_coupled
 from .environment import FLIGHT, Environment
-from .integrate import DEFAULT_DYNAMICS_METHOD, HORIZON_S, SquareLatches, dynamics_method
+from .integrate import DEFAULT_DYNAMICS_METHOD, SquareLatches, dynamics_method
 from .model import build_step_model
 from .properties import PROTOTYPE, PrototypeProperties
 from .pull import PullCheck, pull_check
@@ -164,8 +164,9 @@ class LevelTiming:
         return progress if self.per_square else progress[..., 0]
 
     def duration_s(self, release_index: int) -> float:
-        """When the release reaches its end configuration: its last latch, or the end of its history if it stalled."""
-        return min(self.predictions[release_index].duration_s, HORIZON_S)
+        """When the release reaches its end configuration: its last latch, the end of its history
+        if it stalled (the integrators stop at their horizon), or the nominal snap's duration."""
+        return self.predictions[release_index].duration_s
 
 
 def level_timing(level: str, module: Module, scheme, properties: PrototypeProperties = PROTOTYPE,
