@@ -6,7 +6,7 @@ from rcl_interfaces.msg import SetParametersResult
 
 from deploy_ros.mock.hairpin import DEFAULT_ACTUATORS, HairpinActuatorCore, HairpinConfig, HairpinFaults
 from deploy_ros.model import topics
-from deploy_ros.model.messages import AckResult
+from deploy_ros.model.messages import AckResult, ActuatorState
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
     InputRejections, ManagedNode, NodeClock, Parameter, declare, declare_key_dir, finite_positive, load_keystore,
@@ -62,6 +62,8 @@ class HairpinActuatorNode(ManagedNode):
         /deploy/actuator_status (deploy_ros_msgs/ActuatorStatus, signed): per actuator, status_rate_hz
             and on every change.
         /deploy/input_rejections (deploy_ros_msgs/InputRejection): every command refused.
+    Logs every state change of a hosted actuator (ARMED, FIRING, RELEASED, SAFE) with its last
+    command id: the controller's own record of what it did and when.
     Parameters:
         actuator_ids (string[], the 8 ids of config/sequence_default.yaml): actuators hosted.
         set_ids (string[], set<k> of each id "set<k>_arm<a>"): hairpin set of each actuator,
@@ -210,19 +212,26 @@ class HairpinActuatorNode(ManagedNode):
         self._publish_changed(now)
 
     def _publish_changed(self, now) -> None:
+        """Publish the status of each actuator whose state changed, and log the change: the
+        controller's own record of when it armed, fired and released."""
         for actuator, core in self._cores.items():
-            if self._last_state.get(actuator) != core.state:
-                self._publish_status(core, now)
+            previous = self._last_state.get(actuator)
+            if previous != core.state:
+                status = self._publish_status(core, now)
+                self.get_logger().info(f"{actuator}: {ActuatorState(previous).name if previous is not None else '-'}"
+                                       f" -> {core.state.name} (last command {status.last_command_id})")
 
     def _publish_all_status(self) -> None:
         now = self._time.now()
         for core in self._cores.values():
             self._publish_status(core, now)
 
-    def _publish_status(self, core: HairpinActuatorCore, now) -> None:
+    def _publish_status(self, core: HairpinActuatorCore, now):
+        """Publish one actuator's status; the status published."""
         status = core.status(now)
         self._last_state[status.actuator_id] = status.state
         self._status_pub.publish(translate.actuator_status_msg(status), status.actuator_id)
+        return status
 
 
 def main(args=None):
