@@ -206,6 +206,11 @@ class SequencerNode(ManagedNode):
         self._time.create_timer(1.0 / state_rate, self._publish_periodic)
 
     def activate(self) -> None:
+        # What the journal gave at configure (JOURNAL_RESTORED, SAFE_HOLD, a torn tail), when the
+        # event publisher was not active yet: logged then, published now.
+        for event in self._startup_events:
+            self._event_pub.publish(translate.event_msg(event))
+        self._startup_events = ()
         self._publish_state(force=True)
 
     # ------------------------------------------------------------ loading
@@ -230,6 +235,7 @@ class SequencerNode(ManagedNode):
         """Load the sequence file of the sequence_file parameter; every reason it is refused (as a
         rejection of the input on `interface`)."""
         outputs = self._supervisor.load_file(path, self._time.now(), at_start=True)
+        self._startup_events = outputs.events
         self._emit(outputs, interface=interface)
         self._publish_state(force=True)
         if not outputs.accepted:
