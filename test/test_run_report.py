@@ -144,3 +144,18 @@ def test_two_runs_compared_side_by_side_have_every_chart_each(tmp_path):
             assert f'<img src="{run}{chart}.png"' in page and (out / f"{run}{chart}.png").is_file()
     assert '<img src="comparison.png"' in page
     assert "aborted at step 1" in page and "not finished: last state RUNNING" in page
+
+
+def test_gaps_on_the_topics_published_all_the_time_are_named_and_shown_in_the_report(tmp_path):
+    beat = [(t / 10, report(DivergenceLevel.OK)) for t in range(0, 100) if not 30 <= t < 62]  # 10 Hz, 3.3 s out
+    beat += [(t / 2, state(SequenceState.RUNNING)) for t in range(0, 20) if t not in (8, 9)]  # 2 Hz, 1.5 s out
+    record = load_run(write_run(tmp_path / "run.mcap", [(1.0, event("STEP_STARTED", 0, "uncoil"))] + beat))
+    gaps = analysis.silences(record)
+    assert [(g.topic, round(g.start, 2), round(g.end, 2)) for g in gaps] == [(topics.DIVERGENCE.name, 1.9, 5.2)]
+    assert [(g.topic, round(g.start, 2), round(g.end, 2)) for g in analysis.silences(record, 1.0)] == [
+        (topics.DIVERGENCE.name, 1.9, 5.2), (topics.SEQUENCE_STATE.name, 2.5, 4.0)]
+    out = tmp_path / "report"
+    assert deploy_ros_main(["report", str(tmp_path / "run.mcap"), "--out", str(out)]) == 0
+    page = (out / "index.html").read_text(encoding="utf-8")
+    assert "<td>/deploy/divergence</td><td class=\"num\">1.90</td><td class=\"num\">5.20</td>" in page
+    assert "1 gap longer than 1.5 s" in page

@@ -157,6 +157,36 @@ def hold_periods(record: RunRecord) -> list[Period]:
     return periods
 
 
+STEADY_TOPICS = (topics.SEQUENCE_STATE.name, topics.ACTUATOR_STATUS.name, topics.COIL_STATE.name,
+                 topics.DIVERGENCE.name, topics.EXPECTED_CONFIGURATION.name, topics.MEASURED_CONFIGURATION.name)
+"""Topics a running system publishes at 2 Hz or faster all the time (docs/interfaces.md)."""
+SILENCE_S = 1.5
+"""A steady topic unheard for longer than this (three periods of the slowest) has a gap."""
+
+
+@dataclass(frozen=True)
+class Silence:
+    """An interval in which the recorder took nothing of a steady topic: from the message before
+    it to the message after it, s from the run's origin."""
+
+    topic: str
+    start: float
+    end: float
+
+
+def silences(record: RunRecord, longer_than_s: float = SILENCE_S) -> list[Silence]:
+    """The gaps longer than `longer_than_s` between consecutive messages of every steady topic, by
+    start: where the recording is missing what was published (a link down, a node dead, a
+    starved recorder), since those topics never pause in a running system."""
+    out = []
+    for topic in STEADY_TOPICS:
+        series = record.configurations.get(topic)
+        times = series.t if series is not None else np.array([item.t for item in record.on(topic)])
+        gaps = np.flatnonzero(np.diff(times) > longer_than_s)
+        out += [Silence(topic, float(times[i]), float(times[i + 1])) for i in gaps]
+    return sorted(out, key=lambda silence: (silence.start, silence.topic))
+
+
 def verdict(record: RunRecord) -> str:
     """The run's outcome from the sequencer's last reported state."""
     states = record.on(topics.SEQUENCE_STATE.name)

@@ -134,6 +134,14 @@ def _run_section(run: RunReport) -> str:
                       f"{dropped} dropped, {lost} lost in DDS, CPU {stats.get('cpu_s', '–')} s"
                       if stats else "no statistics (recording not closed)")])]
     parts += [f'<p class="problem">{_e(problem)}</p>' for problem in record.problems]
+    gaps = analysis.silences(record)
+    parts += ["<h3>Gaps</h3>",
+              _table(("topic", "from [s]", "to [s]", "unheard [s]"),
+                     [(gap.topic, f"{gap.start:.2f}", f"{gap.end:.2f}", f"{gap.end - gap.start:.2f}") for gap in gaps],
+                     numeric=(1, 2, 3)) if gaps else "",
+              f"<p>{len(gaps) or 'No'} gap{'s' if len(gaps) != 1 else ''} longer than {analysis.SILENCE_S:g} s on "
+              f"the topics published all the time ({', '.join(analysis.STEADY_TOPICS)}): what was published there "
+              f"is not in the recording (a link down, a node stopped, a starved recorder).</p>"]
     parts += ["<h3>Steps</h3>",
               _table(STEP_HEADERS, _step_rows(run.steps), numeric=(0, 3, 4, 7, 8, 9, 10)),
               "<p>Peak |Δ|: largest |measured − expected| over every arm and square during the step, the "
