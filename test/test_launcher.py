@@ -452,13 +452,14 @@ def _client(state=None, server=True, actuators=(), coil=True, level=None, subscr
 def test_readiness_names_everything_missing_and_nothing_once_every_node_reports():
     from deploy_ros.launcher.readiness import missing
 
-    READY, STALE, OK = 1, 3, 0
+    READY, ABORTED, STALE, OK = 1, 6, 3, 0
     assert missing(_client(server=False, coil=False), ["a", "b"], ["recorder"]) == [
-        "recorder recorder subscribed", "sequencer state READY", "the run_deployment action server",
+        "recorder recorder subscribed", "sequencer state READY or ABORTED", "the run_deployment action server",
         "status of actuators a, b", "coil mechanism state", "a monitor report"]
     assert missing(_client(READY, actuators=["a"], level=STALE), ["a"]) == [
         "a monitor verdict other than STALE (STALE: no measurement)"]
     assert missing(_client(READY, actuators=["a", "b"], level=OK, subscribers=["recorder"]), ["a"], ["recorder"]) == []
+    assert missing(_client(ABORTED, actuators=["a"], level=OK), ["a"]) == []  # a goal goes on from the journal
     # the lifecycle manager's word comes first, with its reason naming the node that is not up
     assert missing(_client(READY, actuators=["a"], level=OK, manager_active=False), ["a"]) == [
         "every node ACTIVE (hairpin_set1: configure failed: parameter arm_window_s = -1.0)"]
@@ -477,7 +478,7 @@ def test_the_readiness_wait_gives_up_on_a_problem_a_refused_state_or_the_timeout
     assert wait_ready(ready, ["a"], 5.0, lambda: None, lambda: None, clock=clock) is None
     assert wait_ready(ready, ["a"], 5.0, lambda: None, lambda: "the monitor exited", clock=clock) == "the monitor exited"
     assert wait_ready(_client(IDLE), ["a"], 5.0, lambda: None, lambda: None,
-                      clock=clock) == "sequencer is IDLE, not READY: no sequence"
+                      clock=clock) == "sequencer is IDLE, not READY or ABORTED: no sequence"
     late = wait_ready(_client(READY, level=OK), ["a"], 2.0, lambda: None, lambda: None, clock=clock)
     assert late == "not ready after 2 s: waiting for status of actuators a"
     down = wait_ready(_client(READY, actuators=["a"], level=OK, manager_active=False), ["a"], 2.0, lambda: None,

@@ -66,21 +66,25 @@ def wait_active(node, spin_once, timeout_s: float, manager: str = MANAGER) -> st
     return None
 
 
-REFUSED_STATES = (SequenceState.IDLE, SequenceState.SAFE_HOLD, SequenceState.COMPLETE, SequenceState.ABORTED)
+GOAL_STATES = (SequenceState.READY, SequenceState.ABORTED)
+"""Sequencer states a goal can start from: READY, and ABORTED, where the goal gets a new core over
+the journal that goes on from it (the sequencer of another host outlives a ground launch that
+ended in an abort; launching the ground station again is how its operator goes on)."""
+REFUSED_STATES = (SequenceState.IDLE, SequenceState.SAFE_HOLD, SequenceState.COMPLETE)
 """Sequencer states in which a run will not become ready by waiting."""
 
 
 def missing(client, actuator_ids, recorders=()) -> list[str]:
-    """What the run still lacks: the lifecycle manager ACTIVE (as last polled), the sequencer
-    READY with its action server, a status of every actuator of `actuator_ids`, the coil's state,
+    """What the run still lacks: the lifecycle manager ACTIVE (as last polled), the sequencer in
+    a GOAL_STATES state with its action server, a status of every actuator of `actuator_ids`, the coil's state,
     a monitor verdict other than STALE, and every node of `recorders` subscribed to the events
     (so the record misses none)."""
     out = [] if client.manager.active else [f"every node ACTIVE ({client.manager.reason})"]
     subscribed = {info.node_name for info in client.node.get_subscriptions_info_by_topic(topics.SEQUENCE_EVENTS.name)}
     if set(recorders) - subscribed:
         out.append("recorder " + ", ".join(sorted(set(recorders) - subscribed)) + " subscribed")
-    if client.state is None or client.state.state != SequenceState.READY:
-        out.append("sequencer state READY")
+    if client.state is None or client.state.state not in GOAL_STATES:
+        out.append("sequencer state READY or ABORTED")
     if not client.action.server_is_ready():
         out.append("the run_deployment action server")
     absent = sorted(set(actuator_ids) - set(client.actuators))
@@ -107,7 +111,7 @@ def wait_ready(client, actuator_ids, timeout_s: float, spin, problem, recorders=
             return reason
         state = client.state
         if state is not None and state.state in REFUSED_STATES:
-            return (f"sequencer is {name_of(SequencerState, state.state)}, not READY"
+            return (f"sequencer is {name_of(SequencerState, state.state)}, not READY or ABORTED"
                     + (f": {state.reason}" if state.reason else ""))
         lacking = missing(client, actuator_ids, recorders)
         if not lacking:
