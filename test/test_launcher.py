@@ -291,6 +291,8 @@ def test_summary_lists_steps_sets_divergence_and_reason():
     assert "worst level WARN" in text and "/tmp/run" in text and "reason" not in text
     failed = summary(Outcome(False, "ack timeout", 3.0), Progress(), {})
     assert "NOT DEPLOYED" in failed and "  reason: ack timeout" in failed
+    blind = summary(Outcome(True, "", 30.0, unheard=((22.4, 26.9),)), progress, {})
+    assert "  sequencer not heard 22.4-26.9 s (4.5 s): what it published then was shown as it arrived" in blind
 
 
 def test_step_timing_and_worst_level():

@@ -19,6 +19,7 @@ from deploy_ros_msgs.srv import OperatorCommand
 from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 
+from deploy_ros.launcher.attempts import GOAL_ANSWER_S
 from deploy_ros.launcher.readiness import ManagerState
 from deploy_ros.launcher.requests import OperatorRequests
 from deploy_ros.model import topics
@@ -28,10 +29,6 @@ from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.signing import SignedSubscription, actuator_principal
 from deploy_ros.security.keys import COIL_MECHANISM, MONITOR, SEQUENCER, Keystore
 from deploy_ros.sequencing.follower import SequenceStateFilter
-
-GOAL_ANSWER_S = 5.0
-"""A goal not answered (accepted or refused) this long after it was sent counts as lost: one sent
-to a restarted sequencer before DDS matched its action server never arrives."""
 
 COMMANDS = {"hold": topics.HOLD, "resume": topics.RESUME, "abort": topics.ABORT}
 """The OperatorCommand services by the command they carry."""

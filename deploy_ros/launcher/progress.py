@@ -159,6 +159,7 @@ class Outcome:
     steps_completed: int = 0
     step_count: int = 0
     run_dir: str = ""
+    unheard: tuple = ()  # (start, end) elapsed s: the sequencer not heard (SequencerSilence)
 
 
 def summary(outcome: Outcome, progress: Progress, step_names: dict | None = None) -> str:
@@ -178,6 +179,9 @@ def summary(outcome: Outcome, progress: Progress, step_names: dict | None = None
         lines.append(f"  step {name:18s} {duration}")
     lines.append(f"  released sets, in order: {', '.join(outcome.released_sets) or 'none'}"
                  f"; FIRE commands seen: {progress.fires_sent}")
+    for start, end in outcome.unheard:
+        lines.append(f"  sequencer not heard {start:.1f}-{end:.1f} s ({end - start:.1f} s): what it published then "
+                     f"was shown as it arrived after; the recording's gaps there: deploy-ros report")
     level = name_of(DivergenceLevel, progress.worst_level)
     lines.append(f"  divergence: worst level {level}; last: {progress.divergence_summary or '-'}")
     lines.append(f"  {fold_text(progress.folds)} (expected, mean over arms)")
