@@ -6,8 +6,11 @@ the keys `deploy-ros provision` wrote for it, its DDS discovery LOCALHOST with t
 static peers: traffic crosses only the test's own bridge.
 
 One launched system is shared by the module's deployment tests: the deployment itself, the ground
-recording, and a host's link taken down and up. The clock test runs processes of its own in the
-same namespaces, with SUBNET discovery, before that system is started.
+recording, and two partitions while it runs (PARTITIONS: the actuators host cut off in release 1,
+the ground host from the start of release 2; host_scenario.py cuts them on what a watcher on the
+flight host sees). The clock test runs processes of its own in the same namespaces, with SUBNET
+discovery, before that system is started. test_system_host_faults.py restarts the flight host's
+sequencer and cuts the actuators host with a FIRE in flight, on a system of its own.
 """
 from __future__ import annotations
 
@@ -23,7 +26,9 @@ import yaml
 
 from conftest import next_domain_id, ros_env, wait_until
 from host_network import host_network
-from system_harness import ALL_ACTUATORS, DEPLOY_ROS, THREE_HOSTS, system_config
+from host_scenario import (
+    IN_FLIGHT_S, Partitions, Watcher, actuator_log, fires_inside, journal_records, launch_hosts, start_watcher)
+from system_harness import ALL_ACTUATORS, THREE_HOSTS, stamp_s, system_config
 
 from deploy_ros.cli.main import main
 from deploy_ros.launcher.config import LAUNCHER, load_launch_config, node_command, write_run_parameters
@@ -31,6 +36,7 @@ from deploy_ros.launcher.processes import read_process_table
 from deploy_ros.model import topics
 from deploy_ros.nodes.common import CLOCK_OFFSET_PARAMETER
 from deploy_ros.nodes.lifecycle_manager import manager_command
+from deploy_ros.recording import analysis
 from deploy_ros.recording.run_record import load_run
 from deploy_ros.security.keys import create_keystore
 
@@ -46,10 +52,9 @@ def network():
         yield network
 
 
-def new_text(path_or_child, start: int) -> str:
-    """What a log (a Child, or a file) holds beyond its first `start` characters."""
-    text = path_or_child.output() if hasattr(path_or_child, "output") else Path(path_or_child).read_text()
-    return text[start:]
+def new_text(child, start: int) -> str:
+    """What a child's log holds beyond its first `start` characters."""
+    return child.output()[start:]
 
 
 # ------------------------------------------------------------------ clocks
@@ -136,9 +141,20 @@ def test_a_sensor_clock_ahead_within_the_tolerance_is_accepted_and_beyond_it_ref
 
 # ------------------------------------------------------------------ the deployment across hosts
 
+PARTITIONS = [("actuators", "SET_RELEASED", "release_set1", 3.0), ("ground", "STEP_STARTED", "release_set2", 4.0)]
+"""The deployment's partitions: the actuators host cut off for 3 s once set 1 is released (its
+FIREs answered, the snap under way), the ground host for 4 s from the start of release 2 (which,
+with the tension step, takes about 3 s: the flight side finishes alone). They do not overlap: the
+ground cut waits for release 2, which comes only after release 1 has gone on again."""
+LINK_LOST = ("monitor", "measurement", "STALE", "actuator status lost")
+"""What a hold for a lost link to the actuators names: a STALE or silent monitor (no measurements),
+or an actuator's status silence."""
+
+
 @dataclass
 class ThreeHostRun:
-    """One deployment across the three hosts: each host's launcher, run directory and keys."""
+    """One deployment across the three hosts: each host's launcher, run directory and keys, the
+    flight host's watcher and the links cut while it ran."""
 
     config: Path
     keys: Path
@@ -146,6 +162,8 @@ class ThreeHostRun:
     launchers: dict
     ground_exit: int
     bringup_s: float  # from the first host's start to the ground launcher's READY
+    watcher: Watcher
+    partitions: Partitions
 
     def outputs(self) -> str:
         return "\n".join(f"----- {host}:\n{child.output()}" for host, child in self.launchers.items())
@@ -153,34 +171,37 @@ class ThreeHostRun:
 
 @pytest.fixture(scope="module")
 def deployed(network, tmp_path_factory) -> ThreeHostRun:
-    """Provision the keys, start flight, actuators and ground, and wait for the ground launcher to
-    end its deployment; flight and actuators keep their nodes up (until the module ends)."""
+    """Provision the keys, start flight, actuators and ground, cut the links of PARTITIONS on the
+    flight host's view of the sequence, and wait for the ground launcher to end its deployment;
+    flight and actuators keep their nodes up (until the module ends)."""
     root = tmp_path_factory.mktemp("three_hosts")
     config = system_config(root, {"launcher": {"hosts": THREE_HOSTS}})
     assert main(["provision", str(config), "--out", str(root / "keys")]) == 0
     env = ros_env(next_domain_id())
-    launchers, run_dirs = {}, {}
+    watcher = start_watcher(network, env, root, RUN_TIMEOUT_S + 60)
+    partitions = Partitions(PARTITIONS)
     started = time.monotonic()
-    for host in HOSTS:
-        run_dirs[host] = root / host
-        launchers[host] = network.start(host, [DEPLOY_ROS, "launch", config, "--host", host,
-                                               "--keys", root / "keys" / host / "keys", "--run-dir", run_dirs[host],
-                                               "--static-peers", ",".join(network.peers(host))],
-                                        env, root, name="deploy-ros-launch")
+    launchers, run_dirs = launch_hosts(network, config, root / "keys", root, env, HOSTS)
     ground = launchers["ground"]
     up_at = None
-    while ground.poll() is None and time.monotonic() - started < RUN_TIMEOUT_S:
-        if up_at is None and READY in ground.output():
-            up_at = time.monotonic()
-        time.sleep(0.05)
+    try:
+        while ground.poll() is None and time.monotonic() - started < RUN_TIMEOUT_S:
+            if up_at is None and READY in ground.output():
+                up_at = time.monotonic()
+            partitions.drive(network, watcher)
+            time.sleep(0.02)
+    finally:
+        partitions.restore_all(network)
     run = ThreeHostRun(config, root / "keys", run_dirs, launchers, ground.poll(),
-                       (up_at or float("nan")) - started)
+                       (up_at or float("nan")) - started, watcher, partitions)
     print(f"\nbring-up across three hosts: {run.bringup_s:.1f} s from the first host's start to '{READY}'")
     return run
 
 
 def test_a_default_deployment_across_three_hosts_completes(deployed):
+    """It completes through both partitions (the tests below say what each did)."""
     assert deployed.ground_exit == 0, deployed.outputs()
+    assert [cut.host for cut in deployed.partitions.cuts] == [host for host, *_ in PARTITIONS], deployed.outputs()
     ground = deployed.launchers["ground"].output()
     assert "DEPLOYED in" in ground and "released sets, in order: set1, set2; FIRE commands seen: 8" in ground
     for host, child in deployed.launchers.items():
@@ -226,16 +247,86 @@ def test_the_ground_recording_holds_every_topic_of_every_host(deployed):
     assert {spec.name for spec in config.nodes if spec.executable != "recorder"} <= logged, logged
 
 
-def test_a_host_cut_off_goes_silent_and_is_heard_again_once_its_link_is_back(network, deployed):
-    """A smoke check of the harness's partition: with the actuators host's link down, the flight
-    monitor hears no measurement (STALE); with it up again, it judges them again."""
-    monitor = deployed.run_dirs["flight"] / "monitor.log"
-    logged = len(monitor.read_text())
-    network.cut("actuators")
-    try:
-        wait_until(lambda: re.search(r"verdict STALE: newest measurement", new_text(monitor, logged)), 20,
-                   "the flight monitor STALE")
-        logged = len(monitor.read_text())
-    finally:
-        network.restore("actuators")
-    wait_until(lambda: re.search(r"verdict OK", new_text(monitor, logged)), 30, "the flight monitor judging again")
+def _recording(deployed):
+    (path,) = deployed.run_dirs["ground"].glob("*.mcap")
+    return load_run(path)
+
+
+def test_the_actuators_host_cut_off_in_release_1_holds_fires_nothing_and_goes_on_once_heard_again(deployed):
+    """Cut once set 1 is released, while it snaps: the monitor hears no measurement and the
+    sequencer holds, naming it, fires nothing, goes on by itself once the monitor has been OK again
+    for liveness_resume_after_s, and completes (set 2 after the cut)."""
+    assert deployed.ground_exit == 0, deployed.outputs()
+    cut, watcher = deployed.partitions.cut("actuators"), deployed.watcher
+    journal = journal_records(deployed.run_dirs["flight"])
+    actuators = actuator_log(deployed.run_dirs["actuators"])
+    # Nothing fired while it was cut off: not on the wire the flight host saw, not in the journal,
+    # not in the actuators' own logs; every hairpin fired once, set 1 before the cut, set 2 after it.
+    inside = fires_inside(cut, watcher, journal, actuators)
+    assert not any(inside.values()), (str(cut), inside)  # set 1's FIREs were all answered before
+    wire = watcher.fires()
+    assert sorted(r["actuator_id"] for r in wire) == ALL_ACTUATORS, wire
+    assert all((r["t"] < cut.t) == (r["actuator_id"] in ALL_ACTUATORS[:4]) for r in wire), (str(cut), wire)
+    taken = [c for c in actuators if c["to"] == "FIRING"]
+    assert sorted(c["actuator"] for c in taken) == ALL_ACTUATORS, actuators
+    assert all((c["wall"] < cut.wall) == (c["actuator"] in ALL_ACTUATORS[:4]) for c in taken), (str(cut), taken)
+    # The hold: in release 1, after the cut and before the link came back, for the lost link.
+    holds = [e for e in watcher.events("HOLD") if e["stamp"] > cut.wall]
+    assert holds and holds[0]["step_id"] == "release_set1" and holds[0]["stamp"] < cut.restored_wall, holds
+    assert any(word in holds[0]["detail"] for word in LINK_LOST), holds[0]
+    # It went on by itself after the link was back, and release 1 settled after that.
+    resumed = [e for e in watcher.events("RESUMED") if e["stamp"] > holds[0]["stamp"]]
+    assert resumed and "resumed by itself" in resumed[0]["detail"] and resumed[0]["stamp"] > cut.restored_wall, resumed
+    assert len(resumed) >= len(holds), (holds, resumed)  # every hold ended by itself
+    settled = [e for e in watcher.events("SETTLED") if e["step_id"] == "release_set1"]
+    assert settled and settled[0]["stamp"] >= resumed[0]["stamp"], settled
+    assert not watcher.events("ABORTED")
+    stale = [e for e in watcher.events("MONITOR_STALE") if e["stamp"] > cut.wall]
+    print(f"\nactuators cut {cut.restored - cut.t:.2f} s: monitor STALE {stale[0]['stamp'] - cut.wall:.2f} s, "
+          f"HOLD {holds[0]['stamp'] - cut.wall:.2f} s after the cut ({holds[0]['detail']}); resumed by itself "
+          f"{resumed[0]['stamp'] - cut.restored_wall:.2f} s after the restore" if stale else "")
+
+
+def _steady_topics_of(config, host: str) -> list[str]:
+    """The steady topics the ground recorder cannot hear with `host` cut off: all of them for
+    ground itself, else those published by a node of `host`."""
+    executables = {spec.executable for spec in config.host(host).nodes}
+    return [name for name in analysis.STEADY_TOPICS
+            if host == "ground" or executables & set(next(t for t in topics.TOPICS if t.name == name).publishers)]
+
+
+def test_the_ground_host_cut_off_mid_deployment_the_flight_side_goes_on_and_the_ground_then_sees_all(deployed):
+    """Cut from the start of release 2 for 4 s: the flight side fires set 2, tensions and completes
+    alone; once the link is back the ground launcher hears the sequencer again, shows the true
+    state and ends DEPLOYED; the recording has every event the flight host saw and every command
+    the journal holds, and its gaps (what volatile topics lost) are named, in both cuts' windows."""
+    assert deployed.ground_exit == 0, deployed.outputs()
+    cut, watcher = deployed.partitions.cut("ground"), deployed.watcher
+    alone = [e for e in watcher.events() if cut.holds_wall(e["stamp"])]
+    assert {"FIRE_SENT", "SET_RELEASED", "SETTLED"} <= {e["code"] for e in alone}, alone
+    assert not [e for e in alone if e["code"] in ("HOLD", "ABORTED")], alone
+    ground = deployed.launchers["ground"].output()
+    silent = re.search(r"sequencer not heard for \d+\.\d s", ground)
+    again = re.search(r"sequencer heard again after (\d+\.\d) s", ground)
+    assert silent and again and float(again[1]) >= cut.restored - cut.t, ground
+    assert "FIRE commands seen: 8" in ground  # the launcher's count of FIRE_SENT events: none missed
+
+    record = _recording(deployed)
+    origin = record.origin_ns * 1e-9  # a recording time + origin: the ground's system clock
+    recorded = {(stamp_s(m.header.stamp), m.code, m.actuator_id, m.detail) for _, m in record.on(
+        topics.SEQUENCE_EVENTS.name)}
+    missed = [e for e in watcher.events() if (e["stamp"], e["code"], e["actuator_id"], e["detail"]) not in recorded]
+    assert not missed, missed
+    commands = {m.command_id for _, m in record.on(topics.RELEASE_COMMAND.name) + record.on(topics.COIL_COMMAND.name)}
+    journaled = {r["command_id"] for r in journal_records(deployed.run_dirs["flight"]) if r["type"].endswith("_SENT")}
+    assert journaled <= commands, sorted(journaled - commands)
+    gaps = analysis.silences(record)
+    config = load_launch_config(deployed.config)
+    for each in deployed.partitions.cuts:
+        named = {gap.topic for gap in gaps
+                 if gap.start + origin <= each.wall + IN_FLIGHT_S and gap.end + origin >= each.restored_wall}
+        assert set(_steady_topics_of(config, each.host)) <= named, (str(each), gaps)
+    after = [t + origin for t, _ in record.on(topics.SEQUENCE_STATE.name) if t + origin > cut.restored_wall]
+    print(f"\nground cut {cut.restored - cut.t:.2f} s: the recorder heard the sequencer again "
+          f"{after[0] - cut.restored_wall:.2f} s after the restore; launcher: '{again[0][:60]}...'; gaps named: "
+          + "; ".join(f"{g.topic} {g.start:.1f}-{g.end:.1f} s" for g in gaps))
