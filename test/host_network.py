@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -33,7 +34,12 @@ import pytest
 
 from conftest import Child
 
-NAME_PREFIX = "h25"
+NAME_PREFIX = os.environ.get("DEPLOY_ROS_TEST_NETNS_PREFIX", "h25")
+"""Namespace and interface names are global: runs side by side (one per work tree) set
+DEPLOY_ROS_TEST_NETNS_PREFIX to keep to names of their own."""
+if not re.fullmatch(r"[a-z][a-z0-9]{0,4}", NAME_PREFIX):
+    raise ValueError(f"DEPLOY_ROS_TEST_NETNS_PREFIX={NAME_PREFIX!r}: 1-5 lower-case letters and digits, "
+                     "a letter first (interface names stay within 15 characters)")
 SKIP_VARIABLE = "DEPLOY_ROS_TEST_SKIP_NETNS"
 """Set to 1 on a machine without network namespaces (not root, no iproute2): the multi-host tests
 are then skipped, with the reason, instead of failing."""
