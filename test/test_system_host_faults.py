@@ -116,21 +116,23 @@ def test_a_killed_sequencer_restarted_resumes_from_its_journal_and_the_ground_se
     before = faults.journal_before_kill
     assert sorted(r["actuator_id"] for r in before if r["type"] == "FIRE_SENT") == SET1, before[-5:]
     watcher = faults.watcher
-    lives = [s for s in watcher.update()
-             if s["topic"] == "/deploy/sequence_state" and s["stamp"] > faults.restarted_wall]
-    assert lives and lives[0]["state"] == 1 and lives[0]["step_index"] == 1, lives[:3]  # READY at release_set1
     restored = [e for e in watcher.events("JOURNAL_RESTORED") if e["stamp"] > faults.restarted_wall]
-    assert restored and "1 of 4 steps done, released sets: set1" in restored[0]["detail"], restored
+    assert restored and restored[0]["step_id"] == "release_set1", restored
+    assert "1 of 4 steps done, released sets: set1" in restored[0]["detail"], restored
+    # Its READY may be replaced by RUNNING before a watcher matches the new writer (a history of 1):
+    # the ground launcher's line says it saw it.
     ground = faults.launchers["ground"].output()
     assert "the sequencer restarted (a new core in READY): sending the run_deployment goal again" in ground, ground
+    lives = [s for s in watcher.update()
+             if s["topic"] == "/deploy/sequence_state" and s["stamp"] > faults.restarted_wall]
     running = [s for s in lives if s["state"] == 2]
-    assert running, lives
+    assert lives and lives[0]["state"] in (1, 2) and lives[0]["step_index"] == 1 and running, lives[:3]
     # The second life armed and fired set 2 only: set 1, released by the journal, not even armed.
     second = [r for r in watcher.fires() if r["stamp"] > faults.restarted_wall]
     assert sorted(r["actuator_id"] for r in second) == SET2, second
-    ready_s, running_s = lives[0]["stamp"] - faults.restarted_wall, running[0]["stamp"] - faults.restarted_wall
-    print(f"\nsequencer restart: READY {ready_s:.2f} s after it was started again, RUNNING {running_s:.2f} s after "
-          f"({running_s - ready_s:.2f} s after READY: the ground's goal sent again and the start's checks)")
+    restored_s, running_s = restored[0]["stamp"] - faults.restarted_wall, running[0]["stamp"] - faults.restarted_wall
+    print(f"\nsequencer restart: journal restored {restored_s:.2f} s after it was started again, RUNNING "
+          f"{running_s:.2f} s after (activated, READY, the ground's goal sent again, the start's checks)")
 
 
 def test_an_actuators_cut_with_a_fire_in_flight_aborts_naming_it_and_the_journal_learns_the_release(faults):
