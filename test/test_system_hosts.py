@@ -19,6 +19,7 @@ import re
 import sys
 import time
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import pytest
@@ -168,6 +169,12 @@ class ThreeHostRun:
     def outputs(self) -> str:
         return "\n".join(f"----- {host}:\n{child.output()}" for host, child in self.launchers.items())
 
+    @cached_property
+    def recording(self):
+        """The ground recording, loaded once for the tests that read it."""
+        (path,) = self.run_dirs["ground"].glob("*.mcap")
+        return load_run(path)
+
 
 @pytest.fixture(scope="module")
 def deployed(network, tmp_path_factory) -> ThreeHostRun:
@@ -231,8 +238,7 @@ def test_a_default_deployment_across_three_hosts_completes(deployed):
 
 def test_the_ground_recording_holds_every_topic_of_every_host(deployed):
     assert deployed.ground_exit == 0, deployed.outputs()
-    (path,) = deployed.run_dirs["ground"].glob("*.mcap")
-    record = load_run(path)
+    record = deployed.recording
     assert not record.problems
     config = load_launch_config(deployed.config)
     for host in config.hosts:
@@ -245,11 +251,6 @@ def test_the_ground_recording_holds_every_topic_of_every_host(deployed):
     assert {m.msg.actuator_id for m in record.on(topics.ACTUATOR_ACK.name)} == set(ALL_ACTUATORS)
     logged = {m.msg.name for m in record.on("/rosout")}  # the log of every node but the recorder itself
     assert {spec.name for spec in config.nodes if spec.executable != "recorder"} <= logged, logged
-
-
-def _recording(deployed):
-    (path,) = deployed.run_dirs["ground"].glob("*.mcap")
-    return load_run(path)
 
 
 def test_the_actuators_host_cut_off_in_release_1_holds_fires_nothing_and_goes_on_once_heard_again(deployed):
@@ -311,7 +312,7 @@ def test_the_ground_host_cut_off_mid_deployment_the_flight_side_goes_on_and_the_
     assert silent and again and float(again[1]) >= cut.restored - cut.t, ground
     assert "FIRE commands seen: 8" in ground  # the launcher's count of FIRE_SENT events: none missed
 
-    record = _recording(deployed)
+    record = deployed.recording
     origin = record.origin_ns * 1e-9  # a recording time + origin: the ground's system clock
     recorded = {(stamp_s(m.header.stamp), m.code, m.actuator_id, m.detail) for _, m in record.on(
         topics.SEQUENCE_EVENTS.name)}
