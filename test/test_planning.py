@@ -101,7 +101,7 @@ def test_reasons_name_the_physics_and_the_policy_apart():
 
 def test_plan_cli_writes_the_default_sequence(tmp_path, capsys):
     out = tmp_path / "seq.yaml"
-    assert main(["plan", str(CONFIG), "--json", "--out", str(out)]) == 0
+    assert main(["plan", str(CONFIG), "--json", "--draws", "0", "--out", str(out)]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["chosen"] == "1|2,3"
     assert {"groups", "admissible", "violations", "od_margin_m", "jd_margin_m", "max_height_m", "clearance",
@@ -117,26 +117,26 @@ def test_plan_cli_writes_the_default_sequence(tmp_path, capsys):
 
 def test_plan_writes_no_sequence_for_a_structure_that_cannot_be_cleared(tmp_path, capsys):
     out = tmp_path / "seq.yaml"
-    assert main(["plan", str(TIGHT_CONFIG), "--json", "--out", str(out)]) == 1
+    assert main(["plan", str(TIGHT_CONFIG), "--json", "--draws", "0", "--out", str(out)]) == 1
     data = json.loads(capsys.readouterr().out)
     assert data["chosen"] is None and not out.exists() and "sequence_file" not in data
     assert "squares 1 and 2 interfere in step 1" in data["reason"]
-    assert main(["plan", str(TIGHT_CONFIG), "--out", str(out)]) == 1
+    assert main(["plan", str(TIGHT_CONFIG), "--draws", "0", "--out", str(out)]) == 1
     assert "no sequence written" in capsys.readouterr().out and not out.exists()
 
 
 def test_a_tampered_sequence_file_is_refused_by_its_checksum(tmp_path, capsys):
     out = tmp_path / "seq.yaml"
-    assert main(["plan", str(CONFIG), "--out", str(out)]) == 0
+    assert main(["plan", str(CONFIG), "--draws", "0", "--out", str(out)]) == 0
     out.write_text(out.read_text().replace("squares: [1]", "squares: [2]"))
     with pytest.raises(Exception, match="checksum"):
         load_validated(out)
 
 
 def test_scheme_option_exits_1_with_the_violation(capsys):
-    assert main(["plan", str(CONFIG), "--scheme", "1|2|3"]) == 1
+    assert main(["plan", str(CONFIG), "--draws", "0", "--scheme", "1|2|3"]) == 1
     assert "centre cord goes slack by" in capsys.readouterr().out
-    assert main(["plan", str(CONFIG), "--scheme", "1|2,3"]) == 0
+    assert main(["plan", str(CONFIG), "--draws", "0", "--scheme", "1|2,3"]) == 0
 
 
 @pytest.mark.parametrize("scheme, message", [
@@ -148,10 +148,15 @@ def test_bad_schemes_exit_2_with_a_clear_error(scheme, message, capsys):
     assert message in capsys.readouterr().err
 
 
+def test_draws_below_zero_exit_2_and_write_nothing(tmp_path, capsys):
+    assert main(["plan", str(CONFIG), "--draws", "-1", "--out", str(tmp_path / "x.yaml")]) == 2
+    assert "--draws" in capsys.readouterr().err and not (tmp_path / "x.yaml").exists()
+
+
 def test_n_that_does_not_match_the_geometry_exits_2(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text(CONFIG.read_text().replace("n_squares: 3", "n_squares: 4"))
-    assert main(["plan", str(bad), "--out", str(tmp_path / "x.yaml")]) == 2
+    assert main(["plan", str(bad), "--draws", "0", "--out", str(tmp_path / "x.yaml")]) == 2
     assert "does not match the geometry" in capsys.readouterr().err
     assert not (tmp_path / "x.yaml").exists()  # bad input changes nothing
 

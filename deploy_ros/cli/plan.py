@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from deploy_ros.benchmark.sensitivity import Design, plan_uncertainty
+from deploy_ros.benchmark.sensitivity import PLAN_DRAWS, Design, plan_uncertainty
 from deploy_ros.cli import InputError
 from deploy_ros.kinematics.structure_file import module_from_parameters, parse_scheme, structure_section
 from deploy_ros.kinematics.strip import GeometryError
@@ -28,6 +28,9 @@ def register(subparsers) -> None:
     parser.add_argument("--out", type=Path, default=Path("deploy_sequence.yaml"),
                         help="sequence file to write (default ./deploy_sequence.yaml)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
+    parser.add_argument("--draws", type=int, default=PLAN_DRAWS,
+                        help=f"draws over the uncertain inputs' ranges for the interference probability and the "
+                             f"latch bands (default {PLAN_DRAWS}; 0 leaves them out, for a verdict in seconds)")
     parser.add_argument("--search", action="store_true",
                         help="move the second hairpin set outward, beyond the L2 tips if need be, and trade "
                              "clearance margin against batten moment (a few seconds)")
@@ -49,6 +52,8 @@ def _load(path: Path):
 
 
 def run(args) -> int:
+    if args.draws < 0:
+        raise InputError("--draws", f"{args.draws} draws: give 0 or more")
     module, limits, params, configured = _load(args.config)
     planning = params.get("planning", {})
     placement = [sq.d_outer for sq in module.squares]
@@ -71,7 +76,8 @@ def run(args) -> int:
     if chosen is None:
         result["reason"] = (f"no release scheme passes; scheme {judged.text}: " + "; ".join(judged.violations + judged.policy))
     try:
-        result.update(plan_uncertainty(Design(params["structure"], planning, judged.groups)))
+        if args.draws:
+            result.update(plan_uncertainty(Design(params["structure"], planning, judged.groups), draws=args.draws))
     except GeometryError as error:  # a hairpin's placement range reaches past its strip-cord connector
         raise InputError("CONFIG", str(error)) from None
     if args.search and len(judged.groups) > 1:
@@ -106,7 +112,8 @@ def _print(result: dict, reports, out: Path) -> None:
           f"{least['squares'][1]}, step {least['step']}); batten moment / peak fold moment per square: "
           + ", ".join(f"{r:.2f}" for r in result["batten_moment_ratio"])
           + f" (allowed {result['allowed_batten_moment_ratio']:.2f})")
-    _print_uncertainty(result)
+    if "latch_bands" in result:
+        _print_uncertainty(result)
     if "search" in result:
         _print_search(result["search"])
 
