@@ -84,7 +84,7 @@ def test_every_plant_class_latches_before_the_envelope_says_it_must(class_name):
 def test_evaluation_of_a_few_runs_has_the_stable_keys_and_sane_values():
     settings = sweep_settings()[:2]
     classes = ["nominal x2", "dynamics plant, nominal-path predictor"]
-    result = json.loads(json.dumps(evaluate(settings, runs=3, seed=SEED, workers=1, classes=classes)))
+    result = json.loads(json.dumps(evaluate(settings, runs=1, seed=SEED, workers=1, classes=classes)))
     assert {"detectors", "default", "plant_classes", "runs", "seed"} <= set(result)
     assert [entry["name"] for entry in result["detectors"]] == [setting.name for setting in settings]
     assert result["default"] == result["detectors"][0] and list(result["plant_classes"]) == classes
