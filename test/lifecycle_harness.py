@@ -42,7 +42,11 @@ def state(ros_node, node: str, timeout: float = 30.0) -> str:
 
 
 def transition(ros_node, node: str, name: str, timeout: float = 30.0) -> bool:
-    """Whether the node accepted lifecycle transition `name` (configure, activate, deactivate, cleanup)."""
+    """Whether the node accepted lifecycle transition `name` (configure, activate, deactivate, cleanup).
+
+    A change of state is not sent again, so the node is first heard answering get_state: a request
+    sent as soon as a new server is seen can be lost while its reply path is still matching."""
+    state(ros_node, node, timeout)
     request = ChangeState.Request(transition=Transition(id=TRANSITIONS[name], label=name))
     return _call(ros_node, ChangeState, f"/{node}/change_state", request, timeout).success
 
