@@ -164,6 +164,6 @@ monitor:
     stale_timeout_s: 0.5      # 25 samples at 50 Hz: a busy machine's scheduling gaps are not a dropout
     # The predictor's step clock starts when the sequencer has every RELEASED ack, and each arm of
     # the plant when its own actuator reports: in the launched mock system the arms lead the
-    # prediction by up to ~0.1 s (acks processed one by one, more when the machine is loaded).
-    # docs/monitor.md "Limits": raise the timing tolerance to the real spread.
-    timing_tolerance_s: 0.1
+    # prediction by up to ~0.1 s (acks processed one by one, more when the machine is loaded),
+    # inside the progress test's default allowance (progress.lag_s 0.12 s + progress.lag_fraction;
+    # docs/monitor.md): raise those to the real spread of another system.
