@@ -1,10 +1,13 @@
 """`deploy-ros sensitivity` and the plan's uncertainty: the design stays as configured, every
-uncertain input has a documented range, the figures move as the geometry says they must, a
-release that jams is a stall at every level, and the latch-time spread can set the envelope."""
+uncertain input has a documented range, the latch times are at the scene table's levels, the
+figures move as the geometry says they must, a release that jams is a stall at every level, one
+whose path the retractor's pull invalidates is counted apart, and the latch-time spread can set
+the envelope."""
 import contextlib
 import io
 import json
 from dataclasses import fields
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +15,9 @@ import pytest
 from deploy_ros.benchmark import sensitivity as sv
 from deploy_ros.dynamics.levels import predict
 from deploy_ros.cli.main import main
+from deploy_ros.dynamics.environment import FLIGHT
 from deploy_ros.dynamics.properties import PROPERTY_GUESSES, PROPERTY_RANGES, PROTOTYPE
+from deploy_ros.dynamics.scenes import load_scenes, scene_for
 from deploy_ros.kinematics.clearance import contact_progress
 from deploy_ros.kinematics.section import LongeronSection
 from deploy_ros.kinematics.structure_file import structure_section
@@ -56,8 +61,17 @@ def plans(tmp_path_factory):
 def test_every_uncertain_input_has_a_range_around_its_nominal_and_a_source():
     ranges = DESIGN.input_ranges()
     assert {f.name for f in fields(PROTOTYPE)} == set(PROPERTY_GUESSES)
+    assert set(PROPERTY_GUESSES) - set(ranges) == {"retractor_tension_flat_n"}
     for name, spec in ranges.items():
         assert spec.low <= spec.nominal <= spec.high and spec.source, name
+    # The retractor's folded tension spans "less than 4 N", slack included; its flat tension is a
+    # share of it (a spring retractor relaxes as it reels in), nominal the properties' own.
+    assert (ranges["retractor_tension_star_n"].low, ranges["retractor_tension_star_n"].high) == (0.0, 4.0)
+    relaxation = ranges[sv.RETRACTOR_RELAXATION]
+    assert (relaxation.low, relaxation.high) == (0.0, 1.0)
+    drawn = sv._properties({**DESIGN.nominal_values(), "retractor_tension_star_n": 2.0, sv.RETRACTOR_RELAXATION: 0.25})
+    assert (drawn.retractor_tension_star_n, drawn.retractor_tension_flat_n) == (2.0, 0.5)
+    assert sv._properties(DESIGN.nominal_values()) == PROTOTYPE
     assert all(PROPERTY_RANGES[name] == PROPERTY_GUESSES[name][:2] for name in PROPERTY_RANGES)
     # The TRAC section's ranges are the ones its laminate once had, about the structure file's section.
     section = DESIGN.module.section
@@ -103,9 +117,11 @@ def test_the_figures_move_as_the_geometry_says(study):
     # The planner placed the folds so that the arc stays off the batten over the whole placement
     # tolerance: a hairpin at either end of it bends no batten.
     assert nominal["batten_moment_ratio"] == 0 and hairpin["at_high"]["batten_moment_ratio"] == 0
-    spread = document["monte_carlo"]["latch_s_release_1"]
-    assert spread["min"] <= spread["p05"] <= spread["median"] <= spread["p95"] <= spread["max"]
-    assert spread["latched"] + spread["stalls"] == len(document["draws"]) == 3
+    assert len(document["draws"]) == 3
+    for band in document["bands"]:
+        if band["latched"]:
+            assert band["min"] <= band["p05"] <= band["median"] <= band["p95"] <= band["max"]
+        assert band["latched"] + band["stalls"] + band["invalid"] == band["evaluated"] == 3
     assert sum(document["planner_choice"].values()) == pytest.approx(1.0)
     for name in ("sensitivity.json", "tornado.png", "spread.png"):
         assert (out / name).stat().st_size > 0
@@ -121,15 +137,52 @@ def test_a_release_whose_path_jams_is_a_stall_with_no_latch_time_at_every_level(
     assert contact_progress(module, scheme, 0) is not None and contact_progress(module, scheme, 1) is None
     assert np.isfinite(predict("nominal-path", module, scheme)[0].latch_s).all()  # what the level alone says
     assert predict("reference", module, scheme)[0].jammed
-    clear = sv.evaluate(DESIGN, DESIGN.nominal_values(), "one-dof", planner=False)
-    for level in ("one-dof", "reference"):
-        jammed = sv.evaluate(TIGHT, TIGHT.nominal_values(), level, planner=False)
+    scenes = [sv.StudyScene(FLIGHT, level, None) for level in ("nominal-path", "one-dof", "reference")]
+    labels = [scene.label for scene in scenes]
+    assert len(set(labels)) == 1  # one environment: each level evaluated on its own below
+    clear = sv.evaluate(DESIGN, DESIGN.nominal_values(), scenes[1:2], planner=False)
+    for scene in scenes:
+        jammed = sv.evaluate(TIGHT, TIGHT.nominal_values(), [scene], planner=False)
         assert jammed["interference"] and jammed["least_clearance_m"] < 0
-        assert jammed["stall_release_1"] is True and jammed["latch_s_release_1"] is None
-        assert jammed["stall_release_2"] is False and jammed["latch_s_release_2"] > 0
-    band = sv.release_bands([jammed, clear], 2)[0]
-    assert (band["latched"], band["stalls"], band["stall_fraction"]) == (1, 1, 0.5)
-    assert band["median"] == band["min"] == band["max"] == clear["latch_s_release_1"]
+        first, second = jammed["releases"][scene.label]
+        assert first == {"outcome": sv.STALL, "latch_s": None, "pull_ratio": None}
+        assert second["outcome"] == sv.LATCH and second["latch_s"] > 0
+    band = sv.release_bands([jammed, clear], FLIGHT.label, 2)[0]
+    assert (band["latched"], band["stalls"], band["invalid"], band["stall_fraction"]) == (1, 1, 0, 0.5)
+    assert band["median"] == band["min"] == band["max"] == sv.latch_s(clear, FLIGHT.label, 1)
+
+
+def test_the_study_takes_the_levels_the_scene_table_gives_the_envelope(tmp_path):
+    """Flight, a ground test and a ground test with the retractor slack, each at the level of the
+    envelope's scene in its environment: the table decides, and a level asked for overrides it."""
+    scenes = sv.study_scenes()
+    assert [scene.label for scene in scenes] == ["flight", "ground", "ground, retractor off"]
+    for scene in scenes:
+        table = scene_for("envelope", scene.environment.name)
+        assert (scene.level, scene.scene) == (table.level, table.name)
+    edited = tmp_path / "scenes.yaml"
+    edited.write_text(Path("config/scenes.yaml").read_text().replace(
+        "consumers: [envelope]\n    level: reference", "consumers: [envelope]\n    level: one-dof"))
+    assert [scene.level for scene in sv.study_scenes(load_scenes(edited))] == ["one-dof"] * 3
+    assert {scene.level for scene in sv.study_scenes(level="nominal-path")} == {"nominal-path"}
+
+
+def test_a_release_whose_path_the_pull_invalidates_is_counted_apart_from_latches_and_stalls():
+    """In a ground test the nominal 3 N retractor makes release 2's path invalid (the pull's moment
+    across square 3's fold passes the longerons' peak fold moment): no latch time, an invalid path.
+    Slack, or at a fraction of a newton, the path holds and the release latches; release 1 and the
+    retractor-off scene do not feel it."""
+    scenes = sv.study_scenes(level="one-dof")[1:]
+    slack = {**DESIGN.nominal_values(), "retractor_tension_star_n": 0.0}
+    pulled, loose = (sv.evaluate(DESIGN, values, scenes, planner=False) for values in (DESIGN.nominal_values(), slack))
+    first, second = pulled["releases"]["ground"]
+    assert first["outcome"] == sv.LATCH and second["outcome"] == sv.INVALID and second["latch_s"] is None
+    assert second["pull_ratio"] > 1
+    assert [row["outcome"] for row in pulled["releases"]["ground, retractor off"]] == [sv.LATCH, sv.LATCH]
+    assert loose["releases"]["ground"][1]["outcome"] == sv.LATCH and loose["releases"]["ground"][1]["pull_ratio"] == 0
+    assert loose["releases"]["ground"][1]["latch_s"] == pytest.approx(sv.latch_s(pulled, "ground, retractor off", 2))
+    band = sv.release_bands([pulled, loose], "ground", 2)[1]
+    assert (band["latched"], band["stalls"], band["invalid"], band["invalid_fraction"]) == (1, 0, 1, 0.5)
 
 
 def test_flanges_wider_than_the_gap_cannot_lie_flat_and_interfere():
@@ -137,11 +190,12 @@ def test_flanges_wider_than_the_gap_cannot_lie_flat_and_interfere():
     prototype's 30 mm gap: that structure is not built, interferes, and has neither latch nor stall."""
     values = {**TIGHT.nominal_values(), "flange_arc_length_m": 0.020, "flange_subtended_angle_rad": 1.3}
     assert TIGHT.as_built(values) is None
-    figures = sv.evaluate(TIGHT, values, "one-dof")
+    figures = sv.evaluate(TIGHT, values, sv.study_scenes(level="one-dof"))
     assert figures["interference"] and figures["least_clearance_m"] is None
     assert figures["planner_choice"] == "cannot lie flat"
-    assert figures["latch_s_release_1"] is None and figures["stall_release_1"] is None
-    assert sv.release_bands([figures], 2)[0]["stall_fraction"] is None
+    assert all(releases is None for releases in figures["releases"].values())
+    band = sv.release_bands([figures], FLIGHT.label, 2)[0]
+    assert band["evaluated"] == 0 and band["stall_fraction"] is None and band["invalid_fraction"] is None
     assert sv.interference([figures]) == {"probability": 1.0, "draws": 1, "cannot_lie_flat": 1}
 
 
@@ -158,10 +212,10 @@ def _wall_interference_probability(design: sv.Design, rng) -> float:
 
 
 def test_plan_reports_the_probability_of_interference_over_the_input_ranges(plans):
-    """The tight prototype (30 mm gap) interferes at nominal by 2.6 mm and its flanges do not fit the
+    """The tight prototype (30 mm gap) interferes at nominal by 5.6 mm and its flanges do not fit the
     gap over much of the section's range, so its release 1 meets square 2's wall for most of the
-    ranges; the default (45 mm) clears even at the worst corner (reach 18.6 mm, square 2's hairpins
-    3 mm inward: 0.8 mm left), so no draw interferes. The plan's seeded estimate agrees with that
+    ranges; the default (50 mm) clears even at the worst corner (reach 18.6 mm, square 2's hairpins
+    3 mm inward: 2.8 mm left), so no draw interferes. The plan's seeded estimate agrees with that
     wall criterion within three binomial standard errors of its draw count."""
     rng = np.random.default_rng(1)
     for config, plan_design in ((CONFIG, DESIGN), (TIGHT_CONFIG, TIGHT)):
@@ -191,11 +245,13 @@ def test_the_plan_prints_the_interference_and_the_latch_bands(capsys, tmp_path):
 def test_the_latch_spread_sets_each_release_envelope_when_asked(study):
     document, _ = study
     settings = sv.envelope_settings(document)
+    with pytest.raises(ValueError, match="release 2 in ground does not latch"):
+        sv.envelope_settings(document, "ground")  # the nominal 3 N retractor invalidates its path
     assert EnvelopeSettings().latch_factors == ()  # the declared x0.5..x2 stays the default
     timing = type("Timing", (), {"progress": lambda self, j, t: np.clip(np.asarray(t) / 0.5, 0, 1),
                                  "duration_s": lambda self, j: 0.5})()
     model = EnvelopeModel(timing, 2, settings)
-    for j, row in enumerate(document["envelope_factors"]):
+    for j, row in enumerate(row for row in document["envelope_factors"] if row["scene"] == "flight"):
         assert settings.factors(j) == (row["fastest"], row["slowest"])
         envelope = model.envelope(j, np.zeros(4))
         assert envelope.earliest_latch_s < envelope.predicted_latch_s < envelope.latest_latch_s
@@ -204,7 +260,7 @@ def test_the_latch_spread_sets_each_release_envelope_when_asked(study):
 
 
 @pytest.mark.parametrize("argv, option", [(["--inputs", "nothing"], "--inputs"), (["--level", "best"], "--level"),
-                                          (["--samples", "0"], "--samples"),
+                                          (["--samples", "0"], "--samples"), (["--scenes", "nothing.yaml"], "--scenes"),
                                           (["--structure", "test/data/contiguous_1p7m.yaml"], "--structure")])
 def test_bad_options_are_refused_naming_the_option(argv, option, capsys):
     assert main(["sensitivity", *argv]) == 2
