@@ -12,18 +12,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from doc_text import check
 from deploy_ros.benchmark import sensitivity as sv
 from deploy_ros.dynamics.levels import predict
 from deploy_ros.cli.main import main
 from deploy_ros.dynamics.environment import FLIGHT
 from deploy_ros.dynamics.properties import PROPERTY_GUESSES, PROPERTY_RANGES, PROTOTYPE
 from deploy_ros.dynamics.scenes import load_scenes, scene_for
-from deploy_ros.kinematics.clearance import contact_progress
+from deploy_ros.kinematics.clearance import CONTACT_SAMPLES, contact_progress, sequence_clearance
 from deploy_ros.kinematics.section import LongeronSection
 from deploy_ros.kinematics.structure_file import structure_section
 from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings
 
 CONFIG, TIGHT_CONFIG = "config/prototype_1p7m.yaml", "config/prototype_1p7m_tight.yaml"
+FIDELITY = "docs/fidelity.md"
 QUICK = ["--samples", "3", "--level", "one-dof", "--inputs",
          "hairpin_offset_square_2_m,flange_arc_length_m,flange_subtended_angle_rad"]
 
@@ -265,3 +267,26 @@ def test_the_latch_spread_sets_each_release_envelope_when_asked(study):
 def test_bad_options_are_refused_naming_the_option(argv, option, capsys):
     assert main(["sensitivity", *argv]) == 2
     assert option in capsys.readouterr().err
+
+
+def test_the_documented_plan_figures_are_the_plans(plans):
+    """docs/fidelity.md: the interference and the one-DOF latch bands `deploy-ros plan` reports for
+    the default and the tight prototype, and the share of the section's range over which the tight
+    prototype's flanges do not fit its gap."""
+    tight, default = plans[TIGHT_CONFIG], plans[CONFIG]
+    first = tight["latch_bands"][0]
+    check(FIDELITY, "reports an interference probability of {} % over its {} draws ({} cannot lie flat), with release 1 "
+                    "stalling in {} of the {} draws that lie flat, against {} % for the default",
+          100 * tight["interference_probability"], tight["interference_draws"], tight["cannot_lie_flat_draws"],
+          first["stalls"], first["evaluated"], 100 * default["interference_probability"])
+    one, two = default["latch_bands"]
+    check(FIDELITY, "the default's bands: release 1 {}-{} s, median {} s; release 2 {}-{} s, median {} s; no stall",
+          one["p05"], one["p95"], one["median"], two["p05"], two["p95"], two["median"])
+    assert one["stalls"] == two["stalls"] == 0
+    check(FIDELITY, "interferes at nominal ({} mm)", sequence_clearance(TIGHT.module, TIGHT.scheme, CONTACT_SAMPLES).least, scale=1e3)
+    ranges, midpoints = TIGHT.input_ranges(), (np.arange(1000) + 0.5) / 1000  # the share over a 1000 x 1000 grid
+    s, alpha = np.meshgrid(*(ranges[name].low + midpoints * (ranges[name].high - ranges[name].low)
+                             for name in ("flange_arc_length_m", "flange_subtended_angle_rad")))
+    gap = TIGHT.module.squares[1].geometry.L2 / 2 - TIGHT.module.squares[0].L1 / 2
+    check(FIDELITY, "its flanges do not fit its gap for {} % of the section's range",
+          100 * np.mean(2 * (2 * s / alpha * np.sin(alpha / 2)) > gap))
