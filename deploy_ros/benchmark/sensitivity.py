@@ -428,7 +428,8 @@ def summary(study: dict) -> str:
     lines.append("largest movers (tornado, |high - low|; a stall, an invalid path or a structure that cannot lie "
                  "flat: -):")
     for key in figure_keys(study):
-        top = sorted(study["tornado"], key=lambda r: -tornado_movement(r, key))[:3]
+        top = sorted((r for r in study["tornado"] if tornado_movement(r, key) > UNMOVED),
+                     key=lambda r: -tornado_movement(r, key))[:3]
         lines.append(f"  {_key_text(key):36} " + "; ".join(
             f"{r['input']} {_value(figure_value(r['at_low'], key))}..{_value(figure_value(r['at_high'], key))}"
             for r in top))
@@ -444,6 +445,11 @@ def summary(study: dict) -> str:
 
 def _value(value) -> str:
     return "-" if value is None else f"{value:.4g}"
+
+
+UNMOVED = 1e-9
+"""A tornado movement at or below this (in the figure's SI unit) is roundoff, not an input moving
+a figure: the ground test's release 1 moves by 1e-13 s with square 2's hairpin."""
 
 
 def tornado_movement(row: dict, key: tuple) -> float:

@@ -7,7 +7,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .sensitivity import LATCH, figure_keys, figure_value, tornado_movement
+from .sensitivity import LATCH, UNMOVED, figure_keys, figure_value, tornado_movement
 
 FIGURE_LABELS = {"least_clearance_m": ("least clearance margin of the scheme [mm]", 1e3),
                  "batten_moment_ratio": ("largest batten moment / peak fold moment [-]", 1.0)}
@@ -72,8 +72,10 @@ def tornado_chart(study: dict, path: Path, bars: int = 10) -> Path:
             ax.set_yticks([])
             continue
         nominal = value * scale
-        rows = sorted((r for r in study["tornado"] if tornado_movement(r, key) > 0),
+        rows = sorted((r for r in study["tornado"] if tornado_movement(r, key) > UNMOVED),
                       key=lambda r: tornado_movement(r, key))[-bars:]
+        if not rows:
+            ax.text(0.5, 0.5, "no input moves it", ha="center", va="center", transform=ax.transAxes, fontsize=8)
         names, labelled = [], set()
         for y, row in enumerate(rows):
             for end, color in (("low", "C0"), ("high", "C3")):
@@ -143,10 +145,11 @@ def _pull_panel(ax, study: dict) -> None:
                 chosen = [(t, row["pull_ratio"]) for t, row in points if row["outcome"] == outcome]
                 if chosen:
                     x, y = zip(*chosen)
-                    ax.plot(x, y, marker, color=f"C{j - 1}", ms=4, alpha=0.7,
+                    ax.plot(x, y, marker, color=f"C{j - 1}", ms=4, alpha=0.7, clip_on=False,
                             label=f"{scene['label']}, release {j}: {outcome} ({len(chosen)})")
     ax.axhline(1.0, color="C3", ls="--", lw=1, label="path invalid at and above")
     ax.set_yscale("symlog", linthresh=0.1)
+    ax.set_ylim(bottom=0.0)  # a release the pull does not reach (release 1) sits at 0
     ax.set_xlabel("drawn folded retractor tension [N]", fontsize=8)
     ax.set_ylabel("worst pull moment / peak fold moment [-]", fontsize=8)
     ax.set_title("the retractor's pull on the path", fontsize=8)
