@@ -7,6 +7,7 @@ computation: the levels' latch times and errors (test_fidelity.py), the pull, sh
 partial-phase and energy figures (test_release_physics.py), the dynamics plants' spread
 (test_plant.py), the plan's latch bands (test_sensitivity.py).
 """
+import json
 import math
 from dataclasses import replace
 
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from doc_text import check, doc_text, figure
+from doc_text import ROOT, check, doc_text, figure
 from deploy_ros.benchmark import sensitivity as sv
 from deploy_ros.dynamics.batten import batten_bending
 from deploy_ros.dynamics.environment import FLIGHT, GROUND
@@ -36,7 +37,7 @@ from deploy_ros.planning.placement import (HAIRPIN_CLAMP_RANGE_M, connector_frac
 from deploy_ros.planning.schemes import classify_schemes
 from deploy_ros.plotting.paper_figures import PACKAGED_LAYER_PITCH_M, fig12_panels, star_footprint, uncoil_state
 
-KINEMATICS, FIDELITY, PERFORMANCE = "docs/kinematics.md", "docs/fidelity.md", "docs/performance.md"
+KINEMATICS, FIDELITY, PERFORMANCE, README = "docs/kinematics.md", "docs/fidelity.md", "docs/performance.md", "README.md"
 CONFIG, TIGHT_CONFIG = "config/prototype_1p7m.yaml", "config/prototype_1p7m_tight.yaml"
 MODULE, SCHEME = load_structure(CONFIG)
 TIGHT, _ = load_structure(TIGHT_CONFIG)
@@ -302,3 +303,149 @@ def test_the_retractor_travel_and_work_figures():
     check(FIDELITY, "retractor ({} N folded, {} N flat) does {} mJ per half-strip, {} times the {} mJ the two longeron "
                     "folds of a half-strip release", PROTOTYPE.retractor_tension_star_n,
           PROTOTYPE.retractor_tension_flat_n, work * MJ, work / folds, folds * MJ)
+
+
+# --- docs/fidelity.md and README: the latch bands of `deploy-ros sensitivity` --------------------
+
+STUDY_FILE = ROOT / "test" / "data" / "sensitivity.json"
+"""The study the docs' bands come from: `deploy-ros sensitivity --samples 100 --seed 0 --out DIR`
+on the default structure, its sensitivity.json with the inputs' sources left out."""
+STUDY = json.loads(STUDY_FILE.read_text())
+FIGURE_UNITS = {"least_clearance_m": (" mm", MM, ".1f"), "batten_moment_ratio": ("", 1.0, ".2f")}
+LATCH_UNIT = (" s", 1.0, ".3f")
+
+
+def _cell(value, unit, suffix: bool = True) -> tuple[str, list]:
+    """`value` in `unit` (suffix, scale, format) as phrase text and its figures, the unit's suffix
+    only with `suffix`; - for none."""
+    return ("-", []) if value is None else ("{}" + (unit[0] if suffix else ""), [(value * unit[1], unit[2])])
+
+
+def _phrase(parts) -> tuple[str, list]:
+    """Phrase text and figures joined from (text, figures) parts and plain strings."""
+    text, figures = "", []
+    for part in parts:
+        if isinstance(part, str):
+            text += part
+        else:
+            text, figures = text + part[0], figures + part[1]
+    return text, figures
+
+
+def _movers(key: tuple, unit) -> tuple[str, list]:
+    """The three inputs that move a figure most in the study's tornado, with its value at each end."""
+    rows = sorted((row for row in STUDY["tornado"] if sv.tornado_movement(row, key) > sv.UNMOVED),
+                  key=lambda row: -sv.tornado_movement(row, key))[:3]
+    parts = []
+    for index, row in enumerate(rows):
+        low, high = (sv.figure_value(row["at_" + end], key) for end in ("low", "high"))
+        parts += ["; " if index else "", f"`{row['input']}` ", _cell(low, unit, high is None), "..", _cell(high, unit)]
+    return _phrase(parts) if parts else ("none", [])
+
+
+def _spread(row: dict, unit) -> list:
+    if row["p05"] is None:
+        return ["none latches | -"]
+    return [_cell(row["p05"], unit, False), "-", _cell(row["p95"], unit), " | ", _cell(row["min"], unit, False), "-",
+            _cell(row["max"], unit)]
+
+
+def band_rows() -> list[tuple[str, list]]:
+    """Each row of docs/fidelity.md's bands table as (phrase, [(figure, format)]): the geometric
+    figures, then per scene and release the nominal latch (or its outcome), the 5-95 % and min-max
+    latch over the draws that latch, the counts of latches, stalls and invalid paths, the movers."""
+    rows = []
+    for key, name in (("least_clearance_m", "least clearance margin of 1\\|2,3"),
+                      ("batten_moment_ratio", "largest batten moment / peak fold moment")):
+        unit, row = FIGURE_UNITS[key], STUDY["monte_carlo"][key]
+        rows.append(_phrase([f"| {name} | ", _cell(row["nominal"], unit), " | ", *_spread(row, unit), " | | ",
+                             _movers((key,), unit), " |"]))
+    levels = {scene["label"]: scene["level"] for scene in STUDY["scenes"]}
+    for band in STUDY["bands"]:
+        nominal = (_cell(band["nominal_latch_s"], LATCH_UNIT) if band["nominal_outcome"] == sv.LATCH else
+                   {sv.STALL: "stalls", sv.INVALID: "path invalid"}[band["nominal_outcome"]])
+        rows.append(_phrase([f"| {band['scene']} (`{levels[band['scene']]}`), release {band['release']} | ", nominal,
+                             " | ", *_spread(band, LATCH_UNIT), " | ",
+                             ("{} / {} / {}", [(band[k], "d") for k in ("latched", "stalls", "invalid")]), " | ",
+                             _movers((band["scene"], band["release"]), LATCH_UNIT), " |"]))
+    return rows
+
+
+def test_the_documented_bands_are_the_stored_studys():
+    """docs/fidelity.md's bands table, its counts and envelope factors, and the README's bands, are
+    those of the stored study."""
+    for phrase, figures in band_rows():
+        check(FIDELITY, phrase, *(value for value, _ in figures))
+    check(FIDELITY, "below, `config/prototype_1p7m.yaml`, {} draws, seed {}:", STUDY["samples"], STUDY["seed"])
+    batten = [d["batten_moment_ratio"] for d in STUDY["draws"] if d["batten_moment_ratio"] is not None]
+    check(FIDELITY, "above the allowed {} in {} of the {} draws", STUDY["allowed_batten_moment_ratio"],
+          sum(ratio > STUDY["allowed_batten_moment_ratio"] for ratio in batten), len(batten))
+    inter = STUDY["interference"]
+    check(FIDELITY, "The scheme interferes in {} of {} draws", inter["probability"] * inter["draws"], inter["draws"])
+    for choice, share in STUDY["planner_choice"].items():
+        check(FIDELITY, f"`{choice}` in {{}} %", 100 * share)
+    allowed = STUDY["allowed_batten_moment_ratio"]
+    refused = [d for d in STUDY["draws"] if d["planner_choice"] == "none"]
+    by_cords = [d for d in refused if d["batten_moment_ratio"] <= allowed]
+    check(FIDELITY, "{} of those keep the batten within its allowed moment and drew a cord stretch tolerance below {} mm",
+          len(by_cords), 6.8)
+    assert max(d["values"]["cord_tolerance_m"] for d in by_cords) < 6.8e-3
+    assert len(refused) - len(by_cords) == 1  # "the other bends its batten beyond it"
+    stalled = [d for d in STUDY["draws"] if d["releases"]["ground"][0]["outcome"] == sv.STALL]
+    assert stalled == [d for d in STUDY["draws"] if d["releases"]["ground, retractor off"][1]["outcome"] == sv.STALL]
+    assert all(d["releases"]["ground"][0]["latch_s"] == d["releases"]["ground, retractor off"][0]["latch_s"]
+               for d in STUDY["draws"])  # the retractor does not act in release 1
+    thickness, offload = ([d["values"][name] for d in stalled] for name in ("laminate_thickness_m", "offload_fraction"))
+    check(FIDELITY, "It stalls in {} draws, each with a laminate of {}-{} um (the range's thin end) and an offload of {}-{}",
+          len(stalled), min(thickness) * 1e6, max(thickness) * 1e6, min(offload), max(offload))
+    held = [d for d in STUDY["draws"] if d["releases"]["ground"][1]["outcome"] == sv.LATCH]
+    check(FIDELITY, "release 2's path is invalid in {} of the {} draws; the {} whose path holds drew a folded tension of "
+                    "{}-{} N", sum(d["releases"]["ground"][1]["outcome"] == sv.INVALID for d in STUDY["draws"]),
+          STUDY["samples"], len(held), *(f(d["values"]["retractor_tension_star_n"] for d in held) for f in (min, max)))
+    assert min(d["releases"]["ground"][1]["latch_s"] for d in held) > 0.19  # "well after the paper's 0.10-0.19 s"
+    factors = {(row["scene"], row["release"]): row for row in STUDY["envelope_factors"]}
+    for release in (1, 2):
+        row = factors[("flight", release)]
+        check(FIDELITY, f"x{{}}..x{{}} of the reference's nominal latch for release {release}", row["fastest"],
+              row["slowest"])
+    flight = [band for band in STUDY["bands"] if band["scene"] == "flight"]
+    check(README, "in flight release 1 latches within {}-{} s and release 2 within {}-{} s (5-95 %",
+          flight[0]["p05"], flight[0]["p95"], flight[1]["p05"], flight[1]["p95"])
+    ground = next(band for band in STUDY["bands"] if (band["scene"], band["release"]) == ("ground", 2))
+    check(README, "release 2's path is invalid under the retractor's pull in {} % of the draws",
+          100 * ground["invalid_fraction"])
+
+
+def test_the_stored_study_is_what_the_code_gives():
+    """The stored study is the code's: its scenes are the scene table's, its inputs and their ranges
+    the design's, its draws the seed's, its bands, interference and envelope factors its draws', and
+    its nominal figures, its slowest flight release 1 and the low end of the input that moves that
+    most what the code gives now (three evaluations, some 5 s of CPU: the rest is not re-run)."""
+    scenes = sv.study_scenes()
+    assert [(s.label, s.level, s.scene) for s in scenes] == [(s["label"], s["level"], s["scene"]) for s in STUDY["scenes"]]
+    ranges = DESIGN.input_ranges()
+    assert {name: {k: v for k, v in vars(spec).items() if k != "source"} for name, spec in ranges.items()} == \
+        STUDY["inputs"]
+    rng = np.random.default_rng(STUDY["seed"])
+    for draw in STUDY["draws"]:
+        assert draw["values"] == {name: sv._draw(rng, ranges[name]) for name in ranges}
+    assert len(STUDY["draws"]) == STUDY["samples"]
+    bands = [{**band, "level": scene.level} for scene in scenes
+             for band in sv.release_bands(STUDY["draws"], scene.label, STUDY["releases"])]
+    assert bands == [{k: band[k] for k in bands[0]} for band in STUDY["bands"]]
+    assert sv.interference(STUDY["draws"]) == STUDY["interference"]
+    assert sv.envelope_factors(STUDY["bands"]) == STUDY["envelope_factors"]
+    slowest = max((d for d in STUDY["draws"] if sv.latch_s(d, "flight", 1) is not None),
+                  key=lambda d: sv.latch_s(d, "flight", 1))
+    mover = max(STUDY["tornado"], key=lambda row: sv.tornado_movement(row, ("flight", 1)))
+    for stored, values in ((STUDY["nominal"], DESIGN.nominal_values()),
+                           (slowest, {**DESIGN.nominal_values(), **slowest["values"]}),
+                           (mover["at_low"], {**DESIGN.nominal_values(), mover["input"]: mover["low"]})):
+        again = sv.evaluate(DESIGN, values, scenes, planner=False)
+        for key in ("least_clearance_m", "batten_moment_ratio", "interference"):
+            assert again[key] == pytest.approx(stored[key], abs=1e-12), key
+        for label, rows in again["releases"].items():
+            for row, kept in zip(rows, stored["releases"][label]):
+                assert row["outcome"] == kept["outcome"], label
+                for key in ("latch_s", "pull_ratio"):
+                    assert row[key] == (None if kept[key] is None else pytest.approx(kept[key], rel=1e-9)), (label, key)
