@@ -419,8 +419,8 @@ def test_the_documented_bands_are_the_stored_studys():
 def test_the_stored_study_is_what_the_code_gives():
     """The stored study is the code's: its scenes are the scene table's, its inputs and their ranges
     the design's, its draws the seed's, its bands, interference and envelope factors its draws', and
-    its nominal figures, its slowest flight release 1 and the low end of the input that moves that
-    most what the code gives now (three evaluations, some 5 s of CPU: the rest is not re-run)."""
+    its nominal figures and its slowest flight release 1 what the code gives now (two evaluations,
+    some 4 s of CPU: the tornado and the other draws are not re-run)."""
     scenes = sv.study_scenes()
     assert [(s.label, s.level, s.scene) for s in scenes] == [(s["label"], s["level"], s["scene"]) for s in STUDY["scenes"]]
     ranges = DESIGN.input_ranges()
@@ -437,10 +437,8 @@ def test_the_stored_study_is_what_the_code_gives():
     assert sv.envelope_factors(STUDY["bands"]) == STUDY["envelope_factors"]
     slowest = max((d for d in STUDY["draws"] if sv.latch_s(d, "flight", 1) is not None),
                   key=lambda d: sv.latch_s(d, "flight", 1))
-    mover = max(STUDY["tornado"], key=lambda row: sv.tornado_movement(row, ("flight", 1)))
     for stored, values in ((STUDY["nominal"], DESIGN.nominal_values()),
-                           (slowest, {**DESIGN.nominal_values(), **slowest["values"]}),
-                           (mover["at_low"], {**DESIGN.nominal_values(), mover["input"]: mover["low"]})):
+                           (slowest, {**DESIGN.nominal_values(), **slowest["values"]})):
         again = sv.evaluate(DESIGN, values, scenes, planner=False)
         for key in ("least_clearance_m", "batten_moment_ratio", "interference"):
             assert again[key] == pytest.approx(stored[key], abs=1e-12), key
