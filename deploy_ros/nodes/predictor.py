@@ -4,11 +4,10 @@ from __future__ import annotations
 import math
 import threading
 
-import numpy as np
 from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfiguration
 
 from deploy_ros.model import topics
-from deploy_ros.model.structure import ARMS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC
+from deploy_ros.model.structure import ARMS
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, load_keystore, value
 from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration
@@ -16,12 +15,9 @@ from deploy_ros.nodes.pacing import PacedLoop
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
 from deploy_ros.nodes.structure_params import declare_timeline, read_timeline
-from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings, ReleaseObserver, ScaledTiming
-from deploy_ros.prediction.path import AdmissiblePaths
-from deploy_ros.prediction.stream import PredictionStream
+from deploy_ros.prediction.envelope import EnvelopeSettings
+from deploy_ros.prediction.predictor import KinematicPredictor
 from deploy_ros.security.keys import PREDICTOR, SENSOR, SEQUENCER
-from deploy_ros.sequencing.follower import SequenceStateFilter
-from deploy_ros.sequencing.liveness import ReleaseInstants
 
 
 class PredictorNode(ManagedNode):
@@ -53,12 +49,10 @@ class PredictorNode(ManagedNode):
         rescale the next releases' prediction and envelope by the releases seen. key_dir (string,
         ""): keystore; with it the stream is signed as the predictor and only signed states,
         statuses and measurements are used; "" = authentication off.
-    Each arm's clock in a release step starts at the stamp of its hairpin's RELEASED status (the
-    instant the structure starts to move), or, for an arm whose status has not arrived, when the
-    step's stage becomes SETTLING (every hairpin acknowledged released); the fold progress then
-    follows deploy_ros.prediction.timeline's timing profile. Its times are all stamps (ROS clock):
-    the prediction is matched with measurements by stamp, from release instants that are stamps;
-    only the pacing runs on the steady clock.
+    The decisions are deploy_ros.prediction.predictor's KinematicPredictor (the step, each arm's
+    release instant, learning from the releases seen, what each tick's message carries): this
+    node translates and publishes. Its times are all stamps (ROS clock); only the pacing runs on
+    the steady clock.
     Cost (docs/performance.md): the stream comes from deploy_ros.prediction.stream (a release
     from its table), serialized in place (ConfigurationEncoder), paced by a PacedLoop thread
     rather than an executor timer (a timer on /clock under use_sim_time); callbacks and the
@@ -81,31 +75,18 @@ class PredictorNode(ManagedNode):
         if not (math.isfinite(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
         self._rate_hz = rate
-        self.timeline, self.sequence, envelope_timing = read_timeline(self)
-        self._model_timing = self.timeline.timing
-        for release, prediction in enumerate(getattr(self._model_timing, "predictions", ())):
-            if not prediction.credible:
-                self.get_logger().warning(
-                    f"release {release + 1}: the retractor's pull invalidates the path the model assumes "
-                    f"({prediction.pull.worst_ratio:.1f} x the longerons' peak fold moment): its timing is not a prediction")
+        timeline, sequence, envelope_timing = read_timeline(self)
         settings = EnvelopeSettings(**{name: value(self, f"envelope.{name}") for name in vars(EnvelopeSettings())})
-        self._envelopes = EnvelopeModel(envelope_timing, len(self.timeline.scheme), settings)
-        self._learn = value(self, "learn")
-        self._paths = AdmissiblePaths(self.timeline)
-        self._observer = ReleaseObserver(np.hypot(SENSOR_NOISE_SPEC, SENSOR_BIAS_SPEC))
-        self._states = SequenceStateFilter(self.sequence.checksum)
+        learn = value(self, "learn")
+        self._core = KinematicPredictor(timeline, sequence.checksum, sequence.actuator_sets, envelope_timing,
+                                        settings, learn)
+        for doubt in self._core.doubts:
+            self.get_logger().warning(doubt)
+        self._n_squares = timeline.module.n
         self._rejections = InputRejections(self)
-        self._step_index = 0
-        self._released_at: float | None = None
-        self._releases = ReleaseInstants(self.sequence.actuator_sets)
-        self._complete = False
         self._lock = threading.Lock()
-        self._filled = None  # what the configuration in the encoders was computed from
-        self._enveloped = None  # what the envelope in the encoders was computed from
-        self._latched = None  # what a configuration that no longer changes depends on: only restamped
-        self._stream = PredictionStream(self.timeline)
-        self._encoders = {step_id: ConfigurationEncoder(ARMS, self.timeline.module.n, step_id)
-                          for step_id in {"", *(step.id for step in self.timeline.steps)}}
+        self._encoders = {step_id: ConfigurationEncoder(ARMS, self._n_squares, step_id)
+                          for step_id in {"", *(step.id for step in timeline.steps)}}
         keystore = load_keystore(self, (PREDICTOR,))
         self._pub = SignedPublisher(self, StructureConfiguration, topics.EXPECTED_CONFIGURATION, keystore,
                                     PREDICTOR)
@@ -113,7 +94,7 @@ class PredictorNode(ManagedNode):
                            self._time.stamp, self._rejections)
         SignedSubscription(self, ActuatorStatus, topics.ACTUATOR_STATUS, self._on_status, keystore,
                            actuator_principal, self._time.stamp, self._rejections)
-        if self._learn:
+        if learn:
             SignedSubscription(self, StructureConfiguration, topics.MEASURED_CONFIGURATION, self._on_measured,
                                keystore, SENSOR, self._time.stamp, self._rejections, deliver_raw=True)
         if self._time.sim_time:
@@ -129,90 +110,44 @@ class PredictorNode(ManagedNode):
             self.destroy_timer(self._loop.watchdog)
             self._loop = None
 
+    def _on_state(self, msg: SequenceState) -> None:
+        with self._lock:
+            reason = self._core.add_state(translate.sequence_state_view(msg), self._time.stamp())
+        if reason is not None:
+            self._rejections.reject(topics.SEQUENCE_STATE.name, reason)
+
     def _on_status(self, msg: ActuatorStatus) -> None:
         with self._lock:
-            reason, _ = self._releases.update(translate.actuator_status(msg), self._time.stamp())
+            reason = self._core.add_status(translate.actuator_status(msg), self._time.stamp())
         if reason is not None:
             self._rejections.reject(topics.ACTUATOR_STATUS.name, reason)
 
-    def _arm_release_times(self):
-        """Per arm, when the current release step's hairpin released (NaN: not yet), or None."""
-        step = self.timeline.steps[self._step_index] if self._step_index < len(self.timeline.steps) else None
-        if step is None or step.kind != "release":
-            return None
-        fallback = np.nan if self._released_at is None else self._released_at
-        instants = (self._releases.instant(actuator) for actuator in self.sequence.actuator_sets[step.set_id])
-        return np.array([fallback if t is None else t for t in instants])
-
     def _on_measured(self, raw: bytes) -> None:
-        """Learn from a release once every arm is seen latched: its time scale rescales the rest."""
         with self._lock:
-            released, step_index = self._arm_release_times(), self._step_index
-        if released is None or not np.isfinite(released).all() or self._observer.done:
-            return  # nothing to learn from: not a release with every arm released, or learned
+            if not self._core.learning:
+                return  # decoded only when it can teach something
         try:
-            sample = decode_configuration(raw, self.timeline.module.n)[0]
+            sample = decode_configuration(raw, self._n_squares)[0]
         except ValueError as error:
             self._rejections.reject(topics.MEASURED_CONFIGURATION.name, str(error))
             return
         with self._lock:
-            release = self.timeline.release_of_step[step_index]
-            if step_index != self._step_index or sample.stamp_s < released.max():
-                return
-            latched = self._observer.observe(self._paths.step(step_index), sample.stamp_s, sample.values)
-            if latched is None:
-                return
-            try:
-                learned = self._envelopes.learn(release, latched - released)
-            except ValueError as error:
-                self._rejections.reject(topics.MEASURED_CONFIGURATION.name, f"not learned from: {error}")
-                return
-            self.timeline = self.timeline.with_timing(ScaledTiming(self._model_timing, learned.time_scale))
-            self._latched = None
-        self.get_logger().info(f"learned from release {release + 1}: time scale {learned.time_scale:.3f} "
-                               f"of the model, arm spread {learned.arm_spread:.1%}")
-
-    def _on_state(self, msg: SequenceState) -> None:
-        view = translate.sequence_state_view(msg)
-        with self._lock:
-            reason = self._states.admit(view, self._time.stamp())
-            if reason is None:
-                if view.step_index != self._step_index:
-                    self._step_index = view.step_index
-                    self._released_at = None
-                    self._observer.reset()
-                if view.stage == SequenceState.STAGE_SETTLING and self._released_at is None:
-                    self._released_at = self._time.stamp()
-                self._complete = view.state == SequenceState.COMPLETE
-        if reason is not None:
-            self._rejections.reject(topics.SEQUENCE_STATE.name, reason)
+            lesson = self._core.add_measured(sample)
+        if lesson.refused is not None:
+            self._rejections.reject(topics.MEASURED_CONFIGURATION.name, lesson.refused)
+        elif lesson.learned is not None:
+            self.get_logger().info(f"learned from release {lesson.release_index + 1}: time scale "
+                                   f"{lesson.learned.time_scale:.3f} of the model, arm spread {lesson.learned.arm_spread:.1%}")
 
     def _publish(self) -> None:
+        now = self._time.stamp()
         with self._lock:
-            now = self._time.stamp()
-            step_index, complete, released = self._step_index, self._complete, self._arm_release_times()
-            timeline = self.timeline
-            release = None if complete else timeline.release_of_step.get(step_index)
-            enveloped = (step_index, release, None if released is None else released.tobytes(),
-                         self._envelopes.learned)
-            if enveloped != self._enveloped:  # the envelope changes only with these: not every tick
-                envelope = self._envelopes.envelope(release, np.full(ARMS, np.nan) if released is None else released)
-        steps = timeline.steps
-        encoder = self._encoders[steps[step_index].id if step_index < len(steps) else ""]
-        if enveloped != self._enveloped:
-            encoder.fill_envelope(envelope)
-            self._enveloped = enveloped
-        # What the configuration depends on: a held step's is fixed; a release's moves with time
-        # from its arms' release instants until every arm has latched (tau = 1), then is fixed.
-        depends_on = (step_index, complete, None if released is None else released.tobytes())
-        if depends_on != self._latched:
-            progress = timeline.progress(step_index, None if released is None else now - released, complete=complete)
-            filled = (depends_on, None if progress.tau is None else progress.tau.tobytes())
-            if filled != self._filled:  # also unchanged while no arm has released (tau = 0)
-                encoder.fill(self._stream.sample(now, step_index, progress), progress.step_progress)
-                self._filled = filled
-            if progress.tau is None or np.all(progress.tau >= 1.0):
-                self._latched = depends_on
+            update = self._core.tick(now)
+        encoder = self._encoders[update.step_id]
+        if update.envelope is not None:
+            encoder.fill_envelope(update.envelope)
+        if update.sample is not None:
+            encoder.fill(update.sample, update.step_progress)
         self._pub.publish_serialized(encoder.stamped(now))
 
 
