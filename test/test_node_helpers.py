@@ -1,6 +1,6 @@
 """The node shells' own logic, without DDS: message translation (exact times, HMAC tags that
 survive the round trip), parameter helpers, hairpin fault parsing, the coil jam parameter, the
-sequencer's actuator watch, the monitor's parameters and settled gate; and that every node's
+sequencer's actuator watch, the monitor's parameters; and that every node's
 docstring lists every parameter it declares and every topic and service it uses."""
 import math
 import re
@@ -16,7 +16,7 @@ from deploy_ros.nodes import translate
 from deploy_ros.nodes.coil_mechanism import jam_extension
 from deploy_ros.nodes.common import CLOCK_OFFSET_PARAMETER, finite_positive, string_list
 from deploy_ros.nodes.hairpin_actuator import faults_by_actuator
-from deploy_ros.nodes.monitor import config_parameters, gate_settled, nest
+from deploy_ros.nodes.monitor import config_parameters, nest
 from deploy_ros.security.auth import sign_command, verify_command
 from deploy_ros.security.keys import SEQUENCER, derive_private_key
 
@@ -107,12 +107,6 @@ def test_monitor_parameters_round_trip_to_the_default_config():
     assert all(not isinstance(v, (dict, set, frozenset, tuple)) for v in flat.values())
     assert MonitorConfig.from_mapping(nest(flat)) == MonitorConfig()
     assert nest({"a.b.c": 1, "a.d": 2, "e": 3}) == {"a": {"b": {"c": 1}, "d": 2}, "e": 3}
-
-
-def test_settled_only_for_the_sequencers_step():
-    verdict = MonitorVerdict(stamp_s=1.0, level=0, step_index=1, step_settled=True, measurement_age_s=0.0)
-    assert gate_settled(verdict, 1).step_settled and gate_settled(verdict, None).step_settled
-    assert not gate_settled(verdict, 2).step_settled
 
 
 # ------------------------------------------------------------------ docstrings list what each node has

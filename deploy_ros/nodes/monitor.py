@@ -11,6 +11,7 @@ from deploy_ros.model import topics
 from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.diagnostics import diagnostic_statuses
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
+from deploy_ros.monitoring.settled_gate import SettledGate
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
     InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, finite_positive, load_keystore, value)
@@ -22,7 +23,6 @@ from deploy_ros.nodes.structure_params import declare_structure, read_structure
 from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.security.keys import MONITOR, PREDICTOR, SENSOR, SEQUENCER
-from deploy_ros.sequencing.follower import SequenceStateFilter
 
 def config_parameters(defaults: MonitorConfig) -> dict[str, object]:
     """Every MonitorConfig field as flat ROS parameters: nested mappings and
@@ -75,13 +75,6 @@ def read_monitor_config(node) -> MonitorConfig:
         raise ValueError(f"monitor parameters: {error}") from None
 
 
-def gate_settled(verdict, sequence_step: int | None):
-    """The verdict, not settled unless it is about the step the sequencer is in (when known)."""
-    if verdict.step_settled and sequence_step is not None and verdict.step_index != sequence_step:
-        return dataclasses.replace(verdict, step_settled=False)
-    return verdict
-
-
 class MonitorNode(ManagedNode):
     """Judges each measured configuration against the admissible paths of the step the predictor
     streams: shape, arm symmetry, stalls and the predictor's timing envelope; STALE when data
@@ -94,7 +87,7 @@ class MonitorNode(ManagedNode):
             sensor): sensors, structure_simulator or flight software (best effort; reliable
             publishers match too).
         /deploy/sequence_state (deploy_ros_msgs/SequenceState, signed by the sequencer): the
-            sequencer's step; step_settled is reported only for that step.
+            sequencer's step; step_settled is reported only for that step (SettledGate).
     Publishes:
         /deploy/divergence (deploy_ros_msgs/DivergenceReport, signed) at rate_hz: the verdict and heartbeat.
         /diagnostics (diagnostic_msgs/DiagnosticArray) at diagnostics_rate_hz: overall and per arm.
@@ -137,10 +130,8 @@ class MonitorNode(ManagedNode):
         rate = finite_positive("rate_hz", value(self, "rate_hz"))
         diagnostics_rate = finite_positive("diagnostics_rate_hz", value(self, "diagnostics_rate_hz"))
         self._hardware_id = value(self, "hardware_id")
-        self._sequence_step: int | None = None
-        self._states = SequenceStateFilter(future_tolerance_s=self._core.config.future_tolerance_s)
+        self._gate = SettledGate(self._core.config.future_tolerance_s)
         self._rejections = InputRejections(self)
-        self._verdict = None
         keystore = load_keystore(self, (MONITOR,))
         self._report_pub = SignedPublisher(self, DivergenceReport, topics.DIVERGENCE, keystore, MONITOR)
         self._diagnostics_pub = create_topic_publisher(self, DiagnosticArray, topics.DIAGNOSTICS)
@@ -177,22 +168,18 @@ class MonitorNode(ManagedNode):
             self._rejections.reject(topic, reason)
 
     def _on_state(self, message: SequenceState) -> None:
-        view = translate.sequence_state_view(message)
-        reason = self._states.admit(view, self._time.stamp())
+        reason = self._gate.add_state(translate.sequence_state_view(message), self._time.stamp())
         if reason is not None:
             self._rejections.reject(topics.SEQUENCE_STATE.name, reason)
-            return
-        self._sequence_step = view.step_index
 
     def _publish_report(self) -> None:
-        verdict = gate_settled(self._core.verdict(self._time.now()), self._sequence_step)
-        if self._verdict is None or verdict.level != self._verdict.level:
+        verdict, changed = self._gate.report(self._core.verdict(self._time.now()))
+        if changed:
             self.get_logger().info(f"verdict {verdict.summary}")
-        self._verdict = verdict
         self._report_pub.publish(translate.divergence_report_msg(verdict))
 
     def _publish_diagnostics(self) -> None:
-        verdict = self._verdict or self._core.verdict(self._time.now())
+        verdict = self._gate.reported or self._core.verdict(self._time.now())
         array = DiagnosticArray()
         array.header.stamp = translate.to_time(self._time.stamp())
         array.status = [DiagnosticStatus(level=bytes([int(entry.level)]), name=entry.name, message=entry.message,
