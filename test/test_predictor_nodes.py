@@ -31,16 +31,20 @@ def test_both_stream_the_folded_star_at_their_rate(plant_and_predictor, ros_node
     got = {t.name: [] for t in (topics.EXPECTED_CONFIGURATION, topics.MEASURED_CONFIGURATION)}
     for topic in (topics.EXPECTED_CONFIGURATION, topics.MEASURED_CONFIGURATION):
         ros_node.node.create_subscription(StructureConfiguration, topic.name,
-                                          lambda m, n=topic.name: got[n].append((time.monotonic(), m)),
-                                          topic_qos(topic))
+                                          lambda m, n=topic.name: got[n].append(m), topic_qos(topic))
     ros_node.spin_until(lambda: all(len(v) > 5 for v in got.values()), timeout=30, what="both streams")
     start = {k: len(v) for k, v in got.items()}
-    t0 = time.monotonic()
     spin_for(ros_node, 2.0)
     for name, received in got.items():
-        rate = (len(received) - start[name]) / (time.monotonic() - t0)
-        assert 35 < rate < 60, (name, rate)  # 50 Hz nominal
-        sample = from_message(received[-1][1], 3)
+        # The rate a node streams at is the period between its own stamps, not when this process
+        # took its messages; a loaded machine stalling every process at once shows as a few long
+        # intervals (a late tick is not made up), which the median passes over.
+        stamps = np.array([from_message(m, 3).stamp_s for m in received[start[name]:]])
+        intervals = np.diff(stamps)
+        assert len(intervals) > 20 and (intervals > 0).all(), (name, intervals)
+        assert abs(np.median(intervals) - 1 / 50.0) < 0.1 / 50.0, \
+            (name, np.median(intervals), intervals.max())  # the nodes' default rate_hz, 50
+        sample = from_message(received[-1], 3)
         assert np.allclose(sample.channel("outer_fold_deg"), 135.0, atol=2.0)  # star: fold held at 135 deg
         assert np.allclose(sample.channel("strip_rotation_deg"), 90.0, atol=2.0)
 
