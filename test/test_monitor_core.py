@@ -151,6 +151,17 @@ def test_a_lagging_arm_is_caught_by_symmetry_on_a_slow_structure():
     assert {r.detector for r in scene.monitor.verdict(scene.t).channels} <= {"symmetry"}
 
 
+def test_a_gap_in_the_measurements_is_not_taken_for_a_lag_and_a_lag_across_it_still_is():
+    # Hairpins out 40-50 ms apart, as acknowledged over DDS; no sample for 0.4 s (a loaded sensor
+    # process, short of STALE) while arms 0-2 cross a progress level that arm 3 crosses in the gap.
+    def with_gap(scene):
+        return scene.run_until(0.3) + [scene.step(measure=False) for _ in range(20)] + scene.run_until(2.5)
+    assert worst_levels(with_gap(Scene(release=(0.0, 0.04, 0.09, 0.13)))) == {OK}
+    late = Scene(release=(0.0, 0.04, 0.09, 0.5))  # arm 3 out in the gap, 0.45 s after the others
+    alarms = [verdict for verdict in with_gap(late) if verdict.level != OK]
+    assert alarms[-1].level == FATAL and {(r.detector, r.arm) for v in alarms for r in v.channels} == {("symmetry", 3)}
+
+
 def test_progress_that_stops_short_of_the_latch_is_a_stall_on_every_arm():
     scene = Scene()
     scene.stop_at[:] = 1.0  # all arms stop at 50 %: a jammed coil

@@ -3,7 +3,10 @@ the model knows least, judged without trusting it.
 
 - symmetry: an arm later than the median of its set's other arms in reaching a progress level,
   by more than `lag_s` plus `lag_fraction` of the time since the release (the arms of a set are
-  alike, but not identical: each arm's duration differs by a few per cent), until it latches;
+  alike, but not identical: each arm's duration differs by a few per cent), until it latches.
+  The lag judged is the least the samples prove: an arm crossed a level after the sample before
+  the one that showed it, the others at the latest when a sample showed them; so a gap in the
+  measurements (a loaded sensor process) is not taken for a lag as long as the gap;
 - stall: an arm that has started and not latched whose progress gains less than
   `stall_progress` for `stall_s` (a snag, a jammed coil, an incomplete square);
 - late_start / late_latch: an arm not started (not latched) when the predictor's envelope says
@@ -72,6 +75,8 @@ class ProgressJudge:
 
     def reset(self) -> None:
         self._crossed = None  # (batch, arms, levels): stamp of the first sample at or past each level
+        self._crossed_after = None  # (batch, arms, levels): stamp of the sample before it (-inf: none)
+        self._previous_t = None  # (batch, 1): stamp of the previous sample
         self._stall_progress = self._stall_since = None  # (batch, arms): progress last gained, and when
         self._levels = PersistentLevels()
 
@@ -83,12 +88,17 @@ class ProgressJudge:
         t = np.broadcast_to(np.asarray(stamp_s, dtype=float), tau.shape[:1])[:, None]
         if self._crossed is None:
             self._crossed = np.full(tau.shape + PROGRESS_LEVELS.shape, np.nan)
+            self._crossed_after = np.full(self._crossed.shape, -np.inf)
+            self._previous_t = np.full(t.shape, -np.inf)
             self._stall_progress, self._stall_since = tau.copy(), np.broadcast_to(t, tau.shape).copy()
         crossed = self._crossed
         newly = np.isnan(crossed) & (tau[..., None] >= PROGRESS_LEVELS)
         crossed[newly] = np.broadcast_to(t[..., None], crossed.shape)[newly]
+        self._crossed_after[newly] = np.broadcast_to(self._previous_t[..., None], crossed.shape)[newly]
+        self._previous_t = t
 
-        # symmetry: own crossing (or now, not yet) against the median of the other three arms
+        # symmetry: own crossing at the earliest (or now, not yet) against the median of the other
+        # three arms' at the latest
         not_crossed = np.isnan(crossed)
         reached = np.where(not_crossed, np.inf, crossed)
         a, b, c = reached[:, _OTHERS[:, 0], :], reached[:, _OTHERS[:, 1], :], reached[:, _OTHERS[:, 2], :]
@@ -97,7 +107,8 @@ class ProgressJudge:
                                reached[:, :, 0].min(axis=1))[:, None, None]
         others_reached = np.isfinite(median)
         median_or_0 = np.where(others_reached, median, 0.0)
-        lag = np.where(others_reached, np.minimum(reached, t[..., None]) - median_or_0, 0.0)
+        earliest = np.where(not_crossed, t[..., None], self._crossed_after)
+        lag = np.where(others_reached, earliest - median_or_0, 0.0)
         since_release = np.where(others_reached & np.isfinite(reference),
                                  median_or_0 - np.where(np.isfinite(reference), reference, 0.0), 0.0)
         allowed = limits.lag_s + limits.lag_fraction * np.maximum(since_release, 0.0)
