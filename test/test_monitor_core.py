@@ -162,6 +162,27 @@ def test_a_gap_in_the_measurements_is_not_taken_for_a_lag_and_a_lag_across_it_st
     assert alarms[-1].level == FATAL and {(r.detector, r.arm) for v in alarms for r in v.channels} == {("symmetry", 3)}
 
 
+def test_a_prediction_of_another_step_than_the_sequencers_is_not_judged_against():
+    # The predictor heard the sequencer late: it still streams set 1 latched while set 2 moves.
+    latched = EnvelopeModel(TIMELINE.timing, len(TIMELINE.scheme)).envelope(0, np.zeros(ARMS))
+
+    def run(sequence_step):
+        monitor = DivergenceMonitor(PATHS, THRESHOLD_ONLY)
+        levels = []
+        for k in range(40):
+            t = 3.0 + k * PERIOD
+            assert monitor.add_expected(ExpectedPoint(t, SET1, 1.0, latched), now=t) is None
+            moving = PATHS.step(SET1 + 1).at(np.full(ARMS, min(1.0, k / 30)))
+            sample = StructureSample(t, SET1 + 1, moving, np.zeros((ARMS, SQUARES), dtype=np.uint8))
+            assert monitor.add_measured(sample, now=t + 0.01, sequence_step=sequence_step) is None
+            levels.append(monitor.verdict(t + 0.01).level)
+        return levels, monitor.stats
+    levels, _ = run(None)
+    assert FATAL in levels  # judged against set 1's path, set 2's motion is a divergence
+    levels, stats = run(SET1 + 1)
+    assert set(levels) == {STALE} and stats.judged == 0 and stats.unaligned == 40  # no judgement of it
+
+
 def test_progress_that_stops_short_of_the_latch_is_a_stall_on_every_arm():
     scene = Scene()
     scene.stop_at[:] = 1.0  # all arms stop at 50 %: a jammed coil

@@ -298,8 +298,10 @@ class DivergenceMonitor:
         self._counts["expected_accepted"] += 1
         return None
 
-    def add_measured(self, sample: StructureSample, now: Now | float) -> str | None:
-        """Add a measured configuration and judge it in the step in effect at its stamp."""
+    def add_measured(self, sample: StructureSample, now: Now | float, sequence_step: int | None = None) -> str | None:
+        """Add a measured configuration and judge it in the step in effect at its stamp.
+        `sequence_step`: the step the sequencer was in at that stamp, when known; a stream point
+        of another step is a prediction not yet of it, and the sample is not judged (unaligned)."""
         steady, stamp = _finite_readings(now)
         reason = self._sample_problem(sample) or self._stamp_problem(sample.stamp_s, self._newest_measured_s, stamp)
         if reason is not None:
@@ -307,7 +309,7 @@ class DivergenceMonitor:
         self._newest_measured_s, self._measured_at = sample.stamp_s, steady
         self._counts["measured_accepted"] += 1
         point = self._history.at(sample.stamp_s)
-        if point is None:
+        if point is None or (sequence_step is not None and point.step_index != sequence_step):
             self._counts["unaligned"] += 1
         else:
             self._judge_sample(sample, point)

@@ -11,7 +11,7 @@ from deploy_ros.model import topics
 from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.diagnostics import diagnostic_statuses
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
-from deploy_ros.monitoring.settled_gate import SettledGate
+from deploy_ros.monitoring.step_gate import StepGate
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
     InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, finite_positive, load_keystore, value)
@@ -87,7 +87,8 @@ class MonitorNode(ManagedNode):
             sensor): sensors, structure_simulator or flight software (best effort; reliable
             publishers match too).
         /deploy/sequence_state (deploy_ros_msgs/SequenceState, signed by the sequencer): the
-            sequencer's step; step_settled is reported only for that step (SettledGate).
+            sequencer's step; a measurement is judged only against a prediction of the step the
+            sequencer was in at its stamp, step_settled reported only for that step (StepGate).
     Publishes:
         /deploy/divergence (deploy_ros_msgs/DivergenceReport, signed) at rate_hz: the verdict and heartbeat.
         /diagnostics (diagnostic_msgs/DiagnosticArray) at diagnostics_rate_hz: overall and per arm.
@@ -130,7 +131,7 @@ class MonitorNode(ManagedNode):
         rate = finite_positive("rate_hz", value(self, "rate_hz"))
         diagnostics_rate = finite_positive("diagnostics_rate_hz", value(self, "diagnostics_rate_hz"))
         self._hardware_id = value(self, "hardware_id")
-        self._gate = SettledGate(self._core.config.future_tolerance_s)
+        self._gate = StepGate(self._core.config.future_tolerance_s, self._core.config.history_s)
         self._rejections = InputRejections(self)
         keystore = load_keystore(self, (MONITOR,))
         self._report_pub = SignedPublisher(self, DivergenceReport, topics.DIVERGENCE, keystore, MONITOR)
@@ -163,7 +164,7 @@ class MonitorNode(ManagedNode):
         except ValueError as error:
             self._rejections.reject(topic, str(error))
             return
-        reason = self._core.add_measured(sample, self._time.now())
+        reason = self._core.add_measured(sample, self._time.now(), self._gate.step_at(sample.stamp_s))
         if reason:
             self._rejections.reject(topic, reason)
 
