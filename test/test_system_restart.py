@@ -40,9 +40,11 @@ SET1, SET2 = ALL_ACTUATORS[:4], ALL_ACTUATORS[4:]
 # verdict caused once it is OK again (`_Operator`; a loaded machine can make the monitor STALE for a
 # moment). A FATAL must not come, though: a restarted sequencer starts only once the monitor judges
 # the step it begins at (SequencerCore.start_problem), so the predictor cannot still be predicting
-# the previous sequencer's step while the plant moves on (seen in ~1 run in 10 before that wait),
-# and a moment without measurements is not a lag (the symmetry test judges what the samples prove:
-# a 1 s gap in mid-release was FATAL under load before).
+# the previous sequencer's step while the plant moves on (seen in ~1 run in 10 before that wait);
+# the monitor judges no measurement against a prediction of a step the sequencer has left (StepGate:
+# a predictor that hears the sequencer late, as on a loaded machine), and a moment without
+# measurements is not a lag (the symmetry test judges what the samples prove: a 1 s gap in
+# mid-release was FATAL under load before).
 RESTARTABLE = {"sequencer": {"start_timeout_s": 20.0, "reaction_fatal": "hold"}}
 ARM, FIRE = 1, 2  # ReleaseCommand actions (also ActuatorAck.action)
 RELEASED, ALREADY_RELEASED = 1, 2  # ActuatorAck results
