@@ -151,6 +151,38 @@ def test_a_lagging_arm_is_caught_by_symmetry_on_a_slow_structure():
     assert {r.detector for r in scene.monitor.verdict(scene.t).channels} <= {"symmetry"}
 
 
+def test_a_gap_in_the_measurements_is_not_taken_for_a_lag_and_a_lag_across_it_still_is():
+    # Hairpins out 40-50 ms apart, as acknowledged over DDS; no sample for 0.4 s (a loaded sensor
+    # process, short of STALE) while arms 0-2 cross a progress level that arm 3 crosses in the gap.
+    def with_gap(scene):
+        return scene.run_until(0.3) + [scene.step(measure=False) for _ in range(20)] + scene.run_until(2.5)
+    assert worst_levels(with_gap(Scene(release=(0.0, 0.04, 0.09, 0.13)))) == {OK}
+    late = Scene(release=(0.0, 0.04, 0.09, 0.5))  # arm 3 out in the gap, 0.45 s after the others
+    alarms = [verdict for verdict in with_gap(late) if verdict.level != OK]
+    assert alarms[-1].level == FATAL and {(r.detector, r.arm) for v in alarms for r in v.channels} == {("symmetry", 3)}
+
+
+def test_a_prediction_of_another_step_than_the_sequencers_is_not_judged_against():
+    # The predictor heard the sequencer late: it still streams set 1 latched while set 2 moves.
+    latched = EnvelopeModel(TIMELINE.timing, len(TIMELINE.scheme)).envelope(0, np.zeros(ARMS))
+
+    def run(sequence_step):
+        monitor = DivergenceMonitor(PATHS, THRESHOLD_ONLY)
+        levels = []
+        for k in range(40):
+            t = 3.0 + k * PERIOD
+            assert monitor.add_expected(ExpectedPoint(t, SET1, 1.0, latched), now=t) is None
+            moving = PATHS.step(SET1 + 1).at(np.full(ARMS, min(1.0, k / 30)))
+            sample = StructureSample(t, SET1 + 1, moving, np.zeros((ARMS, SQUARES), dtype=np.uint8))
+            assert monitor.add_measured(sample, now=t + 0.01, sequence_step=sequence_step) is None
+            levels.append(monitor.verdict(t + 0.01).level)
+        return levels, monitor.stats
+    levels, _ = run(None)
+    assert FATAL in levels  # judged against set 1's path, set 2's motion is a divergence
+    levels, stats = run(SET1 + 1)
+    assert set(levels) == {STALE} and stats.judged == 0 and stats.unaligned == 40  # no judgement of it
+
+
 def test_progress_that_stops_short_of_the_latch_is_a_stall_on_every_arm():
     scene = Scene()
     scene.stop_at[:] = 1.0  # all arms stop at 50 %: a jammed coil
