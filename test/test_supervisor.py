@@ -1,14 +1,16 @@
 """The sequencer's supervisor with the ideal plant: silent actuators and coil, start gating, the
-resume guard, a new core after an abort, and the end of a run."""
+resume guard, a new core after an abort, and the end of a run (operator authority off; with it:
+test_supervisor_requests)."""
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from deploy_ros.kinematics.structure_file import module_from_parameters, structure_section
+from deploy_ros.model import topics
 from deploy_ros.model.messages import (
-    ActuatorState, ActuatorStatus, CoilAction, CoilCommand, CoilState, CoilStatus, EventCode, ReleaseAction,
-    ReleaseCommand, SequencerState)
+    ActuatorState, ActuatorStatus, CoilAction, CoilCommand, CoilState, CoilStatus, EventCode, OperatorCommandRequest,
+    ReleaseAction, ReleaseCommand, RunDeploymentGoal, SequencerState, ValidateSequenceRequest)
 from deploy_ros.planning.limits import PlanningLimits
 from deploy_ros.sequencing import Journal, LivenessPolicy, ReactionPolicy, load_sequence
 from deploy_ros.sequencing.journal import journal_name
@@ -65,8 +67,8 @@ def make_supervisor(directory, **options) -> SequencerSupervisor:
 
 def drive(supervisor, plant, now, duration, silent=lambda now: (), settled_from=None) -> tuple[list, float]:
     """Run the node's loop for `duration` s (or until the core stops): status heartbeats (but
-    those `silent(now)` names), a monitor report (not settled before `settled_from`), the tick
-    and the liveness check, each answered by the plant; every Outputs."""
+    those `silent(now)` names), a monitor report (not settled before `settled_from`) and the
+    tick, each answered by the plant; every Reply."""
     produced, end = [], now + duration
     while now < end - 1e-9 and supervisor.state(now) not in TERMINAL:
         now += DT
@@ -76,17 +78,24 @@ def drive(supervisor, plant, now, duration, silent=lambda now: (), settled_from=
             report = replace(report, step_settled=False)
         produced += deliver(supervisor, plant, supervisor.on_monitor(report, now), now)
         produced += deliver(supervisor, plant, supervisor.tick(now), now)
-        produced += deliver(supervisor, plant, supervisor.check_liveness(now), now)
     return produced, now
 
 
+def goal(now, sequence_checksum="") -> RunDeploymentGoal:
+    return RunDeploymentGoal(sequence_checksum, False, now, 0)
+
+
+def command(name, now, reason="") -> OperatorCommandRequest:
+    return OperatorCommandRequest(name, reason, now, 0)
+
+
 def start(supervisor, plant, now=0.0) -> tuple[list, float]:
-    """Hear every node, then take a goal and start it, as the node does; every Outputs."""
+    """Hear every node, then take a goal, which starts at once; every Reply."""
     produced, now = drive(supervisor, plant, now, DT)
-    assert supervisor.open_run() is None
-    assert supervisor.prepare_run("", now).accepted
     assert supervisor.preflight_problems(now) == []
-    produced += deliver(supervisor, plant, supervisor.start_run(False, now), now)
+    began = supervisor.begin_goal(goal(now), b"", now)
+    assert began.accepted and supervisor.state(now) is SequencerState.RUNNING, began.message
+    produced += deliver(supervisor, plant, began, now)
     return produced, now
 
 
@@ -203,13 +212,13 @@ def test_resume_is_refused_while_an_actuator_is_silent_and_allowed_once_it_repor
     snapshot = supervisor.snapshot(now)
     assert snapshot.state is SequencerState.HOLD and snapshot.reason.startswith(
         "actuator status lost: set2_arm1")
-    refused = supervisor.resume(now)
+    refused = supervisor.resume(command("resume", now), b"", now)
     assert not refused.accepted and refused.message.startswith("cannot resume: actuator status lost: set2_arm1 (silent")
     assert codes(refused) == ["INPUT_REJECTED"] and supervisor.state(now) is SequencerState.HOLD
     _, now = drive(supervisor, plant, now, 3.0, silent=lambda now: {"set2_arm1"})  # still silent: held, once
     assert supervisor.state(now) is SequencerState.HOLD
     _, now = drive(supervisor, plant, now, DT)  # it reports again
-    resumed = deliver(supervisor, plant, supervisor.resume(now), now)
+    resumed = deliver(supervisor, plant, supervisor.resume(command("resume", now), b"", now), now)
     assert resumed[0].accepted and "RESUMED" in codes(resumed)
     _, now = drive(supervisor, plant, now, 20.0)
     assert supervisor.state(now) is SequencerState.COMPLETE
@@ -221,19 +230,19 @@ def test_a_new_core_after_an_abort_never_fires_again_what_the_journal_shows_fire
     plant = Plant(supervisor.sequence)
     _, now = start(supervisor, plant)
     _, now = drive(supervisor, plant, now, 1.0, settled_from=now + 10.0)  # set1 out, not settled
-    stopped = supervisor.abort("stop", "the test", now)
+    stopped = supervisor.abort(command("abort", now, "stop"), b"", now)
     assert [e.detail for e in stopped.events if e.code is EventCode.ABORTED] == [
-        "operator: stop (requested by the test)"]
+        "operator: stop (requested by a caller (operator authentication off))"]
     aborted = supervisor.core
-    assert supervisor.run_end(now) == RunOutcome(False, SequencerState.ABORTED, 1, ("set1",), "operator: stop")
-    supervisor.close_run()
-    assert supervisor.open_run() is None
-    prepared = supervisor.prepare_run("", now)
-    assert prepared.accepted and supervisor.core is not aborted and "JOURNAL_RESTORED" in codes(prepared)
+    assert stopped.outcome == RunOutcome(False, SequencerState.ABORTED, 1, ("set1",), "operator: stop")
+    began = supervisor.begin_goal(goal(now), b"", now)
+    assert began.accepted and began.state_changed and supervisor.core is not aborted
+    assert "JOURNAL_RESTORED" in codes(began)
     assert supervisor.journal.path == scratch / journal_name(supervisor.sequence)  # the same journal
-    assert supervisor.state(now) is SequencerState.READY
-    produced = deliver(supervisor, plant, supervisor.start_run(False, now), now)
-    produced += drive(supervisor, plant, now, 20.0)[0]
+    assert supervisor.preflight_problems(now) == ["no monitor report received"]  # by the new core
+    assert supervisor.state(now) is SequencerState.READY  # the new core waits to hear the monitor
+    produced = deliver(supervisor, plant, began, now)
+    produced += drive(supervisor, plant, now, 20.0)[0]  # started by the ticks
     assert supervisor.state(now + 20.0) is SequencerState.COMPLETE
     assert fired(plant) == SET1 + SET2  # set1 once, before the abort
     assert not [c for c in commands_of(produced) if c.set_id == "set1" and c.action != ReleaseAction.DISARM]
@@ -254,14 +263,11 @@ def test_a_new_core_after_an_abort_with_a_fire_unacknowledged_waits_in_safe_hold
     produced = deliver(supervisor, plant, supervisor.on_monitor(
         replace(plant.report(supervisor, now), step_settled=True), now), now)
     assert [c.actuator_id for c in commands_of(produced, ReleaseAction.FIRE)] == SET2
-    assert supervisor.abort("lost acks", "the test", now).accepted
-    supervisor.run_end(now)
-    supervisor.close_run()
-    assert supervisor.open_run() is None
-    prepared = supervisor.prepare_run("", now)
+    assert supervisor.abort(command("abort", now, "lost acks"), b"", now).outcome is not None
+    prepared = supervisor.begin_goal(goal(now), b"", now)
     assert not prepared.accepted and prepared.message.startswith(
         "cannot start in state SAFE_HOLD: the journal shows FIRE with no acknowledgement of release: set2_arm0")
-    assert "SAFE_HOLD" in codes(prepared)
+    assert "SAFE_HOLD" in codes(prepared) and prepared.outcome.final_state is SequencerState.SAFE_HOLD
     assert supervisor.core.fired("set2_arm0") and supervisor.core.fired("set1_arm0")
 
 
@@ -269,26 +275,30 @@ def test_the_run_ends_once_with_its_outcome(scratch):
     supervisor = make_supervisor(scratch)
     plant = Plant(supervisor.sequence)
     assert not supervisor.busy(0.0)
-    _, now = start(supervisor, plant)
-    assert supervisor.open_run() == "a deployment is already running (one goal at a time)"
-    assert supervisor.busy(now) and supervisor.run_end(now) is None
-    loading = supervisor.load(supervisor.sequence, now)
-    assert not loading.accepted and loading.message == "valid, not loaded: a deployment is running"
-    _, now = drive(supervisor, plant, now, 20.0)
-    outcome = supervisor.run_end(now)
-    assert outcome == RunOutcome(True, SequencerState.COMPLETE, 4, ("set1", "set2"), "")
-    assert supervisor.run_end(now) is None  # once
-    supervisor.close_run()
+    produced, now = start(supervisor, plant)
+    second = supervisor.begin_goal(goal(now), b"", now)
+    assert not second.accepted and second.message == "a deployment is already running (one goal at a time)"
+    assert second.outcome.final_state is SequencerState.RUNNING  # the refused goal's result
+    assert supervisor.busy(now) and supervisor.state(now) is SequencerState.RUNNING
+    loading = supervisor.validate(ValidateSequenceRequest(DEFAULT_SEQUENCE_FILE.read_text(), True, now, 0), b"", now)
+    assert not loading.accepted and loading.sequence is not None
+    assert loading.errors == ("valid, not loaded: a deployment is running",)
+    more, now = drive(supervisor, plant, now, 20.0)
+    outcomes = [reply.outcome for reply in produced + more if reply.outcome is not None]
+    assert outcomes == [RunOutcome(True, SequencerState.COMPLETE, 4, ("set1", "set2"), "")]  # once
+    assert supervisor.tick(now).outcome is None
     assert not supervisor.busy(now)
-    core, (sequence, errors) = supervisor.core, supervisor.check("")  # the loaded one, still admissible
-    assert sequence is supervisor.sequence and errors == []
-    assert supervisor.load(sequence, now).accepted and supervisor.core is core  # the same: no new core
-    assert supervisor.check("sequence: {}")[1] and supervisor.core is core  # refused contents change nothing
-    assert supervisor.open_run() is None
-    refused = supervisor.prepare_run("", now)
+    core = supervisor.core
+    checked = supervisor.validate(ValidateSequenceRequest("", False, now, 0), b"", now)  # the loaded one
+    assert checked.accepted and checked.sequence is supervisor.sequence and checked.errors == ()
+    reloaded = supervisor.validate(ValidateSequenceRequest("", True, now, 0), b"", now)
+    assert reloaded.accepted and not reloaded.state_changed and supervisor.core is core  # the same: no new core
+    refused = supervisor.validate(ValidateSequenceRequest("sequence: {}", True, now, 0), b"", now)
+    assert refused.errors and refused.sequence is None and supervisor.core is core  # refused contents change nothing
+    refused = supervisor.begin_goal(goal(now), b"", now)
     assert not refused.accepted and refused.message.startswith(
         "sequence 'sspp-1p7m-3sq-2step' is already complete (journal")
-    other = supervisor.prepare_run("sha256:0", now)
+    other = supervisor.begin_goal(goal(now, "sha256:0"), b"", now)
     assert not other.accepted and other.message.startswith("the goal names sequence sha256:0, but the loaded one is")
 
 
@@ -296,11 +306,11 @@ def test_a_cancel_aborts_a_run_not_ended(scratch):
     supervisor = make_supervisor(scratch)
     plant = Plant(supervisor.sequence)
     _, now = start(supervisor, plant)
-    outputs = supervisor.cancel_run(now)
+    outputs = supervisor.cancel_goal(now)
     assert [e.detail for e in outputs.events if e.code is EventCode.ABORTED] == [
         "operator: run_deployment goal cancelled (requested by a cancel of the goal (anyone's, not authenticated))"]
-    assert supervisor.run_end(now).final_state is SequencerState.ABORTED
-    assert supervisor.cancel_run(now).events == ()  # already ended
+    assert outputs.outcome.final_state is SequencerState.ABORTED
+    assert supervisor.cancel_goal(now).events == ()  # already ended
 
 
 def test_requests_without_a_sequence_are_refused_with_why(scratch):
@@ -308,8 +318,13 @@ def test_requests_without_a_sequence_are_refused_with_why(scratch):
     refused = supervisor.load_file(str(DEFAULT_SEQUENCE_FILE), 0.0)
     assert not refused.accepted and "set2_arm0" in refused.message and codes(refused) == ["INPUT_REJECTED"]
     assert supervisor.state(0.0) is SequencerState.IDLE and supervisor.refusal.startswith("sequence ")
-    for outputs in (supervisor.resume(0.0), supervisor.hold("x", "me", 0.0), supervisor.prepare_run("", 0.0)):
+    for outputs, service in ((supervisor.resume(command("resume", 0.0), b"", 0.0), topics.RESUME),
+                             (supervisor.hold(command("hold", 0.0, "x"), b"", 0.0), topics.HOLD)):
         assert not outputs.accepted and outputs.events == () and supervisor.refusal in outputs.message
+        assert outputs.rejections == ((service.name, outputs.message),)  # a rejection, not a sequencer event
+    began = supervisor.begin_goal(goal(0.0), b"", 0.0)
+    assert not began.accepted and began.message == supervisor.refusal
+    assert began.outcome == RunOutcome(False, SequencerState.IDLE, 0, (), supervisor.refusal)
     assert supervisor.outcome(0.0, "why") == RunOutcome(False, SequencerState.IDLE, 0, (), "why")
 
 

@@ -15,6 +15,7 @@ from deploy_ros.model import messages
 from deploy_ros.model.messages import ActuatorState, ActuatorStatus
 from deploy_ros.model.timebase import from_sec_nanosec, sec_nanosec
 from deploy_ros.sequencing.follower import SequenceStateView
+from deploy_ros.sequencing.supervisor import RunOutcome
 
 def to_time(seconds: float) -> Time:
     """builtin_interfaces/Time of float seconds (exact nanoseconds; negative times clamp to 0)."""
@@ -191,6 +192,26 @@ def sequence_state_msg(snapshot: messages.SequencerSnapshot) -> msg.SequenceStat
     out.released_sets = list(snapshot.released_sets)
     out.step_elapsed_s, out.reason = float(snapshot.step_elapsed_s), snapshot.reason
     return out
+
+
+def idle_state_msg(stamp_s: float, reason: str) -> msg.SequenceState:
+    """The state of a sequencer with no sequence loaded, and why."""
+    out = msg.SequenceState(state=msg.SequenceState.IDLE, reason=reason)
+    out.header.stamp = to_time(stamp_s)
+    return out
+
+
+def run_deployment_feedback(snapshot: messages.SequencerSnapshot) -> action.RunDeployment.Feedback:
+    return action.RunDeployment.Feedback(
+        step_index=snapshot.step_index, step_count=snapshot.step_count, step_id=snapshot.step_id or "",
+        state=int(snapshot.state), stage=int(snapshot.stage), step_elapsed_s=float(snapshot.step_elapsed_s),
+        elapsed_s=float(snapshot.elapsed_s))
+
+
+def run_deployment_result(outcome: RunOutcome) -> action.RunDeployment.Result:
+    return action.RunDeployment.Result(
+        success=outcome.success, final_state=int(outcome.final_state), steps_completed=outcome.steps_completed,
+        released_sets=list(outcome.released_sets), reason=outcome.reason)
 
 
 # ------------------------------------------------------------------ operator requests
