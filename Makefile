@@ -28,7 +28,7 @@ PYTEST_ARGS ?=
 # DDS traffic stays on loopback for every process started from here.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: deploy test setup lock clean distclean
+.PHONY: deploy test setup lock drawings clean distclean
 .DEFAULT_GOAL := test
 
 setup: $(STAMP_DEPS) $(STAMP_MSGS) $(STAMP_PKG)
@@ -70,6 +70,10 @@ $(STAMP_PKG): $(STAMP_DEPS) setup.py setup.cfg package.xml
 # Re-resolve requirements.in and rewrite requirements.lock (commit the result).
 lock:
 	$(PYTHON) tools/lock_requirements.py
+
+# Draw the sequencer's transition tables into docs/sequencer.md (commit the result).
+drawings: setup
+	$(VPY) tools/draw_sequencer.py
 
 clean:
 	rm -rf build

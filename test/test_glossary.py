@@ -20,6 +20,8 @@ RETIRED = {
     r"\binterface plan\b|\btopic plan\b": "the topic table",
     r"\brelease_set\b(?!\{)": "hairpin_set",
     r"\btimeline_chart\b|\bTIMELINE_LANES\b|\btimeline\.png\b": "chronology_chart, CHRONOLOGY_LANES, chronology.png",
+    r"\bStepProgress\.(NOT_STARTED|CONFIRM|SAFED|ARMING|FIRING|COIL_COMMANDED|SETTLING)\b|\bSTAGE_OF_PROGRESS\b":
+        "StepAwaits (what the sequencer's step awaits; StepProgress is the timeline's)",
 }
 """Retired name (regex) -> the name that replaced it."""
 

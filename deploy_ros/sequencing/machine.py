@@ -7,8 +7,8 @@ periodically so that timeouts fire.
 
 The core composes parts of one concern each: the release rounds (`rounds`: who was sent, armed,
 fired and released), the coil mechanism's state (`coil_step`), the monitor interlock
-(`interlock`), the restore from the journal (`restore`); it changes state only along the table
-of `transitions`.
+(`interlock`), the restore from the journal (`restore`); it changes its state, and what its step
+awaits with that wait's deadline, only along the two tables of `transitions`.
 
 Time (deploy_ros.model.timebase): `now` is a `Now` of two readings, or one float
 used as both. The steady reading, which must never decrease, runs everything the core measures
@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
 
 from deploy_ros.model.messages import (
     AckResult, ActuatorAck, CoilAction, CoilCommand, CoilState, CoilStatus, DivergenceLevel, DivergenceReport, EventCode,
@@ -59,7 +58,7 @@ from deploy_ros.sequencing.policy import LivenessPolicy, Reaction, ReactionPolic
 from deploy_ros.sequencing.restore import restore
 from deploy_ros.sequencing.rounds import ReleaseRounds
 from deploy_ros.sequencing.sequence import RELEASE, UNCOIL, Sequence, SequenceError, Step, validate
-from deploy_ros.sequencing.transitions import transition
+from deploy_ros.sequencing.transitions import STAGE_OF, Deadline, StepAwaits, step_transition, transition
 
 ACTIVE = (SequencerState.RUNNING, SequencerState.AWAITING_CONFIRM, SequencerState.HOLD)
 MAX_REASON_CHARS = 500
@@ -76,18 +75,6 @@ class Outputs:
     message: str = ""
 
 
-class StepProgress(Enum):
-    """How far the current step has got (finer than the public Stage)."""
-
-    NOT_STARTED = "not started"
-    CONFIRM = "awaiting confirmation"
-    SAFED = "made safe by a hold; its commands go out again on resume"
-    ARMING = "ARM sent, awaiting ACCEPTED"
-    FIRING = "FIRE sent, awaiting RELEASED"
-    COIL_COMMANDED = "coil command sent, awaiting its acceptance"
-    SETTLING = "awaiting the step's end configuration"
-
-
 @dataclass(frozen=True)
 class LivenessHold:
     """A hold for lost liveness: since when (steady), and the sources (actuator ids, COIL) that must
@@ -95,13 +82,6 @@ class LivenessHold:
 
     since: float
     awaiting: frozenset[str] = frozenset()
-
-
-STAGE_OF_PROGRESS = {
-    StepProgress.NOT_STARTED: Stage.NONE, StepProgress.CONFIRM: Stage.NONE, StepProgress.SAFED: Stage.NONE,
-    StepProgress.ARMING: Stage.COMMANDING, StepProgress.FIRING: Stage.COMMANDING,
-    StepProgress.COIL_COMMANDED: Stage.COMMANDING, StepProgress.SETTLING: Stage.SETTLING,
-}
 
 
 def _check_reason(reason: object) -> None:
@@ -144,7 +124,7 @@ class SequencerCore:
         self._stamp = float(stamp)  # the ROS clock: stamps out, and what stamps in are judged against
         self._state, self._reason = SequencerState.IDLE, ""  # until the journal opens it
         self._step_mode = False
-        self._cursor, self._progress, self._deadline = 0, StepProgress.NOT_STARTED, None
+        self._cursor, self._awaits, self._deadline = 0, StepAwaits.BEGIN, None  # changed by _await only
         self._run_started_at = self._step_started_at = self._stopped_at = None
         self._next_command_id = history.last_command_id + 1
         self._rounds = ReleaseRounds(history)
@@ -267,7 +247,7 @@ class SequencerCore:
         clock = self._stopped_at if self._stopped_at is not None else steady
         return SequencerSnapshot(
             stamp_s=stamp, state=self._state,
-            stage=Stage.DONE if self._state is SequencerState.COMPLETE else STAGE_OF_PROGRESS[self._progress],
+            stage=Stage.DONE if self._state is SequencerState.COMPLETE else STAGE_OF[self._awaits],
             sequence_id=self._sequence.id, sequence_checksum=self._sequence.checksum,
             step_index=step.index, step_count=len(steps), step_id=step.id, step_kind=step.kind,
             step_mode=self._step_mode, released_sets=tuple(self._released_sets),
@@ -340,6 +320,18 @@ class SequencerCore:
         """The one place the state changes: only along a row of TRANSITIONS (else TransitionError)."""
         self._state = transition(self._state, trigger, target)
 
+    def _await(self, trigger: str, target: StepAwaits) -> None:
+        """The one place what the step awaits changes, and its deadline: only along a row of
+        STEP_TRANSITIONS (else TransitionError), which sets the deadline."""
+        deadline = step_transition(self._awaits, trigger, target).deadline
+        if deadline is Deadline.ACK:
+            self._deadline = self._now + self._step.ack_timeout_s
+        elif deadline is Deadline.SETTLE and self._state is SequencerState.RUNNING:
+            self._deadline = self._now + self._step.settle_timeout_s
+        elif deadline is not Deadline.KEPT:
+            self._deadline = None
+        self._awaits = target
+
     @property
     def _step(self) -> Step:
         return self._sequence.steps[self._cursor]
@@ -363,7 +355,7 @@ class SequencerCore:
         if self._cursor == len(self._sequence.steps):
             self._complete()
         elif self._step_mode:
-            self._progress = StepProgress.CONFIRM
+            self._await("await_confirm", StepAwaits.CONFIRMATION)
             self._transition("await_confirm", SequencerState.AWAITING_CONFIRM)
             self._event(Severity.INFO, EventCode.AWAITING_CONFIRM, f"confirm step {self._cursor} to run it")
         else:
@@ -383,21 +375,21 @@ class SequencerCore:
         if step.kind != RELEASE:
             self._coil_command_id = self._send_coil(CoilAction.UNCOIL if step.kind == UNCOIL
                                                     else CoilAction.TENSION_CORDS)
-            self._progress, self._deadline = StepProgress.COIL_COMMANDED, self._now + step.ack_timeout_s
+            self._await("command_coil", StepAwaits.COIL_ACCEPTANCE)
             return
         self._note_set_released(step.set_id, step.index)
         members = self._sequence.actuator_sets[step.set_id]
         if not self._rounds.arm_targets(members):
-            self._start_settling()
+            self._start_settling("nothing_to_arm")
             return
         problem = self._interlock.problem(self._now, self._run_started_at)
         if problem:
-            self._progress = StepProgress.SAFED
+            self._await("interlock", StepAwaits.RESUME)
             self._hold(f"not arming {step.set_id}: {problem}", self._monitor_liveness_hold())
             return
         targets = self._rounds.arm_targets(members)
         self._rounds.begin_arming(targets)
-        self._progress, self._deadline = StepProgress.ARMING, self._now + step.ack_timeout_s
+        self._await("arm", StepAwaits.ARM_ACKS)
         for actuator in targets:
             self._send_release(actuator, ReleaseAction.ARM)
 
@@ -405,14 +397,14 @@ class SequencerCore:
         """Every target answered its ARM: FIRE those armed and not reported out, unless the interlock says no."""
         targets = self._rounds.fire_targets(self._sequence.actuator_sets[self._step.set_id])
         if not targets:
-            self._start_settling()
+            self._start_settling("nothing_to_fire")
             return
         problem = self._interlock.problem(self._now, self._run_started_at)
         if problem:
             self._hold(f"not firing {self._step.set_id}: {problem}", self._monitor_liveness_hold())
             return
         self._rounds.begin_firing()
-        self._progress, self._deadline = StepProgress.FIRING, self._now + self._step.ack_timeout_s
+        self._await("fire", StepAwaits.FIRE_ACKS)
         for actuator in targets:
             self._send_release(actuator, ReleaseAction.FIRE)
 
@@ -444,13 +436,11 @@ class SequencerCore:
             self._released_sets.append(set_id)
             self._event(Severity.INFO, EventCode.SET_RELEASED, f"set {set_id} released")
 
-    def _start_settling(self) -> None:
-        self._progress = StepProgress.SETTLING
+    def _start_settling(self, trigger: str) -> None:
+        """Await the step's end configuration; held, the settle window opens on resume."""
+        self._await(trigger, StepAwaits.SETTLED)
         if self._state is SequencerState.RUNNING:
-            self._deadline = self._now + self._step.settle_timeout_s
             self._check_settled()
-        else:
-            self._deadline = None  # held: the settle window opens on resume
 
     def _check_settled(self) -> None:
         """A release step is done when a fresh report made during it says the step has settled."""
@@ -462,7 +452,8 @@ class SequencerCore:
         self._record("STEP_DONE", step_index=step.index, step_id=step.id)
         self._event(Severity.INFO, EventCode.SETTLED, f"step {step.id!r} done")
         self._cursor += 1
-        self._progress, self._deadline, self._coil_command_id = StepProgress.NOT_STARTED, None, None
+        self._await("finish", StepAwaits.BEGIN)
+        self._coil_command_id = None
         self._rounds.end_step()
         self._enter_step()
 
@@ -496,7 +487,7 @@ class SequencerCore:
             return
         self._rounds.answered(ack.actuator_id, armed=result is AckResult.ACCEPTED)
         if self._rounds.round_done:
-            self._fire_armed() if self._progress is StepProgress.ARMING else self._start_settling()
+            self._fire_armed() if self._awaits is StepAwaits.ARM_ACKS else self._start_settling("released")
 
     def _accept_release(self, actuator: str, command: ReleaseCommand, result: AckResult) -> None:
         """An actuator reports its hairpin out: count it released; say so when we never fired it."""
@@ -520,7 +511,7 @@ class SequencerCore:
         pending = self._coil_command_id
         if pending is None or self._step.kind == RELEASE:
             return
-        if self._progress is StepProgress.COIL_COMMANDED:
+        if self._awaits is StepAwaits.COIL_ACCEPTANCE:
             if coil.last_rejected_command_id == pending:
                 self._event(Severity.ERROR, EventCode.NACK, f"coil rejected command {pending}: {coil.fault}")
                 self._abort(f"coil mechanism rejected command {pending}")
@@ -528,7 +519,7 @@ class SequencerCore:
             if coil.last_command_id != pending:
                 return
             self._event(Severity.INFO, EventCode.ACK, f"coil accepted command {pending}")
-            self._progress, self._deadline = StepProgress.SETTLING, self._now + self._step.settle_timeout_s
+            self._await("coil_accepted", StepAwaits.SETTLED)
         if coil.last_command_id == pending and coil.state == COIL_TARGET[self._step.kind]:
             self._finish_step()
 
@@ -537,7 +528,7 @@ class SequencerCore:
     def _apply_report(self, report: DivergenceReport) -> None:
         self._interlock.accept(report, self._now)
         self._react_to_monitor()
-        if (self._state is SequencerState.RUNNING and self._progress is StepProgress.SETTLING
+        if (self._state is SequencerState.RUNNING and self._awaits is StepAwaits.SETTLED
                 and self._step.kind == RELEASE):
             self._check_settled()
 
@@ -580,7 +571,7 @@ class SequencerCore:
             return
         if self._deadline is not None and self._now > self._deadline:
             step = self._step
-            if self._progress is StepProgress.SETTLING:
+            if self._awaits is StepAwaits.SETTLED:
                 self._event(Severity.ERROR, EventCode.SETTLE_TIMEOUT, f"not settled within {step.settle_timeout_s:g} s")
                 reason = f"step {step.id!r} did not settle within {step.settle_timeout_s:g} s"
                 self._abort(reason) if self._policy.settle_timeout is Reaction.ABORT else self._hold(reason)
@@ -589,8 +580,8 @@ class SequencerCore:
                 waiting = ", ".join(silent) if self._step.kind == RELEASE else "coil mechanism"
                 self._event(Severity.ERROR, EventCode.ACK_TIMEOUT, f"no acknowledgement within "
                             f"{step.ack_timeout_s:g} s from {waiting}")
-                reason = f"{self._progress.value}: no acknowledgement within {step.ack_timeout_s:g} s from {waiting}"
-                if self._progress is StepProgress.FIRING:
+                reason = f"{self._awaits.value}: no acknowledgement within {step.ack_timeout_s:g} s from {waiting}"
+                if self._awaits is StepAwaits.FIRE_ACKS:
                     self._abort(reason)
                 else:  # an ARM or a coil command, which the hold undoes (DISARM and the arm window, STOP)
                     self._hold(reason, LivenessHold(self._now, frozenset(silent)))
@@ -608,11 +599,12 @@ class SequencerCore:
         self._reason = reason
         self._event(Severity.WARN, EventCode.HOLD, reason)
         self._make_safe()
-        if self._progress is StepProgress.ARMING or self._coil_commanded():
-            self._progress, self._coil_command_id = StepProgress.SAFED, None
+        if self._awaits is StepAwaits.ARM_ACKS or self._coil_commanded():
+            self._coil_command_id = None
             self._rounds.drop_round()
-        if self._progress is not StepProgress.FIRING:
-            self._deadline = None
+            self._await("hold", StepAwaits.RESUME)
+        else:
+            self._await("hold", self._awaits)
 
     def _make_safe(self) -> None:
         """DISARM every actuator sent an ARM and no FIRE; STOP the coil if it is (commanded to be) moving."""
@@ -625,13 +617,13 @@ class SequencerCore:
     def _coil_commanded(self) -> bool:
         """The current step is a coil step whose command is out and not yet completed."""
         return (self._cursor < len(self._sequence.steps) and self._step.kind != RELEASE
-                and self._progress in (StepProgress.COIL_COMMANDED, StepProgress.SETTLING))
+                and self._awaits in (StepAwaits.COIL_ACCEPTANCE, StepAwaits.SETTLED))
 
     def _resume_refusal(self) -> str:
         """Why a HOLD may not be resumed now ("" when it may)."""
         if self._policy.to_verdict(self._interlock.condition(self._now, self._run_started_at)) is not Reaction.CONTINUE:
             return self._interlock.description(self._now)
-        if self._progress is StepProgress.SAFED and self._step.kind == RELEASE:
+        if self._awaits is StepAwaits.RESUME and self._step.kind == RELEASE:
             return self._interlock.problem(self._now, self._run_started_at)
         return ""
 
@@ -706,18 +698,18 @@ class SequencerCore:
             self._event(Severity.WARN, EventCode.RESUMED, f"operator decided on the unacknowledged fires of "
                         f"{fires}: start ARMs and FIREs again the actuators not known released")
             return
-        awaiting = self._progress is StepProgress.CONFIRM
+        awaiting = self._awaits is StepAwaits.CONFIRMATION
         self._end_liveness_hold()
         self._transition("liveness_back" if automatic else "resume",
                          SequencerState.AWAITING_CONFIRM if awaiting else SequencerState.RUNNING)
         self._reason = ""
         self._event(Severity.INFO, EventCode.RESUMED,
                     (f"resumed by itself: everything heard again for {self._liveness.resume_after_s:g} s "
-                     if automatic else "resumed ") + f"({self._progress.value})")
-        if self._progress is StepProgress.SAFED:
+                     if automatic else "resumed ") + f"({self._awaits.value})")
+        if self._awaits is StepAwaits.RESUME:
             self._issue_step_commands()
-        elif self._progress is StepProgress.SETTLING:
-            self._start_settling()
+        elif self._awaits is StepAwaits.SETTLED:
+            self._start_settling("resume")
 
     def _abort(self, reason: str) -> None:
         """Safe state, final: DISARM armed-not-fired actuators, STOP a moving coil, fire nothing more."""
@@ -725,7 +717,8 @@ class SequencerCore:
         self._end_liveness_hold()
         self._transition("abort", SequencerState.ABORTED)
         self._reason, self._stopped_at = reason, self._now
-        self._progress, self._deadline, self._coil_command_id = StepProgress.NOT_STARTED, None, None
+        self._await("abort", StepAwaits.BEGIN)
+        self._coil_command_id = None
         self._rounds.drop_round()
         self._record("ABORT", step_index=min(self._cursor, len(self._sequence.steps) - 1), reason=reason)
         self._event(Severity.ERROR, EventCode.ABORTED, reason)
