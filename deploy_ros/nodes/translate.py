@@ -8,6 +8,8 @@ deploy_ros.nodes.convert.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from builtin_interfaces.msg import Time
 from deploy_ros_msgs import action, msg, srv
 
@@ -15,7 +17,10 @@ from deploy_ros.model import messages
 from deploy_ros.model.messages import ActuatorState, ActuatorStatus
 from deploy_ros.model.timebase import from_sec_nanosec, sec_nanosec
 from deploy_ros.sequencing.follower import SequenceStateView
-from deploy_ros.sequencing.supervisor import RunOutcome
+
+if TYPE_CHECKING:  # the supervisor, with the planner it loads, is the sequencer's alone
+    from deploy_ros.sequencing.supervisor import RunOutcome
+
 
 def to_time(seconds: float) -> Time:
     """builtin_interfaces/Time of float seconds (exact nanoseconds; negative times clamp to 0)."""

@@ -116,8 +116,8 @@ def as_reply(outputs: Outputs) -> Reply:
 def tagged(outputs: Outputs, interface: str) -> Reply:
     """The outputs of an input on `interface`: their INPUT_REJECTED events are its rejections."""
     reply = as_reply(outputs)
-    return replace(reply, rejections=reply.rejections + tuple(
-        (interface, event.detail) for event in reply.events if event.code is EventCode.INPUT_REJECTED))
+    rejected = tuple((interface, event.detail) for event in reply.events if event.code is EventCode.INPUT_REJECTED)
+    return replace(reply, rejections=reply.rejections + rejected) if rejected else reply
 
 
 @dataclass
@@ -280,9 +280,10 @@ class SequencerSupervisor:
         return Outputs(accepted=False, message=f"cannot {what}: {self.refusal}")
 
     def _ended(self, outputs: Outputs, now: Now | float) -> Reply:
-        """`outputs` as a Reply, with the goal's outcome if its run has now ended (COMPLETE or ABORTED)."""
+        """`outputs` as a Reply, with the goal's outcome if its run has now ended (COMPLETE or ABORTED:
+        never without an event)."""
         reply, goal = as_reply(outputs), self._goal
-        if goal is None or goal.start_by is not None or self.state(now) not in TERMINAL:
+        if goal is None or goal.start_by is not None or not reply.events or self.state(now) not in TERMINAL:
             return reply
         self._goal = None
         outcome = self.outcome(now)
