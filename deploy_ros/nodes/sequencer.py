@@ -136,6 +136,7 @@ class SequencerNode(ManagedNode):
         loaded = self._supervisor.load_file(sequence_file, self._time.now(), f"{self.get_name()}/sequence_file "
                                             "parameter", at_start=True)
         self._emit(loaded)  # and the state: the first
+        self._startup_events = loaded.events  # the event publisher is not active yet: published at activate
         if not loaded.accepted:
             self.get_logger().error(f"sequence {sequence_file} refused: {loaded.message}")
         self._time.create_timer(1.0 / finite_positive("tick_rate_hz", value(self, "tick_rate_hz")), self._tick)
@@ -143,6 +144,10 @@ class SequencerNode(ManagedNode):
                                 lambda: self._publish_state(force=True))
 
     def activate(self) -> None:
+        # What the journal gave at configure (JOURNAL_RESTORED, SAFE_HOLD, a torn tail): logged then, published now.
+        for event in self._startup_events:
+            self._event_pub.publish(translate.event_msg(event))
+        self._startup_events = ()
         self._publish_state(force=True)
 
     def _supervisor_config(self) -> SupervisorConfig:
@@ -164,8 +169,6 @@ class SequencerNode(ManagedNode):
             known_actuators=None if known is None else tuple(string_list(known)), policy=ReactionPolicy(**reactions),
             liveness=LivenessPolicy(durations.pop("liveness_resume_after_s"), durations.pop("liveness_hold_timeout_s")),
             operator_key=operator_key, **durations)
-
-    # ------------------------------------------------------------ outputs
 
     def _emit(self, reply: Reply, goal_handle=None) -> None:
         """Do what a Reply asks: send its commands (signed), publish its events and rejections, log,
@@ -221,8 +224,6 @@ class SequencerNode(ManagedNode):
             self._state_pub.publish(message)
             if self._goal_handle is not None and snapshot is not None:
                 self._goal_handle.publish_feedback(translate.run_deployment_feedback(snapshot))
-
-    # ------------------------------------------------------------ inputs, requests, the action
 
     def _input(self, call, translation):
         """The callback of a subscription: its message translated, to `call`."""
