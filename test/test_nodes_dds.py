@@ -19,7 +19,7 @@ from deploy_ros.model import topics
 from deploy_ros.model import messages
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.nodes.signing import label, split_signed, stamp_of
+from deploy_ros.nodes.signing import label, split_signed, message_stamp
 from deploy_ros.security.auth import sign_command
 from deploy_ros.security.keys import SEQUENCER, Keystore, create_keystore
 from deploy_ros.security.messages import Verifier
@@ -87,10 +87,10 @@ def test_hairpin_actuator_releases_only_on_an_authentic_arm_then_fire(tmp_path, 
     verifier = Verifier(keystore, label(ActuatorAck), max_age_s=60.0)
     for raw, ack in zip(raw_acks, acks):  # every ack is signed by its own actuator, with growing counters
         body, counter, signature = split_signed(raw)
-        assert check(verifier, ack.actuator_id, counter, stamp_of(raw), _now(ros_node), body, signature) is None
+        assert check(verifier, ack.actuator_id, counter, message_stamp(raw), _now(ros_node), body, signature) is None
         verifier.accept(ack.actuator_id, counter)
         other = "a1" if ack.actuator_id == "a0" else "a0"
-        assert "not" in check(Verifier(keystore, label(ActuatorAck)), other, counter, stamp_of(raw), _now(ros_node),
+        assert "not" in check(Verifier(keystore, label(ActuatorAck)), other, counter, message_stamp(raw), _now(ros_node),
                               body, signature)
     assert result[fire.command_id].result == ActuatorAck.RELEASED
     assert result[again.command_id].result == ActuatorAck.ALREADY_RELEASED  # idempotent

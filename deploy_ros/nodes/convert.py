@@ -10,6 +10,7 @@ from deploy_ros_msgs.msg import SquareConfiguration, StructureConfiguration
 from geometry_msgs.msg import Point
 from rclpy.serialization import serialize_message
 
+from deploy_ros.model.cdr import CdrReader
 from deploy_ros.model.structure import ARMS, CHANNELS, DEPLOYED, N_POINTS, ReleaseEnvelope, StructureSample
 from deploy_ros.model.timebase import from_sec_nanosec, sec_nanosec
 from deploy_ros.nodes.translate import from_time, to_time
@@ -173,35 +174,6 @@ def from_message(msg: StructureConfiguration, n_squares: int) -> StructureSample
     return StructureSample(stamp, int(msg.step_index), values, phases, points)
 
 
-class _CdrReader:
-    """Little-endian CDR read cursor over a serialized message; ValueError when it runs out."""
-
-    def __init__(self, raw: bytes):
-        if len(raw) < 4 or raw[1] != 1:
-            raise ValueError("not a little-endian CDR message")
-        self.raw = raw
-        self.at = 4  # past the encapsulation header; alignment counts from here
-
-    def align(self, size: int) -> None:
-        self.at += -(self.at - 4) % size
-
-    def take(self, fmt: str, size: int):
-        self.align(size)
-        if self.at + struct.calcsize(fmt) > len(self.raw):
-            raise ValueError(f"message ends at byte {len(self.raw)}, inside a field at {self.at}")
-        values = struct.unpack_from(fmt, self.raw, self.at)
-        self.at += struct.calcsize(fmt)
-        return values
-
-    def string(self) -> str:
-        (length,) = self.take("<I", 4)
-        if length < 1 or self.at + length > len(self.raw):
-            raise ValueError(f"string of length {length} does not fit the message")
-        text = self.raw[self.at:self.at + length - 1]
-        self.at += length
-        return text.decode("utf-8", errors="replace")
-
-
 _SQUARE_DOUBLES = len(CHANNELS) + N_POINTS * 3
 """float64 fields of one serialized SquareConfiguration, after its three uint8."""
 
@@ -210,16 +182,16 @@ def decode_stream_head(raw: bytes) -> tuple[float, int, float, ReleaseEnvelope]:
     """(stamp, step_index, step_progress, envelope) of a serialized StructureConfiguration, without
     its squares: what the monitor uses of the predictor's stream. ValueError on a malformed message
     or a bad stamp."""
-    return _read_head(_CdrReader(bytes(raw)))
+    return _read_head(CdrReader(bytes(raw)))
 
 
-def _read_head(reader: _CdrReader) -> tuple[float, int, float, ReleaseEnvelope]:
-    sec, nanosec = reader.take("<iI", 4)
+def _read_head(reader: CdrReader) -> tuple[float, int, float, ReleaseEnvelope]:
+    sec, nanosec = reader.stamp()
     reader.string()  # frame_id
     (step_index,) = reader.take("<I", 4)
     reader.string()  # step_id
     (step_progress,) = reader.take("<d", 8)
-    releases = [reader.take("<iI", 4) for _ in range(ARMS)]
+    releases = [reader.stamp() for _ in range(ARMS)]
     doubles = reader.take("<" + "d" * len(ENVELOPE_DOUBLES), 8)
     (learned,) = reader.take("<I", 4)
     stamp = from_sec_nanosec(sec, nanosec)
@@ -234,7 +206,7 @@ def decode_configuration(raw: bytes, n_squares: int) -> tuple[StructureSample, f
     """(sample without key points, step_progress, envelope) of a serialized StructureConfiguration,
     read from the bytes without building message objects; ValueError naming what is wrong, as
     from_message (ids, phases, non-finite values or key points, a bad stamp), or a malformed message."""
-    reader = _CdrReader(bytes(raw))
+    reader = CdrReader(bytes(raw))
     stamp, step_index, step_progress, envelope = _read_head(reader)
     (count,) = reader.take("<I", 4)
     expected = ARMS * n_squares

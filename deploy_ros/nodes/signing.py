@@ -16,6 +16,7 @@ from typing import Callable
 
 from rclpy.serialization import deserialize_message, serialize_message
 
+from deploy_ros.model.cdr import CdrReader
 from deploy_ros.model.timebase import from_sec_nanosec
 from deploy_ros.nodes.qos import create_topic_publisher, topic_qos
 from deploy_ros.security.keys import SIGNATURE_BYTES, Keystore
@@ -58,20 +59,22 @@ def split_signed(raw: bytes) -> tuple[bytes, int, bytes]:
     return raw[:end], struct.unpack_from("<Q", raw, end - 8)[0], raw[end + 4:]
 
 
-def stamp_of(raw: bytes) -> float:
-    """The stamp every signed type begins with (sec int32, nanosec uint32), s; NaN if absent."""
-    if len(raw) < 12 or raw[1] != 1:
+def message_stamp(raw: bytes) -> float:
+    """The stamp every signed type begins with, s; NaN if the bytes hold none."""
+    try:
+        return from_sec_nanosec(*CdrReader(raw).stamp())
+    except ValueError:
         return float("nan")
-    sec, nanosec = struct.unpack_from("<iI", raw, 4)
-    return from_sec_nanosec(sec, nanosec)
 
 
 def actuator_principal(raw: bytes) -> str:
-    """The actuator_id right after the stamp (ActuatorAck, ActuatorStatus): who signed it."""
-    if len(raw) < 16:
+    """The actuator_id right after the stamp (ActuatorAck, ActuatorStatus): who signed it; "" if none."""
+    try:
+        reader = CdrReader(raw)
+        reader.stamp()
+        return reader.string()
+    except ValueError:
         return ""
-    (length,) = struct.unpack_from("<I", raw, 12)
-    return raw[16:16 + length - 1].decode("utf-8", errors="replace") if 0 < length <= len(raw) - 16 else ""
 
 
 class SignedPublisher:
@@ -131,7 +134,7 @@ class SignedSubscription:
         if self._verifier is not None:
             principal = self._principal(raw)
             body, counter, signature = split_signed(raw)
-            reason = self._verifier.precheck(principal, counter, stamp_of(raw), self._now(), signature)
+            reason = self._verifier.precheck(principal, counter, message_stamp(raw), self._now(), signature)
             if reason is None and not self._budget(principal).allow(self._steady()):
                 reason = f"over {principal}'s check budget: refused unchecked (a flood)"
             if reason is None:
