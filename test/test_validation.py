@@ -3,6 +3,7 @@ every refusal names the field and its value in one wording."""
 import math
 import re
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -65,3 +66,14 @@ def test_the_cores_refuse_with_the_shared_wording(make, message):
     with pytest.raises(ValueError) as error:
         make()
     assert str(error.value) == message
+
+
+def test_the_finite_number_rule_is_written_once():
+    """Every scalar finiteness check in deploy_ros is is_finite_number: no file words the rule
+    (a number, not a bool, finite) again with math.isfinite or its own isinstance test."""
+    package = Path(__file__).resolve().parents[1] / "deploy_ros"
+    rule = package / "model" / "validation.py"
+    again = [f"{path.relative_to(package.parent)}:{number}" for path in sorted(package.rglob("*.py")) if path != rule
+             for number, line in enumerate(path.read_text().splitlines(), 1)
+             if "math.isfinite(" in line or re.search(r"isinstance\(\w+, \(int, float\)\)", line)]
+    assert again == []

@@ -36,6 +36,7 @@ from ..kinematics.module import Module, scheme_from_groups
 from ..kinematics.section import LongeronSection
 from ..kinematics.strip import GeometryError
 from ..kinematics.structure_file import module_from_parameters, parse_scheme
+from deploy_ros.model.validation import is_finite_number
 from ..planning.limits import PlanningLimits
 from ..planning.placement_checks import ROUNDOFF_M, batten_moment_ratios
 from ..planning.schemes import classify_schemes
@@ -154,7 +155,7 @@ def release_latches(module: Module, scheme, level: str, properties: PrototypePro
     for step, prediction in enumerate(predict(level, module, scheme, properties)):
         latch = prediction.time_to_latch_s
         jammed = clearance.step_least(step) < 0 and contact_progress(module, scheme, step) is not None
-        latches.append(latch if math.isfinite(latch) and not jammed else None)
+        latches.append(latch if is_finite_number(latch) and not jammed else None)
     return latches
 
 

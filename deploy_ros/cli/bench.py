@@ -3,12 +3,12 @@ fidelity each scene needs, measured in one run on the same inputs."""
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
-from deploy_ros.dynamics.scenes import DEFAULT_SCENES, load_scenes
 from deploy_ros.cli import InputError
 from deploy_ros.cli.structure_option import add_structure_option, load_structure_option
+from deploy_ros.dynamics.scenes import DEFAULT_SCENES, load_scenes
+from deploy_ros.model.validation import is_finite_number
 
 
 def register(subparsers) -> None:
@@ -40,7 +40,7 @@ def run(args) -> int:
     for name in ("samples", "map_samples", "repeats"):
         if getattr(args, name) < 1:
             raise InputError(f"--{name.replace('_', '-')}", f"must be >= 1, got {getattr(args, name)}")
-    if not (math.isfinite(args.timing_budget) and args.timing_budget > 0):
+    if not (is_finite_number(args.timing_budget) and args.timing_budget > 0):
         raise InputError("--timing-budget", f"must be a number of seconds > 0, got {args.timing_budget}")
     settings = BenchSettings(args.samples, args.map_samples, args.repeats, args.timing_budget)
     bench = run_bench(module, scheme, scenes, settings)

@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 
 from deploy_ros.cli import InputError
 from deploy_ros.kinematics import strip as k
+from deploy_ros.model.validation import is_finite_number
 
 POINT_KEYS = {"partial": k.POINT_NAMES, "full": k.POINT_NAMES[:6]}
 
@@ -31,7 +31,7 @@ def register(subparsers) -> None:
 def _geometry(args) -> k.StripGeometry:
     for name in ("L1", "b", "d1", "d2"):
         value = getattr(args, name)
-        if not math.isfinite(value):
+        if not is_finite_number(value):
             raise InputError(f"--{name}", f"must be a finite number, got {value}")
     if args.d1 >= args.d2:
         raise InputError("--d1", f"must be < --d2 ({args.d2:g} m), got {args.d1:g} m")

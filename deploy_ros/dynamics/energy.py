@@ -14,7 +14,6 @@ within the integrator's tolerance; `residual` is what is left over.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +21,7 @@ import numpy as np
 from .coupled import CoupledHistory, CoupledStepModel
 from .integrate import ReleaseHistory
 from .model import ReleaseStepModel
+from deploy_ros.model.validation import is_finite_number
 
 DISSIPATIVE = ("damping", "drag")
 
@@ -59,7 +59,7 @@ def _conservative_work(start: dict[str, float], end: dict[str, float]) -> dict[s
 
 def one_dof_balance(model: ReleaseStepModel, history: ReleaseHistory) -> EnergyBalance:
     """The balance of a one-DOF release: its end (latch, contact, star) takes the kinetic energy it arrives with."""
-    formed = math.isfinite(history.snapped_s)
+    formed = is_finite_number(history.snapped_s)
     start = model.potentials(0.0)
     end_model = model.snapped() if formed else model
     p_end = float(history.p[-1])

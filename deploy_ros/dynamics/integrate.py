@@ -21,6 +21,7 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
 from .model import ReleaseStepModel
+from deploy_ros.model.validation import is_finite_number
 
 HORIZON_S = 10.0
 """A step that has not latched after this long is reported as stalled (the default sequence
@@ -77,7 +78,7 @@ class SquareLatches:
 
     @property
     def latched(self) -> bool:
-        return all(math.isfinite(t) for t in self.latch_s)
+        return all(is_finite_number(t) for t in self.latch_s)
 
     @property
     def time_to_latch_s(self) -> float:
@@ -200,7 +201,7 @@ def integrate_fixed_step(model: ReleaseStepModel, dt: float, horizon_s: float = 
     p >= 1, a return to the star the first ending at p <= 0, a jam the first ending at or past
     the contact and a snap the first ending at or past it (no event location, so all are late by
     up to dt)."""
-    if not (math.isfinite(dt) and 0 < dt <= horizon_s):
+    if not (is_finite_number(dt) and 0 < dt <= horizon_s):
         raise ValueError(f"dt must be in (0, {horizon_s}] s, got {dt}")
     name = f"RK4 dt={dt:g}"
     stalled = _stalled_at_star(model, name, horizon_s)

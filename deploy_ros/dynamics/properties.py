@@ -16,6 +16,7 @@ from typing import Mapping
 import numpy as np
 
 from ..kinematics.section import LongeronSection
+from deploy_ros.model.validation import is_finite_number
 
 
 def _spec(unit: str, source: str, note: str) -> dict:
@@ -73,7 +74,7 @@ class PrototypeProperties:
     def __post_init__(self):
         for spec in fields(self):
             value = getattr(self, spec.name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            if not is_finite_number(value):
                 raise ValueError(f"{spec.name} must be a finite number, got {value!r}")
             if value < 0 or (value == 0 and spec.name not in CAN_BE_ZERO):
                 raise ValueError(f"{spec.name} must be > 0, got {value!r}")

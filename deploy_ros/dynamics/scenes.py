@@ -9,15 +9,15 @@ The level is the cheapest meeting the tolerances against the reference (deploy_r
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
-from ..model.files import config_path
 from .environment import ENVIRONMENTS, Environment, environment
 from .levels import check_level
+from ..model.files import config_path
+from ..model.validation import is_finite_number
 
 DEFAULT_SCENES = config_path("scenes.yaml")
 CONSUMERS = ("predictor", "envelope", "structure_simulator", "figures")
@@ -40,7 +40,7 @@ class Scene:
 
 
 def _positive(path, name, key, value) -> float:
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0):
+    if not (is_finite_number(value) and value > 0):
         raise ValueError(f"{path}: scene {name}: {key} must be a number > 0, got {value!r}")
     return float(value)
 

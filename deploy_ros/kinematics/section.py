@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 from .strip import GeometryError
+from deploy_ros.model.validation import is_finite_number
 
 STAR_ROTATION_RAD = math.pi / 4
 """Rotation of the constrained fold in the star (interior angle 135 deg)."""
@@ -31,7 +32,7 @@ class LongeronSection:
     def __post_init__(self):
         for name in ("flange_arc_length_m", "flange_subtended_angle_rad"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (is_finite_number(value) and value > 0):
                 raise GeometryError(f"structure.{name} must be a finite number > 0, got {value!r}")
         if not self.flange_subtended_angle_rad < math.pi:
             raise GeometryError("structure.flange_subtended_angle_rad must be < pi (a flange is an open arc), "

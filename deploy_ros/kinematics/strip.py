@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from deploy_ros.model.validation import is_finite_number
 
 SQRT2 = math.sqrt(2.0)
 TAN_HALF_RATIO = SQRT2 - 1.0
@@ -41,7 +42,7 @@ class GeometryError(ValueError):
 
 def _check_finite(name: str, value: float) -> float:
     value = float(value)
-    if not math.isfinite(value):
+    if not is_finite_number(value):
         raise GeometryError(f"{name} must be a finite number, got {value}")
     return value
 

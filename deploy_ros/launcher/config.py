@@ -30,7 +30,6 @@ other node launched, in launch order). Pure: no ROS, no processes.
 """
 from __future__ import annotations
 
-import math
 import os
 import re
 import secrets
@@ -44,6 +43,7 @@ from deploy_ros.model.files import config_path
 from deploy_ros.security.keys import (
     COIL_MECHANISM, FIXED_PRINCIPALS, MASTER_KEY_BYTES, MONITOR, OPERATOR, PREDICTOR, SENSOR, SEQUENCER,
     create_keystore)
+from deploy_ros.model.validation import is_finite_number
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, SequenceError, load_sequence
 
 DEFAULT_CONFIG = config_path("deploy_ros.yaml")
@@ -168,7 +168,7 @@ def resolve_paths(parameters: dict, base: Path) -> dict:
 
 def _number(settings: dict, name: str, minimum: float = 0.0) -> float:
     value = settings[name]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < minimum:
+    if not is_finite_number(value) or value < minimum:
         raise LaunchConfigError(f"launcher.{name} = {value!r} must be a finite number >= {minimum:g}")
     return float(value)
 

@@ -13,6 +13,7 @@ from enum import IntEnum
 
 from deploy_ros.model.messages import (
     ActuatorState, DivergenceLevel, EventCode, SequencerState, Severity, Stage)
+from deploy_ros.model.validation import is_finite_number
 
 SHOWN_EVENTS = frozenset(EventCode[name] for name in (
     "STEP_STARTED", "SET_RELEASED", "SETTLED", "HOLD", "RESUMED", "ABORTED", "COMPLETE", "NACK", "ACK_TIMEOUT",
@@ -121,7 +122,7 @@ def status_line(progress: Progress, elapsed: float) -> str:
              name_of(SequencerState, p.state)]
     if p.stage:
         parts.append(name_of(Stage, p.stage))
-    if p.step_kind == "release" and math.isfinite(p.step_progress):
+    if p.step_kind == "release" and is_finite_number(p.step_progress):
         parts.append(f"release {p.step_progress:.0%}")
     if p.coil_state is not None and p.step_kind in ("uncoil", "tension"):
         if p.step_kind == "uncoil":
@@ -190,7 +191,7 @@ def mean_folds(squares) -> tuple:
     """(square, mean inner fold, mean outer fold) per square from (square, inner, outer) rows."""
     sums: dict[int, list] = {}
     for square, inner, outer in squares:
-        if math.isfinite(inner) and math.isfinite(outer):
+        if is_finite_number(inner) and is_finite_number(outer):
             acc = sums.setdefault(square, [0.0, 0.0, 0])
             acc[0] += inner
             acc[1] += outer

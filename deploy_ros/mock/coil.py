@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 from deploy_ros.model.messages import COIL_MOVING, CoilAction, CoilCommand, CoilState, CoilStatus
 from deploy_ros.model.timebase import Now, readings
-from deploy_ros.model.validation import require_finite_fields
+from deploy_ros.model.validation import is_finite_number, require_finite_fields
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate
 from deploy_ros.sequencing.durable import StateFile
 
@@ -141,7 +141,7 @@ class CoilMechanismCore:
             brake, fault = bool(saved["brake"]), str(saved["fault"])
         except (KeyError, TypeError, ValueError) as error:
             raise ValueError(f"state file {self._store.path} is malformed: {error!r}") from None
-        if not all(math.isfinite(v) and v >= 0 for v in values.values()):
+        if not all(is_finite_number(v) and v >= 0 for v in values.values()):
             raise ValueError(f"state file {self._store.path} holds a negative or non-finite value: {values}")
         self._angle, self._tension, self._tension_setpoint = values["angle"], values["tension"], \
             values["tension_setpoint"]
@@ -199,9 +199,9 @@ class CoilMechanismCore:
         rate, target = command.rate_rad_s, command.target_extension
         if self._status in (CoilStatus.TENSIONING, CoilStatus.TENSIONED):
             return "cords are tensioned: uncoiling is over"
-        if not (math.isfinite(rate) and 0 < rate <= self.config.max_rate_rad_s):
+        if not (is_finite_number(rate) and 0 < rate <= self.config.max_rate_rad_s):
             return f"rate_rad_s = {rate!r} must be within (0, {self.config.max_rate_rad_s}]"
-        if not (math.isfinite(target) and 0 <= target <= 1):
+        if not (is_finite_number(target) and 0 <= target <= 1):
             return f"target_extension = {target!r} must be within 0..1"
         if target < self.extension:
             return f"target_extension {target} is below the current {self.extension:.4f}: recoiling is not supported"
@@ -215,7 +215,7 @@ class CoilMechanismCore:
         tension = command.tension_n
         if self._angle < self.config.full_extension_angle_rad:
             return f"cords can be tensioned only once fully extended (extension {self.extension:.4f})"
-        if not (math.isfinite(tension) and 0 < tension <= self.config.max_cord_tension_n):
+        if not (is_finite_number(tension) and 0 < tension <= self.config.max_cord_tension_n):
             return f"tension_n = {tension!r} must be within (0, {self.config.max_cord_tension_n}] N"
         self._status = CoilStatus.TENSIONING
         self._tension_setpoint = tension

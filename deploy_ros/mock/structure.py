@@ -19,13 +19,14 @@ from typing import Mapping
 
 import numpy as np
 
-from ..model.structure import ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, StructureSample
 from ..dynamics.environment import ENVIRONMENTS, environment
 from ..dynamics.levels import LEVEL_NAMES, NOMINAL_PATH, level_timing
 from ..dynamics.properties import PROPERTY_RANGES, PROTOTYPE, PrototypeProperties, draw_properties
 from ..dynamics.scenes import scene_for
 from ..kinematics.clearance import contact_progress
 from ..kinematics.module import Module
+from ..model.structure import ARMS, CHANNELS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, StructureSample
+from ..model.validation import is_finite_number
 from ..prediction.timeline import DeploymentTimeline, per_square, sample_from_progress
 
 INCOMPLETE_PROGRESS = 0.8
@@ -84,7 +85,7 @@ class StructureFaults:
         for name in ("lagging_arm", "snag_arm"):
             if getattr(self, name) not in range(-1, ARMS):
                 raise ValueError(f"{name} = {getattr(self, name)!r} must be -1 (none) or an arm 0..{ARMS - 1}")
-        if not (math.isfinite(self.lag_s) and self.lag_s >= 0):
+        if not (is_finite_number(self.lag_s) and self.lag_s >= 0):
             raise ValueError(f"lag_s = {self.lag_s!r} must be finite and >= 0")
         if math.isnan(self.snag_at_s):
             raise ValueError("snag_at_s must not be NaN")
@@ -211,7 +212,7 @@ class PlantSpec:
     property_ranges: Mapping[str, tuple[float, float]] = field(default_factory=PROPERTY_RANGES.copy)
 
     def __post_init__(self):
-        if not (math.isfinite(self.release_duration_s) and self.release_duration_s > 0):
+        if not (is_finite_number(self.release_duration_s) and self.release_duration_s > 0):
             raise ValueError(f"release_duration_s = {self.release_duration_s!r} must be finite and > 0")
         if self.timing not in PLANT_TIMINGS:
             raise ValueError(f"timing = {self.timing!r} must be one of {', '.join(PLANT_TIMINGS)}")

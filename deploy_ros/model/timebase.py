@@ -27,9 +27,9 @@ nanoseconds, so a stamp that is signed, sent and received is the stamp that was 
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from fractions import Fraction
+from deploy_ros.model.validation import is_finite_number
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,7 @@ NANOSECONDS_PER_SECOND = 1_000_000_000
 
 def seconds_to_nanoseconds(seconds: float) -> int:
     """Exact nanoseconds nearest to `seconds` (no float rounding on the way)."""
-    if not math.isfinite(seconds):
+    if not is_finite_number(seconds):
         raise ValueError(f"time {seconds!r} is not finite")
     return round(Fraction(seconds) * NANOSECONDS_PER_SECOND)
 

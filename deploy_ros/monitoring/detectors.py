@@ -4,13 +4,13 @@ CUSUM per channel on noise-normalized residuals (see ResidualNoise). The monitor
 shape residuals: measured minus the nearest admissible configuration."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Mapping, Protocol, Sequence
 
 import numpy as np
 
 from deploy_ros.model.messages import DivergenceLevel
+from deploy_ros.model.validation import is_finite_number
 from deploy_ros.monitoring.channels import STRIP_CHANNELS, SYMMETRY_CHANNELS, Residuals
 
 
@@ -100,7 +100,7 @@ class PersistentLevels:
 
 
 def _require_warn_below_fatal(kind: str, warn: float, fatal: float) -> None:
-    if not (math.isfinite(warn) and math.isfinite(fatal) and 0 < warn < fatal):
+    if not (is_finite_number(warn) and is_finite_number(fatal) and 0 < warn < fatal):
         raise ValueError(f"{kind} limits need 0 < warn < fatal, both finite; got warn={warn!r} fatal={fatal!r}")
 
 
@@ -163,7 +163,7 @@ class ResidualNoise:
         if set(self.sigma) != set(STRIP_CHANNELS):
             raise ValueError(f"noise sigma must name exactly the channels {STRIP_CHANNELS}, got {sorted(self.sigma)}")
         for channel, sigma in self.sigma.items():
-            if not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0):
+            if not (is_finite_number(sigma) and sigma > 0):
                 raise ValueError(f"noise sigma[{channel!r}] = {sigma!r} must be finite and > 0")
 
     def scale(self, channels: Sequence[str]) -> np.ndarray:
@@ -237,7 +237,7 @@ class CusumLimits:
     fatal: float
 
     def __post_init__(self):
-        if not (math.isfinite(self.drift) and self.drift > 0):
+        if not (is_finite_number(self.drift) and self.drift > 0):
             raise ValueError(f"cusum drift = {self.drift!r} must be finite and > 0")
         _require_warn_below_fatal("cusum", self.warn, self.fatal)
 

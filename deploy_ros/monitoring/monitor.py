@@ -28,7 +28,7 @@ from deploy_ros.model.messages import DivergenceLevel, DivergenceReport
 from deploy_ros.model.structure import (
     ARMS, CHANNELS, DEPLOYED, FOLDED, FULL, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, ReleaseEnvelope, StructureSample)
 from deploy_ros.model.timebase import Now, readings
-from deploy_ros.model.validation import require_finite, require_finite_fields
+from deploy_ros.model.validation import is_finite_number, require_finite, require_finite_fields
 from deploy_ros.monitoring.alignment import ExpectedHistory, ExpectedPoint
 from deploy_ros.monitoring.channels import MONITOR_CHANNELS, STRIP_CHANNELS
 from deploy_ros.monitoring.detectors import (
@@ -369,7 +369,7 @@ class DivergenceMonitor:
     def _stamp_problem(self, stamp_s, newest_s: float | None, now: float) -> str | None:
         """Why a stamp is refused at stamp reading `now`: not a finite number, in the future, or
         not after the newest of its kind."""
-        if not (isinstance(stamp_s, numbers.Real) and math.isfinite(stamp_s)):
+        if not is_finite_number(stamp_s):
             return f"stamp {stamp_s!r} is not a finite number"
         if stamp_s > now + self.config.future_tolerance_s:
             return f"stamped {stamp_s - now:.3f} s in the future (tolerance {self.config.future_tolerance_s} s)"
@@ -490,9 +490,9 @@ def _envelope_problem(envelope) -> str | None:
     if not envelope.latest_start_s <= envelope.latest_latch_s or not envelope.earliest_latch_s <= envelope.latest_latch_s:
         return (f"envelope out of order: latest start {envelope.latest_start_s}, earliest latch "
                 f"{envelope.earliest_latch_s}, latest latch {envelope.latest_latch_s}")
-    if not (math.isfinite(envelope.time_scale) and envelope.time_scale > 0):
+    if not (is_finite_number(envelope.time_scale) and envelope.time_scale > 0):
         return f"envelope time_scale = {envelope.time_scale!r} must be finite and > 0"
-    if not (math.isfinite(envelope.arm_spread) and envelope.arm_spread >= 0) or envelope.releases_learned < 0:
+    if not (is_finite_number(envelope.arm_spread) and envelope.arm_spread >= 0) or envelope.releases_learned < 0:
         return f"envelope arm_spread {envelope.arm_spread!r} / releases_learned {envelope.releases_learned!r} invalid"
     return None
 
@@ -500,6 +500,6 @@ def _envelope_problem(envelope) -> str | None:
 def _finite_readings(now: Now | float) -> tuple[float, float]:
     """(steady, stamp) of `now`; ValueError if either is not finite."""
     steady, stamp = readings(now)
-    if not (math.isfinite(steady) and math.isfinite(stamp)):
+    if not (is_finite_number(steady) and is_finite_number(stamp)):
         raise ValueError(f"monitor clock {now!r} is not finite")
     return steady, stamp

@@ -1,7 +1,6 @@
 """Coil mechanism node: the mock uncoiling drum and cord tensioner (CoilMechanismCore)."""
 from __future__ import annotations
 
-import math
 
 from deploy_ros_msgs.msg import CoilCommand, CoilState
 from rcl_interfaces.msg import SetParametersResult
@@ -12,6 +11,7 @@ from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import (
     InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, finite_positive, load_keystore, state_file,
     value)
+from deploy_ros.model.validation import is_finite_number
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher
@@ -31,7 +31,7 @@ CONFIG_DESCRIPTIONS = {
 
 def jam_extension(value: float) -> float | None:
     """fault_jam_at_extension: < 0 means no jam, else 0..1 (ValueError otherwise)."""
-    if not (isinstance(value, (int, float)) and math.isfinite(value)) or value > 1:
+    if not is_finite_number(value) or value > 1:
         raise ValueError(f"parameter fault_jam_at_extension = {value!r} must be < 0 (none) or within 0..1")
     return None if value < 0 else float(value)
 

@@ -24,6 +24,7 @@ from rclpy.parameter import Parameter
 
 from deploy_ros.model import topics
 from deploy_ros.model.timebase import Now, nanoseconds_to_seconds
+from deploy_ros.model.validation import is_finite_number
 from deploy_ros.nodes.qos import create_topic_publisher
 from deploy_ros.security.keys import KeyFileError, Keystore
 from deploy_ros.sequencing.durable import StateFile
@@ -192,7 +193,7 @@ def string_list(value) -> list[str]:
 
 def finite_positive(name: str, value: float, allow_zero: bool = False) -> float:
     """The value as a float, or ValueError naming the parameter."""
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = is_finite_number(value)
     if not ok or value < 0 or (value == 0 and not allow_zero):
         raise ValueError(f"parameter {name} = {value!r} must be a finite number {'>=' if allow_zero else '>'} 0")
     return float(value)
@@ -299,7 +300,7 @@ class NodeClock:
             declare(node, CLOCK_OFFSET_PARAMETER, 0.0, "TEST ONLY: s added to this node's ROS clock (a host "
                     "clock offset for a test of several hosts on one machine); 0 on a real system", read_only=True)
         self.offset_s = value(node, CLOCK_OFFSET_PARAMETER)
-        if not math.isfinite(self.offset_s):
+        if not is_finite_number(self.offset_s):
             raise ValueError(f"parameter {CLOCK_OFFSET_PARAMETER} = {self.offset_s!r} must be finite")
         if self.offset_s:
             node.get_logger().warn(f"TEST ONLY: this node's ROS clock reads {self.offset_s:+.3f} s off the "

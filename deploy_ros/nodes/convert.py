@@ -13,6 +13,7 @@ from rclpy.serialization import serialize_message
 from deploy_ros.model.cdr import CdrReader
 from deploy_ros.model.structure import ARMS, CHANNELS, DEPLOYED, N_POINTS, ReleaseEnvelope, StructureSample
 from deploy_ros.model.timebase import from_sec_nanosec, sec_nanosec
+from deploy_ros.model.validation import is_finite_number
 from deploy_ros.nodes.translate import from_time, to_time
 
 FRAME_ID = "structure"
@@ -163,13 +164,13 @@ def from_message(msg: StructureConfiguration, n_squares: int) -> StructureSample
         if sq.phase > DEPLOYED:
             raise ValueError(f"strip arm={arm} square={k + 1}: unknown phase {sq.phase}")
         row = (sq.inner_fold_deg, sq.outer_fold_deg, sq.strip_rotation_deg, sq.deployed_size)
-        if not all(math.isfinite(v) for v in row):
+        if not all(is_finite_number(v) for v in row):
             raise ValueError(f"strip arm={arm} square={k + 1}: non-finite value in {row}")
         values[:, arm, k] = row
         phases[arm, k] = sq.phase
         points[arm, k] = [(p.x, p.y, p.z) for p in sq.key_points]
     stamp = from_time(msg.header.stamp)
-    if not math.isfinite(stamp) or stamp <= 0:
+    if not is_finite_number(stamp) or stamp <= 0:
         raise ValueError(f"header.stamp {stamp} is not a valid time")
     return StructureSample(stamp, int(msg.step_index), values, phases, points)
 

@@ -1,7 +1,6 @@
 """Kinematic predictor node: streams the expected configuration of every arm and square loop."""
 from __future__ import annotations
 
-import math
 import threading
 
 import numpy as np
@@ -9,6 +8,7 @@ from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfigur
 
 from deploy_ros.model import topics
 from deploy_ros.model.structure import ARMS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC
+from deploy_ros.model.validation import is_finite_number
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, load_keystore, value
 from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration
@@ -78,7 +78,7 @@ class PredictorNode(ManagedNode):
 
     def configure(self) -> None:
         rate = value(self, "rate_hz")
-        if not (math.isfinite(rate) and 0 < rate <= 1000):
+        if not (is_finite_number(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
         self._rate_hz = rate
         self.timeline, self.sequence, envelope_timing = read_timeline(self)

@@ -12,6 +12,7 @@ from deploy_ros.kinematics.strip import GeometryError
 from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.mock.structure import PlantSpec, StructureFaults, StructureSimulator
 from deploy_ros.model import topics
+from deploy_ros.model.validation import is_finite_number
 from deploy_ros.nodes import translate
 from deploy_ros.nodes.common import InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, load_keystore, value
 from deploy_ros.nodes.convert import to_message
@@ -96,7 +97,7 @@ class StructureSimulatorNode(ManagedNode):
 
     def configure(self) -> None:
         rate = value(self, "rate_hz")
-        if not (math.isfinite(rate) and 0 < rate <= 1000):
+        if not (is_finite_number(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
         module, sequence = read_structure(self)
         plant_file = value(self, "plant_structure_file")

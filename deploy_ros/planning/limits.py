@@ -1,10 +1,10 @@
 """Design limits a release scheme is checked against (config: `planning.*` parameters)."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 
 from ..kinematics.strip import GeometryError
+from deploy_ros.model.validation import is_finite_number
 
 
 @dataclass(frozen=True)
@@ -27,7 +27,7 @@ class PlanningLimits:
     def __post_init__(self):
         for f in fields(self):
             value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            if not (is_finite_number(value) and value >= 0):
                 raise GeometryError(f"planning.{f.name} must be a finite number >= 0, got {value!r}")
         if self.max_squares_per_release < 1:
             raise GeometryError("planning.max_squares_per_release must be >= 1")

@@ -18,7 +18,6 @@ other actuator.
 """
 from __future__ import annotations
 
-import math
 import struct
 from typing import Union
 
@@ -26,7 +25,7 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey,
 
 from deploy_ros.model.messages import CoilCommand, ReleaseCommand
 from deploy_ros.model.timebase import seconds_to_nanoseconds
-from deploy_ros.model.validation import require_finite
+from deploy_ros.model.validation import is_finite_number, require_finite
 from deploy_ros.security.keys import sign, verify
 
 Command = Union[ReleaseCommand, CoilCommand]
@@ -53,7 +52,7 @@ def _encode_field(name: str, wire_type: str, value) -> bytes:
         data = value.encode("utf-8")
         return struct.pack(">I", len(data)) + data
     if wire_type == "float64":
-        if not math.isfinite(value):
+        if not is_finite_number(value):
             raise ValueError(f"{name} = {value!r} is not finite")
         return struct.pack(">d", value)
     try:
@@ -130,7 +129,7 @@ class CommandGate:
 
     def check(self, command: Command, auth_tag, now: float) -> str | None:
         """None if the command may be acted on at `now` (the ROS clock, s), else why it is rejected."""
-        if not (math.isfinite(command.stamp_s) and math.isfinite(command.expires_s)):
+        if not (is_finite_number(command.stamp_s) and is_finite_number(command.expires_s)):
             return f"stamp {command.stamp_s!r} or expiry {command.expires_s!r} is not finite"
         reason = self.authentication_problem(command, auth_tag)
         if reason is not None:

@@ -9,12 +9,12 @@ verifies as another. A message is checked in two parts, `precheck` (what costs n
 """
 from __future__ import annotations
 
-import math
 import time
 from typing import Callable
 
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
+from deploy_ros.model.validation import is_finite_number
 from deploy_ros.security.keys import Keystore, sign, verify
 
 MAX_MESSAGE_AGE_S = 30.0
@@ -66,7 +66,7 @@ class Verifier:
         last = self._last.get(principal, 0)
         if counter <= last:
             return f"replayed or out of order: {principal} counter {counter} is not after {last}"
-        if not math.isfinite(stamp_s) or stamp_s < now_s - self._max_age_s:
+        if not is_finite_number(stamp_s) or stamp_s < now_s - self._max_age_s:
             return f"stale: {principal} message stamped {now_s - stamp_s:.3f} s ago (at most {self._max_age_s:g} s)"
         if stamp_s > now_s + self._future_tolerance_s:
             return (f"{principal} message stamped {stamp_s - now_s:.3f} s in the future "

@@ -7,10 +7,6 @@ class Rejected(Exception):
     """An input refused before it changed anything; the message is the reason."""
 
 
-def is_number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
 def is_integer(value: object) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 

@@ -2,10 +2,10 @@
 mechanism's newest state with the checks that refuse a state the drum cannot be in."""
 from __future__ import annotations
 
-import math
 
 from deploy_ros.model.messages import COIL_MOVING, CoilAction, CoilCommand, CoilState, CoilStatus
-from deploy_ros.sequencing.checks import check_stamp, is_integer, is_number, require
+from deploy_ros.model.validation import is_finite_number
+from deploy_ros.sequencing.checks import check_stamp, is_integer, require
 from deploy_ros.sequencing.sequence import TENSION, UNCOIL, Step
 
 FULL_EXTENSION = 1.0
@@ -54,7 +54,7 @@ class CoilTracker:
                 f"coil state {coil.state!r} is not a CoilState state")
         for name in ("stamp_s", "drum_angle_rad", "extension", "rate_rad_s", "cord_tension_n"):
             value = getattr(coil, name)
-            require(is_number(value) and math.isfinite(value), f"coil {name} {value!r} is not finite")
+            require(is_finite_number(value), f"coil {name} {value!r} is not finite")
         for name in ("last_command_id", "last_rejected_command_id"):
             value = getattr(coil, name)
             require(is_integer(value) and value >= 0, f"coil {name} {value!r} is not a non-negative integer")

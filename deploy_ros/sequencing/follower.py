@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 from deploy_ros.model.messages import SequencerState, Stage
+from deploy_ros.model.validation import is_finite_number
 
 
 @dataclass(frozen=True)
@@ -35,7 +36,7 @@ class SequenceStateFilter:
 
     def check(self, view: SequenceStateView, now: float) -> str | None:
         """None if the follower may act on `view` at `now`, else why not."""
-        if not math.isfinite(view.stamp_s):
+        if not is_finite_number(view.stamp_s):
             return f"stamp {view.stamp_s!r} is not finite"
         if view.stamp_s > now + self.future_tolerance_s:
             return f"stamped {view.stamp_s - now:.3f} s in the future (tolerance {self.future_tolerance_s:g} s)"

@@ -8,10 +8,10 @@ long). ARM and FIRE need a report, and a verdict neither STALE nor FATAL.
 """
 from __future__ import annotations
 
-import math
 
 from deploy_ros.model.messages import DivergenceLevel, DivergenceReport
-from deploy_ros.sequencing.checks import check_stamp, is_integer, is_number, require
+from deploy_ros.model.validation import is_finite_number
+from deploy_ros.sequencing.checks import check_stamp, is_integer, require
 
 
 class MonitorInterlock:
@@ -26,14 +26,14 @@ class MonitorInterlock:
     def check(self, report: DivergenceReport, now_stamp: float, future_tolerance_s: float) -> None:
         """Refuse (Rejected) a malformed report, or one stamped in the future, stale or not after the last."""
         require(isinstance(report, DivergenceReport), f"not a DivergenceReport: {report!r}")
-        require(is_number(report.stamp_s) and math.isfinite(report.stamp_s),
+        require(is_finite_number(report.stamp_s),
                 f"report stamp {report.stamp_s!r} is not finite")
         require(is_integer(report.level) and report.level in tuple(DivergenceLevel),
                 f"report level {report.level!r} is not a level")
         require(is_integer(report.step_index) and report.step_index >= 0,
                 f"report step_index {report.step_index!r} is not a step index")
         require(isinstance(report.step_settled, bool), f"report step_settled {report.step_settled!r} is not a bool")
-        require(is_number(report.measurement_age_s) and math.isfinite(report.measurement_age_s)
+        require(is_finite_number(report.measurement_age_s)
                 and report.measurement_age_s >= 0,
                 f"report measurement_age_s {report.measurement_age_s!r} is not a finite age")
         require(isinstance(report.summary, str), "report summary is not a string")

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from deploy_ros.model.messages import ActuatorState, ActuatorStatus
 from deploy_ros.model.timebase import Now, readings, stamp_of
+from deploy_ros.model.validation import is_finite_number
 
 COIL = "coil_mechanism"
 """The source name of the coil mechanism (its CoilState is its status)."""
@@ -34,7 +35,7 @@ def status_problem(status: ActuatorStatus, actuator_sets: Mapping[str, Sequence[
     actuator or set the loaded sequence (`actuator_sets`, None = none loaded) does not have."""
     now = stamp_of(now)
     stamp, actuator = status.stamp_s, status.actuator_id
-    if not math.isfinite(stamp):
+    if not is_finite_number(stamp):
         return f"status of {actuator!r}: stamp {stamp!r} is not finite"
     if stamp > now + future_tolerance_s:
         return f"status of {actuator!r} stamped {stamp - now:.3f} s in the future (tolerance {future_tolerance_s:g} s)"

@@ -50,7 +50,8 @@ from deploy_ros.model.messages import (
     ReleaseAction, RELEASED_RESULTS, ReleaseCommand, SequenceEvent, SequencerSnapshot, SequencerState, Severity,
     Stage)
 from deploy_ros.model.timebase import Now, readings, steady_of
-from deploy_ros.sequencing.checks import Rejected, is_integer, is_number, require
+from deploy_ros.model.validation import is_finite_number
+from deploy_ros.sequencing.checks import Rejected, is_integer, require
 from deploy_ros.sequencing.coil_step import COIL_TARGET, CoilTracker, coil_command
 from deploy_ros.sequencing.interlock import MonitorInterlock
 from deploy_ros.sequencing.journal import Journal, JournalError
@@ -125,12 +126,12 @@ class SequencerCore:
         errors = validate(sequence)
         if errors:
             raise SequenceError(errors)
-        if not (is_number(monitor_timeout_s) and math.isfinite(monitor_timeout_s) and monitor_timeout_s > 0):
+        if not (is_finite_number(monitor_timeout_s) and monitor_timeout_s > 0):
             raise ValueError(f"monitor_timeout_s must be a positive finite number, not {monitor_timeout_s!r}")
-        if not (is_number(future_tolerance_s) and math.isfinite(future_tolerance_s) and future_tolerance_s >= 0):
+        if not (is_finite_number(future_tolerance_s) and future_tolerance_s >= 0):
             raise ValueError(f"future_tolerance_s must be a finite number >= 0, not {future_tolerance_s!r}")
         steady, stamp = readings(now)
-        if not all(is_number(t) and math.isfinite(t) for t in (steady, stamp)):
+        if not all(is_finite_number(t) for t in (steady, stamp)):
             raise ValueError(f"now must be a finite number, not {now!r}")
         history = journal.state
         if history.sequence_checksum != sequence.checksum:
@@ -293,7 +294,7 @@ class SequencerCore:
         self._commands_out, self._events_out = [], []
         steady, stamp = readings(now)
         try:
-            require(all(is_number(t) and math.isfinite(t) for t in (steady, stamp)),
+            require(all(is_finite_number(t) for t in (steady, stamp)),
                     f"time {now!r} is not a finite number")
             require(steady >= self._now, f"time {steady} is before the previous input's {self._now}: "
                                          f"the core needs a monotonic (steady) clock")

@@ -2,11 +2,11 @@
 configured reactions), and about losing sight of what it must hear (its liveness policy)."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from enum import StrEnum
 
 from deploy_ros.model.messages import DivergenceLevel
+from deploy_ros.model.validation import is_finite_number
 
 
 class Reaction(StrEnum):
@@ -54,6 +54,6 @@ class LivenessPolicy:
     def __post_init__(self):
         for name in ("resume_after_s", "hold_timeout_s"):
             setting = getattr(self, name)
-            if isinstance(setting, bool) or not isinstance(setting, (int, float)) or not math.isfinite(setting) \
+            if not is_finite_number(setting) \
                     or setting < 0:
                 raise ValueError(f"LivenessPolicy.{name} = {setting!r} must be a finite number >= 0")

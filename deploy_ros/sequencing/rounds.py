@@ -7,11 +7,11 @@ of earlier lives (fired, released, a FIRE never acknowledged) counts as this cor
 """
 from __future__ import annotations
 
-import math
 import secrets
 
 from deploy_ros.model.messages import AckResult, ActuatorAck, ReleaseAction, ReleaseCommand
-from deploy_ros.sequencing.checks import check_stamp, is_integer, is_number, require
+from deploy_ros.model.validation import is_finite_number
+from deploy_ros.sequencing.checks import check_stamp, is_integer, require
 from deploy_ros.sequencing.journal import JournalState
 from deploy_ros.sequencing.sequence import Step
 
@@ -128,7 +128,7 @@ class ReleaseRounds:
         """Refuse (Rejected) an ack that is malformed, of no command sent, from another actuator,
         of another action, no answer to it, or a duplicate."""
         require(isinstance(ack, ActuatorAck), f"not an ActuatorAck: {ack!r}")
-        require(is_number(ack.stamp_s) and math.isfinite(ack.stamp_s), f"ack stamp {ack.stamp_s!r} is not finite")
+        require(is_finite_number(ack.stamp_s), f"ack stamp {ack.stamp_s!r} is not finite")
         for name in ("command_id", "action", "result"):
             require(is_integer(getattr(ack, name)), f"ack {name} {getattr(ack, name)!r} is not an integer")
         command = self._sent.get(ack.command_id)

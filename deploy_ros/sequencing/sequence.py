@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import re
 import stat
@@ -21,6 +20,7 @@ from types import MappingProxyType
 import yaml
 
 from deploy_ros.model.files import config_path
+from deploy_ros.model.validation import is_finite_number
 from deploy_ros.sequencing.durable import write_text_atomically
 
 DEFAULT_SEQUENCE = config_path("sequence_default.yaml")
@@ -316,7 +316,7 @@ def _positive_finite(value: float | None, where: str) -> list[str]:
     """Refusal reasons for a required strictly positive, finite number."""
     if value is None:
         return [f"{where} is missing"]
-    if not math.isfinite(value) or value <= 0:
+    if not is_finite_number(value) or value <= 0:
         return [f"{where} must be a positive finite number, not {value!r}"]
     return []
 
