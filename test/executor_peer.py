@@ -16,7 +16,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from deploy_ros.nodes.runner import run_node
+from deploy_ros.nodes.node_main import run_node
 
 DEPTH = 10000
 TOPICS = ("/executor_test/a", "/executor_test/b")

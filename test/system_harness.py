@@ -172,7 +172,7 @@ def wait_ready(ros_node, launcher, timeout: float = 60.0) -> None:
 def operator_requests(ros_node, launcher):
     """The test as the operator of the launcher's run: requests signed with the run's operator key
     (the operator client's requests), once the launcher has made it."""
-    from deploy_ros.launcher.operator import run_operator_key
+    from deploy_ros.launcher.operator_key import run_operator_key
     from deploy_ros.launcher.requests import OperatorRequests
     wait_prepared(launcher)
     return OperatorRequests(ros_node.node, run_operator_key(launcher.run_dir))

@@ -7,7 +7,7 @@ from deploy_ros_msgs.msg import StructureConfiguration
 from rclpy.serialization import deserialize_message, serialize_message
 
 from deploy_ros.model.structure import CHANNELS, ReleaseEnvelope, StructureSample
-from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration, from_message, to_message
+from deploy_ros.nodes.configuration_msgs import ConfigurationEncoder, decode_configuration, from_message, to_message
 
 
 def random_sample(rng, arms, n, stamp_s, step_index):

@@ -1,4 +1,4 @@
-"""The nodes' executor (deploy_ros.nodes.runner: rclpy's events executor, driven by spin_once) runs
+"""The nodes' executor (deploy_ros.nodes.node_main: rclpy's events executor, driven by spin_once) runs
 every callback: a burst of messages on two topics, counted by a peer process against what was sent,
 arrives whole, once each and in order, and the peer's timer keeps ticking under it."""
 import sys

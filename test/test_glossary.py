@@ -1,6 +1,8 @@
 """The glossary of docs/architecture.md holds: retired names stay gone, the files it names exist,
 and nothing refers to issue numbers."""
+import ast
 import re
+from collections import defaultdict
 from pathlib import Path
 
 import pytest
@@ -20,6 +22,10 @@ RETIRED = {
     r"\binterface plan\b|\btopic plan\b": "the topic table",
     r"\brelease_set\b(?!\{)": "hairpin_set",
     r"\btimeline_chart\b|\bTIMELINE_LANES\b|\btimeline\.png\b": "chronology_chart, CHRONOLOGY_LANES, chronology.png",
+    r"nodes[./](translate|convert|runner)\b": "nodes.sequencing_msgs, nodes.configuration_msgs, nodes.node_main",
+    r"launcher[./](operator|progress)\b": "launcher.operator_key, launcher.display",
+    r"sequencing[./](durable|follower)\b": "model.durable, model.sequence_state",
+    r"\bHMAC tag": "signature (Ed25519)",
 }
 """Retired name (regex) -> the name that replaced it."""
 
@@ -63,3 +69,13 @@ def test_every_file_the_glossary_names_exists():
 
 def test_nothing_refers_to_an_issue_number():
     assert not occurrences(r"issue ?#?[0-9]+", re.IGNORECASE)
+
+
+def test_no_class_name_is_defined_twice():
+    """A class name means one thing in deploy_ros: two classes of one name are two meanings."""
+    defined = defaultdict(list)
+    for path in sorted((ROOT / "deploy_ros").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ClassDef):
+                defined[node.name].append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert {name: places for name, places in defined.items() if len(places) > 1} == {}

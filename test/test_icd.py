@@ -172,7 +172,7 @@ def endpoints_in_code(ros_domain_id, tmp_path):
     from rclpy.signals import SignalHandlerOptions
     from rclpy.utilities import get_default_context
 
-    from deploy_ros.launcher.progress import Display
+    from deploy_ros.launcher.display import Display
     from deploy_ros.launcher.session import DeploymentSession
 
     params = tmp_path / "params.yaml"

@@ -21,7 +21,7 @@ from system_harness import alive
 from deploy_ros.launcher import config as launch_config
 from deploy_ros.launcher.config import LaunchConfigError, NodeSpec, load_launch_config
 from deploy_ros.launcher.processes import Child, ProcessGroup, read_process_table
-from deploy_ros.launcher.progress import (
+from deploy_ros.launcher.display import (
     Display, Outcome, Progress, event_line, mean_folds, status_line, step_label, summary, worse_level)
 from deploy_ros.security.keys import Keystore
 
@@ -400,7 +400,7 @@ def test_the_live_display_shows_only_sequence_states_it_accepts(ros_node, ros_do
     from deploy_ros_msgs.msg import SequenceState
     from rclpy.signals import SignalHandlerOptions
 
-    from deploy_ros.launcher.progress import Display
+    from deploy_ros.launcher.display import Display
     from deploy_ros.launcher.session import DeploymentSession
     from deploy_ros.model import topics
     from deploy_ros.nodes.qos import topic_qos

@@ -3,7 +3,7 @@ embed; the live status line shows the release's progress and every actuator's st
 from pathlib import Path
 
 from deploy_ros.launcher import config as launch_config
-from deploy_ros.launcher.progress import Progress, actuator_text, status_line
+from deploy_ros.launcher.display import Progress, actuator_text, status_line
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = ROOT / "config" / "deploy_ros.yaml"

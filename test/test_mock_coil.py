@@ -5,10 +5,10 @@ import pytest
 
 from deploy_ros.mock import coil as coil_module
 from deploy_ros.mock.coil import CoilConfig, CoilMechanismCore
+from deploy_ros.model.durable import StateFile
 from deploy_ros.model.messages import CoilAction, CoilCommand, CoilStatus
 from deploy_ros.security.auth import sign_command
 from deploy_ros.security.keys import SEQUENCER, derive_private_key
-from deploy_ros.sequencing.durable import StateFile
 
 KEY = derive_private_key(bytes(range(32)), SEQUENCER)
 PUBLIC = KEY.public_key()

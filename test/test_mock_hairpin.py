@@ -2,10 +2,10 @@
 import pytest
 
 from deploy_ros.mock.hairpin import HairpinActuatorCore, HairpinConfig, HairpinFaults
+from deploy_ros.model.durable import StateFile
 from deploy_ros.model.messages import AckResult, ActuatorState, ReleaseAction, ReleaseCommand
 from deploy_ros.security.auth import ForgedCommand, sign_command
 from deploy_ros.security.keys import SEQUENCER, derive_private_key
-from deploy_ros.sequencing.durable import StateFile
 
 KEY = derive_private_key(bytes(range(32)), SEQUENCER)
 PUBLIC = KEY.public_key()

@@ -1,4 +1,4 @@
-"""The node shells' own logic, without DDS: message translation (exact times, HMAC tags that
+"""The node shells' own logic, without DDS: message translation (exact times, signatures that
 survive the round trip), parameter helpers, hairpin fault parsing, the coil jam parameter, the
 sequencer's actuator watch, the monitor's parameters and settled gate; and that every node's
 docstring lists every parameter it declares and every topic and service it uses."""
@@ -12,7 +12,7 @@ from rclpy.signals import SignalHandlerOptions
 from deploy_ros.model import messages
 from deploy_ros.model.messages import AckResult, CoilAction, ReleaseAction
 from deploy_ros.monitoring.monitor import MonitorConfig, MonitorVerdict
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.coil_mechanism import jam_extension
 from deploy_ros.nodes.common import CLOCK_OFFSET_PARAMETER, finite_positive, string_list
 from deploy_ros.nodes.hairpin_actuator import faults_by_actuator
@@ -23,10 +23,10 @@ from deploy_ros.security.keys import SEQUENCER, derive_private_key
 
 def test_time_round_trip_is_exact_to_the_nanosecond():
     for seconds in (0.0, 1.5, 1797170173.677532700, 12345.000000001, 0.1 + 0.2):
-        stamp = translate.to_time(seconds)
+        stamp = sequencing_msgs.to_time(seconds)
         assert 0 <= stamp.nanosec < 10**9
-        assert translate.to_time(translate.from_time(stamp)) == stamp
-    assert translate.to_time(-3.0).sec == 0
+        assert sequencing_msgs.to_time(sequencing_msgs.from_time(stamp)) == stamp
+    assert sequencing_msgs.to_time(-3.0).sec == 0
 
 
 def test_release_command_round_trip_keeps_its_signature_valid():
@@ -34,38 +34,38 @@ def test_release_command_round_trip_keeps_its_signature_valid():
     command = messages.ReleaseCommand(stamp_s=1797170173.6775327, expires_s=1797170174.6775327, actuator_id="set1_arm0",
                                   set_id="set1", step_index=1, action=ReleaseAction.FIRE, command_id=42,
                                   arm_token=2**63 + 5)
-    message = translate.release_command_msg(command, sign_command(key, command))
-    back, tag = translate.release_command(message)
+    message = sequencing_msgs.release_command_msg(command, sign_command(key, command))
+    back, tag = sequencing_msgs.release_command(message)
     assert back == command and isinstance(back.action, ReleaseAction)
     assert verify_command(key.public_key(), back, tag)
     message.action = 9  # unknown actions reach the core as ints, to be rejected there
-    assert translate.release_command(message)[0].action == 9
+    assert sequencing_msgs.release_command(message)[0].action == 9
 
 
 def test_coil_command_ack_and_coil_state_round_trips():
     key = derive_private_key(bytes(range(32, 64)), SEQUENCER)
     command = messages.CoilCommand(stamp_s=10.25, expires_s=12.25, command_id=3, step_index=0, action=CoilAction.UNCOIL,
                                rate_rad_s=0.5, target_extension=1.0)
-    back, tag = translate.coil_command(translate.coil_command_msg(command, sign_command(key, command)))
+    back, tag = sequencing_msgs.coil_command(sequencing_msgs.coil_command_msg(command, sign_command(key, command)))
     assert back == command and verify_command(key.public_key(), back, tag)
     ack = messages.ActuatorAck(stamp_s=3.5, actuator_id="a", command_id=7, action=2, result=int(AckResult.FAILED),
                            reason="jammed")
-    assert translate.ack(translate.ack_msg(ack)) == ack
+    assert sequencing_msgs.ack(sequencing_msgs.ack_msg(ack)) == ack
     state = messages.CoilState(stamp_s=4.0, state=2, drum_angle_rad=12.0, extension=1.0, rate_rad_s=0.0,
                            brake_engaged=True, cord_tension_n=0.5, last_command_id=3, last_rejected_command_id=1,
                            fault="")
-    assert translate.coil_state(translate.coil_state_msg(state)) == state
+    assert sequencing_msgs.coil_state(sequencing_msgs.coil_state_msg(state)) == state
 
 
 def test_divergence_report_and_sequence_messages():
     verdict = MonitorVerdict(stamp_s=5.0, level=2, step_index=1, step_settled=False, measurement_age_s=math.inf,
                              summary="FATAL: x")
-    message = translate.divergence_report_msg(verdict)
+    message = sequencing_msgs.divergence_report_msg(verdict)
     assert message.measurement_age_s == 1e9  # never measured: a finite, huge age
-    report = translate.divergence_report(message)
+    report = sequencing_msgs.divergence_report(message)
     assert (report.level, report.step_index, report.summary) == (2, 1, "FATAL: x")
     event = messages.SequenceEvent(1.0, messages.Severity.WARN, messages.EventCode.HOLD, 2, "release_set2", "", "why")
-    out = translate.event_msg(event)
+    out = sequencing_msgs.event_msg(event)
     assert (out.code, out.severity, out.step_id, out.detail) == ("HOLD", 1, "release_set2", "why")
 
 

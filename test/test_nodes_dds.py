@@ -17,7 +17,7 @@ from system_harness import STRUCTURE, call, fast_sequence, set_parameters
 from test_keys import check
 from deploy_ros.model import topics
 from deploy_ros.model import messages
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.signing import label, split_signed, message_stamp
 from deploy_ros.security.auth import sign_command
@@ -69,7 +69,7 @@ def test_hairpin_actuator_releases_only_on_an_authentic_arm_then_fire(tmp_path, 
     def send(actuator, action, token, sign=True):
         now = _now(ros_node)
         command = messages.ReleaseCommand(now, now + 2.0, actuator, "s", 0, action, next(next_id), token)
-        publisher.publish(translate.release_command_msg(command, sign_command(key, command) if sign else b""))
+        publisher.publish(sequencing_msgs.release_command_msg(command, sign_command(key, command) if sign else b""))
         ros_node.spin_until(lambda: any(a.command_id == command.command_id for a in acks)
                             or any(f"command {command.command_id} not answered" in r.reason for r in rejections)
                             or action == messages.ReleaseAction.FIRE, 10, "an ack or a refusal")
@@ -123,7 +123,7 @@ def test_coil_mechanism_uncoils_and_jams_when_told(tmp_path, spawn, ros_node):
     ros_node.spin_until(lambda: states and publisher.get_subscription_count() > 0, 30, "coil state")
     set_parameters(ros_node, "coil", {"fault_jam_at_extension": 0.3})
     now = _now(ros_node)
-    publisher.publish(translate.coil_command_msg(messages.CoilCommand(
+    publisher.publish(sequencing_msgs.coil_command_msg(messages.CoilCommand(
         now, now + 2.0, 1, 0, messages.CoilAction.UNCOIL, rate_rad_s=2.0, target_extension=1.0)))
     ros_node.spin_until(lambda: states[-1].state == CoilState.JAMMED, 15, "the jam")
     jammed = states[-1]

@@ -9,7 +9,7 @@ from rcl_interfaces.srv import SetParameters
 
 from lifecycle_harness import bring_up
 from deploy_ros.model import topics
-from deploy_ros.nodes.convert import from_message
+from deploy_ros.nodes.configuration_msgs import from_message
 from deploy_ros.nodes.qos import topic_qos
 
 

@@ -9,7 +9,7 @@ from deploy_ros.dynamics.scenes import scene_for
 from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.model import topics
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.nodes.translate import from_time
+from deploy_ros.nodes.sequencing_msgs import from_time
 from deploy_ros.sequencing import DEFAULT_SEQUENCE, load_sequence
 
 

@@ -21,7 +21,7 @@ from deploy_ros.model import topics
 from deploy_ros.model.files import config_path
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.recorder import ROSOUT, message_class
-from deploy_ros.nodes.translate import to_time
+from deploy_ros.nodes.sequencing_msgs import to_time
 from deploy_ros.recording.schema import message_definition
 from deploy_ros.recording.writer import (
     LAUNCH_CONFIG_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA)

@@ -8,7 +8,7 @@ from deploy_ros_msgs.msg import ActuatorStatus
 from rclpy.serialization import serialize_message
 
 from deploy_ros.model import messages, topics
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.signing import SignedSubscription, actuator_principal, label, sign_serialized
 from deploy_ros.security.keys import Keystore, create_keystore
 from deploy_ros.security.messages import Signer
@@ -35,7 +35,7 @@ def keystore(tmp_path):
 
 
 def _status(actuator: str, stamp_s: float) -> bytes:
-    return serialize_message(translate.actuator_status_msg(messages.ActuatorStatus(
+    return serialize_message(sequencing_msgs.actuator_status_msg(messages.ActuatorStatus(
         stamp_s, actuator, actuator.split("_")[0], messages.ActuatorState.SAFE, 0)))
 
 

@@ -7,7 +7,7 @@ import time
 from system_harness import ALL_ACTUATORS, launch, observe, run_to_exit, system_config
 
 from deploy_ros.model import messages, topics
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.signing import label, sign_serialized
 from deploy_ros.security.keys import Keystore
@@ -64,17 +64,17 @@ def test_forgeries_and_replays_during_a_deployment_fire_reorder_and_abort_nothin
         coil = genuine[-1]
         if state.step_id == "uncoil" and 0.1 < coil.extension < 0.5 and "coil" not in done:
             done.add("coil")
-            extended = translate.coil_state_msg(messages.CoilState(
+            extended = sequencing_msgs.coil_state_msg(messages.CoilState(
                 now(), CoilState.EXTENDED, coil.drum_angle_rad, 1.0, 0.0, True, 0.0, coil.last_command_id))
             send(topics.COIL_STATE, extended)  # the forged EXTENDED that once fired set 1 while coiled
             send(topics.COIL_STATE, extended, signed_by=COMPROMISED)  # an actuator speaking for the coil
             publishers[topics.COIL_STATE.name].publish(raw_coil[-1])  # a replay of the coil's own state
             next_id = coil.last_command_id + 1  # a forged coil command with the sequencer's next id
-            publishers[topics.COIL_COMMAND.name].publish(translate.coil_command_msg(messages.CoilCommand(
+            publishers[topics.COIL_COMMAND.name].publish(sequencing_msgs.coil_command_msg(messages.CoilCommand(
                 now(), now() + 1.0, next_id, 0, messages.CoilAction.STOP)))
         if state.step_id == "release_set1" and state.stage == SequenceState.STAGE_SETTLING and "report" not in done:
             done.add("report")
-            settled = translate.divergence_report_msg(_verdict(now(), state.step_index))
+            settled = sequencing_msgs.divergence_report_msg(_verdict(now(), state.step_index))
             send(topics.DIVERGENCE, settled)  # the forged "settled" that once fired set 2 early
             send(topics.DIVERGENCE, settled, signed_by=COMPROMISED)
             send(topics.SEQUENCE_STATE, _state(now(), state.step_index + 2))
@@ -82,12 +82,12 @@ def test_forgeries_and_replays_during_a_deployment_fire_reorder_and_abort_nothin
         if set2_arms and "acks" not in done:
             done.add("acks")
             arm = set2_arms[-1]  # a copied ALREADY_RELEASED racing the genuine ACCEPTED
-            send(topics.ACTUATOR_ACK, translate.ack_msg(messages.ActuatorAck(
+            send(topics.ACTUATOR_ACK, sequencing_msgs.ack_msg(messages.ActuatorAck(
                 now(), arm.actuator_id, arm.command_id, int(arm.action), messages.AckResult.ALREADY_RELEASED)))
-            send(topics.ACTUATOR_STATUS, translate.actuator_status_msg(_released_status(now(), "set2_arm0")))
+            send(topics.ACTUATOR_STATUS, sequencing_msgs.actuator_status_msg(_released_status(now(), "set2_arm0")))
             if measured:
                 wrong = measured[-1]
-                wrong.header.stamp = translate.to_time(now())
+                wrong.header.stamp = sequencing_msgs.to_time(now())
                 wrong.squares[0].outer_fold_deg += 30.0
                 wrong.auth_counter = time.time_ns()  # a fresh counter: not refused as a replay first
                 publishers[topics.MEASURED_CONFIGURATION.name].publish(wrong)  # tampered, its tag kept
@@ -149,7 +149,7 @@ def _state(stamp_s: float, step_index: int):
     from deploy_ros_msgs.msg import SequenceState
     message = SequenceState(state=SequenceState.RUNNING, stage=SequenceState.STAGE_SETTLING, step_index=step_index,
                             step_count=4)
-    message.header.stamp = translate.to_time(stamp_s)
+    message.header.stamp = sequencing_msgs.to_time(stamp_s)
     return message
 
 

@@ -8,10 +8,10 @@ import time
 
 from system_harness import ALL_ACTUATORS, STRUCTURE, call, child_pid, launch, observe, system_config
 
-from deploy_ros.launcher.operator import run_operator_key
+from deploy_ros.launcher.operator_key import run_operator_key
 from deploy_ros.launcher.requests import OperatorRequests
 from deploy_ros.model import messages, topics
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.security.auth import sign_command
 from deploy_ros.security.keys import SEQUENCER, Keystore
@@ -130,7 +130,7 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
     for command_id, action in ((1, messages.ReleaseAction.ARM), (2, messages.ReleaseAction.FIRE)):
         now = node.get_clock().now().nanoseconds / 1e9
         command = messages.ReleaseCommand(now, now + 1.0, "set1_arm0", "set1", 1, action, command_id, 99)
-        captured.append(translate.release_command_msg(command, sign_command(keystore.private_key(SEQUENCER), command)))
+        captured.append(sequencing_msgs.release_command_msg(command, sign_command(keystore.private_key(SEQUENCER), command)))
         release.publish(captured[-1])
         _pause(ros_node, 0.2)
     ros_node.spin_until(lambda: statuses["set1_arm0"].state == ActuatorStatus.RELEASED, 10, "set1_arm0 released")
@@ -138,7 +138,7 @@ def test_bad_input_on_every_interface_is_refused_with_the_reason_and_changes_not
     _pause(ros_node, 0.5)
     restarted_at = node.get_clock().now().nanoseconds / 1e9
     _restart(spawn, "hairpin_set1", "hairpin_actuator", run_dir)
-    ros_node.spin_until(lambda: translate.from_time(statuses["set1_arm0"].stamp) > restarted_at, 30,
+    ros_node.spin_until(lambda: sequencing_msgs.from_time(statuses["set1_arm0"].stamp) > restarted_at, 30,
                         "status of the restarted actuator")
     assert statuses["set1_arm0"].state == ActuatorStatus.RELEASED and statuses["set1_arm0"].last_command_id == 2
     for message in captured:

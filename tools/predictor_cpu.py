@@ -42,11 +42,11 @@ from deploy_ros.benchmark.speed_accuracy import best_time
 from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.model import topics
 from deploy_ros.model.structure import ARMS
-from deploy_ros.nodes.convert import ConfigurationEncoder, to_message
+from deploy_ros.nodes.configuration_msgs import ConfigurationEncoder, to_message
 from deploy_ros.nodes.lifecycle_manager import manager_command
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.prediction.stream import PredictionStream
+from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
 SCENARIOS = {
@@ -141,7 +141,7 @@ def bare_publisher(rate_hz: float) -> None:
 
     from deploy_ros.nodes.pacing import PacedLoop
     from deploy_ros.nodes.qos import create_topic_publisher
-    from deploy_ros.nodes.runner import run_node
+    from deploy_ros.nodes.node_main import run_node
 
     sequence = load_validated(DEFAULT_SEQUENCE)
     timeline = DeploymentTimeline(load_structure()[0], sequence.steps, 2.0)

@@ -22,12 +22,12 @@ from rclpy.executors import SingleThreadedExecutor
 from deploy_ros.launcher.readiness import ManagerState
 from deploy_ros.launcher.requests import OperatorRequests
 from deploy_ros.model import topics
+from deploy_ros.model.sequence_state import SequenceStateFilter
 from deploy_ros.model.timebase import nanoseconds_to_seconds
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.qos import topic_qos
 from deploy_ros.nodes.signing import SignedSubscription, actuator_principal
 from deploy_ros.security.keys import COIL_MECHANISM, MONITOR, SEQUENCER, Keystore
-from deploy_ros.sequencing.follower import SequenceStateFilter
 
 GOAL_ANSWER_S = 5.0
 """A goal not answered (accepted or refused) this long after it was sent counts as lost: one sent
@@ -98,7 +98,7 @@ class OperatorClient:
         return handle
 
     def _note_state(self, message: SequenceState) -> bool:
-        if self._states.admit(translate.sequence_state_view(message), self.now()) is not None:
+        if self._states.admit(sequencing_msgs.sequence_state_view(message), self.now()) is not None:
             self.states_refused += 1
             return False
         self.state = message

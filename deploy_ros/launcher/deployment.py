@@ -19,8 +19,8 @@ from pathlib import Path
 from deploy_ros.launcher.config import (
     Host, LaunchConfig, LaunchConfigError, NodeSpec, create_run_keystore, host_principals, load_launch_config,
     node_command, write_run_parameters)
+from deploy_ros.launcher.display import Display, Outcome, summary
 from deploy_ros.launcher.processes import ProcessGroup
-from deploy_ros.launcher.progress import Display, Outcome, summary
 from deploy_ros.recording.writer import run_file_path
 from deploy_ros.security.keys import OPERATOR, KeyFileError, Keystore
 from deploy_ros.sequencing import DEFAULT_SEQUENCE, Sequence, SequenceError, load_sequence

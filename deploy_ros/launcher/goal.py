@@ -31,7 +31,7 @@ def main(argv=None) -> int:
 
     from deploy_ros.launcher.client import OperatorClient
     from deploy_ros.launcher.config import RUN_KEYSTORE
-    from deploy_ros.launcher.operator import run_operator_key
+    from deploy_ros.launcher.operator_key import run_operator_key
     from deploy_ros.launcher.readiness import wait_ready
     from deploy_ros.security.keys import Keystore
 

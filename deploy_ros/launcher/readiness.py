@@ -14,7 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from lifecycle_msgs.msg import State
 from lifecycle_msgs.srv import GetState
 
-from deploy_ros.launcher.progress import name_of
+from deploy_ros.launcher.display import name_of
 from deploy_ros.model import topics
 from deploy_ros.model.messages import SequencerState
 from deploy_ros.nodes.qos import topic_qos

@@ -8,7 +8,7 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
 from deploy_ros.model import messages
 from deploy_ros.model.timebase import nanoseconds_to_seconds
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.security.operator import OperatorSigner
 
 
@@ -24,15 +24,15 @@ class OperatorRequests:
 
     def goal(self, step_mode: bool = False, sequence_checksum: str = ""):
         """A RunDeployment goal for the loaded sequence (the one of `sequence_checksum`, if given)."""
-        return self._signed(messages.RunDeploymentGoal, translate.run_deployment_goal_msg, sequence_checksum, step_mode)
+        return self._signed(messages.RunDeploymentGoal, sequencing_msgs.run_deployment_goal_msg, sequence_checksum, step_mode)
 
     def command(self, command: str, reason: str):
         """An OperatorCommand request for the `command` service: "hold", "resume" or "abort"."""
-        return self._signed(messages.OperatorCommandRequest, translate.operator_command_request_msg, command, reason)
+        return self._signed(messages.OperatorCommandRequest, sequencing_msgs.operator_command_request_msg, command, reason)
 
     def confirm_step(self, step_index: int):
-        return self._signed(messages.ConfirmStepRequest, translate.confirm_step_request_msg, step_index)
+        return self._signed(messages.ConfirmStepRequest, sequencing_msgs.confirm_step_request_msg, step_index)
 
     def validate(self, sequence_yaml: str = "", load: bool = False):
         """A ValidateSequence request: check `sequence_yaml` (empty: the loaded sequence), and load it."""
-        return self._signed(messages.ValidateSequenceRequest, translate.validate_sequence_request_msg, sequence_yaml, load)
+        return self._signed(messages.ValidateSequenceRequest, sequencing_msgs.validate_sequence_request_msg, sequence_yaml, load)

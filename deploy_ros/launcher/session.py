@@ -12,7 +12,7 @@ import time
 from deploy_ros_msgs.msg import DivergenceReport, SequenceState, StructureConfiguration
 
 from deploy_ros.launcher.client import OperatorClient
-from deploy_ros.launcher.progress import (
+from deploy_ros.launcher.display import (
     SHOWN_EVENTS, Display, Outcome, Progress, event_line, mean_folds, name_of, worse_level)
 from deploy_ros.launcher.readiness import wait_ready
 from deploy_ros.model import topics

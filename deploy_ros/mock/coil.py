@@ -25,11 +25,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from deploy_ros.model.durable import StateFile
 from deploy_ros.model.messages import COIL_MOVING, CoilAction, CoilCommand, CoilState, CoilStatus
 from deploy_ros.model.timebase import Now, readings
 from deploy_ros.model.validation import is_finite_number, require_finite_fields
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate
-from deploy_ros.sequencing.durable import StateFile
 
 SAVE_PERIOD_S = 0.5
 """While moving, the drum angle and tension are saved at least this often."""

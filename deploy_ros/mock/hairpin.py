@@ -28,10 +28,10 @@ from dataclasses import dataclass
 
 from deploy_ros.model.messages import (
     AckResult, ActuatorAck, ActuatorState, ActuatorStatus, ReleaseAction, ReleaseCommand)
+from deploy_ros.model.durable import StateFile
 from deploy_ros.model.timebase import Now, readings
 from deploy_ros.model.validation import require_finite_fields
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, CommandGate, ForgedCommand
-from deploy_ros.sequencing.durable import StateFile
 
 DEFAULT_ACTUATORS = [f"set{s}_arm{a}" for s in (1, 2) for a in range(4)]
 """The actuators of config/sequence_default.yaml: what a hairpin node hosts unless told."""

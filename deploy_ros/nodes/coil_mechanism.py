@@ -7,13 +7,13 @@ from rcl_interfaces.msg import SetParametersResult
 
 from deploy_ros.mock.coil import CoilConfig, CoilMechanismCore
 from deploy_ros.model import topics
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.common import (
     InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, finite_positive, load_keystore, state_file,
     value)
 from deploy_ros.model.validation import is_finite_number
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher
 from deploy_ros.security.keys import COIL_MECHANISM, SEQUENCER
 
@@ -107,14 +107,14 @@ class CoilMechanismNode(ManagedNode):
         return SetParametersResult(successful=True)
 
     def _on_command(self, message: CoilCommand) -> None:
-        command, tag = translate.coil_command(message)
+        command, tag = sequencing_msgs.coil_command(message)
         reason = self._core.handle(command, self._time.now(), tag)
         if reason is not None:
             self._rejections.reject(topics.COIL_COMMAND.name, f"command {command.command_id}: {reason}")
         self._publish()
 
     def _publish(self) -> None:
-        self._pub.publish(translate.coil_state_msg(self._core.step(self._time.now())))
+        self._pub.publish(sequencing_msgs.coil_state_msg(self._core.step(self._time.now())))
 
 
 def main(args=None):

@@ -2,8 +2,8 @@
 parameters, the two clock readings, id lists, the keystore, durable state files and the report
 of refused inputs.
 
-Process start and shutdown are deploy_ros.nodes.runner's `run_node`; message translation of
-the sequencing and mock-hardware dataclasses is deploy_ros.nodes.translate.
+Process start and shutdown are deploy_ros.nodes.node_main's `run_node`; message translation of
+the sequencing and mock-hardware dataclasses is deploy_ros.nodes.sequencing_msgs.
 """
 from __future__ import annotations
 
@@ -23,11 +23,11 @@ from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
 
 from deploy_ros.model import topics
+from deploy_ros.model.durable import StateFile
 from deploy_ros.model.timebase import Now, nanoseconds_to_seconds
 from deploy_ros.model.validation import is_finite_number
 from deploy_ros.nodes.qos import create_topic_publisher
 from deploy_ros.security.keys import KeyFileError, Keystore
-from deploy_ros.sequencing.durable import StateFile
 
 def declare(node, name: str, default, description: str, read_only: bool = False) -> None:
     """Declare one parameter with its default (or a Parameter.Type: no default) and description:

@@ -7,12 +7,12 @@ from rcl_interfaces.msg import SetParametersResult
 from deploy_ros.mock.hairpin import DEFAULT_ACTUATORS, HairpinActuatorCore, HairpinConfig, HairpinFaults
 from deploy_ros.model import topics
 from deploy_ros.model.messages import AckResult
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.common import (
     InputRejections, ManagedNode, NodeClock, Parameter, declare, declare_key_dir, finite_positive, load_keystore,
     state_file, string_list, value)
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher
 from deploy_ros.security.auth import MAX_COMMAND_LIFETIME_S, ForgedCommand
 from deploy_ros.security.keys import SEQUENCER
@@ -180,7 +180,7 @@ class HairpinActuatorNode(ManagedNode):
         core = self._cores.get(message.actuator_id)
         if core is None:
             return
-        command, tag = translate.release_command(message)
+        command, tag = sequencing_msgs.release_command(message)
         now = self._time.now()
         try:
             acks = core.handle(command, now, tag)
@@ -200,7 +200,7 @@ class HairpinActuatorNode(ManagedNode):
 
     def _publish_ack(self, ack) -> None:
         if ack.actuator_id not in self._acks_lost:
-            self._ack_pub.publish(translate.ack_msg(ack), ack.actuator_id)
+            self._ack_pub.publish(sequencing_msgs.ack_msg(ack), ack.actuator_id)
 
     def _tick(self) -> None:
         now = self._time.now()
@@ -222,7 +222,7 @@ class HairpinActuatorNode(ManagedNode):
     def _publish_status(self, core: HairpinActuatorCore, now) -> None:
         status = core.status(now)
         self._last_state[status.actuator_id] = status.state
-        self._status_pub.publish(translate.actuator_status_msg(status), status.actuator_id)
+        self._status_pub.publish(sequencing_msgs.actuator_status_msg(status), status.actuator_id)
 
 
 def main(args=None):

@@ -18,8 +18,8 @@ from deploy_ros.model import topics
 from deploy_ros.model.timebase import sec_nanosec
 from deploy_ros.nodes.common import (
     ManagedNode, NodeClock, Parameter, TransitionCallbackReturn, declare, finite_positive, string_list, value)
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.nodes.runner import run_node
 
 ROSOUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)

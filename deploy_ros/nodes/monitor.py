@@ -11,18 +11,18 @@ from deploy_ros.model import topics
 from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.diagnostics import diagnostic_statuses
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.common import (
     InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, finite_positive, load_keystore, value)
-from deploy_ros.nodes.convert import decode_configuration, decode_stream_head
+from deploy_ros.model.sequence_state import SequenceStateFilter
+from deploy_ros.nodes.configuration_msgs import decode_configuration, decode_stream_head
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.qos import create_topic_publisher
-from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription
 from deploy_ros.nodes.structure_params import declare_structure, read_structure
 from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.security.keys import MONITOR, PREDICTOR, SENSOR, SEQUENCER
-from deploy_ros.sequencing.follower import SequenceStateFilter
 
 def config_parameters(defaults: MonitorConfig) -> dict[str, object]:
     """Every MonitorConfig field as flat ROS parameters: nested mappings and
@@ -177,7 +177,7 @@ class MonitorNode(ManagedNode):
             self._rejections.reject(topic, reason)
 
     def _on_state(self, message: SequenceState) -> None:
-        view = translate.sequence_state_view(message)
+        view = sequencing_msgs.sequence_state_view(message)
         reason = self._states.admit(view, self._time.stamp())
         if reason is not None:
             self._rejections.reject(topics.SEQUENCE_STATE.name, reason)
@@ -189,12 +189,12 @@ class MonitorNode(ManagedNode):
         if self._verdict is None or verdict.level != self._verdict.level:
             self.get_logger().info(f"verdict {verdict.summary}")
         self._verdict = verdict
-        self._report_pub.publish(translate.divergence_report_msg(verdict))
+        self._report_pub.publish(sequencing_msgs.divergence_report_msg(verdict))
 
     def _publish_diagnostics(self) -> None:
         verdict = self._verdict or self._core.verdict(self._time.now())
         array = DiagnosticArray()
-        array.header.stamp = translate.to_time(self._time.stamp())
+        array.header.stamp = sequencing_msgs.to_time(self._time.stamp())
         array.status = [DiagnosticStatus(level=bytes([int(entry.level)]), name=entry.name, message=entry.message,
                                          hardware_id=entry.hardware_id or self._hardware_id,
                                          values=[KeyValue(key=k, value=v) for k, v in entry.values])

@@ -7,20 +7,20 @@ import numpy as np
 from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfiguration
 
 from deploy_ros.model import topics
+from deploy_ros.model.sequence_state import SequenceStateFilter
 from deploy_ros.model.structure import ARMS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC
 from deploy_ros.model.validation import is_finite_number
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.common import InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, load_keystore, value
-from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration
+from deploy_ros.nodes.configuration_msgs import ConfigurationEncoder, decode_configuration
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.pacing import PacedLoop
-from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
 from deploy_ros.nodes.structure_params import declare_timeline, read_timeline
 from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings, ReleaseObserver, ScaledTiming
 from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.stream import PredictionStream
 from deploy_ros.security.keys import PREDICTOR, SENSOR, SEQUENCER
-from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.liveness import ReleaseInstants
 
 
@@ -131,7 +131,7 @@ class PredictorNode(ManagedNode):
 
     def _on_status(self, msg: ActuatorStatus) -> None:
         with self._lock:
-            reason, _ = self._releases.update(translate.actuator_status(msg), self._time.stamp())
+            reason, _ = self._releases.update(sequencing_msgs.actuator_status(msg), self._time.stamp())
         if reason is not None:
             self._rejections.reject(topics.ACTUATOR_STATUS.name, reason)
 
@@ -173,7 +173,7 @@ class PredictorNode(ManagedNode):
                                f"of the model, arm spread {learned.arm_spread:.1%}")
 
     def _on_state(self, msg: SequenceState) -> None:
-        view = translate.sequence_state_view(msg)
+        view = sequencing_msgs.sequence_state_view(msg)
         with self._lock:
             reason = self._states.admit(view, self._time.stamp())
             if reason is None:

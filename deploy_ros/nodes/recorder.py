@@ -16,8 +16,8 @@ from rclpy.executors import SingleThreadedExecutor
 from deploy_ros.model import topics
 from deploy_ros.model.files import config_path
 from deploy_ros.nodes.common import ManagedNode, NodeClock, declare, value
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.nodes.runner import run_node
 from deploy_ros.recording.schema import split_type_name
 from deploy_ros.recording.writer import (
     LAUNCH_CONFIG_METADATA, RECORDING_METADATA, RUN_METADATA, SEQUENCE_METADATA, STRUCTURE_METADATA, RunWriter,

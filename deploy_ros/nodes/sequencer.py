@@ -15,12 +15,12 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from deploy_ros.model import topics
 from deploy_ros.model import messages as core_types
 from deploy_ros.model.messages import EventCode, SequencerState, Severity
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.common import (
     InputRejections, ManagedNode, NodeClock, Parameter, declare, declare_key_dir, finite_positive, load_keystore,
     string_list, value)
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.qos import create_topic_publisher
-from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
 from deploy_ros.nodes.structure_params import declare_limits, declare_module, read_limits, read_module
 from deploy_ros.security.auth import sign_command
@@ -254,12 +254,12 @@ class SequencerNode(ManagedNode):
             for command in outputs.commands:
                 tag = sign_command(self._key, command) if self._key is not None else b""
                 if isinstance(command, core_types.ReleaseCommand):
-                    self._release_pub.publish(translate.release_command_msg(command, tag))
+                    self._release_pub.publish(sequencing_msgs.release_command_msg(command, tag))
                 else:
-                    self._coil_pub.publish(translate.coil_command_msg(command, tag))
+                    self._coil_pub.publish(sequencing_msgs.coil_command_msg(command, tag))
             events = outputs.events
         for event in events or ():
-            self._event_pub.publish(translate.event_msg(event))
+            self._event_pub.publish(sequencing_msgs.event_msg(event))
             if event.code is EventCode.INPUT_REJECTED and interface:
                 self._rejections.reject(interface, event.detail)  # logs too, throttled
             elif event.code not in (EventCode.ACK, EventCode.ARM_SENT, EventCode.FIRE_SENT):
@@ -287,9 +287,9 @@ class SequencerNode(ManagedNode):
         snapshot = self._supervisor.snapshot(now)
         if snapshot is None:
             message = SequenceState(state=SequenceState.IDLE, reason=self._supervisor.refusal)
-            message.header.stamp = translate.to_time(now.stamp)
+            message.header.stamp = sequencing_msgs.to_time(now.stamp)
             return message
-        return translate.sequence_state_msg(snapshot)
+        return sequencing_msgs.sequence_state_msg(snapshot)
 
     def _publish_state(self, force: bool = False) -> None:
         message = self._state_msg()
@@ -319,20 +319,20 @@ class SequencerNode(ManagedNode):
     # ------------------------------------------------------------ inputs
 
     def _on_ack(self, message: ActuatorAck) -> None:
-        self._emit(self._supervisor.on_ack(translate.ack(message), self._time.now()),
+        self._emit(self._supervisor.on_ack(sequencing_msgs.ack(message), self._time.now()),
                    interface=topics.ACTUATOR_ACK.name)
 
     def _on_status(self, message: ActuatorStatus) -> None:
-        outputs = self._supervisor.on_status(translate.actuator_status(message), self._time.now())
+        outputs = self._supervisor.on_status(sequencing_msgs.actuator_status(message), self._time.now())
         if not outputs.accepted:  # an accepted status changes nothing to publish
             self._emit(outputs, interface=topics.ACTUATOR_STATUS.name)
 
     def _on_coil(self, message: CoilState) -> None:
-        self._emit(self._supervisor.on_coil_state(translate.coil_state(message), self._time.now()),
+        self._emit(self._supervisor.on_coil_state(sequencing_msgs.coil_state(message), self._time.now()),
                    interface=topics.COIL_STATE.name)
 
     def _on_divergence(self, message: DivergenceReport) -> None:
-        self._emit(self._supervisor.on_monitor(translate.divergence_report(message), self._time.now()),
+        self._emit(self._supervisor.on_monitor(sequencing_msgs.divergence_report(message), self._time.now()),
                    interface=topics.DIVERGENCE.name)
 
     def _tick(self) -> None:
@@ -361,7 +361,7 @@ class SequencerNode(ManagedNode):
         return reason is None, "the operator, authenticated" if reason is None else f"a caller not authenticated ({reason})"
 
     def _on_validate(self, request, response):
-        validate, auth_tag = translate.validate_sequence_request(request)
+        validate, auth_tag = sequencing_msgs.validate_sequence_request(request)
         interface = topics.VALIDATE.name
         response.loaded = False
         refusal = self._operator_refusal(validate, auth_tag, "load a sequence") if validate.load else None
@@ -414,7 +414,7 @@ class SequencerNode(ManagedNode):
 
     def _on_stop(self, request, response, name: str, interface: str, stop):
         """Hold or abort: anyone's; who asked is reported, and the operator's counter recorded."""
-        stop_request, auth_tag = translate.operator_command_request(request, name)
+        stop_request, auth_tag = sequencing_msgs.operator_command_request(request, name)
         authenticated, caller = self._caller(stop_request, auth_tag)
         response = self._answer(response, stop(stop_request.reason, caller, self._time.now()), name, interface)
         if response.accepted and authenticated:
@@ -438,11 +438,11 @@ class SequencerNode(ManagedNode):
         return response
 
     def _on_resume(self, request, response):
-        resume, auth_tag = translate.operator_command_request(request, "resume")
+        resume, auth_tag = sequencing_msgs.operator_command_request(request, "resume")
         return self._on_go_ahead(response, resume, auth_tag, "resume", topics.RESUME.name, self._supervisor.resume)
 
     def _on_confirm(self, request, response):
-        confirm, auth_tag = translate.confirm_step_request(request)
+        confirm, auth_tag = sequencing_msgs.confirm_step_request(request)
         return self._on_go_ahead(response, confirm, auth_tag, "confirm", topics.CONFIRM_STEP.name,
                                  lambda now: self._supervisor.confirm_step(confirm.step_index, now))
 
@@ -457,7 +457,7 @@ class SequencerNode(ManagedNode):
         if refusal is not None:
             self._refuse_goal(goal_handle, refusal)
             return
-        goal, auth_tag = translate.run_deployment_goal(goal_handle.request)
+        goal, auth_tag = sequencing_msgs.run_deployment_goal(goal_handle.request)
         self._run = _Run(goal_handle, goal)
         reason = self._prepare_run(goal, auth_tag)
         if reason is not None:

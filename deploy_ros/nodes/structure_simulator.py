@@ -12,16 +12,16 @@ from deploy_ros.kinematics.strip import GeometryError
 from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.mock.structure import PlantSpec, StructureFaults, StructureSimulator
 from deploy_ros.model import topics
+from deploy_ros.model.sequence_state import SequenceStateFilter
 from deploy_ros.model.validation import is_finite_number
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.common import InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, load_keystore, value
-from deploy_ros.nodes.convert import to_message
-from deploy_ros.nodes.runner import run_node
+from deploy_ros.nodes.configuration_msgs import to_message
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
 from deploy_ros.nodes.structure_params import declare_structure, read_structure
 from deploy_ros.prediction.timeline import DeploymentTimeline
 from deploy_ros.security.keys import SENSOR, SEQUENCER
-from deploy_ros.sequencing.follower import SequenceStateFilter
 from deploy_ros.sequencing.liveness import ReleaseInstants
 
 PLANT_PARAMETERS = {
@@ -147,7 +147,7 @@ class StructureSimulatorNode(ManagedNode):
         return SetParametersResult(successful=True)
 
     def _on_status(self, msg: ActuatorStatus) -> None:
-        status = translate.actuator_status(msg)
+        status = sequencing_msgs.actuator_status(msg)
         reason, released = self._releases.update(status, self._time.stamp())
         if reason is not None:
             self._rejections.reject(topics.ACTUATOR_STATUS.name, reason)
@@ -155,7 +155,7 @@ class StructureSimulatorNode(ManagedNode):
             self.sim.on_released(status.actuator_id, self._releases.instant(status.actuator_id))
 
     def _on_state(self, msg: SequenceState) -> None:
-        view = translate.sequence_state_view(msg)
+        view = sequencing_msgs.sequence_state_view(msg)
         reason = self._states.admit(view, self._time.stamp())
         if reason is not None:
             self._rejections.reject(topics.SEQUENCE_STATE.name, reason)

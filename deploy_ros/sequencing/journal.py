@@ -21,8 +21,8 @@ import zlib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from deploy_ros.model.durable import fsync_directory
 from deploy_ros.model.messages import RELEASED_RESULTS, AckResult
-from deploy_ros.sequencing.durable import fsync_directory
 from deploy_ros.sequencing.sequence import Sequence
 
 RECORD_FIELDS = {

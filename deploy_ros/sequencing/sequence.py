@@ -19,9 +19,9 @@ from types import MappingProxyType
 
 import yaml
 
+from deploy_ros.model.durable import write_text_atomically
 from deploy_ros.model.files import config_path
 from deploy_ros.model.validation import is_finite_number
-from deploy_ros.sequencing.durable import write_text_atomically
 
 DEFAULT_SEQUENCE = config_path("sequence_default.yaml")
 """The package's default sequence: the 1.7 m prototype's 2-step deployment."""

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from rclpy.serialization import serialize_message
 
 from deploy_ros.model import messages, topics
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.signing import label, sign_serialized
 from deploy_ros.security import keys
 from deploy_ros.security.auth import sign_command
@@ -67,7 +67,7 @@ def _release(now, keystore, sign=True, tag=None, **changes):
     fields = dict(stamp_s=now, expires_s=now + 1.0, actuator_id="set1_arm0", set_id="set1", step_index=1,
                   action=messages.ReleaseAction.ARM, command_id=next(_forged_ids), arm_token=7)
     command = messages.ReleaseCommand(**{**fields, **changes})
-    return translate.release_command_msg(command, tag if tag is not None else
+    return sequencing_msgs.release_command_msg(command, tag if tag is not None else
                                          _sequencer_signature(keystore, command) if sign else b"")
 
 
@@ -75,7 +75,7 @@ def _coil(now, keystore, sign=True, tag=None, **changes):
     fields = dict(stamp_s=now, expires_s=now + 1.0, command_id=next(_forged_ids), step_index=0,
                   action=messages.CoilAction.UNCOIL, rate_rad_s=0.5, target_extension=1.0)
     command = messages.CoilCommand(**{**fields, **changes})
-    return translate.coil_command_msg(command, tag if tag is not None else
+    return sequencing_msgs.coil_command_msg(command, tag if tag is not None else
                                       _sequencer_signature(keystore, command) if sign else b"")
 
 
@@ -84,30 +84,30 @@ def _sequencer_signature(keystore, command) -> bytes:
 
 
 def _ack(now, result=1, command_id=None):
-    return translate.ack_msg(messages.ActuatorAck(now, "set1_arm0", next(_forged_ids) if command_id is None
+    return sequencing_msgs.ack_msg(messages.ActuatorAck(now, "set1_arm0", next(_forged_ids) if command_id is None
                                               else command_id, 2, result))
 
 
 def _status(now, actuator_id="set1_arm0", set_id="set1", state=0):
     from deploy_ros.model.messages import ActuatorStatus
-    return translate.actuator_status_msg(ActuatorStatus(now, actuator_id, set_id, state, 0))
+    return sequencing_msgs.actuator_status_msg(ActuatorStatus(now, actuator_id, set_id, state, 0))
 
 
 def _coil_state(now, **changes):
-    return translate.coil_state_msg(messages.CoilState(**{**dict(stamp_s=now, state=0), **changes}))
+    return sequencing_msgs.coil_state_msg(messages.CoilState(**{**dict(stamp_s=now, state=0), **changes}))
 
 
 def _report(now, **changes):
     from deploy_ros.monitoring.monitor import MonitorVerdict
     fields = dict(stamp_s=now, level=0, step_index=0, step_settled=False, measurement_age_s=0.01)
-    return translate.divergence_report_msg(MonitorVerdict(**{**fields, **changes}))
+    return sequencing_msgs.divergence_report_msg(MonitorVerdict(**{**fields, **changes}))
 
 
 def _state(now, **changes):
     from deploy_ros_msgs.msg import SequenceState
     fields = dict(state=SequenceState.RUNNING, stage=SequenceState.STAGE_SETTLING, step_index=1, step_count=4)
     message = SequenceState(**{**fields, **{k: v for k, v in changes.items() if k != "stamp_s"}})
-    message.header.stamp = translate.to_time(changes.get("stamp_s", now))
+    message.header.stamp = sequencing_msgs.to_time(changes.get("stamp_s", now))
     return message
 
 
@@ -115,7 +115,7 @@ def _configuration(template, now, corrupt):
     """A copy of `template` stamped `now`, without its sender's signature, changed by corrupt(message)."""
     from rclpy.serialization import deserialize_message
     message = deserialize_message(serialize_message(template), type(template))
-    message.header.stamp = translate.to_time(now)
+    message.header.stamp = sequencing_msgs.to_time(now)
     message.auth_counter, message.auth_tag = 0, []
     corrupt(message)
     return message

@@ -22,9 +22,9 @@ import yaml
 
 from deploy_ros.kinematics.structure_file import DEFAULT_STRUCTURE
 from deploy_ros.launcher.config import DEFAULT_CONFIG, RUN_KEYSTORE
-from deploy_ros.launcher.operator import run_operator_key
+from deploy_ros.launcher.display import name_of
+from deploy_ros.launcher.operator_key import run_operator_key
 from deploy_ros.launcher.processes import Child, ProcessGroup, read_process_table, signal_group, stop_processes
-from deploy_ros.launcher.progress import name_of
 from deploy_ros.model import topics
 from deploy_ros.model.messages import ActuatorState, SequencerState
 from deploy_ros.security.keys import Keystore

@@ -14,7 +14,7 @@ from deploy_ros.model.cdr import CdrReader
 from deploy_ros.model.structure import ARMS, CHANNELS, DEPLOYED, N_POINTS, ReleaseEnvelope, StructureSample
 from deploy_ros.model.timebase import from_sec_nanosec, sec_nanosec
 from deploy_ros.model.validation import is_finite_number
-from deploy_ros.nodes.translate import from_time, to_time
+from deploy_ros.nodes.sequencing_msgs import from_time, to_time
 
 FRAME_ID = "structure"
 ENVELOPE_DOUBLES = ("latest_start_s", "earliest_latch_s", "predicted_latch_s", "latest_latch_s", "time_scale",

@@ -5,7 +5,7 @@ import pytest
 
 from deploy_ros.mock.structure import StructureFaults
 from deploy_ros.model.messages import SequencerState, Stage
-from deploy_ros.sequencing.follower import SequenceStateFilter, SequenceStateView
+from deploy_ros.model.sequence_state import SequenceStateFilter, SequenceStateView
 
 
 def view(stamp_s=100.0, state=SequencerState.RUNNING, stage=Stage.SETTLING, step_index=1, step_count=4,

@@ -2,9 +2,8 @@
 
 Field for field, no logic: values are copied as they are, so the cores see (and reject, with a
 reason) whatever arrived. Times are exact: builtin_interfaces/Time <-> float seconds through
-deploy_ros.security.auth's nanosecond conversions, so an HMAC tag computed on one side of DDS
-verifies on the other (and an operator's signature of a request). Structure configurations are
-deploy_ros.nodes.convert.
+deploy_ros.model.timebase's nanosecond conversions, so a signature made on one side of DDS
+verifies on the other. Structure configurations are deploy_ros.nodes.configuration_msgs.
 """
 from __future__ import annotations
 
@@ -13,8 +12,8 @@ from deploy_ros_msgs import action, msg, srv
 
 from deploy_ros.model import messages
 from deploy_ros.model.messages import ActuatorState, ActuatorStatus
+from deploy_ros.model.sequence_state import SequenceStateView
 from deploy_ros.model.timebase import from_sec_nanosec, sec_nanosec
-from deploy_ros.sequencing.follower import SequenceStateView
 
 def to_time(seconds: float) -> Time:
     """builtin_interfaces/Time of float seconds (exact nanoseconds; negative times clamp to 0)."""
