@@ -9,12 +9,12 @@ import pytest
 
 from deploy_ros.kinematics.structure_file import load_structure
 from deploy_ros.model.messages import ActuatorState, ActuatorStatus, SequencerState, Stage
+from deploy_ros.model.sequence_state import SequenceStateView
 from deploy_ros.model.structure import ARMS, LATCHED_PROGRESS, StructureSample
 from deploy_ros.prediction.envelope import EnvelopeModel, EnvelopeSettings, crossing_time_s
 from deploy_ros.prediction.path import AdmissiblePaths
 from deploy_ros.prediction.predictor import KinematicPredictor, Lesson
 from deploy_ros.prediction.timeline import DeploymentTimeline
-from deploy_ros.sequencing.follower import SequenceStateView
 from deploy_ros.sequencing.sequence import DEFAULT_SEQUENCE, load_validated
 
 SEQUENCE = load_validated(DEFAULT_SEQUENCE)

@@ -2,9 +2,9 @@
 from the states it admits, a step settled only about the step the sequencer is in, and a level
 change told once."""
 from deploy_ros.model.messages import DivergenceLevel, SequencerState, Stage
+from deploy_ros.model.sequence_state import SequenceStateView
 from deploy_ros.monitoring.monitor import MonitorVerdict
 from deploy_ros.monitoring.step_gate import StepGate
-from deploy_ros.sequencing.follower import SequenceStateView
 
 
 def gate():

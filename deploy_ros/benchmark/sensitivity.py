@@ -42,6 +42,7 @@ from ..kinematics.module import Module, scheme_from_groups
 from ..kinematics.section import LongeronSection
 from ..kinematics.strip import GeometryError
 from ..kinematics.structure_file import module_from_parameters, parse_scheme
+from deploy_ros.model.validation import is_finite_number
 from ..planning.limits import PlanningLimits
 from ..planning.placement_checks import ROUNDOFF_M, batten_moment_ratios
 from ..planning.schemes import classify_schemes
@@ -207,7 +208,7 @@ def release_outcomes(module: Module, scheme, scene: StudyScene, properties: Prot
         latch = prediction.time_to_latch_s
         if not prediction.credible:
             outcome = INVALID
-        elif jammed or prediction.jammed or not math.isfinite(latch):
+        elif jammed or prediction.jammed or not is_finite_number(latch):
             outcome = STALL
         else:
             outcome = LATCH

@@ -15,8 +15,8 @@ from __future__ import annotations
 import dataclasses
 from collections import deque
 
+from deploy_ros.model.sequence_state import SequenceStateFilter, SequenceStateView
 from deploy_ros.monitoring.monitor import MonitorVerdict
-from deploy_ros.sequencing.follower import SequenceStateFilter, SequenceStateView
 
 
 class StepGate:

@@ -1,19 +1,19 @@
 """Coil mechanism node: the mock uncoiling drum and cord tensioner (CoilMechanismCore)."""
 from __future__ import annotations
 
-import math
 
 from deploy_ros_msgs.msg import CoilCommand, CoilState
 from rcl_interfaces.msg import SetParametersResult
 
 from deploy_ros.mock.coil import CoilConfig, CoilMechanismCore
 from deploy_ros.model import topics
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.common import (
     InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, finite_positive, load_keystore, state_file,
     value)
+from deploy_ros.model.validation import is_finite_number
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.qos import topic_qos
-from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher
 from deploy_ros.security.keys import COIL_MECHANISM, SEQUENCER
 
@@ -31,7 +31,7 @@ CONFIG_DESCRIPTIONS = {
 
 def jam_extension(value: float) -> float | None:
     """fault_jam_at_extension: < 0 means no jam, else 0..1 (ValueError otherwise)."""
-    if not (isinstance(value, (int, float)) and math.isfinite(value)) or value > 1:
+    if not is_finite_number(value) or value > 1:
         raise ValueError(f"parameter fault_jam_at_extension = {value!r} must be < 0 (none) or within 0..1")
     return None if value < 0 else float(value)
 
@@ -107,14 +107,14 @@ class CoilMechanismNode(ManagedNode):
         return SetParametersResult(successful=True)
 
     def _on_command(self, message: CoilCommand) -> None:
-        command, tag = translate.coil_command(message)
+        command, tag = sequencing_msgs.coil_command(message)
         reason = self._core.handle(command, self._time.now(), tag)
         if reason is not None:
             self._rejections.reject(topics.COIL_COMMAND.name, f"command {command.command_id}: {reason}")
         self._publish()
 
     def _publish(self) -> None:
-        self._pub.publish(translate.coil_state_msg(self._core.step(self._time.now())))
+        self._pub.publish(sequencing_msgs.coil_state_msg(self._core.step(self._time.now())))
 
 
 def main(args=None):

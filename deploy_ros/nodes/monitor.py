@@ -12,12 +12,12 @@ from deploy_ros.monitoring.alignment import ExpectedPoint
 from deploy_ros.monitoring.diagnostics import diagnostic_statuses
 from deploy_ros.monitoring.monitor import DivergenceMonitor, MonitorConfig
 from deploy_ros.monitoring.step_gate import StepGate
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.common import (
     InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, finite_positive, load_keystore, value)
-from deploy_ros.nodes.convert import decode_configuration, decode_stream_head
+from deploy_ros.nodes.configuration_msgs import decode_configuration, decode_stream_head
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.qos import create_topic_publisher
-from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription
 from deploy_ros.nodes.structure_params import declare_structure, read_structure
 from deploy_ros.prediction.path import AdmissiblePaths
@@ -169,7 +169,7 @@ class MonitorNode(ManagedNode):
             self._rejections.reject(topic, reason)
 
     def _on_state(self, message: SequenceState) -> None:
-        reason = self._gate.add_state(translate.sequence_state_view(message), self._time.stamp())
+        reason = self._gate.add_state(sequencing_msgs.sequence_state_view(message), self._time.stamp())
         if reason is not None:
             self._rejections.reject(topics.SEQUENCE_STATE.name, reason)
 
@@ -177,12 +177,12 @@ class MonitorNode(ManagedNode):
         verdict, changed = self._gate.report(self._core.verdict(self._time.now()))
         if changed:
             self.get_logger().info(f"verdict {verdict.summary}")
-        self._report_pub.publish(translate.divergence_report_msg(verdict))
+        self._report_pub.publish(sequencing_msgs.divergence_report_msg(verdict))
 
     def _publish_diagnostics(self) -> None:
         verdict = self._gate.reported or self._core.verdict(self._time.now())
         array = DiagnosticArray()
-        array.header.stamp = translate.to_time(self._time.stamp())
+        array.header.stamp = sequencing_msgs.to_time(self._time.stamp())
         array.status = [DiagnosticStatus(level=bytes([int(entry.level)]), name=entry.name, message=entry.message,
                                          hardware_id=entry.hardware_id or self._hardware_id,
                                          values=[KeyValue(key=k, value=v) for k, v in entry.values])

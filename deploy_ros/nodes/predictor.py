@@ -1,18 +1,18 @@
 """Kinematic predictor node: streams the expected configuration of every arm and square loop."""
 from __future__ import annotations
 
-import math
 import threading
 
 from deploy_ros_msgs.msg import ActuatorStatus, SequenceState, StructureConfiguration
 
 from deploy_ros.model import topics
 from deploy_ros.model.structure import ARMS
-from deploy_ros.nodes import translate
+from deploy_ros.model.validation import is_finite_number
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.common import InputRejections, ManagedNode, NodeClock, declare, declare_key_dir, load_keystore, value
-from deploy_ros.nodes.convert import ConfigurationEncoder, decode_configuration
+from deploy_ros.nodes.configuration_msgs import ConfigurationEncoder, decode_configuration
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.pacing import PacedLoop
-from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
 from deploy_ros.nodes.structure_params import declare_timeline, read_timeline
 from deploy_ros.prediction.envelope import EnvelopeSettings
@@ -72,7 +72,7 @@ class PredictorNode(ManagedNode):
 
     def configure(self) -> None:
         rate = value(self, "rate_hz")
-        if not (math.isfinite(rate) and 0 < rate <= 1000):
+        if not (is_finite_number(rate) and 0 < rate <= 1000):
             raise ValueError(f"rate_hz must be in (0, 1000], got {rate}")
         self._rate_hz = rate
         timeline, sequence, envelope_timing = read_timeline(self)
@@ -112,13 +112,13 @@ class PredictorNode(ManagedNode):
 
     def _on_state(self, msg: SequenceState) -> None:
         with self._lock:
-            reason = self._core.add_state(translate.sequence_state_view(msg), self._time.stamp())
+            reason = self._core.add_state(sequencing_msgs.sequence_state_view(msg), self._time.stamp())
         if reason is not None:
             self._rejections.reject(topics.SEQUENCE_STATE.name, reason)
 
     def _on_status(self, msg: ActuatorStatus) -> None:
         with self._lock:
-            reason = self._core.add_status(translate.actuator_status(msg), self._time.stamp())
+            reason = self._core.add_status(sequencing_msgs.actuator_status(msg), self._time.stamp())
         if reason is not None:
             self._rejections.reject(topics.ACTUATOR_STATUS.name, reason)
 

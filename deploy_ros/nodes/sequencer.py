@@ -14,12 +14,12 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from deploy_ros.model import topics
 from deploy_ros.model import messages as core_types
 from deploy_ros.model.messages import EventCode, SequencerState, Severity
-from deploy_ros.nodes import translate
+from deploy_ros.nodes import sequencing_msgs
 from deploy_ros.nodes.common import (
     InputRejections, ManagedNode, NodeClock, Parameter, declare, declare_key_dir, finite_positive, load_keystore,
     string_list, value)
+from deploy_ros.nodes.node_main import run_node
 from deploy_ros.nodes.qos import create_topic_publisher
-from deploy_ros.nodes.runner import run_node
 from deploy_ros.nodes.signing import SignedPublisher, SignedSubscription, actuator_principal
 from deploy_ros.nodes.structure_params import declare_limits, declare_module, read_limits, read_module
 from deploy_ros.security.auth import sign_command
@@ -113,20 +113,20 @@ class SequencerNode(ManagedNode):
         self._state_pub = SignedPublisher(self, SequenceState, topics.SEQUENCE_STATE, self._keystore, SEQUENCER)
         self._event_pub = create_topic_publisher(self, SequenceEvent, topics.SEQUENCE_EVENTS)
         for message_type, topic, call, translation, sender in (
-                (ActuatorAck, topics.ACTUATOR_ACK, supervisor.on_ack, translate.ack, actuator_principal),
-                (ActuatorStatus, topics.ACTUATOR_STATUS, supervisor.on_status, translate.actuator_status,
+                (ActuatorAck, topics.ACTUATOR_ACK, supervisor.on_ack, sequencing_msgs.ack, actuator_principal),
+                (ActuatorStatus, topics.ACTUATOR_STATUS, supervisor.on_status, sequencing_msgs.actuator_status,
                  actuator_principal),
-                (CoilState, topics.COIL_STATE, supervisor.on_coil_state, translate.coil_state, COIL_MECHANISM),
-                (DivergenceReport, topics.DIVERGENCE, supervisor.on_monitor, translate.divergence_report, MONITOR)):
+                (CoilState, topics.COIL_STATE, supervisor.on_coil_state, sequencing_msgs.coil_state, COIL_MECHANISM),
+                (DivergenceReport, topics.DIVERGENCE, supervisor.on_monitor, sequencing_msgs.divergence_report, MONITOR)):
             SignedSubscription(self, message_type, topic, self._input(call, translation), self._keystore, sender,
                                self._time.stamp, self._rejections, supervisor.config.future_tolerance_s)
         self.create_service(ValidateSequence, topics.VALIDATE.name, self._on_validate)
         for service in (topics.HOLD, topics.RESUME, topics.ABORT):
             command = service.name.rpartition("/")[2]  # hold, resume, abort: the supervisor's method of each
             self.create_service(OperatorCommand, service.name, self._request(getattr(supervisor, command), (
-                lambda request, command=command: translate.operator_command_request(request, command))))
+                lambda request, command=command: sequencing_msgs.operator_command_request(request, command))))
         self.create_service(ConfirmStep, topics.CONFIRM_STEP.name,
-                            self._request(supervisor.confirm_step, translate.confirm_step_request))
+                            self._request(supervisor.confirm_step, sequencing_msgs.confirm_step_request))
         self._action = ActionServer(self, RunDeployment, topics.RUN_DEPLOYMENT.name, self._execute,
                                     goal_callback=lambda goal: GoalResponse.ACCEPT,
                                     handle_accepted_callback=self._on_goal,
@@ -146,7 +146,7 @@ class SequencerNode(ManagedNode):
     def activate(self) -> None:
         # What the journal gave at configure (JOURNAL_RESTORED, SAFE_HOLD, a torn tail): logged then, published now.
         for event in self._startup_events:
-            self._event_pub.publish(translate.event_msg(event))
+            self._event_pub.publish(sequencing_msgs.event_msg(event))
         self._startup_events = ()
         self._publish_state(force=True)
 
@@ -180,10 +180,10 @@ class SequencerNode(ManagedNode):
             tag = sign_command(self._key, command) if self._key is not None else b""
             release = isinstance(command, core_types.ReleaseCommand)
             (self._release_pub if release else self._coil_pub).publish(
-                (translate.release_command_msg if release else translate.coil_command_msg)(command, tag))
+                (sequencing_msgs.release_command_msg if release else sequencing_msgs.coil_command_msg)(command, tag))
         rejected = {reason for _, reason in reply.rejections}
         for event in reply.events:
-            self._event_pub.publish(translate.event_msg(event))
+            self._event_pub.publish(sequencing_msgs.event_msg(event))
             if event.code not in QUIET and not (event.code is EventCode.INPUT_REJECTED and event.detail in rejected):
                 self._log_event(event)  # a rejection logs itself
         for interface, reason in reply.rejections:
@@ -211,8 +211,8 @@ class SequencerNode(ManagedNode):
         the reason, without a core."""
         now = self._time.now()
         snapshot = self._supervisor.snapshot(now)
-        message = (translate.sequence_state_msg(snapshot) if snapshot is not None
-                   else translate.idle_state_msg(now.stamp, self._supervisor.refusal))
+        message = (sequencing_msgs.sequence_state_msg(snapshot) if snapshot is not None
+                   else sequencing_msgs.idle_state_msg(now.stamp, self._supervisor.refusal))
         key = (message.state, message.stage, message.step_index, tuple(message.released_sets), message.reason,
                message.step_mode, message.sequence_checksum)  # what is new enough to publish at once: not the clocks
         if force or key != self._last_key:
@@ -223,7 +223,7 @@ class SequencerNode(ManagedNode):
             self._last_key = key
             self._state_pub.publish(message)
             if self._goal_handle is not None and snapshot is not None:
-                self._goal_handle.publish_feedback(translate.run_deployment_feedback(snapshot))
+                self._goal_handle.publish_feedback(sequencing_msgs.run_deployment_feedback(snapshot))
 
     def _input(self, call, translation):
         """The callback of a subscription: its message translated, to `call`."""
@@ -253,7 +253,7 @@ class SequencerNode(ManagedNode):
                 if publisher.get_subscription_count() == 0]
 
     def _on_validate(self, request, response):
-        validation = self._supervisor.validate(*translate.validate_sequence_request(request), self._time.now())
+        validation = self._supervisor.validate(*sequencing_msgs.validate_sequence_request(request), self._time.now())
         self._emit(validation)
         response.valid, response.errors = validation.sequence is not None, list(validation.errors)
         response.loaded = validation.accepted and request.load
@@ -266,7 +266,7 @@ class SequencerNode(ManagedNode):
         """A goal accepted: taken or refused at once, started at once or from the ticks, executed only
         once it has its result. rclpy's events executor iterates a waiting coroutine flat out (a whole
         core): so no coroutine waits through a run, and the goal stays ACCEPTED until then."""
-        reply = self._supervisor.begin_goal(*translate.run_deployment_goal(goal_handle.request), self._time.now(),
+        reply = self._supervisor.begin_goal(*sequencing_msgs.run_deployment_goal(goal_handle.request), self._time.now(),
                                             self._unmatched_topics())
         if reply.accepted:
             self._goal_handle = goal_handle
@@ -276,7 +276,7 @@ class SequencerNode(ManagedNode):
         """Execute the goal (_execute), only to hand over its result."""
         if goal_handle is self._goal_handle:
             self._goal_handle = None
-        self._results[bytes(goal_handle.goal_id.uuid)] = translate.run_deployment_result(outcome)
+        self._results[bytes(goal_handle.goal_id.uuid)] = sequencing_msgs.run_deployment_result(outcome)
         goal_handle.execute()
 
     def _execute(self, goal_handle) -> RunDeployment.Result:
