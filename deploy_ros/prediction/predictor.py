@@ -21,14 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.messages import ActuatorStatus, SequencerState, Stage
-from ..model.structure import ARMS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, ReleaseEnvelope, StructureSample
-from ..sequencing.follower import SequenceStateFilter, SequenceStateView
-from ..sequencing.liveness import ReleaseInstants
 from .envelope import EnvelopeModel, EnvelopeSettings, Learned, ReleaseObserver, ScaledTiming
 from .path import AdmissiblePaths
 from .stream import PredictionStream
 from .timeline import DeploymentTimeline
+from ..model.messages import ActuatorStatus, SequencerState, Stage
+from ..model.sequence_state import SequenceStateFilter, SequenceStateView
+from ..model.structure import ARMS, SENSOR_BIAS_SPEC, SENSOR_NOISE_SPEC, ReleaseEnvelope, StructureSample
+from ..sequencing.liveness import ReleaseInstants
 
 SENSOR_SCALE = np.hypot(SENSOR_NOISE_SPEC, SENSOR_BIAS_SPEC)
 """How the latch observer weighs the channels of a measurement: their spread within spec."""

@@ -2,7 +2,7 @@
 
 Every input is a method call carrying `now` (the core never reads a clock, sleeps or starts a
 thread) and returns Outputs: the commands to send, in order, and the events to publish. The node
-shell translates messages to and from the dataclasses of `interfaces` and calls `tick(now)`
+shell translates messages to and from the dataclasses of `model.messages` and calls `tick(now)`
 periodically so that timeouts fire.
 
 The core composes parts of one concern each: the release rounds (`rounds`: who was sent, armed,
