@@ -123,3 +123,15 @@ def test_offline_report_loads_no_rclpy():
     code = ("import sys, deploy_ros.cli.report, deploy_ros.recording.report, deploy_ros.recording.run_record; "
             "sys.exit('rclpy' in sys.modules)")
     assert subprocess.run([sys.executable, "-c", code], cwd=ROOT).returncode == 0
+
+
+FUNCTION_LINES = 80
+"""The longest a function of deploy_ros may be, docstring included: one that is longer does more than one thing."""
+
+
+def test_no_function_is_longer_than_the_limit():
+    long = [f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1} lines)"
+            for path in sorted(PACKAGE.rglob("*.py")) for node in ast.walk(ast.parse(path.read_text()))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.end_lineno - node.lineno + 1 > FUNCTION_LINES]
+    assert long == []

@@ -258,6 +258,29 @@ def _first_contact(model: CoupledStepModel, sol, t0: float, t1: float, moving: n
     return low, (model.margins(sol(high)[:dof])[0] < 0) & moving
 
 
+def _step_events(model: CoupledStepModel, free: np.ndarray, formed: np.ndarray) -> tuple[list, list]:
+    """The terminal events of the free coordinates (reaching 1, falling back to 0, reaching the
+    snap of a fold still to form) and, for each, (coordinate, "latch" | "star" | "snap")."""
+    events, owners = [], []
+    for a in np.flatnonzero(free):
+        def reach(_t, state, a=a):
+            return state[a] - 1.0
+        def fall(_t, state, a=a):
+            return state[a] + 1e-12
+        reach.terminal, reach.direction = True, 1.0
+        fall.terminal, fall.direction = True, -1.0
+        events += [reach, fall]
+        owners += [(a, "latch"), (a, "star")]
+        snap = model.drives[a].snap_progress
+        if snap is not None and not formed[a]:
+            def snaps(_t, state, a=a, snap=snap):
+                return state[a] - snap
+            snaps.terminal, snaps.direction = True, 1.0
+            events.append(snaps)
+            owners.append((a, "snap"))
+    return events, owners
+
+
 def integrate_coupled(model: CoupledStepModel, rtol: float = 1e-8, horizon_s: float = HORIZON_S,
                       solver: str = "LSODA", contact: bool = True) -> CoupledHistory:
     """Integrate from rest at the star: a coordinate reaching 1 latches (held flat from then on),
@@ -288,23 +311,7 @@ def integrate_coupled(model: CoupledStepModel, rtol: float = 1e-8, horizon_s: fl
         free[a] = False
 
     while free.any() and t0 < horizon_s:
-        events, owners = [], []
-        for a in np.flatnonzero(free):
-            def reach(_t, state, a=a):
-                return state[a] - 1.0
-            def fall(_t, state, a=a):
-                return state[a] + 1e-12
-            reach.terminal, reach.direction = True, 1.0
-            fall.terminal, fall.direction = True, -1.0
-            events += [reach, fall]
-            owners += [(a, "latch"), (a, "star")]
-            snap = model.drives[a].snap_progress
-            if snap is not None and not formed[a]:
-                def snaps(_t, state, a=a, snap=snap):
-                    return state[a] - snap
-                snaps.terminal, snaps.direction = True, 1.0
-                events.append(snaps)
-                owners.append((a, "snap"))
+        events, owners = _step_events(model, free, formed)
         sol = solve_ivp(rhs, (t0, horizon_s), y, method=solver, rtol=rtol, atol=rtol * 1e-2, events=events,
                         dense_output=True)
         if sol.status < 0:

@@ -12,6 +12,7 @@ import sys
 import tempfile
 import textwrap
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -171,6 +172,26 @@ def _serve(display, supervise, signals, wait, started: str) -> int:
     return 0
 
 
+def _exit_watch(group: ProcessGroup, display: Display, sequencer_names: set[str], serving: bool,
+                deployment_started: list) -> Callable[[], str | None]:
+    """What launch() calls while it waits: it shows every child that exited, and returns why the
+    run ends when that is the sequencer, or any node before the deployment started (None while
+    serving: nodes come and go then)."""
+    def supervise() -> str | None:
+        for child in group.newly_exited():
+            if serving:
+                display.line(f"process {child.name} (pid {child.pid}) exited with code {child.poll()}")
+                continue
+            display.line(f"process {child.name} (pid {child.pid}) exited with code {child.poll()}; "
+                         f"last log lines:\n{child.log_tail(8)}")
+            if child.name in sequencer_names:
+                return f"the sequencer process exited with code {child.poll()}"
+            if not deployment_started:
+                return f"process {child.name} exited with code {child.poll()} before the deployment started"
+        return None
+    return supervise
+
+
 def launch(run: PreparedRun, step_mode: bool, nodes_only: bool, discovery: Discovery = Discovery()) -> int:
     """Start the nodes of `run`, run the deployment (step mode if `step_mode` or the configuration
     says so) or, `nodes_only` or on a host that does not run it, serve until a signal; the exit
@@ -186,22 +207,9 @@ def launch(run: PreparedRun, step_mode: bool, nodes_only: bool, discovery: Disco
     previous = {signum: signal.signal(signum, lambda signum, frame: signals.append(signum))
                 for signum in EXIT_SIGNAL}
     group = ProcessGroup(run_dir, env, table_dir=run_dir)
-    sequencer_names = {spec.name for spec in run.nodes if spec.executable == "sequencer"}
     deployment_started = []
-    serving = nodes_only or not run.runs_deployment
-
-    def supervise() -> str | None:
-        for child in group.newly_exited():
-            if serving:
-                display.line(f"process {child.name} (pid {child.pid}) exited with code {child.poll()}")
-                continue
-            display.line(f"process {child.name} (pid {child.pid}) exited with code {child.poll()}; "
-                         f"last log lines:\n{child.log_tail(8)}")
-            if child.name in sequencer_names:
-                return f"the sequencer process exited with code {child.poll()}"
-            if not deployment_started:
-                return f"process {child.name} exited with code {child.poll()} before the deployment started"
-        return None
+    supervise = _exit_watch(group, display, {spec.name for spec in run.nodes if spec.executable == "sequencer"},
+                            nodes_only or not run.runs_deployment, deployment_started)
 
     where = "" if run.host is None else f" host {run.host.name}"
     print(f"deploy-ros launch: {config.path}{where} -> run directory {run_dir}; ROS_DOMAIN_ID "
