@@ -4,9 +4,10 @@ CUSUM per channel on noise-normalized residuals (see ResidualNoise). The monitor
 shape residuals: measured minus the nearest admissible configuration."""
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from typing import Mapping, Protocol, Sequence
+from typing import Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 
@@ -39,26 +40,33 @@ class Detector(Protocol):
 
 
 class ChannelOutputs(Mapping[str, DetectorOutput]):
-    """A detector's outputs by channel, kept as arrays stacked over channels (`stacks`: (names,
-    level, statistic, threshold, persistence), the arrays with the channel first); a channel's a
-    view made when asked for, since a judgement that is all OK is never looked at channel by
-    channel; `levels` the stacked level arrays, for the worst level."""
+    """A detector's outputs by channel, kept stacked over channels: `index` maps a channel to
+    (stack, row), `stacks()` makes the stacks (each with level, statistic, threshold and
+    persistence arrays, the channel first) when a channel is first asked for, since a judgement
+    that is all OK is never looked at channel by channel; `levels` the arrays that may hold a
+    level other than OK, laid out (..., batch x squares), for the worst level."""
 
-    def __init__(self, *stacks: tuple):
-        self._stacks = stacks
-        self._where = {name: (index, k) for index, stack in enumerate(stacks) for k, name in enumerate(stack[0])}
-        self.levels = [stack[1] for stack in stacks]
+    def __init__(self, index: Mapping[str, tuple[int, int]], levels: Sequence[np.ndarray],
+                 stacks: Callable[[], Sequence]):
+        self._index, self.levels, self._make, self._stacks = index, levels, stacks, None
 
     def __getitem__(self, name: str) -> DetectorOutput:
-        index, k = self._where[name]
-        _, level, statistic, threshold, persistence = self._stacks[index]
-        return DetectorOutput(level[k], statistic[k], threshold[k], persistence[k])
+        stack, k = self._index[name]
+        if self._stacks is None:
+            self._stacks = self._make()
+        output = self._stacks[stack]
+        return DetectorOutput(output.level[k], output.statistic[k], output.threshold[k], output.persistence[k])
 
     def __iter__(self):
-        return iter(self._where)
+        return iter(self._index)
 
     def __len__(self) -> int:
-        return len(self._where)
+        return len(self._index)
+
+
+def channel_index(*stacks: Sequence[str]) -> dict[str, tuple[int, int]]:
+    """ChannelOutputs.index of stacks of these channel names."""
+    return {name: (index, k) for index, names in enumerate(stacks) for k, name in enumerate(names)}
 
 
 def worst_level(outputs: Mapping[str, DetectorOutput], batch: int, squares: int) -> np.ndarray:
@@ -74,29 +82,55 @@ def worst_level(outputs: Mapping[str, DetectorOutput], batch: int, squares: int)
 _OK, _WARN, _FATAL = int(DivergenceLevel.OK), int(DivergenceLevel.WARN), int(DivergenceLevel.FATAL)
 
 
+class Persistent:
+    """A statistic judged by PersistentLevels: its level, and, made when asked for, the
+    threshold in force (fatal where FATAL, else warn) and the consecutive samples over it.
+    `quiet`: no element was over warn, so every level is OK."""
+
+    def __init__(self, level: np.ndarray, statistic: np.ndarray, warn, fatal, counts: tuple | None):
+        self.level, self.statistic, self.quiet = level, statistic, counts is None
+        self._warn, self._fatal, self._counts = warn, fatal, counts
+
+    @functools.cached_property
+    def threshold(self) -> np.ndarray:
+        if self.quiet:
+            return np.broadcast_to(self._warn, self.level.shape)
+        return np.where(self.level == _FATAL, self._fatal, self._warn)
+
+    @functools.cached_property
+    def persistence(self) -> np.ndarray:
+        if self.quiet:
+            return np.zeros(self.level.shape, dtype=np.int64)
+        over_warn, over_fatal = self._counts
+        return np.where(self.level == _FATAL, over_fatal, over_warn)
+
+
 class PersistentLevels:
     """Levels from a statistic per output key: WARN (FATAL) once it has been over warn (fatal)
     for `persistence` consecutive enabled samples; disabled elements are OK and restart the count.
-    warn and fatal may be arrays broadcasting against the statistic."""
+    warn and fatal may be arrays broadcasting against the statistic, with warn < fatal: so an
+    element over fatal is over warn, and a sample with none over warn restarts every count."""
 
     def __init__(self):
-        self._over: dict[tuple[str, str], np.ndarray] = {}
+        self._over: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     def judge(self, key: str, statistic: np.ndarray, enabled: np.ndarray, warn, fatal,
-              persistence: int) -> DetectorOutput:
-        over_warn = self._count((key, "warn"), enabled & (statistic > warn))
-        over_fatal = self._count((key, "fatal"), enabled & (statistic > fatal))
-        is_fatal = over_fatal >= persistence
-        level = np.where(is_fatal, _FATAL, (over_warn >= persistence) * _WARN).astype(np.uint8)
-        return DetectorOutput(level=level, statistic=statistic,
-                              threshold=np.where(is_fatal, fatal, warn),
-                              persistence=np.where(is_fatal, over_fatal, over_warn))
-
-    def _count(self, key: tuple[str, str], over: np.ndarray) -> np.ndarray:
-        """Consecutive-over counts after this sample: +1 where over, 0 elsewhere."""
+              persistence) -> Persistent:
+        over_warn = statistic > warn
+        over_warn &= enabled
+        if not over_warn.any():
+            self._over.pop(key, None)
+            return Persistent(np.zeros(over_warn.shape, dtype=np.uint8), statistic, warn, fatal, None)
+        over_fatal = statistic > fatal
+        over_fatal &= enabled
         previous = self._over.get(key)
-        self._over[key] = counts = over.astype(np.int64) if previous is None else (previous + 1) * over
-        return counts
+        if previous is None:
+            counts = over_warn.astype(np.int64), over_fatal.astype(np.int64)
+        else:
+            counts = (previous[0] + 1) * over_warn, (previous[1] + 1) * over_fatal
+        self._over[key] = counts
+        level = np.add(counts[0] >= persistence, counts[1] >= persistence, dtype=np.uint8)
+        return Persistent(level, statistic, warn, fatal, counts)
 
 
 def _require_warn_below_fatal(kind: str, warn: float, fatal: float) -> None:
@@ -132,24 +166,28 @@ class ThresholdDetector:
     name = "threshold"
 
     def __init__(self, limits: Mapping[str, ThresholdLimits]):
-        self._groups = []  # (key, names, their rows of the stacked residuals, warn, fatal, persistence)
+        self._groups = []  # (key, its rows of the stacked residuals or None for all, warn, fatal, persistence)
+        judged_names = []
         for key, names in (("strip", STRIP_CHANNELS), ("symmetry", SYMMETRY_CHANNELS)):
             judged = [name for name in names if name in limits]
             if judged:
                 warn, fatal, persistence = (np.array([getattr(limits[c], field) for c in judged])[:, None, None]
                                             for field in ("warn", "fatal", "persistence"))
-                self._groups.append((key, tuple(judged), np.array([names.index(c) for c in judged]), warn, fatal,
-                                     persistence))
+                rows = None if len(judged) == len(names) else np.array([names.index(c) for c in judged])
+                self._groups.append((key, rows, warn, fatal, persistence))
+                judged_names.append(judged)
+        self._index = channel_index(*judged_names)
         self._levels = PersistentLevels()
 
     def update(self, residuals: Residuals, now: float) -> ChannelOutputs:
-        stacks = []
-        for key, names, rows, warn, fatal, persistence in self._groups:
+        judged = []
+        for key, rows, warn, fatal, persistence in self._groups:
             values, enabled = ((residuals.strip_values, residuals.strip_enabled) if key == "strip"
                                else (residuals.symmetry_values, residuals.symmetry_enabled))
-            output = self._levels.judge(key, np.abs(values[rows]), enabled[rows], warn, fatal, persistence)
-            stacks.append((names, output.level, output.statistic, output.threshold, output.persistence))
-        return ChannelOutputs(*stacks)
+            if rows is not None:
+                values, enabled = values[rows], enabled[rows]
+            judged.append(self._levels.judge(key, np.abs(values), enabled, warn, fatal, persistence))
+        return ChannelOutputs(self._index, [output.level for output in judged if not output.quiet], lambda: judged)
 
 
 @dataclass(frozen=True)
@@ -198,9 +236,8 @@ class Chi2Detector:
     def __init__(self, limits: Chi2Limits, noise: ResidualNoise):
         self._limits = limits
         self._sigma = noise.scale(STRIP_CHANNELS)
-        self._channel_index = np.arange(len(STRIP_CHANNELS))[:, None, None]
-        self._squares: np.ndarray | None = None  # (window, arms, squares): per-sample sums of z²
-        self._dof: np.ndarray | None = None
+        self._index = channel_index(STRIP_CHANNELS)
+        self._sums: np.ndarray | None = None  # (window, 2, arms, squares): per sample, sums of z² and enabled channels
         self._next = 0
         self._levels = PersistentLevels()
 
@@ -208,21 +245,32 @@ class Chi2Detector:
         enabled = residuals.strip_enabled
         z = residuals.strip_values / self._sigma
         z_squared = np.where(enabled, z * z, 0.0)
-        if self._squares is None:
-            self._squares = np.zeros((self._limits.window,) + enabled.shape[1:])
-            self._dof = np.zeros(self._squares.shape)
-        self._squares[self._next] = z_squared.sum(axis=0)
-        self._dof[self._next] = enabled.sum(axis=0)
+        if self._sums is None:
+            self._sums = np.zeros((self._limits.window, 2) + enabled.shape[1:])
+        latest = self._sums[self._next]
+        np.add.reduce(z_squared, axis=0, out=latest[0])
+        np.add.reduce(enabled, axis=0, out=latest[1], dtype=float)
         self._next = (self._next + 1) % self._limits.window
-        dof = self._dof.sum(axis=0)
-        statistic = np.divide(self._squares.sum(axis=0), dof, out=np.zeros(dof.shape), where=dof > 0)
-        strip = self._levels.judge("strip", statistic, enabled.any(axis=0), self._limits.warn,
-                                   self._limits.fatal, self._limits.persistence)
-        dominant = np.where(enabled, z_squared, -1.0).argmax(axis=0)
-        level = np.where(dominant == self._channel_index, strip.level, _OK).astype(np.uint8)
-        shape = level.shape
-        return ChannelOutputs((STRIP_CHANNELS, level, np.broadcast_to(strip.statistic, shape),
-                               np.broadcast_to(strip.threshold, shape), np.broadcast_to(strip.persistence, shape)))
+        squares, dof = self._sums.sum(axis=0)
+        statistic = squares / np.maximum(dof, 1.0)  # no enabled channel in the window: no squares either, 0
+        limits = self._limits
+        strip = self._levels.judge("strip", statistic, enabled.any(axis=0), limits.warn, limits.fatal,
+                                   limits.persistence)
+        return ChannelOutputs(self._index, [] if strip.quiet else [strip.level],
+                              lambda: [_Dominant(strip, np.where(enabled, z_squared, -1.0).argmax(axis=0))])
+
+
+class _Dominant:
+    """Chi2Detector's outputs, stacked over the strip channels: a strip's level on the channel
+    contributing most to its χ² in the current sample, OK on the others; its statistic, threshold
+    and persistence on every channel."""
+
+    def __init__(self, strip: Persistent, dominant: np.ndarray):
+        channels = (len(STRIP_CHANNELS),) + dominant.shape
+        self.level = np.where(dominant == np.arange(len(STRIP_CHANNELS))[:, None, None], strip.level, _OK).astype(
+            np.uint8)
+        self.statistic, self.threshold, self.persistence = (
+            np.broadcast_to(array, channels) for array in (strip.statistic, strip.threshold, strip.persistence))
 
 
 @dataclass(frozen=True)
@@ -258,18 +306,23 @@ class CusumDetector:
             np.array([getattr(limits[channel], name) for channel in self._channels])[:, None, None]
             for name in ("drift", "warn", "fatal"))
         self._step_cap = self._warn / 2
-        self._rows = np.array([STRIP_CHANNELS.index(channel) for channel in self._channels])
+        self._rows = (None if len(self._channels) == len(STRIP_CHANNELS)
+                      else np.array([STRIP_CHANNELS.index(channel) for channel in self._channels]))
         self._sigma = noise.scale(self._channels)
-        self._upper: np.ndarray | float = 0.0
-        self._lower: np.ndarray | float = 0.0
+        self._index = channel_index(self._channels)
+        self._sign = np.array([1.0, -1.0])[:, None, None, None]
+        self._sums: np.ndarray | float = 0.0  # (2, channels, arms, squares): S⁺, S⁻
         self._levels = PersistentLevels()
 
     def update(self, residuals: Residuals, now: float) -> ChannelOutputs:
         if not self._channels:
-            return ChannelOutputs()
-        enabled, z = residuals.strip_enabled[self._rows], residuals.strip_values[self._rows] / self._sigma
-        self._upper = np.where(enabled, np.maximum(0.0, self._upper + np.minimum(z - self._drift, self._step_cap)), 0.0)
-        self._lower = np.where(enabled, np.maximum(0.0, self._lower + np.minimum(-z - self._drift, self._step_cap)), 0.0)
-        output = self._levels.judge("cusum", np.maximum(self._upper, self._lower), enabled, self._warn,
+            return ChannelOutputs({}, [], list)
+        values, enabled = residuals.strip_values, residuals.strip_enabled
+        if self._rows is not None:
+            values, enabled = values[self._rows], enabled[self._rows]
+        signed = values / self._sigma * self._sign  # z, -z
+        self._sums = np.where(enabled, np.maximum(0.0, self._sums + np.minimum(signed - self._drift, self._step_cap)),
+                              0.0)
+        output = self._levels.judge("cusum", np.maximum(self._sums[0], self._sums[1]), enabled, self._warn,
                                     self._fatal, 1)
-        return ChannelOutputs((self._channels, output.level, output.statistic, output.threshold, output.persistence))
+        return ChannelOutputs(self._index, [] if output.quiet else [output.level], lambda: [output])

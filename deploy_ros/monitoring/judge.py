@@ -101,5 +101,5 @@ class StructureJudge:
             return Judgement(shape, None, shape.level, shape.within)
         progress = self._progress.update(stamp_s, shape.tau, release_s, latest_start_s, earliest_latch_s,
                                          latest_latch_s)
-        level = np.maximum(shape.level, progress.tests.levels[0].max(axis=(0, 2)))
+        level = np.maximum(shape.level, worst_level(progress.tests, *shape.tau.shape))
         return Judgement(shape, progress, level, shape.within & (shape.tau >= LATCHED_PROGRESS).all(axis=1))

@@ -21,7 +21,7 @@ import numpy as np
 
 from deploy_ros.model.structure import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS
 from deploy_ros.model.validation import require_finite_fields
-from deploy_ros.monitoring.detectors import ChannelOutputs, DetectorOutput, PersistentLevels
+from deploy_ros.monitoring.detectors import ChannelOutputs, DetectorOutput, PersistentLevels, channel_index
 
 PROGRESS_LEVELS = np.array([STARTED_PROGRESS, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95,
                             LATCHED_PROGRESS])
@@ -29,6 +29,8 @@ PROGRESS_LEVELS = np.array([STARTED_PROGRESS, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6
 
 PROGRESS_TESTS = ("symmetry", "stall", "late_start", "late_latch")
 """The progress tests, by the name a report gives them (DivergenceChannel.detector)."""
+
+_TEST_INDEX = channel_index(PROGRESS_TESTS)
 
 _OTHERS = np.array([[b for b in range(ARMS) if b != a] for a in range(ARMS)])
 
@@ -128,7 +130,7 @@ class ProgressJudge:
         enabled[0], enabled[1], enabled[2], enabled[3] = symmetry_on, moving, released, released
         warn[0], fatal[0] = symmetry_allowed, 2 * symmetry_allowed
         output = self._levels.judge("progress", statistic, enabled, warn, fatal, limits.persistence)
-        tests = ChannelOutputs((PROGRESS_TESTS, output.level, output.statistic, output.threshold, output.persistence))
+        tests = ChannelOutputs(_TEST_INDEX, [] if output.quiet else [output.level], lambda: [output])
         early = latch_elapsed < np.reshape(earliest_latch_s, (-1, 1))
         return ProgressOutput(tests, early, latch_elapsed)
 
