@@ -38,13 +38,20 @@ class ChannelResiduals:
 class Residuals(Mapping[str, ChannelResiduals]):
     """Every monitor channel's residuals, stacked as the detectors take them: the strip channels'
     (STRIP_CHANNELS order) values and enabled flags (channels, arms, squares), the symmetry
-    channels' (channels, 1, squares) with the arm each is reported on; one channel's, by name, as
-    a ChannelResiduals view."""
+    channels' (channels, 1, squares) with the arm each is reported on (when not given, the arm
+    farthest from the median, found when first asked for); one channel's, by name, as a
+    ChannelResiduals view."""
 
     def __init__(self, strip_values: np.ndarray, strip_enabled: np.ndarray, symmetry_values: np.ndarray,
-                 symmetry_arms: np.ndarray, symmetry_enabled: np.ndarray):
+                 symmetry_arms: np.ndarray | None, symmetry_enabled: np.ndarray):
         self.strip_values, self.strip_enabled = strip_values, strip_enabled
-        self.symmetry_values, self.symmetry_arms, self.symmetry_enabled = symmetry_values, symmetry_arms, symmetry_enabled
+        self.symmetry_values, self._symmetry_arms, self.symmetry_enabled = symmetry_values, symmetry_arms, symmetry_enabled
+
+    @property
+    def symmetry_arms(self) -> np.ndarray:
+        if self._symmetry_arms is None:
+            self._symmetry_arms = _odd_arm(self.strip_values)[:, None]
+        return self._symmetry_arms
 
     def __getitem__(self, name: str) -> ChannelResiduals:
         if name in _STRIP_INDEX:
@@ -67,7 +74,8 @@ _SYMMETRY_INDEX = {name: index for index, name in enumerate(SYMMETRY_CHANNELS)}
 
 class PhaseTables:
     """Which expected strip phases (0..3) each channel is judged in (channel_phases), as lookup
-    tables: strip channels (channels, 256), symmetry channels likewise."""
+    tables: strip channels (channels, 256), symmetry channels likewise. `enabled` keeps the
+    flags of the last phases it was given, which change only when a strip changes phase."""
 
     def __init__(self, channel_phases: Mapping[str, frozenset[int]]):
         def table(names):
@@ -76,19 +84,34 @@ class PhaseTables:
                 out[index, list(channel_phases[name])] = True
             return out
         self.strip, self.symmetry = table(STRIP_CHANNELS), table(SYMMETRY_CHANNELS)
+        self._last: tuple[tuple, tuple[np.ndarray, np.ndarray]] | None = None
+
+    def enabled(self, phases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Strip channels' (channels, arms, columns) and symmetry channels' (channels, 1, columns)
+        enabled flags for expected phases (arms, columns); a symmetry channel is enabled for a
+        column when it is on every arm. Read-only arrays: the same ones come back for the same phases."""
+        key = phases.shape, phases.tobytes()
+        if self._last is None or self._last[0] != key:
+            strip, symmetry = self.strip[:, phases], self.symmetry[:, phases].all(axis=1)[:, None]
+            strip.flags.writeable = symmetry.flags.writeable = False
+            self._last = key, (strip, symmetry)
+        return self._last[1]
 
 
-def compute_residuals(measured: np.ndarray, expected: np.ndarray, expected_phases: np.ndarray,
-                      tables: PhaseTables) -> Residuals:
-    """Residuals of every monitor channel from (channels, arms, squares) value arrays; a
-    channel is enabled for a strip when the strip's expected phase is one it is judged in, and
-    a symmetry channel for a square when it is enabled on every arm."""
-    residual = measured - expected
-    n_arms = expected_phases.shape[0]
+def _odd_arm(residual: np.ndarray) -> np.ndarray:
+    """Per channel and column of (channels, arms, columns) residuals, the arm farthest from the median over arms."""
+    n_arms = residual.shape[1]
     ordered = np.sort(residual, axis=1)
-    spread = ordered[:, -1] - ordered[:, 0]
     middle = n_arms // 2
     median = ordered[:, middle] if n_arms % 2 else 0.5 * (ordered[:, middle - 1] + ordered[:, middle])
-    odd_arm = np.abs(residual - median[:, None]).argmax(axis=1)
-    return Residuals(residual, tables.strip[:, expected_phases], spread[:, None], odd_arm[:, None],
-                     tables.symmetry[:, expected_phases].all(axis=1)[:, None])
+    return np.abs(residual - median[:, None]).argmax(axis=1)
+
+
+def compute_residuals(residual: np.ndarray, expected_phases: np.ndarray, tables: PhaseTables) -> Residuals:
+    """Residuals of every monitor channel from the shape residual, (channels, arms, columns): a
+    channel is enabled for a strip when the strip's expected phase (arms, columns) is one it is
+    judged in, and a symmetry channel for a column when it is enabled on every arm; a symmetry
+    channel's value is the spread of its strip channel's residual over the arms."""
+    strip_enabled, symmetry_enabled = tables.enabled(expected_phases)
+    ordered = np.sort(residual, axis=1)
+    return Residuals(residual, strip_enabled, (ordered[:, -1] - ordered[:, 0])[:, None], None, symmetry_enabled)

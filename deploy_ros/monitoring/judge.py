@@ -52,32 +52,34 @@ class ShapeJudge:
 
     def __init__(self, paths: AdmissiblePaths, detectors: list[Detector], scale: np.ndarray,
                  channel_phases: Mapping[str, frozenset[int]], settle_tolerances: Mapping[str, float]):
-        """`scale` (channels,): the residual spread within spec that weighs channels in the projection."""
+        """`scale` (channels,): the residual spread within spec that weighs channels in the projection;
+        a strip channel without a settle tolerance does not hold settling back."""
         self.paths = paths
         self._detectors = detectors
         self._scale = np.asarray(scale, dtype=float)
         self._tables = PhaseTables(channel_phases)
-        self._settle_rows = np.array([STRIP_CHANNELS.index(name) for name in settle_tolerances], dtype=int)
-        self._settle = np.array([settle_tolerances[name] for name in settle_tolerances], dtype=float)[:, None, None]
+        self._settle = np.array([settle_tolerances.get(name, np.inf) for name in STRIP_CHANNELS])[:, None, None]
 
     def judge(self, stamp_s: float, step_index: int, measured: np.ndarray) -> ShapeJudgement:
         """Judge measured values (batch, channels, arms, squares) of step `step_index`."""
         tau, residual, phases = self.paths.step(step_index).project(measured, self._scale)
-        batch, channels, arms, squares = measured.shape
-        columns = batch * squares
-        as_columns = np.moveaxis(measured, 0, 2).reshape(channels, arms, columns)
-        residuals = compute_residuals(
-            as_columns, as_columns - np.moveaxis(residual, 0, 2).reshape(channels, arms, columns),
-            np.moveaxis(phases, 0, 1).reshape(arms, columns), self._tables)
+        batch, squares = measured.shape[0], measured.shape[-1]
+        residuals = compute_residuals(_columns(residual), _columns(phases), self._tables)
         level = np.zeros(batch, dtype=np.uint8)
         outputs = {}
         for detector in self._detectors:
             outputs[detector.name] = detected = detector.update(residuals, stamp_s)
             level = np.maximum(level, worst_level(detected, batch, squares))
-        rows = self._settle_rows
-        outside = residuals.strip_enabled[rows] & (np.abs(residuals.strip_values[rows]) > self._settle)
+        outside = np.abs(residuals.strip_values) > self._settle
+        outside &= residuals.strip_enabled
         within = ~outside.reshape(-1, batch, squares).any(axis=(0, 2))
         return ShapeJudgement(level, tau, residuals, outputs, within)
+
+
+def _columns(array: np.ndarray) -> np.ndarray:
+    """(batch, ..., squares) as (..., batch x squares), the layout the detectors take."""
+    axes = tuple(range(1, array.ndim - 1)) + (0, array.ndim - 1)
+    return array.transpose(axes).reshape(array.shape[1:-1] + (-1,))
 
 
 class StructureJudge:

@@ -39,42 +39,65 @@ class StepPath:
         of measured values (..., channels, arms, squares): the nearest point of the path per arm,
         distance in units of `scale` (channels,); tau is NaN for a step that holds still."""
         entries, channels, squares = self.values.shape
-        x = np.moveaxis(measured, -3, -2)  # (..., arms, channels, squares)
+        arms = measured.shape[:-3] + measured.shape[-2:-1]
         if not self.moving:
-            residual = measured - self.values[0][..., None, :]
-            phases = np.broadcast_to(self.phases[0], measured.shape[:-3] + measured.shape[-2:])
-            return np.full(measured.shape[:-3] + measured.shape[-2:-1], np.nan), residual, phases
-        path, norms = self._weighted(np.asarray(scale, dtype=float))
-        weighted = (x / np.asarray(scale, dtype=float)[:, None]).reshape(x.shape[:-2] + (channels * squares,))
-        distance = (norms - 2.0 * weighted @ path.T).reshape(-1, entries)  # |x - p|^2 less |x|^2
-        rows = np.arange(distance.shape[0])
-        inner = np.clip(distance.argmin(axis=1), 1, entries - 2)
-        before, at, after = distance[rows, inner - 1], distance[rows, inner], distance[rows, inner + 1]
+            residual = measured - self.values[0][:, None, :]
+            return np.full(arms, np.nan), residual, self.phases[np.zeros(arms, dtype=np.intp)]
+        divisor, doubled, norms = self._weighted(np.asarray(scale, dtype=float))
+        weighted = np.divide(measured.swapaxes(-3, -2), divisor, order="C").reshape(arms + (channels * squares,))
+        distance = (norms - weighted @ doubled.T).reshape(-1, entries)  # |x - p|^2 less |x|^2
+        inner, neighbours = self._search(distance.shape[0])
+        inner = inner[distance.argmin(axis=1)]
+        before, at, after = distance.reshape(-1)[neighbours + inner[:, None]].T
         curvature = before - 2 * at + after
         offset = 0.5 * (before - after) / np.where(curvature > 0, curvature, np.inf)
-        position = np.clip(inner + np.clip(offset, -1.0, 1.0), 0, entries - 1).reshape(x.shape[:-2])  # parabola's vertex
+        position = (inner + np.minimum(np.maximum(offset, -1.0), 1.0)).reshape(arms)  # the parabola's vertex
         tau = position / (entries - 1)
-        return tau, measured - self.at(tau), self.phases[np.rint(position).astype(int)]
+        return tau, measured - self._at_position(tau * (entries - 1)), self.phases[np.rint(position).astype(int)]
 
-    def _weighted(self, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The path in units of `scale`, flattened per entry, and each entry's squared norm (cached)."""
-        key = scale.tobytes()
+    def _weighted(self, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`scale` shaped to divide (..., arms, channels, squares) by; the path in units of
+        `scale`, flattened per entry and doubled; each entry's squared norm (cached)."""
+        key = "weighted", scale.tobytes()
         cached = self._cache.get(key)
         if cached is None:
             path = (self.values / scale[:, None]).reshape(self.values.shape[0], -1)
-            cached = self._cache[key] = (path, (path * path).sum(axis=1))
+            cached = self._cache[key] = (scale[:, None], 2.0 * path, (path * path).sum(axis=1))
+        return cached
+
+    def _search(self, rows: int) -> tuple[np.ndarray, np.ndarray]:
+        """For `rows` rows of distances to the entries: the entry whose neighbours bracket each
+        entry's (the nearest, kept off the path's ends), and the flat indices, per row, of an
+        entry's two neighbours and itself relative to it (cached)."""
+        cached = self._cache.get(("search", rows))
+        if cached is None:
+            entries = self.values.shape[0]
+            cached = self._cache["search", rows] = (np.clip(np.arange(entries), 1, entries - 2),
+                                          np.arange(rows)[:, None] * entries + np.array([-1, 0, 1]))
         return cached
 
     def at(self, tau: np.ndarray) -> np.ndarray:
         """The path's values (..., channels, arms, squares) at progress tau (..., arms) in [0, 1],
         linearly interpolated between its entries."""
+        return self._at_position(np.clip(np.asarray(tau, dtype=float), 0.0, 1.0) * (self.values.shape[0] - 1))
+
+    def _at_position(self, position: np.ndarray) -> np.ndarray:
+        """at() of a position in entries (..., arms), 0 to entries - 1."""
         entries = self.values.shape[0]
-        position = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0) * (entries - 1)
-        low = np.minimum(np.floor(position).astype(int), max(entries - 2, 0))
+        low = np.minimum(position.astype(int), max(entries - 2, 0))
         weight = (position - low)[..., None, None]
-        high = np.minimum(low + 1, entries - 1)
-        values = self.values[low] * (1 - weight) + self.values[high] * weight  # (..., arms, channels, squares)
-        return np.moveaxis(values, -2, -3)
+        pairs = self._pairs()[low]  # (..., arms, 2, channels, squares)
+        values = pairs[..., 0, :, :] * (1 - weight) + pairs[..., 1, :, :] * weight
+        return values.swapaxes(-3, -2)
+
+    def _pairs(self) -> np.ndarray:
+        """Each entry's values with the next entry's (the last one's with itself): (entries - 1 or 1, 2,
+        channels, squares), cached."""
+        pairs = self._cache.get("pairs")
+        if pairs is None:
+            low = np.arange(max(self.values.shape[0] - 1, 1))
+            pairs = self._cache["pairs"] = np.stack([self.values[low], self.values[np.minimum(low + 1, len(self.values) - 1)]], axis=1)
+        return pairs
 
 
 class AdmissiblePaths:
