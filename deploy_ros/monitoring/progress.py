@@ -30,7 +30,11 @@ PROGRESS_LEVELS = np.array([STARTED_PROGRESS, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6
 PROGRESS_TESTS = ("symmetry", "stall", "late_start", "late_latch")
 """The progress tests, by the name a report gives them (DivergenceChannel.detector)."""
 
-_TEST_INDEX = channel_index(PROGRESS_TESTS)
+_TEST_INDEX = channel_index(PROGRESS_TESTS[:1], PROGRESS_TESTS[1:2], PROGRESS_TESTS[2:])
+"""The tests' outputs are stacked as they are judged: symmetry, stall, and the two envelope tests."""
+
+_NEXT_LEVEL = np.append(PROGRESS_LEVELS, np.inf)
+"""The level an arm crosses next, by how many it has crossed."""
 
 _OTHERS = np.array([[b for b in range(ARMS) if b != a] for a in range(ARMS)])
 
@@ -66,7 +70,12 @@ class ProgressOutput:
 
 
 class ProgressJudge:
-    """The progress tests over one release step; `reset` when a new step begins."""
+    """The progress tests over one release step; `reset` when a new step begins.
+
+    What depends only on the crossing times and the release stamps (each arm's reference for
+    the symmetry test, which tests are enabled, the latch time) is kept, and made again only
+    when an arm crosses its next progress level or a release stamp changes; a sample judges
+    what depends on its stamp."""
 
     def __init__(self, limits: ProgressLimits = ProgressLimits()):
         self.limits = limits
@@ -74,23 +83,59 @@ class ProgressJudge:
 
     def reset(self) -> None:
         self._crossed = None  # (batch, arms, levels): stamp of the first sample at or past each level
-        self._stall_progress = self._stall_since = None  # (batch, arms): progress last gained, and when
+        self._stall_target = self._stall_since = None  # (batch, arms): progress to gain, since when
         self._levels = PersistentLevels()
 
     def update(self, stamp_s, tau: np.ndarray, release_s: np.ndarray, latest_start_s, earliest_latch_s,
                latest_latch_s) -> ProgressOutput:
-        """Judge progress tau (batch, arms) at stamp(s) (batch,); release_s (batch, arms) each arm's
-        release (NaN: not released), the envelope's limits (batch,) or scalars."""
+        """Judge progress tau (batch, arms) at stamp(s) (batch,) or a scalar; release_s (batch, arms)
+        each arm's release (NaN: not released), the envelope's limits (batch,) or scalars."""
         limits = self.limits
-        t = np.broadcast_to(np.asarray(stamp_s, dtype=float), tau.shape[:1])[:, None]
+        t = np.asarray(stamp_s, dtype=float).reshape(-1, 1)
         if self._crossed is None:
             self._crossed = np.full(tau.shape + PROGRESS_LEVELS.shape, np.nan)
-            self._stall_progress, self._stall_since = tau.copy(), np.broadcast_to(t, tau.shape).copy()
+            self._stall_target, self._stall_since = tau + limits.stall_progress, np.zeros(tau.shape) + t
+            self._cross(tau, t, release_s)
+        elif np.count_nonzero(tau >= self._next_level) or release_s.tobytes() != self._release_key:
+            self._cross(tau, t, release_s)
+
+        # symmetry: own crossing (or now, not yet) against the median of the other three arms
+        others_reached, allowed = self._others_reached, self._allowed
+        lag = np.where(others_reached, np.minimum(self._reached, t[..., None]) - self._median, 0.0)
+        worst = self._flat + np.where(others_reached, lag / allowed, -np.inf).argmax(axis=2)
+        symmetry_lag, symmetry_allowed = lag.reshape(-1)[worst], allowed.reshape(-1)[worst]
+        symmetry_on = others_reached.reshape(-1)[worst] & self._unlatched
+
+        # stall: started, not latched, and no gain of stall_progress for stall_s
+        gained = tau > self._stall_target
+        if np.count_nonzero(gained):
+            self._stall_target = np.where(gained, tau + limits.stall_progress, self._stall_target)
+            self._stall_since = np.where(gained, t, self._stall_since)
+        moving = (tau >= STARTED_PROGRESS) & (tau < LATCHED_PROGRESS)
+        stalled = np.where(moving, t - self._stall_since, 0.0)
+
+        # envelope, counted from each arm's own release: not started, not latched
+        elapsed, overdue = t - release_s, np.empty(self._overdue_on.shape)
+        np.subtract(elapsed, np.reshape(latest_start_s, (-1, 1)), out=overdue[0])
+        np.subtract(elapsed, np.reshape(latest_latch_s, (-1, 1)), out=overdue[1])
+        overdue = np.where(self._overdue_on, overdue, -np.inf)
+
+        persistence, judge = limits.persistence, self._levels.judge
+        symmetry = judge("symmetry", symmetry_lag[None], symmetry_on[None], symmetry_allowed, 2 * symmetry_allowed,
+                         persistence)
+        stall = judge("stall", stalled[None], moving[None], limits.stall_s, 2 * limits.stall_s, persistence)
+        late = judge("late", overdue, self._overdue_on, 0.0, limits.overdue_fatal_s, persistence)
+        tests = ChannelOutputs(_TEST_INDEX, [output.level for output in (symmetry, stall, late) if not output.quiet],
+                               lambda: [symmetry, stall, late])
+        early = self._latch_elapsed < np.reshape(earliest_latch_s, (-1, 1))
+        return ProgressOutput(tests, early, self._latch_elapsed)
+
+    def _cross(self, tau: np.ndarray, t: np.ndarray, release_s: np.ndarray) -> None:
+        """Record the levels tau crossed at t, and make again what depends only on the crossing
+        times and the release stamps."""
         crossed = self._crossed
         newly = np.isnan(crossed) & (tau[..., None] >= PROGRESS_LEVELS)
         crossed[newly] = np.broadcast_to(t[..., None], crossed.shape)[newly]
-
-        # symmetry: own crossing (or now, not yet) against the median of the other three arms
         not_crossed = np.isnan(crossed)
         reached = np.where(not_crossed, np.inf, crossed)
         a, b, c = reached[:, _OTHERS[:, 0], :], reached[:, _OTHERS[:, 1], :], reached[:, _OTHERS[:, 2], :]
@@ -99,47 +144,14 @@ class ProgressJudge:
                                reached[:, :, 0].min(axis=1))[:, None, None]
         others_reached = np.isfinite(median)
         median_or_0 = np.where(others_reached, median, 0.0)
-        lag = np.where(others_reached, np.minimum(reached, t[..., None]) - median_or_0, 0.0)
         since_release = np.where(others_reached & np.isfinite(reference),
                                  median_or_0 - np.where(np.isfinite(reference), reference, 0.0), 0.0)
-        allowed = limits.lag_s + limits.lag_fraction * np.maximum(since_release, 0.0)
-        worst = np.where(others_reached, lag / allowed, -np.inf).argmax(axis=2)
-        rows, arms = np.indices(worst.shape, sparse=True)
-        symmetry_lag, symmetry_allowed = lag[rows, arms, worst], allowed[rows, arms, worst]
-        symmetry_on = others_reached[rows, arms, worst] & not_crossed[..., -1]
-
-        # stall: started, not latched, and no gain of stall_progress for stall_s
-        gained = tau > self._stall_progress + limits.stall_progress
-        self._stall_progress = np.where(gained, tau, self._stall_progress)
-        self._stall_since = np.where(gained, t, self._stall_since)
-        moving = (tau >= STARTED_PROGRESS) & (tau < LATCHED_PROGRESS)
-        stalled = np.where(moving, t - self._stall_since, 0.0)
-
-        # envelope: counted from each arm's own release
-        elapsed = t - release_s
-        released = np.isfinite(elapsed)
-        start_overdue = np.where(not_crossed[..., 0] & released,
-                                 elapsed - np.reshape(latest_start_s, (-1, 1)), -np.inf)
-        latch_overdue = np.where(not_crossed[..., -1] & released,
-                                 elapsed - np.reshape(latest_latch_s, (-1, 1)), -np.inf)
-        latch_elapsed = crossed[..., -1] - release_s
-
-        # one judgement of the four tests, stacked in PROGRESS_TESTS order
-        statistic, enabled, warn, fatal = self._stacks(tau.shape)
-        statistic[0], statistic[1], statistic[2], statistic[3] = symmetry_lag, stalled, start_overdue, latch_overdue
-        enabled[0], enabled[1], enabled[2], enabled[3] = symmetry_on, moving, released, released
-        warn[0], fatal[0] = symmetry_allowed, 2 * symmetry_allowed
-        output = self._levels.judge("progress", statistic, enabled, warn, fatal, limits.persistence)
-        tests = ChannelOutputs(_TEST_INDEX, [] if output.quiet else [output.level], lambda: [output])
-        early = latch_elapsed < np.reshape(earliest_latch_s, (-1, 1))
-        return ProgressOutput(tests, early, latch_elapsed)
-
-    def _stacks(self, shape) -> tuple[np.ndarray, ...]:
-        """Arrays (tests, batch, arms) for the four tests' statistic, enabled flags, warn and fatal
-        limits: new ones, since the judgement keeps them; the stall and envelope limits filled in."""
-        limits = self.limits
-        statistic, enabled = np.empty((4,) + shape), np.empty((4,) + shape, dtype=bool)
-        warn, fatal = np.empty((4,) + shape), np.empty((4,) + shape)
-        warn[1], fatal[1] = limits.stall_s, 2 * limits.stall_s
-        warn[2:], fatal[2:] = 0.0, limits.overdue_fatal_s
-        return statistic, enabled, warn, fatal
+        self._reached, self._median, self._others_reached = reached, median_or_0, others_reached
+        self._allowed = self.limits.lag_s + self.limits.lag_fraction * np.maximum(since_release, 0.0)
+        self._flat = np.arange(0, crossed.size, crossed.shape[-1]).reshape(crossed.shape[:-1])
+        self._unlatched = not_crossed[..., -1]
+        released = np.isfinite(release_s)
+        self._overdue_on = np.stack([not_crossed[..., 0] & released, not_crossed[..., -1] & released])
+        self._latch_elapsed = crossed[..., -1] - release_s
+        self._next_level = _NEXT_LEVEL[(~not_crossed).sum(axis=-1)]  # levels are crossed in order
+        self._release_key = release_s.tobytes()
