@@ -41,8 +41,7 @@ class StepPath:
         entries, channels, squares = self.values.shape
         arms = measured.shape[:-3] + measured.shape[-2:-1]
         if not self.moving:
-            residual = measured - self.values[0][:, None, :]
-            return np.full(arms, np.nan), residual, self.phases[np.zeros(arms, dtype=np.intp)]
+            return self._unknown(arms), measured - self.values[0][:, None, :], self.phases[np.zeros(arms, dtype=np.intp)]
         divisor, doubled, norms = self._weighted(np.asarray(scale, dtype=float))
         weighted = np.divide(measured.swapaxes(-3, -2), divisor, order="C").reshape(arms + (channels * squares,))
         distance = (norms - weighted @ doubled.T).reshape(-1, entries)  # |x - p|^2 less |x|^2
@@ -52,8 +51,16 @@ class StepPath:
         curvature = before - 2 * at + after
         offset = 0.5 * (before - after) / np.where(curvature > 0, curvature, np.inf)
         position = (inner + np.minimum(np.maximum(offset, -1.0), 1.0)).reshape(arms)  # the parabola's vertex
-        tau = position / (entries - 1)
-        return tau, measured - self._at_position(tau * (entries - 1)), self.phases[np.rint(position).astype(int)]
+        return (position / (entries - 1), measured - self._at_position(position),
+                self.phases[np.rint(position).astype(int)])
+
+    def _unknown(self, shape: tuple) -> np.ndarray:
+        """A read-only NaN tau of that shape (cached): a held step's."""
+        cached = self._cache.get(("unknown", shape))
+        if cached is None:
+            cached = self._cache["unknown", shape] = np.full(shape, np.nan)
+            cached.flags.writeable = False
+        return cached
 
     def _weighted(self, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """`scale` shaped to divide (..., arms, channels, squares) by; the path in units of
@@ -83,20 +90,19 @@ class StepPath:
 
     def _at_position(self, position: np.ndarray) -> np.ndarray:
         """at() of a position in entries (..., arms), 0 to entries - 1."""
-        entries = self.values.shape[0]
-        low = np.minimum(position.astype(int), max(entries - 2, 0))
+        low = position.astype(int)
         weight = (position - low)[..., None, None]
         pairs = self._pairs()[low]  # (..., arms, 2, channels, squares)
         values = pairs[..., 0, :, :] * (1 - weight) + pairs[..., 1, :, :] * weight
         return values.swapaxes(-3, -2)
 
     def _pairs(self) -> np.ndarray:
-        """Each entry's values with the next entry's (the last one's with itself): (entries - 1 or 1, 2,
+        """Each entry's values with the next entry's, the last one's with itself: (entries, 2,
         channels, squares), cached."""
         pairs = self._cache.get("pairs")
         if pairs is None:
-            low = np.arange(max(self.values.shape[0] - 1, 1))
-            pairs = self._cache["pairs"] = np.stack([self.values[low], self.values[np.minimum(low + 1, len(self.values) - 1)]], axis=1)
+            following = np.minimum(np.arange(1, len(self.values) + 1), len(self.values) - 1)
+            pairs = self._cache["pairs"] = np.stack([self.values, self.values[following]], axis=1)
         return pairs
 
 
