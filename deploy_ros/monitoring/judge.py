@@ -78,6 +78,8 @@ class ShapeJudge:
 
 def _columns(array: np.ndarray) -> np.ndarray:
     """(batch, ..., squares) as (..., batch x squares), the layout the detectors take."""
+    if array.shape[0] == 1:
+        return array[0]
     axes = tuple(range(1, array.ndim - 1)) + (0, array.ndim - 1)
     return array.transpose(axes).reshape(array.shape[1:-1] + (-1,))
 
@@ -91,14 +93,14 @@ class StructureJudge:
         self._progress = ProgressJudge(progress)
         self._step: int | None = None
 
-    def judge(self, stamp_s, step_index: int, measured: np.ndarray, release_s: np.ndarray,
+    def judge(self, stamp_s: float, step_index: int, measured: np.ndarray, release_s: np.ndarray,
               latest_start_s, earliest_latch_s, latest_latch_s) -> Judgement:
-        """Judge measured values (batch, channels, arms, squares) of step `step_index` at stamp(s)
-        (batch,); release_s (batch, arms) and the envelope's limits as ProgressJudge.update takes them."""
+        """Judge measured values (batch, channels, arms, squares) of step `step_index` at one stamp;
+        release_s (batch, arms) and the envelope's limits as ProgressJudge.update takes them."""
         if step_index != self._step:
             self._step = step_index
             self._progress.reset()
-        shape = self._shape.judge(float(np.max(stamp_s)), step_index, measured)
+        shape = self._shape.judge(stamp_s, step_index, measured)
         if not self._shape.paths.step(step_index).moving:
             return Judgement(shape, None, shape.level, shape.within)
         progress = self._progress.update(stamp_s, shape.tau, release_s, latest_start_s, earliest_latch_s,

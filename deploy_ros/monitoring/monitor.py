@@ -17,6 +17,7 @@ sample looks old: STALE at once. Never a verdict on data that stopped coming.
 """
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from dataclasses import dataclass, field, fields
@@ -267,6 +268,7 @@ class DivergenceMonitor:
         self._judge = StructureJudge(shape, config.progress)
         timeline = paths.timeline
         self._released_square = {step: min(timeline.scheme[release].squares) for step, release in timeline.release_of_step.items()}
+        self._values_shape = (len(CHANNELS), ARMS, n_squares)
         self._history = ExpectedHistory(config.history_s, config.align_tolerance_s)
         self._newest_measured_s: float | None = None
         self._newest_judged_s: float | None = None
@@ -352,17 +354,17 @@ class DivergenceMonitor:
         """Why a measured sample is refused (its stamp aside), or None."""
         if not isinstance(sample, StructureSample):
             return f"not a StructureSample but {type(sample).__name__}"
-        shape = (len(CHANNELS), ARMS, self.paths.timeline.module.n)
-        if sample.values.shape != shape:
-            return f"values shape {sample.values.shape} is not {shape} (channels, arms, squares)"
-        if not np.issubdtype(sample.values.dtype, np.number):
-            return f"values of dtype {sample.values.dtype} are not numbers"
-        finite = np.isfinite(sample.values).all(axis=(1, 2))
-        if not finite.all():
-            return f"NaN or infinite values in {[name for name, ok in zip(CHANNELS, finite) if not ok]}"
+        values = sample.values
+        if values.shape != self._values_shape:
+            return f"values shape {values.shape} is not {self._values_shape} (channels, arms, squares)"
+        if not _is_number(values.dtype):
+            return f"values of dtype {values.dtype} are not numbers"
+        finite = np.isfinite(values)
+        if np.count_nonzero(finite) != finite.size:
+            return f"NaN or infinite values in {[name for name, ok in zip(CHANNELS, finite.all(axis=(1, 2))) if not ok]}"
         phases = np.asarray(sample.phases)
-        whole = np.issubdtype(phases.dtype, np.integer) or bool(np.all(phases == np.rint(phases)))
-        if not whole or not FOLDED <= phases.min() <= phases.max() <= DEPLOYED:
+        whole = _is_integer(phases.dtype) or bool(np.all(phases == np.rint(phases)))
+        if not whole or np.count_nonzero((phases >= FOLDED) & (phases <= DEPLOYED)) != phases.size:
             return f"phases outside {sorted(PHASES)}"
         return None
 
@@ -386,16 +388,19 @@ class DivergenceMonitor:
         envelope = point.envelope
         if point.step_index != self._settle_step:
             self._early = {}
-        judgement = self._judge.judge(np.array([sample.stamp_s]), point.step_index, sample.values[None],
+        judgement = self._judge.judge(float(sample.stamp_s), point.step_index, sample.values[None],
                                       envelope.release_stamps_s[None], envelope.latest_start_s,
                                       envelope.earliest_latch_s, envelope.latest_latch_s)
-        quiet = judgement.level[0] == DivergenceLevel.OK and not self.config.verbose  # nothing to report
-        results = [] if quiet else self._shape_results(judgement) + self._progress_results(judgement, point.step_index)
-        results.sort(key=lambda result: (-result.level, -_relative(result)))
-        self._results = tuple(results[:MAX_REPORTED_CHANNELS])
-        self._level = DivergenceLevel(int(judgement.level[0]))
+        level = int(judgement.level[0])
+        if level == _OK and not self.config.verbose:  # nothing to report
+            self._results = ()
+        else:
+            results = self._shape_results(judgement) + self._progress_results(judgement, point.step_index)
+            results.sort(key=lambda result: (-result.level, -_relative(result)))
+            self._results = tuple(results[:MAX_REPORTED_CHANNELS])
+        self._level = _LEVELS[level]
         self._tau = judgement.shape.tau[0]
-        if judgement.progress is not None:
+        if judgement.progress is not None and np.count_nonzero(judgement.progress.early):
             for arm in np.flatnonzero(judgement.progress.early[0]):
                 self._early[int(arm)] = float(judgement.progress.latch_elapsed_s[0, arm])
         self._update_settling(bool(judgement.at_end[0]), point.step_index, sample.stamp_s)
@@ -470,6 +475,21 @@ class DivergenceMonitor:
         return (f"{self._level.name}: {diverging} result(s) diverging; worst {worst.detector} on {worst.channel} "
                 f"arm {worst.arm} square {worst.square}: {worst.statistic:+.3g}{unit} over {worst.threshold:.3g}{unit} "
                 f"for {worst.persistence} samples")
+
+
+_OK = int(DivergenceLevel.OK)
+_LEVELS = tuple(DivergenceLevel)
+"""DivergenceLevel by value."""
+
+
+@functools.lru_cache
+def _is_number(dtype: np.dtype) -> bool:
+    return np.issubdtype(dtype, np.number)
+
+
+@functools.lru_cache
+def _is_integer(dtype: np.dtype) -> bool:
+    return np.issubdtype(dtype, np.integer)
 
 
 def _relative(result: ChannelResult) -> float:

@@ -91,7 +91,7 @@ class ProgressJudge:
         """Judge progress tau (batch, arms) at stamp(s) (batch,) or a scalar; release_s (batch, arms)
         each arm's release (NaN: not released), the envelope's limits (batch,) or scalars."""
         limits = self.limits
-        t = np.asarray(stamp_s, dtype=float).reshape(-1, 1)
+        t = _per_run(stamp_s)
         if self._crossed is None:
             self._crossed = np.full(tau.shape + PROGRESS_LEVELS.shape, np.nan)
             self._stall_target, self._stall_since = tau + limits.stall_progress, np.zeros(tau.shape) + t
@@ -101,7 +101,7 @@ class ProgressJudge:
 
         # symmetry: own crossing (or now, not yet) against the median of the other three arms
         others_reached, allowed = self._others_reached, self._allowed
-        lag = np.where(others_reached, np.minimum(self._reached, t[..., None]) - self._median, 0.0)
+        lag = np.where(others_reached, np.minimum(self._reached, _per_level(t)) - self._median, 0.0)
         worst = self._flat + np.where(others_reached, lag / allowed, -np.inf).argmax(axis=2)
         symmetry_lag, symmetry_allowed = lag.reshape(-1)[worst], allowed.reshape(-1)[worst]
         symmetry_on = others_reached.reshape(-1)[worst] & self._unlatched
@@ -116,8 +116,8 @@ class ProgressJudge:
 
         # envelope, counted from each arm's own release: not started, not latched
         elapsed, overdue = t - release_s, np.empty(self._overdue_on.shape)
-        np.subtract(elapsed, np.reshape(latest_start_s, (-1, 1)), out=overdue[0])
-        np.subtract(elapsed, np.reshape(latest_latch_s, (-1, 1)), out=overdue[1])
+        np.subtract(elapsed, _per_run(latest_start_s), out=overdue[0])
+        np.subtract(elapsed, _per_run(latest_latch_s), out=overdue[1])
         overdue = np.where(self._overdue_on, overdue, -np.inf)
 
         persistence, judge = limits.persistence, self._levels.judge
@@ -127,15 +127,14 @@ class ProgressJudge:
         late = judge("late", overdue, self._overdue_on, 0.0, limits.overdue_fatal_s, persistence)
         tests = ChannelOutputs(_TEST_INDEX, [output.level for output in (symmetry, stall, late) if not output.quiet],
                                lambda: [symmetry, stall, late])
-        early = self._latch_elapsed < np.reshape(earliest_latch_s, (-1, 1))
+        early = self._latch_elapsed < _per_run(earliest_latch_s)
         return ProgressOutput(tests, early, self._latch_elapsed)
 
     def _cross(self, tau: np.ndarray, t: np.ndarray, release_s: np.ndarray) -> None:
         """Record the levels tau crossed at t, and make again what depends only on the crossing
         times and the release stamps."""
-        crossed = self._crossed
-        newly = np.isnan(crossed) & (tau[..., None] >= PROGRESS_LEVELS)
-        crossed[newly] = np.broadcast_to(t[..., None], crossed.shape)[newly]
+        crossed = self._crossed = np.where(np.isnan(self._crossed) & (tau[..., None] >= PROGRESS_LEVELS), _per_level(t),
+                                           self._crossed)
         not_crossed = np.isnan(crossed)
         reached = np.where(not_crossed, np.inf, crossed)
         a, b, c = reached[:, _OTHERS[:, 0], :], reached[:, _OTHERS[:, 1], :], reached[:, _OTHERS[:, 2], :]
@@ -155,3 +154,13 @@ class ProgressJudge:
         self._latch_elapsed = crossed[..., -1] - release_s
         self._next_level = _NEXT_LEVEL[(~not_crossed).sum(axis=-1)]  # levels are crossed in order
         self._release_key = release_s.tobytes()
+
+
+def _per_run(limit):
+    """An envelope limit, (batch,) or a scalar, to compare with (batch, arms) arrays."""
+    return np.reshape(limit, (-1, 1)) if isinstance(limit, np.ndarray) else limit
+
+
+def _per_level(stamp):
+    """A stamp from _per_run, to compare with (batch, arms, levels) arrays."""
+    return stamp[..., None] if isinstance(stamp, np.ndarray) else stamp
