@@ -46,6 +46,15 @@ class Residuals(Mapping[str, ChannelResiduals]):
                  symmetry_arms: np.ndarray | None, symmetry_enabled: np.ndarray):
         self.strip_values, self.strip_enabled = strip_values, strip_enabled
         self.symmetry_values, self._symmetry_arms, self.symmetry_enabled = symmetry_values, symmetry_arms, symmetry_enabled
+        self._normalized: tuple[bytes, np.ndarray] | None = None
+
+    def normalized(self, sigma: np.ndarray) -> np.ndarray:
+        """The strip values divided by `sigma` (channels, 1, 1): the detectors' z, computed once for
+        the sigma they share."""
+        key = sigma.tobytes()
+        if self._normalized is None or self._normalized[0] != key:
+            self._normalized = key, self.strip_values / sigma
+        return self._normalized[1]
 
     @property
     def symmetry_arms(self) -> np.ndarray:

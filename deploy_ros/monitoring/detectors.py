@@ -1,7 +1,11 @@
 """Residual detectors, all on the Detector protocol: a fixed threshold with a persistence count
 (as the cFS Limit Checker does) on raw residuals, and a windowed χ² per strip and a two-sided
 CUSUM per channel on noise-normalized residuals (see ResidualNoise). The monitor runs them on
-shape residuals: measured minus the nearest admissible configuration."""
+shape residuals: measured minus the nearest admissible configuration.
+
+Each of these is a StatisticDetector: it writes a statistic into rows of an array and has its
+limits per row, so that the monitor judges the persistence of every detector's rows in one
+pass; `update` judges a detector on its own."""
 from __future__ import annotations
 
 import functools
@@ -12,6 +16,7 @@ from typing import Callable, Mapping, Protocol, Sequence
 import numpy as np
 
 from deploy_ros.model.messages import DivergenceLevel
+from deploy_ros.model.structure import ARMS
 from deploy_ros.monitoring.channels import STRIP_CHANNELS, SYMMETRY_CHANNELS, Residuals
 
 
@@ -105,11 +110,37 @@ class Persistent:
         return np.where(self.level == _FATAL, over_fatal, over_warn)
 
 
+class Rows:
+    """Rows start:stop of a Persistent's arrays (rows, columns), each shaped `shape`: one
+    detector's part of a judgement of several detectors' rows."""
+
+    def __init__(self, judged: Persistent, start: int, stop: int, shape: tuple):
+        self._judged, self._rows, self._shape = judged, slice(start, stop), shape
+        self.quiet = judged.quiet
+
+    @property
+    def level(self) -> np.ndarray:
+        return self._judged.level[self._rows].reshape(self._shape)
+
+    @property
+    def statistic(self) -> np.ndarray:
+        return self._judged.statistic[self._rows].reshape(self._shape)
+
+    @property
+    def threshold(self) -> np.ndarray:
+        return self._judged.threshold[self._rows].reshape(self._shape)
+
+    @property
+    def persistence(self) -> np.ndarray:
+        return self._judged.persistence[self._rows].reshape(self._shape)
+
+
 class PersistentLevels:
     """Levels from a statistic per output key: WARN (FATAL) once it has been over warn (fatal)
     for `persistence` consecutive enabled samples; disabled elements are OK and restart the count.
-    warn and fatal may be arrays broadcasting against the statistic, with warn < fatal: so an
-    element over fatal is over warn, and a sample with none over warn restarts every count."""
+    warn, fatal and persistence may be arrays broadcasting against the statistic, with warn <
+    fatal: so an element over fatal is over warn, and a sample with none over warn restarts every
+    count."""
 
     def __init__(self):
         self._over: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -118,7 +149,7 @@ class PersistentLevels:
               persistence) -> Persistent:
         over_warn = statistic > warn
         over_warn &= enabled
-        if not over_warn.any():
+        if not np.count_nonzero(over_warn):
             self._over.pop(key, None)
             return Persistent(np.zeros(over_warn.shape, dtype=np.uint8), statistic, warn, fatal, None)
         over_fatal = statistic > fatal
@@ -131,6 +162,40 @@ class PersistentLevels:
         self._over[key] = counts
         level = np.add(counts[0] >= persistence, counts[1] >= persistence, dtype=np.uint8)
         return Persistent(level, statistic, warn, fatal, counts)
+
+
+class StatisticDetector:
+    """A detector whose statistic, rows of an array (rows, columns of the residuals), is judged
+    with a persistence count by whoever runs it: on its own by `update`, or together with other
+    detectors' rows by the monitor. A subclass sets `name` and its limits per row, `warn`,
+    `fatal` and `persistence` (rows, 1), and defines `enabled` (which elements are judged),
+    `statistic` (written into `out`; returns what `outputs` needs of the sample) and `outputs`
+    (its ChannelOutputs from its judged rows)."""
+
+    name: str
+
+    def __init__(self, warn: np.ndarray, fatal: np.ndarray, persistence: np.ndarray):
+        self.warn, self.fatal, self.persistence = (np.asarray(limit).reshape(-1, 1) for limit in (warn, fatal, persistence))
+        self._levels = PersistentLevels()
+
+    @property
+    def rows(self) -> int:
+        return len(self.warn)
+
+    def enabled(self, residuals: Residuals) -> np.ndarray:
+        raise NotImplementedError
+
+    def statistic(self, residuals: Residuals, out: np.ndarray):
+        raise NotImplementedError
+
+    def outputs(self, judged: Persistent | Rows, sample) -> ChannelOutputs:
+        raise NotImplementedError
+
+    def update(self, residuals: Residuals, now: float) -> ChannelOutputs:
+        out = np.empty((self.rows, residuals.strip_values.shape[-1]))
+        sample = self.statistic(residuals, out)
+        return self.outputs(self._levels.judge(self.name, out, self.enabled(residuals), self.warn, self.fatal,
+                                               self.persistence), sample)
 
 
 def _require_warn_below_fatal(kind: str, warn: float, fatal: float) -> None:
@@ -157,37 +222,47 @@ class ThresholdLimits:
         _require_count("persistence", self.persistence)
 
 
-class ThresholdDetector:
+class ThresholdDetector(StatisticDetector):
     """Fixed thresholds with a persistence count per channel element: a count of consecutive
     samples over each threshold, reset by a sample within it or by the element being
     disabled; a single outlier therefore never trips. Channels without limits are not judged.
-    The strip channels are judged as one array, the symmetry channels as another."""
+    Rows: the judged strip channels' (channel by arm), then the judged symmetry channels'."""
 
     name = "threshold"
 
     def __init__(self, limits: Mapping[str, ThresholdLimits]):
-        self._groups = []  # (key, its rows of the stacked residuals or None for all, warn, fatal, persistence)
-        judged_names = []
-        for key, names in (("strip", STRIP_CHANNELS), ("symmetry", SYMMETRY_CHANNELS)):
-            judged = [name for name in names if name in limits]
-            if judged:
-                warn, fatal, persistence = (np.array([getattr(limits[c], field) for c in judged])[:, None, None]
-                                            for field in ("warn", "fatal", "persistence"))
-                rows = None if len(judged) == len(names) else np.array([names.index(c) for c in judged])
-                self._groups.append((key, rows, warn, fatal, persistence))
-                judged_names.append(judged)
-        self._index = channel_index(*judged_names)
-        self._levels = PersistentLevels()
+        self._strip = [name for name in STRIP_CHANNELS if name in limits]
+        self._symmetry = [name for name in SYMMETRY_CHANNELS if name in limits]
+        self._strip_rows, self._symmetry_rows = (
+            None if len(judged) == len(names) else np.array([names.index(name) for name in judged], dtype=int)
+            for judged, names in ((self._strip, STRIP_CHANNELS), (self._symmetry, SYMMETRY_CHANNELS)))
+        self._index = channel_index(self._strip, self._symmetry)
+        per_row = [limits[name] for name in self._strip for _ in range(ARMS)] + [limits[name] for name in self._symmetry]
+        super().__init__(*(np.array([getattr(limit, field) for limit in per_row], dtype=dtype)
+                           for field, dtype in (("warn", float), ("fatal", float), ("persistence", int))))
 
-    def update(self, residuals: Residuals, now: float) -> ChannelOutputs:
-        judged = []
-        for key, rows, warn, fatal, persistence in self._groups:
-            values, enabled = ((residuals.strip_values, residuals.strip_enabled) if key == "strip"
-                               else (residuals.symmetry_values, residuals.symmetry_enabled))
-            if rows is not None:
-                values, enabled = values[rows], enabled[rows]
-            judged.append(self._levels.judge(key, np.abs(values), enabled, warn, fatal, persistence))
-        return ChannelOutputs(self._index, [output.level for output in judged if not output.quiet], lambda: judged)
+    def enabled(self, residuals: Residuals) -> np.ndarray:
+        strip, symmetry = residuals.strip_enabled, residuals.symmetry_enabled
+        return np.concatenate([_select(strip, self._strip_rows).reshape(-1, strip.shape[-1]),
+                               _select(symmetry, self._symmetry_rows).reshape(-1, symmetry.shape[-1])])
+
+    def statistic(self, residuals: Residuals, out: np.ndarray) -> None:
+        strip, columns = len(self._strip) * ARMS, out.shape[-1]
+        np.abs(_select(residuals.strip_values, self._strip_rows),
+               out=out[:strip].reshape(len(self._strip), ARMS, columns))
+        np.abs(_select(residuals.symmetry_values, self._symmetry_rows),
+               out=out[strip:].reshape(len(self._symmetry), 1, columns))
+
+    def outputs(self, judged: Persistent | Rows, sample) -> ChannelOutputs:
+        strip, columns = len(self._strip) * ARMS, judged.level.shape[-1]
+        return ChannelOutputs(self._index, [] if judged.quiet else [judged.level], lambda: [
+            Rows(judged, 0, strip, (len(self._strip), ARMS, columns)),
+            Rows(judged, strip, self.rows, (len(self._symmetry), 1, columns))])
+
+
+def _select(stacked: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
+    """The rows of a stack of channels, all of them for None."""
+    return stacked if rows is None else stacked[rows]
 
 
 @dataclass(frozen=True)
@@ -227,37 +302,67 @@ class Chi2Limits:
         _require_count("chi2 persistence", self.persistence)
 
 
-class Chi2Detector:
+class Chi2Detector(StatisticDetector):
     """Windowed χ² on noise-normalized residuals, one statistic per strip over its channels;
-    reported on the channel contributing most in the current sample (the others stay OK)."""
+    reported on the channel contributing most in the current sample (the others stay OK).
+    Rows: the arms."""
 
     name = "chi2"
 
     def __init__(self, limits: Chi2Limits, noise: ResidualNoise):
-        self._limits = limits
+        super().__init__(np.full(ARMS, limits.warn), np.full(ARMS, limits.fatal), np.full(ARMS, limits.persistence))
+        self._window = limits.window
         self._sigma = noise.scale(STRIP_CHANNELS)
         self._index = channel_index(STRIP_CHANNELS)
-        self._sums: np.ndarray | None = None  # (window, 2, arms, squares): per sample, sums of z² and enabled channels
+        self._squares: np.ndarray | None = None  # (window, arms, squares): per sample, the sums of z²
+        self._dof: list[np.ndarray] = []  # per sample of the window, its enabled channels per strip
         self._next = 0
-        self._levels = PersistentLevels()
+        self._enabled = _EnabledCounts(None)
 
-    def update(self, residuals: Residuals, now: float) -> ChannelOutputs:
+    def enabled(self, residuals: Residuals) -> np.ndarray:
+        return residuals.strip_enabled.any(axis=0)
+
+    def statistic(self, residuals: Residuals, out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         enabled = residuals.strip_enabled
-        z = residuals.strip_values / self._sigma
-        z_squared = np.where(enabled, z * z, 0.0)
-        if self._sums is None:
-            self._sums = np.zeros((self._limits.window, 2) + enabled.shape[1:])
-        latest = self._sums[self._next]
-        np.add.reduce(z_squared, axis=0, out=latest[0])
-        np.add.reduce(enabled, axis=0, out=latest[1], dtype=float)
-        self._next = (self._next + 1) % self._limits.window
-        squares, dof = self._sums.sum(axis=0)
-        statistic = squares / np.maximum(dof, 1.0)  # no enabled channel in the window: no squares either, 0
-        limits = self._limits
-        strip = self._levels.judge("strip", statistic, enabled.any(axis=0), limits.warn, limits.fatal,
-                                   limits.persistence)
-        return ChannelOutputs(self._index, [] if strip.quiet else [strip.level],
-                              lambda: [_Dominant(strip, np.where(enabled, z_squared, -1.0).argmax(axis=0))])
+        if enabled is not self._enabled.enabled:
+            self._enabled = _EnabledCounts(enabled)
+        counts = self._enabled
+        z = residuals.normalized(self._sigma)
+        z_squared = z * z if counts.every else np.where(enabled, z * z, 0.0)
+        if self._squares is None:
+            self._squares = np.zeros((self._window,) + enabled.shape[1:])
+            self._dof = [np.zeros(enabled.shape[1:])] * self._window
+        np.add.reduce(z_squared, axis=0, out=self._squares[self._next])
+        self._dof[self._next] = counts.dof
+        self._next = (self._next + 1) % self._window
+        # whole numbers, so in any order the same sum; no enabled channel in the window: no squares either, 0
+        dof = counts.window_dof(self._window) if all(d is counts.dof for d in self._dof) else sum(self._dof)
+        np.divide(self._squares.sum(axis=0), np.maximum(dof, 1.0), out=out)
+        return z_squared, enabled
+
+    def outputs(self, judged: Persistent | Rows, sample: tuple[np.ndarray, np.ndarray]) -> ChannelOutputs:
+        z_squared, enabled = sample
+        return ChannelOutputs(self._index, [] if judged.quiet else [judged.level],
+                              lambda: [_Dominant(judged, np.where(enabled, z_squared, -1.0).argmax(axis=0))])
+
+
+class _EnabledCounts:
+    """What χ² and CUSUM derive from the enabled flags of the strip channels (channels, arms,
+    columns), kept while the same flags come (they change only with the expected phases): whether
+    `every` element is enabled, and how many channels each strip has enabled."""
+
+    def __init__(self, enabled: np.ndarray | None):
+        self.enabled = enabled
+        if enabled is not None:
+            self.every = np.count_nonzero(enabled) == enabled.size
+            self.dof = enabled.sum(axis=0, dtype=float)
+            self._window: dict[int, np.ndarray] = {}
+
+    def window_dof(self, window: int) -> np.ndarray:
+        """The enabled channels per strip over `window` samples of these flags."""
+        if window not in self._window:
+            self._window[window] = self.dof * window
+        return self._window[window]
 
 
 class _Dominant:
@@ -290,10 +395,11 @@ class CusumLimits:
         _require_warn_below_fatal("cusum", self.warn, self.fatal)
 
 
-class CusumDetector:
+class CusumDetector(StatisticDetector):
     """Two-sided CUSUM per strip channel element on noise-normalized residuals; sums restart
     at zero while the element is disabled. A slow drift that never crosses a fixed threshold
-    still accumulates here. Strip channels without limits are not judged."""
+    still accumulates here. Strip channels without limits are not judged. Rows: the judged
+    channels' (channel by arm)."""
 
     name = "cusum"
 
@@ -302,27 +408,35 @@ class CusumDetector:
         if unknown:
             raise ValueError(f"cusum limits for {sorted(unknown)}: CUSUM judges only the strip channels {STRIP_CHANNELS}")
         self._channels = [channel for channel in STRIP_CHANNELS if channel in limits]
-        self._drift, self._warn, self._fatal = (
-            np.array([getattr(limits[channel], name) for channel in self._channels])[:, None, None]
-            for name in ("drift", "warn", "fatal"))
-        self._step_cap = self._warn / 2
+        self._drift, warn, fatal = (np.array([getattr(limits[channel], name) for channel in self._channels])[:, None, None]
+                                    for name in ("drift", "warn", "fatal"))
+        super().__init__(warn.repeat(ARMS), fatal.repeat(ARMS), np.ones(len(self._channels) * ARMS, dtype=int))
+        self._step_cap = warn / 2
         self._rows = (None if len(self._channels) == len(STRIP_CHANNELS)
                       else np.array([STRIP_CHANNELS.index(channel) for channel in self._channels]))
-        self._sigma = noise.scale(self._channels)
+        self._sigma = noise.scale(STRIP_CHANNELS)
         self._index = channel_index(self._channels)
         self._sign = np.array([1.0, -1.0])[:, None, None, None]
         self._sums: np.ndarray | float = 0.0  # (2, channels, arms, squares): S⁺, S⁻
-        self._levels = PersistentLevels()
+        self._enabled = _EnabledCounts(None)
 
-    def update(self, residuals: Residuals, now: float) -> ChannelOutputs:
+    def enabled(self, residuals: Residuals) -> np.ndarray:
+        enabled = _select(residuals.strip_enabled, self._rows)
+        return enabled.reshape(-1, enabled.shape[-1])
+
+    def statistic(self, residuals: Residuals, out: np.ndarray) -> None:
         if not self._channels:
-            return ChannelOutputs({}, [], list)
-        values, enabled = residuals.strip_values, residuals.strip_enabled
-        if self._rows is not None:
-            values, enabled = values[self._rows], enabled[self._rows]
-        signed = values / self._sigma * self._sign  # z, -z
-        self._sums = np.where(enabled, np.maximum(0.0, self._sums + np.minimum(signed - self._drift, self._step_cap)),
-                              0.0)
-        output = self._levels.judge("cusum", np.maximum(self._sums[0], self._sums[1]), enabled, self._warn,
-                                    self._fatal, 1)
-        return ChannelOutputs(self._index, [] if output.quiet else [output.level], lambda: [output])
+            return
+        z, enabled = residuals.normalized(self._sigma), residuals.strip_enabled
+        if enabled is not self._enabled.enabled:
+            self._enabled = _EnabledCounts(enabled)
+        z, enabled = _select(z, self._rows), _select(enabled, self._rows)
+        sums = np.maximum(0.0, self._sums + np.minimum(z * self._sign - self._drift, self._step_cap))
+        if not self._enabled.every:
+            sums *= enabled  # restarts where disabled
+        self._sums = sums
+        np.maximum(sums[0], sums[1], out=out.reshape(sums.shape[1:]))
+
+    def outputs(self, judged: Persistent | Rows, sample) -> ChannelOutputs:
+        return ChannelOutputs(self._index, [] if judged.quiet else [judged.level],
+                              lambda: [Rows(judged, 0, self.rows, (len(self._channels), ARMS, judged.level.shape[-1]))])

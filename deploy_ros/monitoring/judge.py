@@ -15,7 +15,8 @@ import numpy as np
 
 from deploy_ros.model.structure import LATCHED_PROGRESS
 from deploy_ros.monitoring.channels import STRIP_CHANNELS, PhaseTables, Residuals, compute_residuals
-from deploy_ros.monitoring.detectors import Detector, DetectorOutput, worst_level
+from deploy_ros.monitoring.detectors import (
+    Detector, DetectorOutput, PersistentLevels, Rows, StatisticDetector, worst_level)
 from deploy_ros.monitoring.progress import ProgressJudge, ProgressLimits, ProgressOutput
 from deploy_ros.prediction.path import AdmissiblePaths
 
@@ -53,27 +54,58 @@ class ShapeJudge:
     def __init__(self, paths: AdmissiblePaths, detectors: list[Detector], scale: np.ndarray,
                  channel_phases: Mapping[str, frozenset[int]], settle_tolerances: Mapping[str, float]):
         """`scale` (channels,): the residual spread within spec that weighs channels in the projection;
-        a strip channel without a settle tolerance does not hold settling back."""
+        a strip channel without a settle tolerance does not hold settling back. The rows of every
+        StatisticDetector are judged in one pass, another detector on its own."""
         self.paths = paths
         self._detectors = detectors
         self._scale = np.asarray(scale, dtype=float)
         self._tables = PhaseTables(channel_phases)
         self._settle = np.array([settle_tolerances.get(name, np.inf) for name in STRIP_CHANNELS])[:, None, None]
+        stacked = [detector for detector in detectors if isinstance(detector, StatisticDetector)]
+        stops = np.cumsum([detector.rows for detector in stacked], dtype=int)
+        self._rows = {id(detector): (int(stop) - detector.rows, int(stop)) for detector, stop in zip(stacked, stops)}
+        self._stacked = stacked
+        self._warn, self._fatal, self._persistence = (
+            np.concatenate([getattr(detector, limit) for detector in stacked] or [np.zeros((0, 1))])
+            for limit in ("warn", "fatal", "persistence"))
+        self._enabled: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
+        self._levels = PersistentLevels()
 
     def judge(self, stamp_s: float, step_index: int, measured: np.ndarray) -> ShapeJudgement:
         """Judge measured values (batch, channels, arms, squares) of step `step_index`."""
         tau, residual, phases = self.paths.step(step_index).project(measured, self._scale)
         batch, squares = measured.shape[0], measured.shape[-1]
         residuals = compute_residuals(_columns(residual), _columns(phases), self._tables)
-        level = np.zeros(batch, dtype=np.uint8)
+        statistic = np.empty((len(self._warn), batch * squares))
+        samples = {id(detector): detector.statistic(residuals, statistic[slice(*self._rows[id(detector)])])
+                   for detector in self._stacked}
+        judged = self._levels.judge("shape", statistic, self._stacked_enabled(residuals), self._warn, self._fatal,
+                                    self._persistence)
+        level = (np.zeros(batch, dtype=np.uint8) if judged.quiet
+                 else judged.level.reshape(-1, batch, squares).max(axis=(0, 2)))
         outputs = {}
         for detector in self._detectors:
-            outputs[detector.name] = detected = detector.update(residuals, stamp_s)
-            level = np.maximum(level, worst_level(detected, batch, squares))
+            rows = self._rows.get(id(detector))
+            if rows is None:
+                outputs[detector.name] = detected = detector.update(residuals, stamp_s)
+                level = np.maximum(level, worst_level(detected, batch, squares))
+            else:
+                judged_rows = Rows(judged, *rows, (rows[1] - rows[0], batch * squares))
+                outputs[detector.name] = detector.outputs(judged_rows, samples[id(detector)])
         outside = np.abs(residuals.strip_values) > self._settle
         outside &= residuals.strip_enabled
         within = ~outside.reshape(-1, batch, squares).any(axis=(0, 2))
         return ShapeJudgement(level, tau, residuals, outputs, within)
+
+    def _stacked_enabled(self, residuals: Residuals) -> np.ndarray:
+        """The enabled flags of every StatisticDetector's rows, kept while the residuals' flags are
+        the same ones (PhaseTables gives the same arrays for the same phases)."""
+        strip, stacked = self._enabled
+        if residuals.strip_enabled is not strip:
+            stacked = np.concatenate([detector.enabled(residuals) for detector in self._stacked]
+                                     or [np.zeros((0, residuals.strip_enabled.shape[-1]), dtype=bool)])
+            self._enabled = residuals.strip_enabled, stacked
+        return stacked
 
 
 def _columns(array: np.ndarray) -> np.ndarray:
