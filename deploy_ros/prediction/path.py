@@ -47,12 +47,19 @@ class StepPath:
         distance = (norms - weighted @ doubled.T).reshape(-1, entries)  # |x - p|^2 less |x|^2
         inner, neighbours = self._search(distance.shape[0])
         inner = inner[distance.argmin(axis=1)]
-        before, at, after = distance.reshape(-1)[neighbours + inner[:, None]].T
-        curvature = before - 2 * at + after
-        offset = 0.5 * (before - after) / np.where(curvature > 0, curvature, np.inf)
-        position = (inner + np.minimum(np.maximum(offset, -1.0), 1.0)).reshape(arms)  # the parabola's vertex
-        return (position / (entries - 1), measured - self._at_position(position),
-                self.phases[np.rint(position).astype(int)])
+        # the parabola's vertex through the nearest entry and its neighbours, per arm: a few
+        # numbers each, cheaper as Python floats (the same IEEE arithmetic) than as arrays
+        positions = []
+        for k, (before, at, after) in zip(inner.tolist(), distance.reshape(-1)[neighbours + inner[:, None]].tolist()):
+            curvature = before - 2 * at + after
+            offset = 0.5 * (before - after) / curvature if curvature > 0 else 0.0
+            positions.append(k + min(max(offset, -1.0), 1.0))
+        low = [int(position) for position in positions]
+        position = np.array(positions).reshape(arms)
+        return (position / (entries - 1),
+                measured - self._interpolate(np.array(low).reshape(arms),
+                                             np.subtract(positions, low).reshape(arms)),
+                self.phases[np.array([round(p) for p in positions]).reshape(arms)])
 
     def _unknown(self, shape: tuple) -> np.ndarray:
         """A read-only NaN tau of that shape (cached): a held step's."""
@@ -91,7 +98,12 @@ class StepPath:
     def _at_position(self, position: np.ndarray) -> np.ndarray:
         """at() of a position in entries (..., arms), 0 to entries - 1."""
         low = position.astype(int)
-        weight = (position - low)[..., None, None]
+        return self._interpolate(low, position - low)
+
+    def _interpolate(self, low: np.ndarray, weight: np.ndarray) -> np.ndarray:
+        """The values (..., channels, arms, squares) `weight` (..., arms) of the way from entry
+        `low` to the next."""
+        weight = weight[..., None, None]
         pairs = self._pairs()[low]  # (..., arms, 2, channels, squares)
         values = pairs[..., 0, :, :] * (1 - weight) + pairs[..., 1, :, :] * weight
         return values.swapaxes(-3, -2)
