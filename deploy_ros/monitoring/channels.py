@@ -122,5 +122,5 @@ def compute_residuals(residual: np.ndarray, expected_phases: np.ndarray, tables:
     judged in, and a symmetry channel for a column when it is enabled on every arm; a symmetry
     channel's value is the spread of its strip channel's residual over the arms."""
     strip_enabled, symmetry_enabled = tables.enabled(expected_phases)
-    ordered = np.sort(residual, axis=1)
-    return Residuals(residual, strip_enabled, (ordered[:, -1] - ordered[:, 0])[:, None], None, symmetry_enabled)
+    spread = np.subtract(residual.max(axis=1, keepdims=True), residual.min(axis=1, keepdims=True))
+    return Residuals(residual, strip_enabled, spread, None, symmetry_enabled)

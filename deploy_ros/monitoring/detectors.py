@@ -144,6 +144,7 @@ class PersistentLevels:
 
     def __init__(self):
         self._over: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._all_ok: dict[tuple, np.ndarray] = {}  # read-only OK levels by shape, for a quiet sample
 
     def judge(self, key: str, statistic: np.ndarray, enabled: np.ndarray, warn, fatal,
               persistence) -> Persistent:
@@ -151,7 +152,7 @@ class PersistentLevels:
         over_warn &= enabled
         if not np.count_nonzero(over_warn):
             self._over.pop(key, None)
-            return Persistent(np.zeros(over_warn.shape, dtype=np.uint8), statistic, warn, fatal, None)
+            return Persistent(self._ok(over_warn.shape), statistic, warn, fatal, None)
         over_fatal = statistic > fatal
         over_fatal &= enabled
         previous = self._over.get(key)
@@ -162,6 +163,13 @@ class PersistentLevels:
         self._over[key] = counts
         level = np.add(counts[0] >= persistence, counts[1] >= persistence, dtype=np.uint8)
         return Persistent(level, statistic, warn, fatal, counts)
+
+    def _ok(self, shape: tuple) -> np.ndarray:
+        ok = self._all_ok.get(shape)
+        if ok is None:
+            ok = self._all_ok[shape] = np.zeros(shape, dtype=np.uint8)
+            ok.flags.writeable = False
+        return ok
 
 
 class StatisticDetector:
@@ -318,6 +326,7 @@ class Chi2Detector(StatisticDetector):
         self._dof: list[np.ndarray] = []  # per sample of the window, its enabled channels per strip
         self._next = 0
         self._enabled = _EnabledCounts(None)
+        self._same_flags = 0  # samples in a row judged with the flags of self._enabled
 
     def enabled(self, residuals: Residuals) -> np.ndarray:
         return residuals.strip_enabled.any(axis=0)
@@ -325,8 +334,9 @@ class Chi2Detector(StatisticDetector):
     def statistic(self, residuals: Residuals, out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         enabled = residuals.strip_enabled
         if enabled is not self._enabled.enabled:
-            self._enabled = _EnabledCounts(enabled)
+            self._enabled, self._same_flags = _EnabledCounts(enabled), 0
         counts = self._enabled
+        self._same_flags += 1
         z = residuals.normalized(self._sigma)
         z_squared = z * z if counts.every else np.where(enabled, z * z, 0.0)
         if self._squares is None:
@@ -336,8 +346,9 @@ class Chi2Detector(StatisticDetector):
         self._dof[self._next] = counts.dof
         self._next = (self._next + 1) % self._window
         # whole numbers, so in any order the same sum; no enabled channel in the window: no squares either, 0
-        dof = counts.window_dof(self._window) if all(d is counts.dof for d in self._dof) else sum(self._dof)
-        np.divide(self._squares.sum(axis=0), np.maximum(dof, 1.0), out=out)
+        divisor = (counts.window_divisor(self._window) if self._same_flags >= self._window
+                   else np.maximum(sum(self._dof), 1.0))
+        np.divide(self._squares.sum(axis=0), divisor, out=out)
         return z_squared, enabled
 
     def outputs(self, judged: Persistent | Rows, sample: tuple[np.ndarray, np.ndarray]) -> ChannelOutputs:
@@ -358,10 +369,10 @@ class _EnabledCounts:
             self.dof = enabled.sum(axis=0, dtype=float)
             self._window: dict[int, np.ndarray] = {}
 
-    def window_dof(self, window: int) -> np.ndarray:
-        """The enabled channels per strip over `window` samples of these flags."""
+    def window_divisor(self, window: int) -> np.ndarray:
+        """The enabled channels per strip over `window` samples of these flags, at least 1."""
         if window not in self._window:
-            self._window[window] = self.dof * window
+            self._window[window] = np.maximum(self.dof * window, 1.0)
         return self._window[window]
 
 

@@ -57,14 +57,14 @@ class ShapeJudge:
         a strip channel without a settle tolerance does not hold settling back. The rows of every
         StatisticDetector are judged in one pass, another detector on its own."""
         self.paths = paths
-        self._detectors = detectors
         self._scale = np.asarray(scale, dtype=float)
         self._tables = PhaseTables(channel_phases)
         self._settle = np.array([settle_tolerances.get(name, np.inf) for name in STRIP_CHANNELS])[:, None, None]
         stacked = [detector for detector in detectors if isinstance(detector, StatisticDetector)]
         stops = np.cumsum([detector.rows for detector in stacked], dtype=int)
-        self._rows = {id(detector): (int(stop) - detector.rows, int(stop)) for detector, stop in zip(stacked, stops)}
-        self._stacked = stacked
+        self._stacked = [(detector, slice(int(stop) - detector.rows, int(stop))) for detector, stop in zip(stacked, stops)]
+        # per detector, in order: its index in self._stacked, or None for one judged on its own
+        self._order = [(detector, stacked.index(detector) if detector in stacked else None) for detector in detectors]
         self._warn, self._fatal, self._persistence = (
             np.concatenate([getattr(detector, limit) for detector in stacked] or [np.zeros((0, 1))])
             for limit in ("warn", "fatal", "persistence"))
@@ -76,22 +76,22 @@ class ShapeJudge:
         tau, residual, phases = self.paths.step(step_index).project(measured, self._scale)
         batch, squares = measured.shape[0], measured.shape[-1]
         residuals = compute_residuals(_columns(residual), _columns(phases), self._tables)
-        statistic = np.empty((len(self._warn), batch * squares))
-        samples = {id(detector): detector.statistic(residuals, statistic[slice(*self._rows[id(detector)])])
-                   for detector in self._stacked}
+        columns = batch * squares
+        statistic = np.empty((len(self._warn), columns))
+        samples = [detector.statistic(residuals, statistic[rows]) for detector, rows in self._stacked]
         judged = self._levels.judge("shape", statistic, self._stacked_enabled(residuals), self._warn, self._fatal,
                                     self._persistence)
         level = (np.zeros(batch, dtype=np.uint8) if judged.quiet
                  else judged.level.reshape(-1, batch, squares).max(axis=(0, 2)))
         outputs = {}
-        for detector in self._detectors:
-            rows = self._rows.get(id(detector))
-            if rows is None:
+        for detector, k in self._order:
+            if k is None:
                 outputs[detector.name] = detected = detector.update(residuals, stamp_s)
                 level = np.maximum(level, worst_level(detected, batch, squares))
             else:
-                judged_rows = Rows(judged, *rows, (rows[1] - rows[0], batch * squares))
-                outputs[detector.name] = detector.outputs(judged_rows, samples[id(detector)])
+                rows = self._stacked[k][1]
+                judged_rows = Rows(judged, rows.start, rows.stop, (rows.stop - rows.start, columns))
+                outputs[detector.name] = detector.outputs(judged_rows, samples[k])
         outside = np.abs(residuals.strip_values) > self._settle
         outside &= residuals.strip_enabled
         within = ~outside.reshape(-1, batch, squares).any(axis=(0, 2))
@@ -102,7 +102,7 @@ class ShapeJudge:
         the same ones (PhaseTables gives the same arrays for the same phases)."""
         strip, stacked = self._enabled
         if residuals.strip_enabled is not strip:
-            stacked = np.concatenate([detector.enabled(residuals) for detector in self._stacked]
+            stacked = np.concatenate([detector.enabled(residuals) for detector, _ in self._stacked]
                                      or [np.zeros((0, residuals.strip_enabled.shape[-1]), dtype=bool)])
             self._enabled = residuals.strip_enabled, stacked
         return stacked
