@@ -269,6 +269,7 @@ class DivergenceMonitor:
         timeline = paths.timeline
         self._released_square = {step: min(timeline.scheme[release].squares) for step, release in timeline.release_of_step.items()}
         self._values_shape = (len(CHANNELS), ARMS, n_squares)
+        self._valid_phases: tuple | None = None  # (dtype, shape, bytes) of the last phases found valid
         self._history = ExpectedHistory(config.history_s, config.align_tolerance_s)
         self._newest_measured_s: float | None = None
         self._newest_judged_s: float | None = None
@@ -363,9 +364,12 @@ class DivergenceMonitor:
         if np.count_nonzero(finite) != finite.size:
             return f"NaN or infinite values in {[name for name, ok in zip(CHANNELS, finite.all(axis=(1, 2))) if not ok]}"
         phases = np.asarray(sample.phases)
-        whole = _is_integer(phases.dtype) or bool(np.all(phases == np.rint(phases)))
-        if not whole or np.count_nonzero((phases >= FOLDED) & (phases <= DEPLOYED)) != phases.size:
-            return f"phases outside {sorted(PHASES)}"
+        key = phases.dtype, phases.shape, phases.tobytes()
+        if key != self._valid_phases:  # the phases change only when a strip changes phase
+            whole = _is_integer(phases.dtype) or bool(np.all(phases == np.rint(phases)))
+            if not whole or np.count_nonzero((phases >= FOLDED) & (phases <= DEPLOYED)) != phases.size:
+                return f"phases outside {sorted(PHASES)}"
+            self._valid_phases = key
         return None
 
     def _stamp_problem(self, stamp_s, newest_s: float | None, now: float) -> str | None:
