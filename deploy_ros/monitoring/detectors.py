@@ -118,21 +118,13 @@ class Rows:
         self._judged, self._rows, self._shape = judged, slice(start, stop), shape
         self.quiet = judged.quiet
 
-    @property
-    def level(self) -> np.ndarray:
-        return self._judged.level[self._rows].reshape(self._shape)
+    def _part(self, array: np.ndarray) -> np.ndarray:
+        return array[self._rows].reshape(self._shape)
 
-    @property
-    def statistic(self) -> np.ndarray:
-        return self._judged.statistic[self._rows].reshape(self._shape)
-
-    @property
-    def threshold(self) -> np.ndarray:
-        return self._judged.threshold[self._rows].reshape(self._shape)
-
-    @property
-    def persistence(self) -> np.ndarray:
-        return self._judged.persistence[self._rows].reshape(self._shape)
+    level = property(lambda self: self._part(self._judged.level))
+    statistic = property(lambda self: self._part(self._judged.statistic))
+    threshold = property(lambda self: self._part(self._judged.threshold))
+    persistence = property(lambda self: self._part(self._judged.persistence))
 
 
 class PersistentLevels:
