@@ -24,6 +24,8 @@ MSG_SOURCES := msg_defs/CMakeLists.txt msg_defs/package.xml msg_defs/msg msg_def
 	msg_defs/action $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv msg_defs/action/*.action)
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 PYTEST_ARGS ?=
+# The test folders to run (one per layer, docs/architecture.md): TESTS=test/behaviour runs one.
+TESTS ?= test
 
 # DDS traffic stays on loopback for every process started from here.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -34,7 +36,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 setup: $(STAMP_DEPS) $(STAMP_MSGS) $(STAMP_PKG)
 
 test: setup
-	$(VPY) -m pytest -q -ra test $(PYTEST_ARGS)
+	$(VPY) -m pytest -q -ra $(TESTS) $(PYTEST_ARGS)
 
 # Start every node as its own process and run the deployment (deploy-ros launch --help);
 # CONFIG=path/to/launch.yaml picks another launch configuration.

@@ -11,7 +11,7 @@
   <maintainer email="deploy-ros@example.com">deploy_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- Everything deploy_ros/ and launch/ import (test/test_packaging.py checks it against the
+  <!-- Everything deploy_ros/ and launch/ import (test/project/test_packaging.py checks it against the
        imports), as rosdep keys. mpmath has no key: requirements-no-rosdep.txt (pip). -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>

@@ -321,3 +321,14 @@ def resume(ros_node, reason: str, launcher, timeout: float = 15.0):
             return response
         end = time.monotonic() + 0.3
         ros_node.spin_until(lambda: time.monotonic() > end, 2, "a pause")
+
+
+def write_config(tmp_path, launcher=None, sections=None) -> Path:
+    """A launch configuration in tmp_path: an empty structure, the launcher's and the given nodes' parameters."""
+    (tmp_path / "structure.yaml").write_text("/**:\n  ros__parameters:\n    structure: {}\n")
+    document = {"launcher": {"ros__parameters": {"structure_file": "structure.yaml", **(launcher or {})}}}
+    for name, params in (sections or {}).items():
+        document[name] = {"ros__parameters": params}
+    path = tmp_path / "launch.yaml"
+    path.write_text(yaml.safe_dump(document))
+    return path

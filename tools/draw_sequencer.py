@@ -8,7 +8,7 @@ replaces what stands between its two markers in the doc:
     <!-- end of drawing: NAME -->
 
 With --check nothing is written; the exit status is 1 when the doc differs from the tables
-(test/test_transitions.py checks the same).
+(test/behaviour/test_transitions.py checks the same).
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 The full-phase closed form evaluated with REFERENCE_DIGITS significant digits, then rounded to
 double: its error is below half an ulp of each coordinate. The closed form itself is checked
-against an mpmath root of the rigid constraint equations in test/test_kinematic_methods.py.
+against an mpmath root of the rigid constraint equations in test/physics/test_kinematic_methods.py.
 """
 from __future__ import annotations
 

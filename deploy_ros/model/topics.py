@@ -2,14 +2,14 @@
 type, QoS, rate, publishers and subscribers.
 
 No rclpy here, so pure code and tests can use it; deploy_ros.nodes.qos turns a QosSpec into an
-rclpy QoSProfile. docs/interfaces.md documents the same table, and test/test_icd.py checks that
+rclpy QoSProfile. docs/interfaces.md documents the same table, and test/interfaces/test_icd.py checks that
 the two agree.
 
 Node names used in publishers/subscribers: the nodes of this package (sequencer,
 hairpin_actuator, coil_mechanism, predictor, monitor, structure_simulator, and recorder, which
 subscribes to every topic to record the run), ``launcher`` (``deploy-ros launch``: starts the
 nodes, runs the deployment, shows live progress) and ``flight_software`` (an external
-integrator). test/test_icd.py starts the package's nodes and the launcher's session and checks
+integrator). test/interfaces/test_icd.py starts the package's nodes and the launcher's session and checks
 that they publish and subscribe to exactly what is listed here.
 """
 

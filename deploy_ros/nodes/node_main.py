@@ -19,7 +19,7 @@ def spin(executor) -> None:
     The events executor (rclpy.experimental.EventsExecutor, rclpy 7.1) takes a message for about a
     third of what the single-threaded executor's wait set costs (docs/performance.md), but its own
     spin() takes a whole core and runs no callback: it is driven by spin_once with a timeout
-    instead, which does run every callback (test/test_executor.py counts them). A context shut
+    instead, which does run every callback (test/nodes/test_executor.py counts them). A context shut
     down by a signal wakes it at once (the executor registers its wake on the context)."""
     while executor.context.ok():
         executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)

@@ -1,6 +1,6 @@
 """A catalogue of bad inputs, one or more per topic that a node of deploy_ros subscribes to, each
 with the nodes that must refuse it and a fragment of the reason they must give. Used by the soak
-and by test/test_system_safety.py. None of them may change any state, even mid-deployment:
+and by test/system/test_system_safety.py. None of them may change any state, even mid-deployment:
 forged commands carry ids from FORGED_COMMAND_ID up, so an actuator that accepted one would say so.
 
 Two kinds: a forger's (no key, or another principal's key: refused before the content is read)
