@@ -29,8 +29,11 @@ it to be heard again and for the run's last event: a reliable writer sends again
 missed on its heartbeat (every 3 s in Fast DDS), and a result may come before the states and
 events published while the link was down."""
 RECORDER_MARGIN_S = 1.0
-"""And then this long, for the recorder, whose readers the same heartbeats serve, before the
-nodes are stopped."""
+"""And then this long, for the recorder, before the nodes are stopped."""
+WRITER_HEARTBEAT_S = 3.0
+"""Fast DDS's heartbeat period of a reliable writer: within it of a link's return, every writer (not
+only the sequencer's) has offered again what the recorder missed, so a run with a silence keeps the
+recorder this long past the last one's end, and RECORDER_MARGIN_S more."""
 END_EVENTS = ("COMPLETE", "ABORTED")
 LATE_EVENT_S = 1.0
 """An event shown this much later than its stamp says so (one sent again after a link came back,
@@ -206,19 +209,23 @@ class DeploymentSession:
 
     def _catch_up(self, final_state: int) -> None:
         """A result that came before what the sequencer published while it was unheard (it is still
-        unheard, or the run's end event has not come): spin until they come, at most CATCH_UP_S,
-        then RECORDER_MARGIN_S, so that the display, the summary and the recording show it."""
+        unheard, or the run's end event has not come): spin until they come, at most CATCH_UP_S.
+        After that, or after any silence in the run, spin RECORDER_MARGIN_S more, and at least until
+        WRITER_HEARTBEAT_S past the last silence's end, so that the display, the summary and the
+        recording show what every writer sends again."""
         def behind() -> bool:
             return self.silence.silent or (final_state in END_STATES and not self._end_event_seen)
-        if not behind():
+        if not behind() and not self.silence.silences:
             return
-        if self.silence.silences or self.silence.silent:
+        if behind() and (self.silence.silences or self.silence.silent):
             self.display.line(f"[{self.elapsed():6.1f} s] the result came first: waiting up to {CATCH_UP_S:g} s for "
                               f"what the sequencer published while it was not heard")
         began = self.clock()
         while self.clock() - began < CATCH_UP_S and behind():
             self.spin()
         margin_end = self.clock() + RECORDER_MARGIN_S
+        if self.silence.silences:
+            margin_end = max(margin_end, self.silence.silences[-1][1] + WRITER_HEARTBEAT_S + RECORDER_MARGIN_S)
         while self.clock() < margin_end:
             self.spin()
 
