@@ -309,7 +309,8 @@ def test_the_ground_host_cut_off_mid_deployment_the_flight_side_goes_on_and_the_
     ground = deployed.launchers["ground"].output()
     silent = re.search(r"sequencer not heard for \d+\.\d s", ground)
     again = re.search(r"sequencer heard again after (\d+\.\d) s", ground)
-    assert silent and again and float(again[1]) >= cut.restored - cut.t, ground
+    shown_to = 0.05  # the launcher shows the silence to 0.1 s
+    assert silent and again and float(again[1]) >= cut.restored - cut.t - shown_to, ground
     assert "FIRE commands seen: 8" in ground  # the launcher's count of FIRE_SENT events: none missed
 
     record = deployed.recording
