@@ -7,6 +7,7 @@ import pytest
 from deploy_ros.kinematics import methods as km
 from deploy_ros.kinematics import strip as ks
 from deploy_ros.kinematics.reference import reference_full
+from strip_samples import random_strip_size
 
 # The admissible domain's corners: the flat latch, roundoff-small rotations, the end of partial.
 EDGE_PHI = np.concatenate([[0.0, 5e-324, 1e-300], np.logspace(-16, -1, 16), [np.pi / 2 - 1e-12, np.pi / 2]])
@@ -16,9 +17,7 @@ def admissible_geometries(n, seed=11):
     """Random strips over Fig. 3's region, with its edges: fold at the centre, fold at the L2 tip."""
     rng = np.random.default_rng(seed)
     for k in range(n):
-        L1 = rng.uniform(0.3, 3.0)
-        b = rng.uniform(0.02, 0.45) * L1
-        half_l2 = (L1 - 2 * b) / 2
+        L1, b, half_l2 = random_strip_size(rng)
         d = half_l2 * (0.0 if k % 5 == 0 else 1.0 if k % 5 == 1 else rng.uniform())
         if k % 3 == 0 and d > 0:
             yield ks.StripGeometry(L1, b, rng.uniform(0, d * 0.999), d)

@@ -4,6 +4,7 @@ import pytest
 
 from deploy_ros.kinematics import strip as ks
 from deploy_ros.kinematics.constraints import invariant_residuals, solve_full_newton
+from strip_samples import random_strip_size
 
 TOL = 1e-12
 
@@ -11,9 +12,7 @@ TOL = 1e-12
 def random_geometries(n, seed=7):
     rng = np.random.default_rng(seed)
     for _ in range(n):
-        L1 = rng.uniform(0.3, 3.0)
-        b = rng.uniform(0.02, 0.45) * L1
-        half_l2 = (L1 - 2 * b) / 2
+        L1, b, half_l2 = random_strip_size(rng)
         d1, d2 = np.sort(rng.uniform(0, half_l2, 2))
         if rng.random() < 0.2:
             d1 = 0.0  # the two symmetric inner folds merged at the centre
@@ -29,9 +28,7 @@ def beyond_tip_geometries(n, seed=11):
     """Strips whose outer fold crosses the diagonal batten, with and without an inner fold."""
     rng = np.random.default_rng(seed)
     for k in range(n):
-        L1 = rng.uniform(0.3, 3.0)
-        b = rng.uniform(0.02, 0.45) * L1
-        half_l2 = (L1 - 2 * b) / 2
+        L1, b, half_l2 = random_strip_size(rng)
         d2 = half_l2 + rng.uniform(0.01, 0.99) * b
         if k % 2:
             yield ks.StripGeometry.with_single_fold(L1, b, d2)
