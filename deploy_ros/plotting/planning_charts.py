@@ -62,13 +62,18 @@ def placement_chart(search: PlacementSearch, path: Path) -> None:
     plt.close(fig)
 
 
+CLEARANCE_TOP_MM = 60.0
+"""The clearance chart's top: the margins that matter are the small ones."""
+
+
 def clearance_chart(cases: dict[str, SequenceClearance], path: Path) -> None:
     """Clearance margin of every pair of squares along the sequence, one panel per case."""
     fig, axes = plt.subplots(1, len(cases), figsize=(5.5 * len(cases), 4), sharey=True, squeeze=False)
     reach = next(iter(cases.values())).reach_m
     for ax, (label, clearance) in zip(axes[0], cases.items()):
         for p, (i, j) in enumerate(clearance.pairs):
-            ax.plot(clearance.progress, clearance.margin[:, p] * 1000, f"C{p}", label=f"squares {i} and {j}")
+            above = " (above the top throughout)" if np.min(clearance.margin[:, p]) * 1000 > CLEARANCE_TOP_MM else ""
+            ax.plot(clearance.progress, clearance.margin[:, p] * 1000, f"C{p}", label=f"squares {i} and {j}{above}")
         ax.axhline(0.0, color="k", lw=1, ls="--", label="margin 0: flanges touch")
         for step in range(1, int(np.ceil(clearance.progress.max()))):
             ax.axvline(step, color="grey", lw=0.5)
@@ -77,8 +82,8 @@ def clearance_chart(cases: dict[str, SequenceClearance], path: Path) -> None:
                      fontsize=8)
         ax.set_xlabel("release step + progress within the step [-]")
         ax.grid(alpha=0.3)
-        ax.set_ylim(-2.2 * reach * 1000, 60)
-    axes[0, 0].set_ylabel("clearance margin [mm] (clipped at 60)")
+        ax.set_ylim(-2.2 * reach * 1000, CLEARANCE_TOP_MM)
+    axes[0, 0].set_ylabel(f"clearance margin [mm] (clipped at {CLEARANCE_TOP_MM:g})")
     axes[0, -1].legend(fontsize=7)
     fig.suptitle("Non-penetration along the sequence: " + _NOMINAL.format(c=reach * 1000), fontsize=8)
     fig.tight_layout()
