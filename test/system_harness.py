@@ -22,7 +22,7 @@ import yaml
 from deploy_ros.launcher.processes import read_process_table
 from deploy_ros.model import topics
 from deploy_ros.model.timebase import from_sec_nanosec
-from deploy_ros.nodes.qos import topic_qos
+from deploy_ros.nodes.signing import reader_qos
 from deploy_ros.sequencing import write_sequence
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -267,7 +267,8 @@ class Observer:
 
 def observe(ros_node) -> Observer:
     """Subscribe the test's node to release/coil commands, state, events, divergence, coil state
-    and every node's input rejections."""
+    and every node's input rejections, each with a node's history (reader_qos), so that a flood
+    the test's node reads slower than it comes does not push the genuine messages out unread."""
     from deploy_ros_msgs.msg import (
         CoilCommand, CoilState, DivergenceReport, InputRejection, ReleaseCommand, SequenceEvent, SequenceState)
 
@@ -282,7 +283,7 @@ def observe(ros_node) -> Observer:
             (CoilState, topics.COIL_STATE, seen.coil),
             (InputRejection, topics.INPUT_REJECTIONS, seen.rejections)):
         node.create_subscription(message_type, topic.name, lambda m, s=store: s.append((time.monotonic(), m)),
-                                 topic_qos(topic))
+                                 reader_qos(topic))
     return seen
 
 

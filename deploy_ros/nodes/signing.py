@@ -27,6 +27,15 @@ READER_DEPTH = 1000
 a flood of forgeries that arrives while the node is busy must not push the genuine messages out
 of it before they are taken (a reliable one would be sent again only after the writer's next
 heartbeat, a best-effort one is lost)."""
+
+
+def reader_qos(topic):
+    """The QoS of a reader that a flood must not overrun: the topic's, with at least READER_DEPTH of history."""
+    qos = topic_qos(topic)
+    qos.depth = max(qos.depth, READER_DEPTH)
+    return qos
+
+
 _TAG_WORD = struct.pack("<I", SIGNATURE_BYTES)
 _SIGNED_TAIL = 4 + SIGNATURE_BYTES
 
@@ -120,9 +129,7 @@ class SignedSubscription:
         self._verifier = None if keystore is None else Verifier(keystore, label(message_type), future_tolerance_s)
         self._budgets: dict[str, CheckBudget] = {}  # per sender the precheck knows
         self._deliver_raw = deliver_raw
-        qos = topic_qos(topic)
-        qos.depth = max(qos.depth, READER_DEPTH)
-        node.create_subscription(message_type, topic.name, self._on_raw, qos, raw=True)
+        node.create_subscription(message_type, topic.name, self._on_raw, reader_qos(topic), raw=True)
 
     def _budget(self, principal: str) -> CheckBudget:
         budget = self._budgets.get(principal)
