@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.structure import DEPLOYED, FOLDED, FULL, PARTIAL
+from ..model.validation import is_finite_number
 from .section import LongeronSection
 from .strip import (POINT_NAMES, SQRT2, GeometryError, StripGeometry, StripState, full_from_phi,
                     partial_from_theta)
@@ -111,7 +112,7 @@ class Module:
                     f"square {k + 1}: its fold crosses the diagonal batten {geom.batten_crossing * 1000:.1f} mm from "
                     f"the L2 tip, at or past the inner strip-cord connector ({inner_connector * 1000:.1f} mm): "
                     "a connector must stay on the diagonal plane")
-        if not np.isfinite(self.attachment_height):
+        if not is_finite_number(self.attachment_height):
             raise GeometryError(f"attachment_height must be finite, got {self.attachment_height}")
 
     @property

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.structure import ARMS, LATCHED_PROGRESS, STARTED_PROGRESS, ReleaseEnvelope
-from ..model.validation import require_finite_fields
+from ..model.validation import is_finite_number, require_finite_fields
 from .path import StepPath
 from .timeline import per_square
 
@@ -45,7 +45,7 @@ class EnvelopeSettings:
         if self.learned_ratio < 1:
             raise ValueError(f"envelope learned_ratio = {self.learned_ratio!r} must be >= 1")
         for release, (fastest, slowest) in enumerate(self.latch_factors, start=1):
-            if not (np.isfinite(fastest) and np.isfinite(slowest) and 0 < fastest <= slowest):
+            if not (is_finite_number(fastest) and is_finite_number(slowest) and 0 < fastest <= slowest):
                 raise ValueError(f"envelope latch_factors of release {release} = {(fastest, slowest)!r} "
                                  "need 0 < fastest <= slowest, both finite")
 

@@ -17,6 +17,7 @@ import numpy as np
 from ..dynamics.environment import FLIGHT, Environment
 from ..dynamics.levels import NOMINAL_PATH, check_level, level_timing
 from ..model.structure import ARMS, StructureSample
+from ..model.validation import is_finite_number
 from ..kinematics.module import Module, ModuleState, module_from_progress, scheme_from_groups
 from ..kinematics.strip import GeometryError
 
@@ -53,7 +54,7 @@ class DeploymentTimeline:
         `timing`: a level name, predicted in `environment` with the nominal properties, or a
         profile with progress(release_index, elapsed_s) (elementwise over an array of times)
         and duration_s(release_index)."""
-        if not np.isfinite(release_duration_s) or release_duration_s <= 0:
+        if not is_finite_number(release_duration_s) or release_duration_s <= 0:
             raise GeometryError(f"release_duration_s must be > 0, got {release_duration_s}")
         if isinstance(timing, str):
             check_level(timing)
